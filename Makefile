@@ -1,0 +1,34 @@
+# g1fall — `make demo` runs the default benchmark, `make test` the tests (both install first if needed).
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install demo test lint benchmark clean
+
+install: $(STAMP)
+
+# CPU build of torch first (a bare `torch` would pull a multi-GB CUDA build), then the project, then the
+# walking policies, whose own dependency list is not needed (only their .onnx files are used).
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --upgrade pip
+	$(BIN)/pip install torch==2.13.0
+	$(BIN)/pip install -e ".[dev]"
+	$(BIN)/pip install --no-deps holosoma-inference==0.1.3
+	touch $(STAMP)
+
+demo: install
+	$(BIN)/g1fall evaluate
+
+test: install
+	$(BIN)/python -m pytest -q
+
+lint: install
+	$(BIN)/ruff check g1fall cli tests benchmarks
+
+benchmark: install
+	$(BIN)/python benchmarks/speed.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -1,0 +1,153 @@
+"""The ``g1fall`` command: parse, validate, call the library, print. No physics here."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Train, tune and benchmark self-protective falling policies for the Unitree G1.")  # fmt: skip
+console = Console()
+err = Console(stderr=True)
+
+
+@app.callback()
+def _root() -> None:
+    """g1fall: benchmark (evaluate), and later train and tune, fall-protection policies for the G1."""
+
+
+def fail(message: str) -> None:
+    """One line on stderr, exit code 2, no traceback."""
+    err.print(f"[bold red]error:[/] {message}", highlight=False, markup=True)
+    raise typer.Exit(2)
+
+
+def _floats(values: Optional[list[str]], what: str) -> tuple[float, ...] | None:
+    if not values:
+        return None
+    out = []
+    for v in values:
+        for part in v.split(","):
+            try:
+                out.append(float(part))
+            except ValueError:
+                fail(f"bad {what} '{part}'; accepted: numbers, e.g. --{what} 350 --{what} 550 or --{what} 350,550")
+    return tuple(out)
+
+
+def _strings(values: Optional[list[str]]) -> tuple[str, ...] | None:
+    if not values:
+        return None
+    return tuple(p for v in values for p in v.split(",") if p)
+
+
+def _check_out_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        fail(f"cannot write to output folder '{out}': {exc.strerror or exc}")
+
+
+@app.command()
+def evaluate(
+    scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
+    algorithm: Annotated[Optional[list[str]], typer.Option("--algorithm", "-a",
+                         help="baseline, ztc, dpc, ours (repeat; default: baseline, ztc, dpc)")] = None,  # fmt: skip
+    rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
+    seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
+    workers: Annotated[int, typer.Option(help="processes (default: all cores)")] = 0,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("eval/latest"),
+    resume: Annotated[bool, typer.Option(help="keep finished configs in --out and run the rest")] = False,
+    paper_size: Annotated[bool, typer.Option(help="the paper's rollouts per scenario (98 / 98 / 112)")] = False,
+    forces: Annotated[Optional[list[str]], typer.Option(help="push forces in N (0 = unperturbed run)")] = None,
+    directions: Annotated[Optional[list[str]], typer.Option(help="push directions in degrees")] = None,
+    bodies: Annotated[Optional[list[str]], typer.Option(help="pushed bodies: head, torso, pelvis")] = None,
+    speeds: Annotated[Optional[list[str]], typer.Option(help="walking speeds in m/s")] = None,
+    broken: Annotated[Optional[list[str]], typer.Option(help="broken actuators, e.g. right_knee")] = None,
+    push_duration: Annotated[Optional[float], typer.Option(help="push duration in s (default 0.2)")] = None,
+    policy: Annotated[str, typer.Option(help="trained policy for --algorithm ours")] = "",
+) -> None:
+    """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
+    from g1fall import benchmark, scenarios
+    from g1fall.assets import AssetError, walker_onnx
+
+    if rollouts <= 0:
+        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
+    algs = tuple(algorithm) if algorithm else benchmark.DEFAULT_ALGORITHMS
+    for a in algs:
+        if a not in benchmark.ALGORITHMS:
+            fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
+    if "ours" in algs:
+        fail("algorithm 'ours' needs a trained policy and `g1fall train` is not available yet; "
+             f"accepted now: {', '.join(benchmark.DEFAULT_ALGORITHMS)}")  # fmt: skip
+    try:
+        names = scenarios.expand(scenario)
+        grid = scenarios.Grid(
+            forces=_floats(forces, "forces"), directions=_floats(directions, "directions"),
+            bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken),
+            push_duration=scenarios.DEFAULT_PUSH_DURATION if push_duration is None else push_duration,
+        )  # fmt: skip
+        cfgs = [c for s in names for c in scenarios.configs(s, grid)]
+        walker_onnx(scenarios.WALKER)
+    except (ValueError, AssetError) as exc:
+        fail(str(exc))
+    _check_out_dir(out)
+    workers = workers or os.cpu_count() or 1
+    specs = [benchmark.AlgorithmSpec(a, policy) for a in algs]
+
+    console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(algs)} algorithms, "
+                  f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")  # fmt: skip
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TimeRemainingColumn())  # fmt: skip
+    n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
+    try:
+        with Progress(*columns, console=console, transient=False) as bar:
+            task = bar.add_task("configs", total=len(cfgs))
+            summary = benchmark.evaluate(cfgs, specs, n_rollouts, seed, out, workers=workers, resume=resume,
+                                         progress=lambda _c: bar.advance(task))  # fmt: skip
+    except benchmark.BenchmarkError as exc:
+        fail(str(exc))
+    except KeyboardInterrupt:
+        err.print(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
+        raise typer.Exit(130)
+    console.print(summary_table(summary))
+    console.print(f"results: {out}/summary.json, metrics.csv, raw/")
+
+
+def summary_table(summary: dict):
+    from rich.table import Table
+
+    table = Table(title="Fall damage: upper mean (top 5 %), mean over objects and configs", title_justify="left")
+    for col in ("scenario", "algorithm", "CF (N)", "floor", "self", "E (J)", "AI (rad/s)", "fell", "N"):
+        table.add_column(col, justify="left" if col in ("scenario", "algorithm") else "right")
+    for scenario, algs in summary.items():
+        best = {m: min(a[m] for a in algs.values()) for m in ("contact_force", "motion_energy", "actuation_impulse")}
+        for alg, e in algs.items():
+            def cell(m: str, fmt: str) -> str:
+                text = format(e[m], fmt)
+                return f"[bold green]{text}[/]" if m in best and e[m] == best[m] and len(algs) > 1 else text
+
+            table.add_row(scenario, alg, cell("contact_force", ".1f"), f"{e['contact_force_floor']:.1f}",
+                          f"{e['contact_force_self']:.1f}", cell("motion_energy", ".2f"),
+                          cell("actuation_impulse", ".3f"), f"{e['fall_rate']:.0%}", str(e["n_rollouts"]))  # fmt: skip
+    return table
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,294 @@
+"""Running the benchmark: configs × rollouts × algorithms over a process pool, written as they finish.
+
+One task is one config. For each rollout the pre-event phase (walker standing or walking) is simulated
+once and the state is snapshot; every algorithm then starts from that same state, so algorithms are
+compared on paired rollouts, and the seed of a rollout depends only on (seed, config, rollout index):
+the same seed gives the same numbers whatever the number of workers.
+
+Output folder::
+
+    summary.json                    {scenario: {algorithm: {metric: value, ...}}}
+    metrics.csv                     one row per (scenario, config, algorithm, object, metric)
+    raw/<scenario>/<config>/<algorithm>.npz   per-object upper means, per-rollout flags,
+                                    per-timestep means over rollouts (for heatmaps)
+    run.json                        the settings of the run (checked on --resume)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from g1fall.controllers import DPC, ZTC, Controller, Walker
+from g1fall.metrics import METRICS, Recorder, upper_mean
+from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World
+from g1fall.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WALKER, WINDOW, Config
+
+ALGORITHMS = ("baseline", "ztc", "dpc", "ours")
+DEFAULT_ALGORITHMS = ("baseline", "ztc", "dpc")
+EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
+
+
+class BenchmarkError(ValueError):
+    """Bad benchmark input; the message is one line naming the bad value and the accepted ones."""
+
+
+@dataclass(frozen=True)
+class AlgorithmSpec:
+    """What a worker needs to build an algorithm's controller (picklable)."""
+
+    name: str
+    policy: str = ""  # path of the learned policy, for "ours"
+
+
+def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
+    if spec.name == "baseline":
+        return walker  # the walker keeps running through the fall
+    if spec.name == "ztc":
+        return ZTC()
+    if spec.name == "dpc":
+        return DPC()
+    if spec.name == "ours":
+        raise BenchmarkError(
+            "algorithm 'ours' needs a trained policy, and `g1fall train` is not implemented yet; "
+            f"accepted now: {', '.join(DEFAULT_ALGORITHMS)}"
+        )
+    raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
+
+
+# ---------------------------------------------------------------------------- one rollout
+def _pre_event(world: World, walker: Walker, cfg: Config, rng: np.random.Generator) -> float:
+    """Stand or walk with the walker until the event; returns the achieved speed over the last second."""
+    q0 = DEFAULT_POSE + rng.uniform(-JOINT_NOISE, JOINT_NOISE, NJ)
+    world.reset(joint_pos=q0)
+    walker.reset(world)
+    walker.set_command(cfg.command)
+    ticks = int(round(PRE_EVENT[cfg.scenario] / (DECIMATION * world.dt)))
+    ticks += int(rng.integers(0, int(round(EVENT_JITTER / (DECIMATION * world.dt))) + 1))
+    last_second = int(round(1.0 / (DECIMATION * world.dt)))
+    start_xy = world.data.qpos[:2].copy()
+    for k in range(ticks):
+        if k == ticks - last_second:
+            start_xy = world.data.qpos[:2].copy()
+        target, kp, kd = walker.act(world)
+        for _ in range(DECIMATION):
+            world.step(target, kp, kd)
+    return float(np.linalg.norm(world.data.qpos[:2] - start_xy) / min(1.0, ticks * DECIMATION * world.dt))
+
+
+def _event(world: World, cfg: Config) -> None:
+    if cfg.is_push:
+        if cfg.force > 0:
+            world.push(cfg.body, cfg.force, np.deg2rad(cfg.direction), cfg.push_duration)
+    else:
+        world.break_actuator(cfg.broken)
+
+
+def _window(world: World, controller: Controller) -> tuple[dict[str, np.ndarray], bool]:
+    """Run ``controller`` for the recorded window; returns the metric arrays and an instability flag."""
+    n_ticks = int(round(WINDOW / (DECIMATION * world.dt)))
+    rec = Recorder(world, n_ticks * DECIMATION)
+    for _ in range(n_ticks):
+        target, kp, kd = controller.act(world)
+        for _ in range(DECIMATION):
+            world.step(target, kp, kd)
+            rec.record()
+        if world.unstable():
+            return rec.finish(), True
+    return rec.finish(), False
+
+
+def run_config(
+    cfg: Config, algorithms: Sequence[AlgorithmSpec], n_rollouts: int, seed: int, world: World | None = None,
+) -> dict[str, dict[str, np.ndarray]]:
+    """All rollouts of one config for each algorithm: upper means, flags and per-step means."""
+    world = world or World()
+    walker = Walker(WALKER)
+    controllers = {a.name: make_controller(a, Walker(WALKER) if a.name == "baseline" else walker) for a in algorithms}
+    per_alg: dict[str, dict[str, list]] = {a.name: {} for a in algorithms}
+    speeds = []
+    for r in range(n_rollouts):
+        rng = np.random.default_rng(cfg.seed(seed, r))
+        speeds.append(_pre_event(world, walker, cfg, rng))
+        state = world.get_state()
+        walker_state = walker.snapshot()
+        for name, ctrl in controllers.items():
+            world.set_state(state)
+            world.alive[:] = 1.0
+            world.clear_push()
+            if name == "baseline":
+                ctrl.restore(walker_state)
+            else:
+                ctrl.reset(world)
+            _event(world, cfg)
+            arrays, unstable = _window(world, ctrl)
+            arrays["unstable"] = np.array(unstable)
+            for key, value in arrays.items():
+                per_alg[name].setdefault(key, []).append(value)
+    results = {}
+    for name, lists in per_alg.items():
+        out: dict[str, np.ndarray] = {"achieved_speed": np.array(speeds)}
+        for key in METRICS + EXTRA_METRICS:
+            stacked = np.stack(lists[key])  # (N, T, objects)
+            out[key] = upper_mean(stacked)
+            out[f"{key}_per_step"] = stacked.mean(axis=0).astype(np.float32)
+        for key in ("fell", "critical_touch_time", "unstable"):
+            out[key] = np.array(lists[key])
+        results[name] = out
+    return results
+
+
+# ---------------------------------------------------------------------------- a whole evaluation
+_WORKER_WORLD: World | None = None
+
+
+def _worker_init() -> None:
+    global _WORKER_WORLD
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    _WORKER_WORLD = World()
+
+
+def _worker_run(args: tuple) -> tuple[Config, dict]:
+    cfg, algorithms, n_rollouts, seed = args
+    return cfg, run_config(cfg, algorithms, n_rollouts, seed, world=_WORKER_WORLD)
+
+
+def raw_path(out: Path, cfg: Config, algorithm: str) -> Path:
+    return out / "raw" / cfg.scenario / cfg.id / f"{algorithm}.npz"
+
+
+def save_result(out: Path, cfg: Config, algorithm: str, result: dict[str, np.ndarray]) -> None:
+    path = raw_path(out, cfg, algorithm)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **result)
+    os.replace(tmp, path)  # a killed run never leaves a half-written result behind
+
+
+def load_result(out: Path, cfg: Config, algorithm: str) -> dict[str, np.ndarray] | None:
+    path = raw_path(out, cfg, algorithm)
+    if not path.is_file():
+        return None
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
+def evaluate(
+    configs: Sequence[Config],
+    algorithms: Sequence[AlgorithmSpec],
+    n_rollouts: int | dict[str, int],
+    seed: int,
+    out: Path,
+    workers: int = 1,
+    resume: bool = False,
+    progress: Callable[[Config], None] | None = None,
+) -> dict:
+    """Run every (config, algorithm) not yet in ``out`` and write the summary files; returns the summary.
+
+    ``n_rollouts`` is one count for all configs or a count per scenario.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    scen = sorted({c.scenario for c in configs})
+    per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
+    settings = {"n_rollouts": {s: per_scenario[s] for s in scen}, "seed": seed}
+    run_file = out / "run.json"
+    if resume and run_file.is_file():
+        previous = json.loads(run_file.read_text())
+        old_n = previous.get("n_rollouts", {})
+        clash = previous.get("seed") != seed or any(old_n.get(s, n) != n for s, n in settings["n_rollouts"].items())
+        if clash:
+            raise BenchmarkError(
+                f"--resume with different settings: {out} holds rollouts={old_n} seed={previous.get('seed')}, "
+                f"this run asks rollouts={settings['n_rollouts']} seed={seed}"
+            )
+        settings["n_rollouts"] = {**old_n, **settings["n_rollouts"]}
+    run_file.write_text(json.dumps(settings, indent=1))
+    todo = []
+    for cfg in configs:
+        missing = [a for a in algorithms if not (resume and raw_path(out, cfg, a.name).is_file())]
+        if missing:
+            todo.append((cfg, tuple(missing), per_scenario[cfg.scenario], seed))
+        elif progress:
+            progress(cfg)
+    for cfg, results in _run_tasks(todo, workers):
+        for name, result in results.items():
+            save_result(out, cfg, name, result)
+        if progress:
+            progress(cfg)
+    return write_summary(out, configs, [a.name for a in algorithms])
+
+
+def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]:
+    if workers <= 1 or len(todo) <= 1:
+        world = World()
+        for cfg, algs, n, seed in todo:
+            yield cfg, run_config(cfg, algs, n, seed, world=world)
+        return
+    ctx = mp.get_context("spawn")  # no fork of onnxruntime / torch state
+    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init) as pool:
+        try:
+            yield from pool.imap_unordered(_worker_run, todo)
+        except BaseException:
+            pool.terminate()
+            raise
+
+
+# ---------------------------------------------------------------------------- summaries
+def object_names(world: World) -> dict[str, tuple[str, ...]]:
+    bodies = world.body_names
+    return {"contact_force": bodies, "contact_force_floor": bodies, "contact_force_self": bodies,
+            "motion_energy": bodies, "actuation_impulse": JOINT_NAMES}  # fmt: skip
+
+
+def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str]) -> dict:
+    """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``."""
+    names = object_names(World())
+    summary: dict[str, dict[str, dict]] = {}
+    rows = []
+    for cfg in configs:
+        for alg in algorithms:
+            res = load_result(out, cfg, alg)
+            if res is None:
+                continue
+            entry = summary.setdefault(cfg.scenario, {}).setdefault(alg, {"_configs": []})
+            entry["_configs"].append(res)
+            factors = cfg.factors()
+            for metric in METRICS + EXTRA_METRICS:
+                for obj, value in zip(names[metric], res[metric]):
+                    rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg, "object": obj,
+                                 "metric": metric, "upper_mean": f"{value:.6g}",
+                                 **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})  # fmt: skip
+    for scenario, algs in summary.items():
+        for alg, entry in algs.items():
+            results = entry.pop("_configs")
+            for metric in METRICS + EXTRA_METRICS:
+                entry[metric] = float(np.mean([r[metric].mean() for r in results]))
+            fell = np.concatenate([r["fell"] for r in results])
+            entry["fall_rate"] = float(fell.mean())
+            touch = np.concatenate([r["critical_touch_time"] for r in results])
+            entry["critical_touch_time"] = float(np.nanmean(touch)) if np.isfinite(touch).any() else None
+            entry["unstable_rollouts"] = int(np.concatenate([r["unstable"] for r in results]).sum())
+            entry["achieved_speed"] = float(np.mean([r["achieved_speed"].mean() for r in results]))
+            entry["n_configs"] = len(results)
+            entry["n_rollouts"] = int(fell.size)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
+    with open(out / "metrics.csv", "w", newline="") as f:
+        fields = ["scenario", "config", "algorithm", "object", "metric", "upper_mean",
+                  "force", "direction", "body", "speed", "broken"]  # fmt: skip
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    return summary

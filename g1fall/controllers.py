@@ -1,0 +1,150 @@
+"""The algorithms under test, behind one small interface.
+
+A controller runs at 50 Hz: ``act(world)`` returns a PD target with its gains, which
+:meth:`g1fall.robot.World.step` applies for the next four 200 Hz physics steps. Zero gains give zero
+torque, so ZTC is a PD with kp = kd = 0.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Protocol
+
+import numpy as np
+
+from g1fall.assets import walker_onnx
+from g1fall.robot import DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, World
+
+Command = tuple[np.ndarray, np.ndarray | float, np.ndarray | float]
+
+
+class Controller(Protocol):
+    name: str
+
+    def reset(self, world: World) -> None: ...
+
+    def act(self, world: World) -> Command: ...
+
+
+class ZTC:
+    """Zero Torque Control: every joint limp."""
+
+    name = "ztc"
+
+    def reset(self, world: World) -> None:
+        pass
+
+    def act(self, world: World) -> Command:
+        return DEFAULT_POSE, 0.0, 0.0
+
+
+class DPC:
+    """Default Position Control: PD to the default pose with the fall-protection gains."""
+
+    name = "dpc"
+
+    def __init__(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None):
+        self.kp = fall_pd_gains()[0] if kp is None else kp
+        self.kd = fall_pd_gains()[1] if kd is None else kd
+
+    def reset(self, world: World) -> None:
+        pass
+
+    def act(self, world: World) -> Command:
+        return DEFAULT_POSE, self.kp, self.kd
+
+
+_WALKER_CACHE: dict[str, tuple[object, np.ndarray, np.ndarray]] = {}
+
+
+def _load_walker(name: str):
+    """One onnxruntime session per walker and process (sessions are not picklable)."""
+    if name not in _WALKER_CACHE:
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        opts.inter_op_num_threads = 1
+        sess = ort.InferenceSession(str(walker_onnx(name)), opts, providers=["CPUExecutionProvider"])
+        meta = sess.get_modelmeta().custom_metadata_map
+        dof = [n.removesuffix("_joint") for n in json.loads(meta["dof_names"])]
+        if tuple(dof) != JOINT_NAMES:
+            raise RuntimeError(f"walker '{name}' joint order differs from the G1 model")
+        kp = np.array(json.loads(meta["kp"]))
+        kd = np.array(json.loads(meta["kd"]))
+        _WALKER_CACHE[name] = (sess, kp, kd)
+    return _WALKER_CACHE[name]
+
+
+def walker_gains(name: str = "fastsac") -> tuple[np.ndarray, np.ndarray]:
+    _, kp, kd = _load_walker(name)
+    return kp, kd
+
+
+def fall_pd_gains() -> tuple[np.ndarray, np.ndarray]:
+    """The fall-protection PD: walker gains ×FALL_PD_SCALE, Kd ×√FALL_PD_SCALE (same damping ratio)."""
+    kp, kd = walker_gains("fastsac")
+    return kp * FALL_PD_SCALE, kd * np.sqrt(FALL_PD_SCALE)
+
+
+class Walker:
+    """A holosoma G1 locomotion policy (ONNX) with a velocity command; the paper's Baseline.
+
+    Observation (100, terms in alphabetical order): last action (29), base angular velocity ×0.25 (3),
+    yaw-rate command (1), vx/vy command (2), cos phase (2), q − default (29), q̇ ×0.05 (29),
+    projected gravity (3), sin phase (2). Target = default + 0.25·clip(a, ±100).
+    """
+
+    name = "baseline"
+
+    def __init__(self, walker: str = "fastsac", vx: float = 0.0, vy: float = 0.0, yaw_rate: float = 0.0):
+        self.walker = walker
+        self.sess, self.kp, self.kd = _load_walker(walker)
+        self.command = np.array([vx, vy, yaw_rate], dtype=np.float64)
+        self.obs = np.zeros((1, 100), dtype=np.float32)
+        self.last_action = np.zeros(NJ)
+        self.phase = np.array([0.0, np.pi])
+        self._was_standing = True
+
+    def set_command(self, vx: float, vy: float = 0.0, yaw_rate: float = 0.0) -> None:
+        self.command[:] = (vx, vy, yaw_rate)
+
+    def reset(self, world: World) -> None:
+        self.last_action[:] = 0.0
+        self.phase[:] = (0.0, np.pi)
+        self._was_standing = True
+
+    def _advance_phase(self) -> None:
+        standing = abs(self.command[0]) < 0.01 and abs(self.command[1]) < 0.01 and abs(self.command[2]) < 0.01
+        if standing:
+            self.phase[:] = np.pi
+        elif self._was_standing:
+            self.phase[:] = (0.0, np.pi)
+        else:
+            self.phase[:] = np.fmod(self.phase + 2 * np.pi * 0.02 + np.pi, 2 * np.pi) - np.pi
+        self._was_standing = standing
+
+    def act(self, world: World) -> Command:
+        self._advance_phase()
+        d, o = world.data, self.obs[0]
+        o[0:29] = self.last_action
+        o[29:32] = d.qvel[3:6] * 0.25
+        o[32] = self.command[2]
+        o[33:35] = self.command[:2]
+        o[35:37] = np.cos(self.phase)
+        o[37:66] = world.q - DEFAULT_POSE
+        o[66:95] = world.qd * 0.05
+        o[95:98] = world.projected_gravity()
+        o[98:100] = np.sin(self.phase)
+        a = self.sess.run(None, {"actor_obs": self.obs})[0][0].astype(np.float64)
+        np.clip(a, -100.0, 100.0, out=a)
+        self.last_action[:] = a
+        return DEFAULT_POSE + 0.25 * a, self.kp, self.kd
+
+    def snapshot(self) -> tuple:
+        return self.command.copy(), self.last_action.copy(), self.phase.copy(), self._was_standing
+
+    def restore(self, snap: tuple) -> None:
+        self.command[:], self.last_action[:], self.phase[:], self._was_standing = (
+            snap[0], snap[1], snap[2], snap[3],
+        )  # fmt: skip

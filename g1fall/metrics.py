@@ -1,0 +1,181 @@
+"""The paper's three damage metrics, recorded at 200 Hz and reduced to upper means.
+
+Per physics step the :class:`Recorder` copies a few MuJoCo arrays into preallocated buffers (no
+per-contact Python loop); :meth:`Recorder.finish` turns them into per-step metric arrays in one
+vectorised pass:
+
+- contact force (N) per rigid body: ‖external contact force‖ from ``mj_rnePostConstraint``'s
+  ``cfrc_ext`` minus the push in ``xfrc_applied``; split into floor and self contact;
+- motion energy (J) per rigid body: ½·m·‖v‖², v the linear velocity of the body's centre of mass
+  (``cvel`` is given at the subtree centre of mass and is shifted to ``xipos``);
+- actuation impulse (rad/s) per joint: the paper's
+  𝕀(q − q_min ≥ 0.95 q_range)·max(q̇, 0) + 𝕀(q − q_min ≤ 0.05 q_range)·min(q̇, 0), as a magnitude.
+
+The upper mean of one (config, object) is the mean of the top 5 % of its values over rollouts × time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from g1fall.robot import World
+
+METRICS = ("contact_force", "motion_energy", "actuation_impulse")
+UPPER_FRACTION = 0.05
+
+
+# ---------------------------------------------------------------------------- pure functions
+def motion_energy(mass: np.ndarray, cvel: np.ndarray, xipos: np.ndarray, subtree_com: np.ndarray) -> np.ndarray:
+    """½ m ‖v_com‖² per body. ``cvel`` (…, B, 6) = [ω, v at ``subtree_com``]; ``xipos`` (…, B, 3)."""
+    offset = xipos - subtree_com[..., None, :]
+    v = cvel[..., 3:] + np.cross(cvel[..., :3], offset)
+    return 0.5 * mass * np.einsum("...i,...i->...", v, v)
+
+
+def actuation_impulse(q: np.ndarray, qd: np.ndarray, joint_range: np.ndarray) -> np.ndarray:
+    """The paper's actuation impulse per joint, as a magnitude (rad/s). ``q``, ``qd``: (…, J)."""
+    lo, hi = joint_range[:, 0], joint_range[:, 1]
+    frac = (q - lo) / (hi - lo)
+    upper = np.where(frac >= 0.95, np.maximum(qd, 0.0), 0.0)
+    lower = np.where(frac <= 0.05, np.minimum(qd, 0.0), 0.0)
+    return np.abs(upper + lower)
+
+
+def upper_mean(values: np.ndarray, fraction: float = UPPER_FRACTION) -> np.ndarray:
+    """Mean of the top ``fraction`` of the values of each object.
+
+    ``values``: (N, T, O) or (S, O) — all leading axes are pooled (rollouts × time); returns (O,).
+    The count is ceil(fraction · samples), at least 1.
+    """
+    flat = values.reshape(-1, values.shape[-1])
+    k = max(1, math.ceil(fraction * flat.shape[0]))
+    top = np.partition(flat, flat.shape[0] - k, axis=0)[flat.shape[0] - k :]
+    return top.mean(axis=0)
+
+
+def contact_forces(
+    geom: np.ndarray, addr: np.ndarray, dim: np.ndarray, frame: np.ndarray, friction: np.ndarray,
+    efc_force: np.ndarray, elliptic: bool,
+) -> np.ndarray:
+    """World-frame force that geom1 exerts on geom2 for many contacts at once, (n, 3).
+
+    The vectorised twin of ``mj_contactForce``: ``addr`` indexes ``efc_force``; pyramidal cones are
+    decoded as normal = Σ edges, tangent_i = (edge_2i − edge_2i+1)·μ_i.
+    """
+    local = np.zeros((addr.size, 3))
+    tang = dim >= 3
+    a = addr[tang]
+    if elliptic:
+        local[:, 0] = efc_force[addr]
+        local[tang, 1] = efc_force[a + 1]
+        local[tang, 2] = efc_force[a + 2]
+    else:
+        csum = np.concatenate(([0.0], np.cumsum(efc_force)))
+        edges = np.where(dim == 1, 1, 2 * (dim - 1))
+        local[:, 0] = csum[addr + edges] - csum[addr]
+        mu = friction[tang]
+        local[tang, 1] = (efc_force[a] - efc_force[a + 1]) * mu[:, 0]
+        local[tang, 2] = (efc_force[a + 2] - efc_force[a + 3]) * mu[:, 1]
+    return np.einsum("nij,ni->nj", frame.reshape(-1, 3, 3), local)
+
+
+def floor_forces_per_body(
+    geom: np.ndarray, force: np.ndarray, floor_geom: int, bins: np.ndarray, n_bins: int,
+) -> np.ndarray:
+    """Sum the floor's force on each robot body into ``n_bins`` bins, (n_bins, 3).
+
+    ``bins`` maps each contact to its bin given its robot body (e.g. step·n_bodies + body − 1).
+    """
+    floor_first = geom[:, 0] == floor_geom
+    sign = np.where(floor_first, 1.0, -1.0)
+    out = np.zeros((n_bins, 3))
+    for axis in range(3):
+        out[:, axis] = np.bincount(bins, weights=sign * force[:, axis], minlength=n_bins)
+    return out
+
+
+# ---------------------------------------------------------------------------- recorder
+class Recorder:
+    """Buffers per-step MuJoCo arrays for ``n_steps`` steps; call :meth:`record` after each step.
+
+    Contacts are only copied per step (a few µs) and decoded for all steps at once in :meth:`finish`.
+    """
+
+    def __init__(self, world: World, n_steps: int):
+        self.world = world
+        nb = world.model.nbody - 1
+        self.n_bodies = nb
+        self.n_steps = n_steps
+        self.t = 0
+        self.cf = np.zeros((n_steps, nb, 3))
+        self.cvel = np.zeros((n_steps, nb, 6))
+        self.xipos = np.zeros((n_steps, nb, 3))
+        self.com = np.zeros((n_steps, 3))
+        self.q = np.zeros((n_steps, world.q.size))
+        self.qd = np.zeros((n_steps, world.q.size))
+        self._contacts: list[tuple] = []  # (step, efc offset, geom, efc_address, dim, frame, friction)
+        self._efc: list[np.ndarray] = []
+        self._efc_offset = 0
+
+    def record(self) -> None:
+        w, d, t = self.world, self.world.data, self.t
+        mujoco.mj_rnePostConstraint(w.model, d)
+        np.subtract(d.cfrc_ext[1:, 3:], d.xfrc_applied[1:, :3], out=self.cf[t])
+        if d.ncon:
+            con = d.contact
+            # the contact arrays are views into MjData: copy them
+            self._contacts.append(
+                (t, self._efc_offset, con.geom.copy(), con.efc_address.copy(), con.dim.copy(), con.frame.copy(),
+                 con.friction[:, :2].copy())
+            )  # fmt: skip
+            efc = d.efc_force.copy()
+            self._efc.append(efc)
+            self._efc_offset += efc.size
+        self.cvel[t] = d.cvel[1:]
+        self.xipos[t] = d.xipos[1:]
+        self.com[t] = d.subtree_com[1]
+        self.q[t] = w.q
+        self.qd[t] = w.qd
+        self.t += 1
+
+    def floor_forces(self) -> np.ndarray:
+        """(T, bodies, 3): the floor's force on each body at each recorded step."""
+        w, T, nb = self.world, self.t, self.n_bodies
+        if not self._contacts:
+            return np.zeros((T, nb, 3))
+        cols = list(zip(*self._contacts))
+        sizes = [len(a) for a in cols[3]]
+        steps = np.repeat(np.array(cols[0]), sizes)
+        offset = np.repeat(np.array(cols[1]), sizes)
+        geom, addr, dim, frame, friction = (np.concatenate(c) for c in cols[2:])
+        # an excluded contact has efc_address −1: no force
+        active = ((geom[:, 0] == w.floor_geom) | (geom[:, 1] == w.floor_geom)) & (addr >= 0)
+        addr = addr + offset
+        geom, addr, dim, frame, friction, steps = (x[active] for x in (geom, addr, dim, frame, friction, steps))
+        elliptic = w.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        force = contact_forces(geom, addr, dim, frame, friction, np.concatenate(self._efc), elliptic)
+        robot = np.where(geom[:, 0] == w.floor_geom, geom[:, 1], geom[:, 0])
+        bins = steps * nb + w.model.geom_bodyid[robot] - 1
+        return floor_forces_per_body(geom, force, w.floor_geom, bins, T * nb).reshape(T, nb, 3)
+
+    def finish(self) -> dict[str, np.ndarray]:
+        """Per-step metric arrays of the recorded steps (T, objects) and the fall read-outs."""
+        w, T = self.world, self.t
+        cf, floor = self.cf[:T], self.floor_forces()
+        crit = [w.pelvis_id - 1, w.torso_id - 1]
+        floor_mag = np.linalg.norm(floor, axis=-1)
+        touched = (floor_mag[:, crit] > 1.0).any(axis=1)
+        first = int(np.argmax(touched)) if touched.any() else -1
+        pelvis_z = self.xipos[:T, w.pelvis_id - 1, 2]
+        return {
+            "contact_force": np.linalg.norm(cf, axis=-1),
+            "contact_force_floor": floor_mag,
+            "contact_force_self": np.linalg.norm(cf - floor, axis=-1),
+            "motion_energy": motion_energy(w.body_mass, self.cvel[:T], self.xipos[:T], self.com[:T]),
+            "actuation_impulse": actuation_impulse(self.q[:T], self.qd[:T], w.joint_range),
+            "fell": np.array(bool(touched.any() or pelvis_z[-1] < 0.45)),
+            "critical_touch_time": np.array(first * w.dt if first >= 0 else np.nan),
+        }

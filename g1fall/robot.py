@@ -1,0 +1,272 @@
+"""The G1 falling world: one MuJoCo model, one PD law, pushes and broken actuators.
+
+Everything that steps MuJoCo lives here, so the benchmark and the training env see the same physics.
+
+Model edits against Menagerie's ``unitree_g1/scene.xml`` (all documented in the README, "The world"):
+- position servos -> torque motors (gain 1, no bias, force range = effort limit): the PD law and
+  "broken actuator = zero torque" live in :meth:`World.step`, not in MuJoCo;
+- physics at 200 Hz (dt 0.005), as the walker was trained and as the paper's PD runs;
+- a floor with an explicit friction, solref and a geom priority above the feet (otherwise the
+  feet's priority-1 friction of 0.6 wins for every foot contact);
+- self-collision on, minus pairs of bodies of the same limb whose convex-hull meshes overlap in
+  poses the real links never collide in (see :data:`EXCLUDED_PAIRS`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from g1fall.assets import g1_scene_xml
+
+DT = 0.005
+DECIMATION = 4  # policy / controller at 50 Hz over the 200 Hz PD
+
+JOINT_NAMES: tuple[str, ...] = (
+    "left_hip_pitch", "left_hip_roll", "left_hip_yaw", "left_knee", "left_ankle_pitch", "left_ankle_roll",
+    "right_hip_pitch", "right_hip_roll", "right_hip_yaw", "right_knee", "right_ankle_pitch", "right_ankle_roll",
+    "waist_yaw", "waist_roll", "waist_pitch",
+    "left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "left_elbow",
+    "left_wrist_roll", "left_wrist_pitch", "left_wrist_yaw",
+    "right_shoulder_pitch", "right_shoulder_roll", "right_shoulder_yaw", "right_elbow",
+    "right_wrist_roll", "right_wrist_pitch", "right_wrist_yaw",
+)  # fmt: skip
+NJ = len(JOINT_NAMES)
+
+# The walker's default pose (holosoma G1 29-DoF), also DPC's target and our policy's action origin.
+DEFAULT_POSE = np.array(
+    [-0.312, 0.0, 0.0, 0.669, -0.363, 0.0] * 2
+    + [0.0, 0.0, 0.0]
+    + [0.2, 0.2, 0.0, 0.6, 0.0, 0.0, 0.0]
+    + [0.2, -0.2, 0.0, 0.6, 0.0, 0.0, 0.0]
+)
+
+# Gains of the fall-protection PD (DPC and our policy). The walker's gains (ankle Kp 28.5 N·m/rad)
+# cannot hold a standing pose (m·g·h ≈ 200 N·m/rad): DPC with them topples at ≈1.4 s unpushed.
+# These are the walker's gains ×FALL_PD_SCALE, Kd ×sqrt(FALL_PD_SCALE) (same damping ratio);
+# the smallest round scale at which DPC stands 10 s unpushed with margin (README, "PD gains").
+FALL_PD_SCALE = 10.0
+
+# Pairs of bodies of one limb that Menagerie's convex hulls make collide although the real links
+# don't: the hulls of hip pitch, knee and ankle links overlap deep (up to 65 mm, tens of kN) when the
+# leg folds. Parent-child pairs are excluded by MuJoCo already.
+_LEG = ("hip_pitch_link", "hip_roll_link", "hip_yaw_link", "knee_link", "ankle_pitch_link", "ankle_roll_link")
+_ARM = ("shoulder_pitch_link", "shoulder_roll_link", "shoulder_yaw_link", "elbow_link",
+        "wrist_roll_link", "wrist_pitch_link", "wrist_yaw_link")  # fmt: skip
+EXCLUDED_PAIRS: tuple[tuple[str, str], ...] = tuple(
+    (f"{side}_{a}", f"{side}_{b}")
+    for side in ("left", "right")
+    for chain in (_LEG, _ARM)
+    for i, a in enumerate(chain)
+    for b in chain[i + 2 :]
+) + tuple(("pelvis", f"{side}_{b}") for side in ("left", "right") for b in _LEG[1:3])
+
+PUSH_BODIES = ("head", "torso", "pelvis")
+# Joints the paper breaks (either leg); names as accepted on the command line, e.g. "left_knee".
+BREAKABLE = tuple(f"{side}_{j}" for side in ("left", "right")
+                  for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"))  # fmt: skip
+CRITICAL_BODIES = ("pelvis", "torso_link")  # the head is a geom of torso_link
+
+
+@dataclass(frozen=True)
+class FloorConfig:
+    """Contact parameters of the floor; peak forces depend on them (README, "The world")."""
+
+    friction: float = 0.8
+    solref: tuple[float, float] = (0.02, 1.0)  # MuJoCo's default; stiffer is clamped to 2·dt anyway
+    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    priority: int = 2  # above the feet's priority 1, so the floor's friction is used
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    dt: float = DT
+    floor: FloorConfig = field(default_factory=FloorConfig)
+    self_collision: bool = True
+    exclude_artefact_pairs: bool = True
+
+
+def build_model(cfg: WorldConfig = WorldConfig()) -> mujoco.MjModel:
+    """Compile Menagerie's G1 scene with the edits listed in the module docstring."""
+    spec = mujoco.MjSpec.from_file(str(g1_scene_xml()))
+    spec.option.timestep = cfg.dt
+    for act in spec.actuators:
+        joint = spec.joint(act.target)
+        limit = float(joint.actfrcrange[1])
+        act.set_to_motor()
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = [-limit, limit]
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-limit, limit]
+    floor = spec.geom("floor")
+    floor.priority = cfg.floor.priority
+    floor.friction = [cfg.floor.friction, 0.005, 0.0001]
+    floor.solref = list(cfg.floor.solref)
+    floor.solimp = list(cfg.floor.solimp)
+    if not cfg.self_collision:
+        # robot geoms collide with the floor only: contype 1 / conaffinity 0 on the robot, floor 1 / 1
+        for g in spec.geoms:
+            if g.name != "floor" and g.contype:
+                g.conaffinity = 0
+                g.contype = 1
+    elif cfg.exclude_artefact_pairs:
+        for a, b in EXCLUDED_PAIRS:
+            spec.add_exclude(bodyname1=a, bodyname2=b)
+    return spec.compile()
+
+
+class World:
+    """One G1 in MuJoCo with a 200 Hz PD law, pushes and broken actuators.
+
+    ``step(target, kp, kd)`` advances one physics step (dt) with
+    ``τ = clip(kp·(target − q) − kd·q̇, ±effort)``; a broken joint gets τ = 0.
+    """
+
+    def __init__(self, cfg: WorldConfig = WorldConfig()):
+        self.cfg = cfg
+        self.model = build_model(cfg)
+        self.data = mujoco.MjData(self.model)
+        m, d = self.model, self.data
+        self.dt = m.opt.timestep
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n + "_joint") for n in JOINT_NAMES]
+        assert jids == list(range(1, NJ + 1)), "unexpected joint order in the G1 model"
+        self.body_names = tuple(m.body(i).name for i in range(1, m.nbody))
+        self.body_mass = m.body_mass[1:].copy()
+        self.total_mass = float(self.body_mass.sum())
+        self.joint_range = m.jnt_range[1:].copy()
+        self.effort_limit = m.actuator_ctrlrange[:, 1].copy()
+        self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self.pelvis_id = self.body_id("pelvis")
+        self.torso_id = self.body_id("torso_link")
+        head_mesh = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MESH, "head_link")
+        self.head_geom = int(np.flatnonzero((m.geom_dataid == head_mesh) & (m.geom_contype > 0))[0])
+        # cached views into MjData (the buffers never move)
+        self.q = d.qpos[7:]
+        self.qd = d.qvel[6:]
+        self.alive = np.ones(NJ)
+        self._push_body = -1
+        self._push_force = np.zeros(3)
+        self._push_end = -1.0
+        self._push_at_head = False
+        self.stand_height = self._stand_height()
+
+    # ------------------------------------------------------------------ set-up
+    def body_id(self, name: str) -> int:
+        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    def _stand_height(self) -> float:
+        """Pelvis height at which the default pose's lowest foot sphere just touches the floor."""
+        m, d = self.model, self.data
+        d.qpos[:] = 0
+        d.qpos[3] = 1.0
+        d.qpos[2] = 1.0
+        d.qpos[7:] = DEFAULT_POSE
+        mujoco.mj_kinematics(m, d)
+        foot = m.geom_bodyid == self.body_id("left_ankle_roll_link")
+        foot |= m.geom_bodyid == self.body_id("right_ankle_roll_link")
+        foot &= m.geom_type == mujoco.mjtGeom.mjGEOM_SPHERE
+        lowest = np.min(d.geom_xpos[foot, 2] - m.geom_size[foot, 0])
+        return 1.0 - float(lowest)
+
+    def reset(
+        self,
+        joint_pos: np.ndarray | None = None,
+        joint_vel: np.ndarray | None = None,
+        base_lin_vel: np.ndarray | None = None,
+        yaw: float = 0.0,
+    ) -> None:
+        """Stand the robot on the floor at ``joint_pos`` (default pose) with the pelvis level."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[2] = self.stand_height
+        d.qpos[3:7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        self.q[:] = DEFAULT_POSE if joint_pos is None else joint_pos
+        if joint_vel is not None:
+            self.qd[:] = joint_vel
+        if base_lin_vel is not None:
+            d.qvel[0:3] = base_lin_vel
+        self.alive[:] = 1.0
+        self.clear_push()
+        mujoco.mj_forward(m, d)
+
+    # ------------------------------------------------------------------ events
+    def push(self, body: str, force: float, direction: float, duration: float) -> None:
+        """Start a horizontal push of ``force`` N at world heading ``direction`` (rad) for ``duration`` s.
+
+        ``torso``/``pelvis`` are pushed at their centre of mass; ``head`` at the head geom's position on
+        torso_link (force plus the moment about torso_link's centre of mass, updated every step).
+        """
+        if body not in PUSH_BODIES:
+            raise ValueError(f"unknown push body '{body}'; accepted: {', '.join(PUSH_BODIES)}")
+        self._push_body = self.pelvis_id if body == "pelvis" else self.torso_id
+        self._push_at_head = body == "head"
+        self._push_force[:] = (force * np.cos(direction), force * np.sin(direction), 0.0)
+        self._push_end = self.data.time + duration - 1e-9
+        self._apply_push()
+
+    def clear_push(self) -> None:
+        self.data.xfrc_applied[:] = 0.0
+        self._push_body = -1
+        self._push_end = -1.0
+
+    @property
+    def pushing(self) -> bool:
+        return self._push_body >= 0
+
+    def break_actuator(self, joint: str) -> None:
+        """From now on ``joint`` (e.g. ``left_knee``) outputs zero torque."""
+        if joint not in JOINT_NAMES:
+            raise ValueError(f"unknown actuator '{joint}'; accepted: {', '.join(JOINT_NAMES)}")
+        self.alive[JOINT_NAMES.index(joint)] = 0.0
+
+    def _apply_push(self) -> None:
+        d, b, f = self.data, self._push_body, self._push_force
+        d.xfrc_applied[b, :3] = f
+        if self._push_at_head:
+            r = d.geom_xpos[self.head_geom] - d.xipos[b]
+            d.xfrc_applied[b, 3:] = (r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0])
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, target: np.ndarray, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
+        """One physics step under the PD law (torque clipped at the effort limit)."""
+        d = self.data
+        tau = kp * (target - self.q) - kd * self.qd
+        np.clip(tau, -self.effort_limit, self.effort_limit, out=tau)
+        tau *= self.alive
+        d.ctrl[:] = tau
+        if self._push_body >= 0:
+            if d.time >= self._push_end:
+                self.clear_push()
+            elif self._push_at_head:
+                self._apply_push()
+        mujoco.mj_step(self.model, d)
+
+    # ------------------------------------------------------------------ read-outs
+    def projected_gravity(self) -> np.ndarray:
+        """Gravity direction in the pelvis frame, Rᵀ·[0, 0, −1]."""
+        w, x, y, z = self.data.qpos[3:7]
+        return -np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+
+    def roll_pitch(self) -> tuple[float, float]:
+        """Pelvis roll and pitch (rad) from its quaternion."""
+        w, x, y, z = self.data.qpos[3:7]
+        roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+        return float(roll), float(pitch)
+
+    def unstable(self) -> bool:
+        """True when the state is no longer finite or MuJoCo flagged a divergence."""
+        d = self.data
+        return bool(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) or not np.isfinite(d.qpos).all()
+
+    def get_state(self) -> np.ndarray:
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)

@@ -1,0 +1,149 @@
+"""The paper's three benchmark scenarios as plain dataclasses, with user overrides.
+
+- ``stance-push``: 350/550/750 N × 8 directions × {head, torso, pelvis} = 72 configs;
+- ``walk-push``: 750 N × 8 directions × 3 bodies × {0.15, 0.4, 0.75} m/s = 72 configs;
+- ``walk-break``: left {ankle roll, ankle pitch, knee, hip roll, hip pitch, hip yaw} × 3 speeds = 18.
+
+Timing of one rollout (README, "Scenarios"): the walker holds (stance, zero command) or walks (walk
+scenarios, calibrated command) until the event, which comes at a random 50 Hz tick in
+``[pre_event, pre_event + event_jitter]``; from the event the algorithm under test is in control and
+``window`` seconds are recorded at 200 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from g1fall.robot import BREAKABLE, PUSH_BODIES
+
+SCENARIOS = ("stance-push", "walk-push", "walk-break")
+
+PAPER_FORCES = (350.0, 550.0, 750.0)
+PAPER_DIRECTIONS = tuple(float(d) for d in range(0, 360, 45))  # degrees: 0, π/4, …, 7π/4
+PAPER_SPEEDS = (0.15, 0.4, 0.75)
+PAPER_BROKEN = tuple(f"left_{j}" for j in ("ankle_roll", "ankle_pitch", "knee", "hip_roll", "hip_pitch", "hip_yaw"))
+PAPER_ROLLOUTS = {"stance-push": 98, "walk-push": 98, "walk-break": 112}
+
+# Not given by the paper: 0.2 s makes most pushes topple a DPC-held robot (README, "Push duration").
+DEFAULT_PUSH_DURATION = 0.2
+WINDOW = 3.0  # s recorded from the event
+PRE_EVENT = {"stance-push": 1.0, "walk-push": 2.5, "walk-break": 2.5}  # s before the earliest event
+EVENT_JITTER = 0.5  # s: the event tick is uniform in [pre, pre + jitter]
+JOINT_NOISE = 0.05  # rad: initial joint positions default ± U(−0.05, 0.05)
+
+# FastSAC walker: forward command -> achieved forward speed (m/s), 8 s runs, mean over the last 6 s
+# (benchmarks/calibrate_walker.py). The command range is [-1, 1]: 0.75 m/s is out of reach (0.72).
+WALKER = "fastsac"
+SPEED_CALIBRATION = (
+    (0.0, 0.0), (0.15, 0.101), (0.2, 0.144), (0.22, 0.162), (0.25, 0.189), (0.45, 0.367),
+    (0.5, 0.411), (0.55, 0.453), (0.6, 0.491), (0.9, 0.682), (1.0, 0.723),
+)  # fmt: skip
+
+
+def command_for_speed(speed: float) -> float:
+    """Walker command that reaches ``speed`` (linear interpolation of the calibration; capped at 1)."""
+    cmds, speeds = zip(*SPEED_CALIBRATION)
+    return float(np.interp(speed, speeds, cmds, right=1.0))
+
+
+@dataclass(frozen=True)
+class Config:
+    """One benchmark configuration: a push (force, direction, body) or a broken actuator, at a speed."""
+
+    scenario: str
+    force: float = 0.0  # N
+    direction: float = 0.0  # degrees, world frame, 0 = +x (the robot's initial forward)
+    body: str = "torso"
+    speed: float = 0.0  # m/s target walking speed (0 = standing)
+    broken: str = ""  # actuator name, e.g. "left_knee"
+    push_duration: float = DEFAULT_PUSH_DURATION
+
+    @property
+    def is_push(self) -> bool:
+        return self.scenario != "walk-break"
+
+    @property
+    def id(self) -> str:
+        if self.is_push:
+            name = f"{self.force:g}N_{self.direction:g}deg_{self.body}"
+        else:
+            name = f"{self.broken}"
+        if self.scenario != "stance-push":
+            name += f"_{self.speed:g}mps"
+        return name
+
+    @property
+    def command(self) -> float:
+        return command_for_speed(self.speed) if self.speed > 0 else 0.0
+
+    def seed(self, base_seed: int, rollout: int) -> np.random.SeedSequence:
+        """Seeds depend on the config's identity, never on the order or the worker that runs it."""
+        key = zlib.crc32(f"{self.scenario}/{self.id}/{self.push_duration:g}".encode())
+        return np.random.SeedSequence([base_seed, key, rollout])
+
+    def factors(self) -> dict:
+        d = asdict(self)
+        d["config"] = self.id
+        return d
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Factor levels of one scenario; defaults are the paper's."""
+
+    forces: tuple[float, ...] | None = None
+    directions: tuple[float, ...] | None = None
+    bodies: tuple[str, ...] | None = None
+    speeds: tuple[float, ...] | None = None
+    broken: tuple[str, ...] | None = None
+    push_duration: float = DEFAULT_PUSH_DURATION
+
+
+def validate_grid(grid: Grid) -> None:
+    """Raise ValueError (one line, naming the bad value and the accepted ones) for a bad override."""
+    for b in grid.bodies or ():
+        if b not in PUSH_BODIES:
+            raise ValueError(f"unknown body '{b}'; accepted: {', '.join(PUSH_BODIES)}")
+    for j in grid.broken or ():
+        if j not in BREAKABLE:
+            raise ValueError(f"unknown actuator '{j}'; accepted: {', '.join(BREAKABLE)}")
+    for f in grid.forces or ():
+        if f < 0 or not math.isfinite(f):
+            raise ValueError(f"bad force {f:g} N; accepted: a finite value >= 0 (0 = unperturbed run)")
+    for s in grid.speeds or ():
+        if not 0 < s <= 1.0:
+            raise ValueError(f"bad speed {s:g} m/s; accepted: 0 < speed <= 1.0 (the walker reaches at most 0.72)")
+    if not 0 < grid.push_duration <= 2.0:
+        raise ValueError(f"bad push duration {grid.push_duration:g} s; accepted: 0 < duration <= 2")
+
+
+def configs(scenario: str, grid: Grid = Grid()) -> list[Config]:
+    """All configurations of ``scenario`` (the paper's grid unless ``grid`` overrides factors)."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}'; accepted: {', '.join(SCENARIOS)}, all")
+    validate_grid(grid)
+    dirs = grid.directions or PAPER_DIRECTIONS
+    bodies = grid.bodies or PUSH_BODIES
+    speeds = grid.speeds or PAPER_SPEEDS
+    base = Config(scenario, push_duration=grid.push_duration)
+    if scenario == "stance-push":
+        forces = grid.forces or PAPER_FORCES
+        return [replace(base, force=f, direction=d, body=b) for f in forces for d in dirs for b in bodies]
+    if scenario == "walk-push":
+        forces = grid.forces or (750.0,)
+        return [replace(base, force=f, direction=d, body=b, speed=s)
+                for s in speeds for f in forces for d in dirs for b in bodies]  # fmt: skip
+    broken = grid.broken or PAPER_BROKEN
+    return [replace(base, broken=j, speed=s) for s in speeds for j in broken]
+
+
+def expand(scenario: str) -> tuple[str, ...]:
+    if scenario == "all":
+        return SCENARIOS
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}'; accepted: {', '.join(SCENARIOS)}, all")
+    return (scenario,)
