@@ -64,12 +64,13 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
 
 
 # ---------------------------------------------------------------------------- one rollout
-def _pre_event(world: World, walker: Walker, cfg: Config, rng: np.random.Generator) -> float:
-    """Stand or walk with the walker until the event; returns the achieved speed over the last second."""
+def _pre_event(world: World, holder: Controller, cfg: Config, rng: np.random.Generator) -> float:
+    """Stand or walk under ``holder`` until the event; returns the achieved speed over the last second."""
     q0 = DEFAULT_POSE + rng.uniform(-JOINT_NOISE, JOINT_NOISE, NJ)
     world.reset(joint_pos=q0)
-    walker.reset(world)
-    walker.set_command(cfg.command)
+    holder.reset(world)
+    if isinstance(holder, Walker):
+        holder.set_command(cfg.command)
     ticks = int(round(PRE_EVENT[cfg.scenario] / (DECIMATION * world.dt)))
     ticks += int(rng.integers(0, int(round(EVENT_JITTER / (DECIMATION * world.dt))) + 1))
     last_second = int(round(1.0 / (DECIMATION * world.dt)))
@@ -77,7 +78,7 @@ def _pre_event(world: World, walker: Walker, cfg: Config, rng: np.random.Generat
     for k in range(ticks):
         if k == ticks - last_second:
             start_xy = world.data.qpos[:2].copy()
-        target, kp, kd = walker.act(world)
+        target, kp, kd = holder.act(world)
         for _ in range(DECIMATION):
             world.step(target, kp, kd)
     return float(np.linalg.norm(world.data.qpos[:2] - start_xy) / min(1.0, ticks * DECIMATION * world.dt))
@@ -108,30 +109,48 @@ def _window(world: World, controller: Controller) -> tuple[dict[str, np.ndarray]
 def run_config(
     cfg: Config, algorithms: Sequence[AlgorithmSpec], n_rollouts: int, seed: int, world: World | None = None,
 ) -> dict[str, dict[str, np.ndarray]]:
-    """All rollouts of one config for each algorithm: upper means, flags and per-step means."""
+    """All rollouts of one config for each algorithm: upper means, flags and per-step means.
+
+    Before the event the walker walks (walk scenarios) or, in stance scenarios, DPC holds the robot
+    for every algorithm but Baseline, which stands under the walker (the paper's stance policy): a
+    stiff PD snapping from the walker's stance to the default pose topples the robot unpushed.
+    Algorithms that share a pre-event holder start from the same snapshot.
+    """
     world = world or World()
     walker = Walker(WALKER)
-    controllers = {a.name: make_controller(a, Walker(WALKER) if a.name == "baseline" else walker) for a in algorithms}
+    controllers = {a.name: make_controller(a, walker) for a in algorithms}
+    stance = not cfg.scenario.startswith("walk")
+
+    def holder_of(name: str) -> str:
+        return "walker" if name == "baseline" or not stance else "dpc"
+
+    holders = {"walker": walker, "dpc": DPC()}
     per_alg: dict[str, dict[str, list]] = {a.name: {} for a in algorithms}
     speeds = []
     for r in range(n_rollouts):
-        rng = np.random.default_rng(cfg.seed(seed, r))
-        speeds.append(_pre_event(world, walker, cfg, rng))
-        state = world.get_state()
-        walker_state = walker.snapshot()
-        for name, ctrl in controllers.items():
-            world.set_state(state)
-            world.alive[:] = 1.0
-            world.clear_push()
-            if name == "baseline":
-                ctrl.restore(walker_state)
-            else:
-                ctrl.reset(world)
-            _event(world, cfg)
-            arrays, unstable = _window(world, ctrl)
-            arrays["unstable"] = np.array(unstable)
-            for key, value in arrays.items():
-                per_alg[name].setdefault(key, []).append(value)
+        speed = None
+        for holder in sorted({holder_of(n) for n in controllers}, reverse=True):  # walker first
+            rng = np.random.default_rng(cfg.seed(seed, r))  # same noise and event time for every holder
+            achieved = _pre_event(world, holders[holder], cfg, rng)
+            speed = achieved if speed is None else speed
+            state = world.get_state()
+            walker_state = walker.snapshot()
+            for name, ctrl in controllers.items():
+                if holder_of(name) != holder:
+                    continue
+                world.set_state(state)
+                world.repair()
+                world.clear_push()
+                if name == "baseline":
+                    walker.restore(walker_state)
+                else:
+                    ctrl.reset(world)
+                _event(world, cfg)
+                arrays, unstable = _window(world, ctrl)
+                arrays["unstable"] = np.array(unstable)
+                for key, value in arrays.items():
+                    per_alg[name].setdefault(key, []).append(value)
+        speeds.append(speed)
     results = {}
     for name, lists in per_alg.items():
         out: dict[str, np.ndarray] = {"achieved_speed": np.array(speeds)}

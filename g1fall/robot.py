@@ -3,8 +3,12 @@
 Everything that steps MuJoCo lives here, so the benchmark and the training env see the same physics.
 
 Model edits against Menagerie's ``unitree_g1/scene.xml`` (all documented in the README, "The world"):
-- position servos -> torque motors (gain 1, no bias, force range = effort limit): the PD law and
-  "broken actuator = zero torque" live in :meth:`World.step`, not in MuJoCo;
+- Menagerie's fixed-gain position servos -> our PD law τ = clip(Kp·(a − q) − Kd·q̇, ±effort) with
+  gains set at run time by whoever is in control (walker, DPC, policy) and zero gains for a broken
+  actuator. MuJoCo evaluates it as an affine actuator (gain Kp, bias −Kp·q − Kd·q̇, force range = the
+  effort limit) so that ``implicitfast`` integrates the damping implicitly: the same law computed
+  explicitly in Python at 200 Hz is unstable with the stiff fall-protection gains (DPC fell in 5 of 6
+  unpushed runs with 0.02 rad of initial joint noise; implicit: none);
 - physics at 200 Hz (dt 0.005), as the walker was trained and as the paper's PD runs;
 - a floor with an explicit friction, solref and a geom priority above the feet (otherwise the
   feet's priority-1 friction of 0.6 wins for every foot contact);
@@ -95,9 +99,9 @@ def build_model(cfg: WorldConfig = WorldConfig()) -> mujoco.MjModel:
     for act in spec.actuators:
         joint = spec.joint(act.target)
         limit = float(joint.actfrcrange[1])
-        act.set_to_motor()
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.ctrlrange = [-limit, limit]
+        act.set_to_position(kp=1.0, kv=0.0)  # affine PD; gains are overwritten by World.set_gains
+        act.inheritrange = 0.0
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE  # ctrl is the PD target (rad)
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-limit, limit]
     floor = spec.geom("floor")
@@ -122,6 +126,7 @@ class World:
 
     ``step(target, kp, kd)`` advances one physics step (dt) with
     ``τ = clip(kp·(target − q) − kd·q̇, ±effort)``; a broken joint gets τ = 0.
+    The applied torques are in ``data.actuator_force`` after the step.
     """
 
     def __init__(self, cfg: WorldConfig = WorldConfig()):
@@ -136,7 +141,7 @@ class World:
         self.body_mass = m.body_mass[1:].copy()
         self.total_mass = float(self.body_mass.sum())
         self.joint_range = m.jnt_range[1:].copy()
-        self.effort_limit = m.actuator_ctrlrange[:, 1].copy()
+        self.effort_limit = m.actuator_forcerange[:, 1].copy()
         self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.pelvis_id = self.body_id("pelvis")
         self.torso_id = self.body_id("torso_link")
@@ -146,6 +151,7 @@ class World:
         self.q = d.qpos[7:]
         self.qd = d.qvel[6:]
         self.alive = np.ones(NJ)
+        self._gains: tuple = (None, None, None)  # (kp, kd, alive) last written into the model
         self._push_body = -1
         self._push_force = np.zeros(3)
         self._push_end = -1.0
@@ -188,6 +194,7 @@ class World:
         if base_lin_vel is not None:
             d.qvel[0:3] = base_lin_vel
         self.alive[:] = 1.0
+        self._gains = (None, None, None)
         self.clear_push()
         mujoco.mj_forward(m, d)
 
@@ -220,6 +227,22 @@ class World:
         if joint not in JOINT_NAMES:
             raise ValueError(f"unknown actuator '{joint}'; accepted: {', '.join(JOINT_NAMES)}")
         self.alive[JOINT_NAMES.index(joint)] = 0.0
+        self._gains = (None, None, None)
+
+    def repair(self) -> None:
+        """Every actuator works again."""
+        self.alive[:] = 1.0
+        self._gains = (None, None, None)
+
+    def set_gains(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
+        """Write the PD gains (zero for broken joints) into the model's affine actuators."""
+        m = self.model
+        kp_eff = np.broadcast_to(kp, (NJ,)) * self.alive
+        kd_eff = np.broadcast_to(kd, (NJ,)) * self.alive
+        m.actuator_gainprm[:, 0] = kp_eff
+        m.actuator_biasprm[:, 1] = -kp_eff
+        m.actuator_biasprm[:, 2] = -kd_eff
+        self._gains = (kp, kd, self.alive)
 
     def _apply_push(self) -> None:
         d, b, f = self.data, self._push_body, self._push_force
@@ -232,10 +255,10 @@ class World:
     def step(self, target: np.ndarray, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
         """One physics step under the PD law (torque clipped at the effort limit)."""
         d = self.data
-        tau = kp * (target - self.q) - kd * self.qd
-        np.clip(tau, -self.effort_limit, self.effort_limit, out=tau)
-        tau *= self.alive
-        d.ctrl[:] = tau
+        g = self._gains
+        if kp is not g[0] or kd is not g[1]:  # controllers hand back the same arrays: cheap check
+            self.set_gains(kp, kd)
+        d.ctrl[:] = target
         if self._push_body >= 0:
             if d.time >= self._push_end:
                 self.clear_push()

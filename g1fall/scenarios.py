@@ -36,11 +36,11 @@ EVENT_JITTER = 0.5  # s: the event tick is uniform in [pre, pre + jitter]
 JOINT_NOISE = 0.05  # rad: initial joint positions default ± U(−0.05, 0.05)
 
 # FastSAC walker: forward command -> achieved forward speed (m/s), 8 s runs, mean over the last 6 s
-# (benchmarks/calibrate_walker.py). The command range is [-1, 1]: 0.75 m/s is out of reach (0.72).
+# (benchmarks/calibrate_walker.py). The command range is [-1, 1]: 0.75 m/s is out of reach (0.73).
 WALKER = "fastsac"
 SPEED_CALIBRATION = (
-    (0.0, 0.0), (0.15, 0.101), (0.2, 0.144), (0.22, 0.162), (0.25, 0.189), (0.45, 0.367),
-    (0.5, 0.411), (0.55, 0.453), (0.6, 0.491), (0.9, 0.682), (1.0, 0.723),
+    (0.0, 0.0), (0.15, 0.105), (0.2, 0.147), (0.22, 0.165), (0.25, 0.19), (0.45, 0.37),
+    (0.5, 0.415), (0.55, 0.453), (0.6, 0.491), (0.9, 0.688), (1.0, 0.731),
 )  # fmt: skip
 
 
@@ -116,7 +116,7 @@ def validate_grid(grid: Grid) -> None:
             raise ValueError(f"bad force {f:g} N; accepted: a finite value >= 0 (0 = unperturbed run)")
     for s in grid.speeds or ():
         if not 0 < s <= 1.0:
-            raise ValueError(f"bad speed {s:g} m/s; accepted: 0 < speed <= 1.0 (the walker reaches at most 0.72)")
+            raise ValueError(f"bad speed {s:g} m/s; accepted: 0 < speed <= 1.0 (the walker reaches at most 0.73)")
     if not 0 < grid.push_duration <= 2.0:
         raise ValueError(f"bad push duration {grid.push_duration:g} s; accepted: 0 < duration <= 2")
 

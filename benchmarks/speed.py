@@ -1,0 +1,112 @@
+"""Evaluation speed: raw mj_step/s of the model against evaluation physics steps/s per core.
+
+For each algorithm, one evaluation window (3 s after a 550 N, 0.2 s torso push, walker-held stance
+before it) is run with metric collection; its control inputs are recorded and then replayed from the
+same initial state with bare ``mj_step`` calls: the "raw" rate is the model's own speed on that very
+trajectory, so the ratio is the overhead of our PD law, controller and metric recording.
+Then whole configs (pre-event + window, all rollouts) are timed end to end with ``run_config``.
+
+    python benchmarks/speed.py [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+from g1fall.benchmark import AlgorithmSpec, _event, _pre_event, make_controller, run_config
+from g1fall.controllers import Walker
+from g1fall.metrics import Recorder
+from g1fall.robot import DECIMATION, World
+from g1fall.scenarios import PAPER_ROLLOUTS, WALKER, WINDOW, Config, configs
+
+
+def window_rates(world: World, name: str, repeats: int) -> tuple[float, float]:
+    """(raw mj_step/s, evaluation steps/s) of one window, best of ``repeats``."""
+    cfg = Config("stance-push", force=550.0, direction=90.0, body="torso")
+    n_ticks = int(round(WINDOW / (DECIMATION * world.dt)))
+    steps = n_ticks * DECIMATION
+    m, d = world.model, world.data
+    best_eval, best_raw = 0.0, 0.0
+    for r in range(repeats):
+        walker = Walker(WALKER)
+        _pre_event(world, walker, cfg, np.random.default_rng(r))
+        state = world.get_state()
+        ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
+        ctrl.reset(world) if name != "baseline" else None
+        _event(world, cfg)
+        rec = Recorder(world, steps)
+        ctrl_log = np.zeros((steps, m.nu))
+        push_log = np.zeros((steps,) + d.xfrc_applied.shape)
+        k = 0
+        t0 = time.perf_counter()
+        for _ in range(n_ticks):
+            target, kp, kd = ctrl.act(world)
+            for _ in range(DECIMATION):
+                push_log[k] = d.xfrc_applied  # logging makes the evaluated rate slightly conservative
+                world.step(target, kp, kd)
+                ctrl_log[k] = d.ctrl
+                rec.record()
+                k += 1
+        rec.finish()
+        best_eval = max(best_eval, steps / (time.perf_counter() - t0))
+        world.set_state(state)
+        t0 = time.perf_counter()
+        for k in range(steps):
+            d.ctrl[:] = ctrl_log[k]
+            d.xfrc_applied[:] = push_log[k]
+            mujoco.mj_step(m, d)
+        best_raw = max(best_raw, steps / (time.perf_counter() - t0))
+    return best_raw, best_eval
+
+
+def config_rate(world: World, scenario: str, name: str, n_rollouts: int) -> tuple[float, float]:
+    """Physics steps/s and seconds per rollout of whole configs (pre-event included), one algorithm."""
+    cfgs = configs(scenario)[:: max(1, len(configs(scenario)) // 4)][:4]
+    t0 = time.perf_counter()
+    steps = 0
+    for cfg in cfgs:
+        run_config(cfg, [AlgorithmSpec(name)], n_rollouts, seed=0, world=world)
+        pre = 0.5 * (2 * {"stance-push": 1.0}.get(scenario, 2.5) + 0.5)  # mean pre-event time
+        steps += n_rollouts * int((pre + WINDOW) / world.dt)
+    wall = time.perf_counter() - t0
+    return steps / wall, wall / (len(cfgs) * n_rollouts)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    world = World()
+    print("== one evaluation window (3 s, 600 physics steps), best of", args.repeats)
+    print(f"{'algorithm':10s} {'raw mj_step/s':>14s} {'eval steps/s':>13s} {'ratio':>6s}")
+    for name in ("ztc", "dpc", "baseline"):
+        raw, ev = window_rates(world, name, args.repeats)
+        print(f"{name:10s} {raw:14.0f} {ev:13.0f} {ev / raw:6.0%}")
+    print("\n== whole configs with run_config (pre-event walker + window), 4 configs × 2 rollouts, one core")
+    print(f"{'scenario':12s} {'algorithm':10s} {'steps/s':>9s} {'s/rollout':>10s}")
+    per_rollout = {}
+    for scenario in ("stance-push", "walk-push", "walk-break"):
+        algs = [AlgorithmSpec(a) for a in ("baseline", "ztc", "dpc")]
+        cfgs = configs(scenario)[:: max(1, len(configs(scenario)) // 4)][:4]
+        t0 = time.perf_counter()
+        for cfg in cfgs:
+            run_config(cfg, algs, 2, seed=0, world=world)
+        per_rollout[scenario] = (time.perf_counter() - t0) / (len(cfgs) * 2)
+        for name in ("ztc", "dpc", "baseline"):
+            rate, spr = config_rate(world, scenario, name, 2)
+            print(f"{scenario:12s} {name:10s} {rate:9.0f} {spr:10.3f}")
+    print("\n== paper-size estimate (98 / 98 / 112 rollouts per config; baseline+ztc+dpc sharing the pre-event)")
+    total = 0.0
+    for scenario, spr in per_rollout.items():
+        n = len(configs(scenario)) * PAPER_ROLLOUTS[scenario]
+        total += n * spr
+        print(f"{scenario:12s} {n:6d} rollouts × {spr:.3f} s (3 algorithms) = {n * spr / 60:6.1f} min on one core")
+    print(f"total: {total / 3600:.2f} h on one core, {total / 7200:.2f} h on 2 workers")
+
+
+if __name__ == "__main__":
+    main()

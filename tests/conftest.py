@@ -1,0 +1,8 @@
+import pytest
+
+from g1fall.robot import World
+
+
+@pytest.fixture(scope="session")
+def world() -> World:
+    return World()

@@ -1,0 +1,90 @@
+"""Scenario grids, seeding, determinism across worker counts, resume."""
+
+import json
+
+import numpy as np
+import pytest
+
+from g1fall import benchmark
+from g1fall.benchmark import AlgorithmSpec, evaluate, load_result
+from g1fall.scenarios import Grid, command_for_speed, configs
+
+ALGS = [AlgorithmSpec(a) for a in ("baseline", "ztc", "dpc")]
+
+
+def test_paper_grids():
+    assert len(configs("stance-push")) == 72
+    assert len(configs("walk-push")) == 72
+    assert len(configs("walk-break")) == 18
+    assert {c.force for c in configs("stance-push")} == {350.0, 550.0, 750.0}
+    assert {c.direction for c in configs("walk-push")} == {0, 45, 90, 135, 180, 225, 270, 315}
+    assert {c.broken for c in configs("walk-break")} == {
+        "left_ankle_roll", "left_ankle_pitch", "left_knee", "left_hip_roll", "left_hip_pitch", "left_hip_yaw"}
+    assert len({c.id for s in ("stance-push", "walk-push", "walk-break") for c in configs(s)}) == 162
+
+
+def test_grid_overrides_and_errors():
+    g = Grid(forces=(0.0,), directions=(30.0,), bodies=("pelvis",))
+    assert [c.id for c in configs("stance-push", g)] == ["0N_30deg_pelvis"]
+    assert len(configs("walk-break", Grid(broken=("right_knee",), speeds=(0.4,)))) == 1
+    with pytest.raises(ValueError, match="unknown body 'arm'; accepted: head, torso, pelvis"):
+        configs("stance-push", Grid(bodies=("arm",)))
+    with pytest.raises(ValueError, match="unknown actuator 'left_elbow'"):
+        configs("walk-break", Grid(broken=("left_elbow",)))
+    with pytest.raises(ValueError, match="unknown scenario 'fly'"):
+        configs("fly")
+
+
+def test_speed_calibration_is_monotone_and_capped():
+    assert 0.15 < command_for_speed(0.15) < command_for_speed(0.4) < command_for_speed(0.75) == 1.0
+
+
+def test_seed_depends_on_config_not_order():
+    a, b = configs("stance-push")[:2]
+    assert a.seed(0, 0).generate_state(2).tolist() != b.seed(0, 0).generate_state(2).tolist()
+    assert a.seed(0, 1).generate_state(2).tolist() == a.seed(0, 1).generate_state(2).tolist()
+
+
+def _small():
+    return configs("stance-push", Grid(forces=(750.0,), directions=(0.0, 180.0), bodies=("torso",))) + configs(
+        "walk-break", Grid(broken=("left_knee",), speeds=(0.4,)))
+
+
+def test_same_seed_same_summary_whatever_the_workers(tmp_path):
+    s1 = evaluate(_small(), ALGS, 1, seed=3, out=tmp_path / "w1", workers=1)
+    s2 = evaluate(_small(), ALGS, 1, seed=3, out=tmp_path / "w2", workers=2)
+    assert json.loads((tmp_path / "w1" / "summary.json").read_text()) == json.loads(
+        (tmp_path / "w2" / "summary.json").read_text())
+    assert s1 == s2
+    s3 = evaluate(_small(), ALGS, 1, seed=4, out=tmp_path / "w3", workers=1)
+    assert s3 != s1
+    # the paper's ranking claim that holds everywhere here: DPC has the lowest actuation impulse
+    for scenario in s1.values():
+        assert scenario["dpc"]["actuation_impulse"] < scenario["ztc"]["actuation_impulse"]
+    assert set(s1) == {"stance-push", "walk-break"}
+    assert s1["walk-break"]["ztc"]["fall_rate"] == 1.0
+    rows = (tmp_path / "w1" / "metrics.csv").read_text().splitlines()
+    assert rows[0].startswith("scenario,config,algorithm,object,metric,upper_mean")
+    assert len(rows) == 1 + 3 * 3 * (30 * 4 + 29)  # configs × algorithms × (4 body metrics + joints)
+
+
+def test_resume_keeps_finished_configs(tmp_path, monkeypatch):
+    cfgs = _small()
+    evaluate(cfgs[:1], ALGS, 1, seed=0, out=tmp_path, workers=1)
+    first = load_result(tmp_path, cfgs[0], "dpc")
+    ran = []
+    real = benchmark.run_config
+    monkeypatch.setattr(benchmark, "run_config", lambda cfg, *a, **k: ran.append(cfg.id) or real(cfg, *a, **k))
+    summary = evaluate(cfgs, ALGS, 1, seed=0, out=tmp_path, workers=1, resume=True)
+    assert ran == [c.id for c in cfgs[1:]]  # the finished config was not run again
+    np.testing.assert_array_equal(load_result(tmp_path, cfgs[0], "dpc")["contact_force"], first["contact_force"])
+    assert summary["stance-push"]["dpc"]["n_configs"] == 2
+    with pytest.raises(benchmark.BenchmarkError, match="different settings"):
+        evaluate(cfgs, ALGS, 2, seed=0, out=tmp_path, workers=1, resume=True)
+
+
+def test_unperturbed_control_run_does_not_fall(tmp_path):
+    cfgs = configs("stance-push", Grid(forces=(0.0,), directions=(0.0,), bodies=("torso",)))
+    s = evaluate(cfgs, [AlgorithmSpec("dpc"), AlgorithmSpec("baseline")], 2, seed=0, out=tmp_path, workers=1)
+    assert s["stance-push"]["dpc"]["fall_rate"] == 0.0
+    assert s["stance-push"]["baseline"]["fall_rate"] == 0.0

@@ -1,0 +1,57 @@
+"""The command line: bad input is one line on stderr with exit code 2; a small run prints the table."""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from g1fall import assets
+from g1fall_cli.main import app
+
+runner = CliRunner()
+
+
+def call(*args):
+    return runner.invoke(app, ["evaluate", *args])
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--scenario", "fly"], "unknown scenario 'fly'; accepted: stance-push, walk-push, walk-break, all"),
+        (["-a", "pid"], "unknown algorithm 'pid'; accepted: baseline, ztc, dpc, ours"),
+        (["--bodies", "knee"], "unknown body 'knee'; accepted: head, torso, pelvis"),
+        (["--scenario", "walk-break", "--broken", "left_wrist"], "unknown actuator 'left_wrist'; accepted: left_hip_pitch"),
+        (["--rollouts", "0"], "bad --rollouts 0; accepted: an integer >= 1"),
+        (["--forces", "lots"], "bad forces 'lots'"),
+        (["--out", "/proc/g1fall-cannot-write"], "cannot write to output folder '/proc/g1fall-cannot-write'"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(args, expected):
+    result = call(*args)
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert expected in text
+    assert "Traceback" not in result.output
+
+
+def test_missing_walker_package_says_how_to_install(monkeypatch):
+    monkeypatch.setattr(assets, "WALKER_PACKAGE", "holosoma_inference_not_installed")
+    result = call("--rollouts", "1")
+    assert result.exit_code == 2
+    assert "pip install --no-deps holosoma-inference==0.1.3" in " ".join(result.output.split())
+
+
+def test_small_evaluation_prints_table_and_writes_files(tmp_path):
+    out = tmp_path / "ev"
+    result = call("--rollouts", "1", "--directions", "90", "--bodies", "head", "--forces", "550",
+                  "--workers", "1", "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert "dpc" in result.output and "ztc" in result.output and "baseline" in result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc"}
+    for entry in summary["stance-push"].values():
+        assert set(entry) >= {"contact_force", "motion_energy", "actuation_impulse", "fall_rate", "n_rollouts"}
+        assert entry["n_rollouts"] == 1
+    assert (out / "metrics.csv").is_file()
+    assert (out / "raw" / "stance-push" / "550N_90deg_head" / "dpc.npz").is_file()

@@ -1,0 +1,49 @@
+"""Each metric against a hand computation on small synthetic arrays."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from g1fall.metrics import actuation_impulse, motion_energy, upper_mean
+
+
+def test_upper_mean_is_mean_of_top_five_percent():
+    values = np.arange(1, 101, dtype=float).reshape(2, 50, 1)  # 100 samples: top 5 are 96..100
+    assert upper_mean(values)[0] == pytest.approx(98.0)
+    two = np.stack([np.arange(40.0), np.zeros(40)], axis=-1)  # (S=40, O=2): top ceil(2) = 39, 38
+    np.testing.assert_allclose(upper_mean(two), [38.5, 0.0])
+
+
+def test_upper_mean_of_few_samples_takes_the_max():
+    assert upper_mean(np.array([[3.0], [7.0], [5.0]]))[0] == 7.0
+
+
+def test_actuation_impulse_hand_computed():
+    joint_range = np.array([[-1.0, 1.0]] * 5)  # range 2: upper zone q >= 0.9, lower zone q <= -0.9
+    q = np.array([0.95, 0.95, -0.95, -0.95, 0.0])
+    qd = np.array([2.0, -2.0, -3.0, 3.0, 5.0])
+    # into the upper stop: +2 counts; leaving it: 0; into the lower stop: |−3|; leaving: 0; mid-range: 0
+    np.testing.assert_allclose(actuation_impulse(q, qd, joint_range), [2.0, 0.0, 3.0, 0.0, 0.0])
+
+
+def test_motion_energy_translation_and_rotation():
+    mass = np.array([2.0, 3.0])
+    # body 0: pure translation 1 m/s at the subtree COM; body 1: ω = 2 rad/s about z, 0.5 m from the COM
+    cvel = np.array([[0, 0, 0, 1.0, 0, 0], [0, 0, 2.0, 0, 0, 0]])
+    xipos = np.array([[0.0, 0, 0], [0.5, 0, 0]])
+    com = np.zeros(3)
+    np.testing.assert_allclose(motion_energy(mass, cvel, xipos, com), [0.5 * 2 * 1.0, 0.5 * 3 * 1.0**2])
+
+
+def test_motion_energy_matches_mj_objectvelocity(world):
+    world.reset()
+    d, m = world.data, world.model
+    d.qvel[:] = np.random.default_rng(0).normal(0, 0.5, m.nv)
+    mujoco.mj_forward(m, d)
+    v6 = np.zeros(6)
+    expected = []
+    for b in range(1, m.nbody):
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, v6, 0)  # world frame, at xipos
+        expected.append(0.5 * m.body_mass[b] * v6[3:] @ v6[3:])
+    got = motion_energy(world.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1])
+    np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)

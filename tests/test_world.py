@@ -1,0 +1,150 @@
+"""The world with real physics: standing, falling, walking, pushes, broken actuators, contact forces."""
+
+import mujoco
+import numpy as np
+
+from g1fall.benchmark import _window
+from g1fall.controllers import DPC, ZTC, Walker
+from g1fall.metrics import Recorder
+from g1fall.robot import DECIMATION, DEFAULT_POSE, World
+from g1fall.scenarios import command_for_speed
+
+
+def run(world, ctrl, seconds, on_tick=None):
+    for k in range(int(round(seconds / (DECIMATION * world.dt)))):
+        if on_tick:
+            on_tick(k)
+        target, kp, kd = ctrl.act(world)
+        for _ in range(DECIMATION):
+            world.step(target, kp, kd)
+
+
+def pelvis_z(world):
+    return world.data.xipos[world.pelvis_id, 2]
+
+
+def test_unpushed_dpc_stands_three_seconds(world):
+    world.reset()
+    lowest = []
+    run(world, DPC(), 3.0, on_tick=lambda k: lowest.append(pelvis_z(world)))
+    assert min(lowest) > 0.65
+    roll, pitch = world.roll_pitch()
+    assert abs(roll) < 0.1 and abs(pitch) < 0.1
+
+
+def test_ztc_falls_within_two_seconds(world):
+    world.reset()
+    run(world, ZTC(), 2.0)
+    assert pelvis_z(world) < 0.4
+
+
+def test_750n_torso_push_topples_dpc(world):
+    world.reset()
+    dpc = DPC()
+    run(world, dpc, 0.5)
+    world.push("torso", 750.0, 0.0, 0.2)
+    arrays, unstable = _window(world, dpc)
+    assert not unstable
+    assert bool(arrays["fell"])
+    assert pelvis_z(world) < 0.4
+
+
+def test_push_is_excluded_from_contact_force(world):
+    world.reset()
+    run(world, DPC(), 0.5)
+    world.push("pelvis", 300.0, np.pi / 2, 0.2)
+    world.step(DEFAULT_POSE, *DPC().act(world)[1:])
+    mujoco.mj_rnePostConstraint(world.model, world.data)
+    rec = Recorder(world, 1)
+    rec.record()
+    total = np.linalg.norm(rec.cf[0].sum(axis=0))
+    # during a 300 N push the floor still carries about m·g: the push itself is not a contact force
+    assert abs(total - world.total_mass * 9.81) < 0.2 * world.total_mass * 9.81
+
+
+def test_standing_contact_forces_sum_to_weight(world):
+    world.reset()
+    run(world, DPC(), 1.0)
+    rec = Recorder(world, 1)
+    world.step(*DPC().act(world))
+    rec.record()
+    weight = world.total_mass * -world.model.opt.gravity[2]
+    assert abs(rec.cf[0][:, 2].sum() - weight) < 0.02 * weight
+    # the same force decoded contact by contact from efc_force (the floor/self split) agrees
+    np.testing.assert_allclose(rec.floor_forces()[0], rec.cf[0], atol=1e-6)
+
+
+def test_floor_decode_matches_mj_contactforce_during_a_fall(world):
+    world.reset()
+    rec = Recorder(world, 400)
+    ref = np.zeros((400, world.model.nbody - 1, 3))
+    m, d, f6 = world.model, world.data, np.zeros(6)
+    ztc = ZTC()
+    for t in range(400):
+        world.step(*ztc.act(world))
+        rec.record()
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.efc_address < 0 or world.floor_geom not in c.geom:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            fw = c.frame.reshape(3, 3).T @ f6[:3]
+            robot = c.geom[1] if c.geom[0] == world.floor_geom else c.geom[0]
+            ref[t, m.geom_bodyid[robot] - 1] += fw if c.geom[0] == world.floor_geom else -fw
+    np.testing.assert_allclose(rec.floor_forces(), ref, atol=1e-6)
+    assert np.abs(ref).max() > 100  # the fall did produce impacts
+
+
+def test_walker_walks_at_0_4_mps_for_5_s(world):
+    world.reset()
+    walker = Walker("fastsac", vx=command_for_speed(0.4))
+    walker.reset(world)
+    xy = []
+    run(world, walker, 7.0, on_tick=lambda k: xy.append(world.data.qpos[:2].copy()))
+    speed = np.linalg.norm(xy[-1] - xy[100]) / (len(xy) - 101) / (DECIMATION * world.dt)
+    assert pelvis_z(world) > 0.65  # still up after 7 s
+    assert abs(speed - 0.4) < 0.06
+
+
+def test_broken_left_knee_while_walking_falls(world):
+    world.reset()
+    walker = Walker("fastsac", vx=command_for_speed(0.4))
+    walker.reset(world)
+    run(world, walker, 2.0)
+    assert pelvis_z(world) > 0.65
+    world.break_actuator("left_knee")
+    run(world, walker, 2.0)
+    assert pelvis_z(world) < 0.45
+
+
+def test_broken_actuator_outputs_zero_torque(world):
+    world.reset()
+    world.break_actuator("right_ankle_pitch")
+    world.step(DEFAULT_POSE + 0.3, *DPC().act(world)[1:])
+    assert world.data.actuator_force[10] == 0.0
+    assert np.count_nonzero(world.data.actuator_force) == 28
+    world.repair()
+    world.step(DEFAULT_POSE + 0.3, *DPC().act(world)[1:])
+    assert world.data.actuator_force[10] != 0.0
+
+
+def test_torque_is_clipped_at_effort_limit(world):
+    world.reset()
+    world.step(DEFAULT_POSE + 2.0, 1e4, 0.0)
+    np.testing.assert_allclose(world.data.actuator_force, world.effort_limit)
+
+
+def test_pd_law_torque_below_the_limit(world):
+    world.reset()
+    world.data.qvel[6:] = 0.1
+    q, qd = world.q.copy(), world.qd.copy()
+    kp, kd = np.full(29, 20.0), np.full(29, 2.0)
+    target = DEFAULT_POSE + 0.05
+    world.step(target, kp, kd)
+    np.testing.assert_allclose(world.data.actuator_force, kp * (target - q) - kd * qd, rtol=1e-9)
+
+
+def test_floor_priority_gives_floor_friction():
+    w = World()
+    feet = w.model.geom_priority[w.model.geom_type == mujoco.mjtGeom.mjGEOM_SPHERE]
+    assert w.model.geom_priority[w.floor_geom] > feet.max()
