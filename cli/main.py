@@ -19,7 +19,7 @@ err = Console(stderr=True)
 
 @app.callback()
 def _root() -> None:
-    """g1fall: benchmark (evaluate), and later train and tune, fall-protection policies for the G1."""
+    """g1fall: benchmark (evaluate), train and export fall-protection policies for the G1."""
 
 
 def fail(message: str) -> None:
@@ -86,9 +86,10 @@ def evaluate(
     for a in algs:
         if a not in benchmark.ALGORITHMS:
             fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
-    if "ours" in algs:
-        fail("algorithm 'ours' needs a trained policy and `g1fall train` is not available yet; "
-             f"accepted now: {', '.join(benchmark.DEFAULT_ALGORITHMS)}")  # fmt: skip
+    if "ours" in algs and not policy:
+        fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
+    if policy and not Path(policy).exists():
+        fail(f"policy '{policy}' not found; accepted: an exported .onnx file or a g1fall train run folder")
     try:
         names = scenarios.expand(scenario)
         grid = scenarios.Grid(
@@ -121,6 +122,64 @@ def evaluate(
         raise typer.Exit(130)
     console.print(summary_table(summary))
     console.print(f"results: {out}/summary.json, metrics.csv, raw/")
+
+
+@app.command()
+def train(
+    hyperparams: Annotated[Optional[Path], typer.Option(help="YAML file (default: hyperparams/ppo.yml)")] = None,
+    timesteps: Annotated[Optional[int], typer.Option(help="env steps (default: n_timesteps of the YAML)")] = None,
+    n_envs: Annotated[Optional[int], typer.Option(help="parallel envs (default: n_envs of the YAML)")] = None,
+    seed: Annotated[int, typer.Option(help="seed of envs, networks and sampling")] = 0,
+    log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/")] = Path("logs"),
+    resume: Annotated[Optional[Path], typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
+) -> None:
+    """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p."""
+    from g1fall import config as config_mod
+    from g1fall import train as train_mod
+
+    try:
+        if resume:
+            if not (resume / "config.yml").is_file():
+                fail(f"cannot resume '{resume}': no config.yml there (expected a g1fall train run folder)")
+            cfg = config_mod.load(hyperparams or resume / "config.yml")
+        else:
+            cfg = config_mod.load(hyperparams)
+    except config_mod.ConfigError as exc:
+        fail(str(exc))
+    if timesteps is not None and timesteps <= 0:
+        fail(f"bad --timesteps {timesteps}; accepted: an integer >= 1")
+    if n_envs is not None and n_envs <= 0:
+        fail(f"bad --n-envs {n_envs}; accepted: an integer >= 1")
+    if resume is None:
+        _check_out_dir(log_dir)
+    console.print(f"[bold]g1fall train[/] {cfg.get('n_timesteps') if timesteps is None else timesteps} steps, "
+                  f"{n_envs or cfg.get('n_envs')} envs, seed {seed}")  # fmt: skip
+    try:
+        run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume)
+    except FileNotFoundError as exc:
+        fail(str(exc))
+    except KeyboardInterrupt:
+        err.print("interrupted: a checkpoint was saved; continue with --resume RUN_DIR")
+        raise typer.Exit(130)
+    console.print(f"run folder: {run}")
+
+
+@app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="a g1fall train run folder")],
+    onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
+) -> None:
+    """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
+    from g1fall.controllers import PolicyError
+    from g1fall.export import export as export_run
+
+    if not run_dir.is_dir():
+        fail(f"run folder '{run_dir}' not found")
+    try:
+        path = export_run(run_dir, onnx)
+    except PolicyError as exc:
+        fail(str(exc))
+    console.print(f"wrote {path}")
 
 
 def summary_table(summary: dict):

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from g1fall.controllers import DPC, ZTC, Controller, Walker
+from g1fall.controllers import DPC, ZTC, Controller, LearnedPolicy, PolicyError, Walker
 from g1fall.metrics import METRICS, Recorder, upper_mean
 from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World
 from g1fall.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WALKER, WINDOW, Config
@@ -45,7 +45,7 @@ class AlgorithmSpec:
     """What a worker needs to build an algorithm's controller (picklable)."""
 
     name: str
-    policy: str = ""  # path of the learned policy, for "ours"
+    policy: str | LearnedPolicy = ""  # for "ours": a path (.onnx or run folder) or a loaded policy
 
 
 def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
@@ -56,16 +56,26 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     if spec.name == "dpc":
         return DPC()
     if spec.name == "ours":
-        raise BenchmarkError(
-            "algorithm 'ours' needs a trained policy, and `g1fall train` is not implemented yet; "
-            f"accepted now: {', '.join(DEFAULT_ALGORITHMS)}"
-        )
+        if isinstance(spec.policy, LearnedPolicy):
+            return spec.policy
+        if not spec.policy:
+            raise BenchmarkError("algorithm 'ours' needs --policy (an exported .onnx file or a g1fall train run folder)")
+        try:
+            return LearnedPolicy.load(spec.policy)
+        except PolicyError as exc:
+            raise BenchmarkError(str(exc)) from None
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
 
 # ---------------------------------------------------------------------------- one rollout
-def _pre_event(world: World, holder: Controller, cfg: Config, rng: np.random.Generator) -> float:
-    """Stand or walk under ``holder`` until the event; returns the achieved speed over the last second."""
+def _pre_event(world: World, holder: Controller, cfg: Config, rng: np.random.Generator) -> tuple[float, np.ndarray]:
+    """Stand or walk under ``holder`` until the event.
+
+    Returns the achieved speed over the last second and the last 10 actor observations (with
+    a_{t−1} = 0), which a learned policy taking over at the event starts from.
+    """
+    from g1fall.env import HISTORY, actor_obs
+
     q0 = DEFAULT_POSE + rng.uniform(-JOINT_NOISE, JOINT_NOISE, NJ)
     world.reset(joint_pos=q0)
     holder.reset(world)
@@ -75,13 +85,19 @@ def _pre_event(world: World, holder: Controller, cfg: Config, rng: np.random.Gen
     ticks += int(rng.integers(0, int(round(EVENT_JITTER / (DECIMATION * world.dt))) + 1))
     last_second = int(round(1.0 / (DECIMATION * world.dt)))
     start_xy = world.data.qpos[:2].copy()
+    no_action = np.zeros(NJ)
+    history = np.repeat(actor_obs(world, no_action)[None], HISTORY, axis=0)
     for k in range(ticks):
         if k == ticks - last_second:
             start_xy = world.data.qpos[:2].copy()
         target, kp, kd = holder.act(world)
         for _ in range(DECIMATION):
             world.step(target, kp, kd)
-    return float(np.linalg.norm(world.data.qpos[:2] - start_xy) / min(1.0, ticks * DECIMATION * world.dt))
+        if k >= ticks - HISTORY:
+            history[:-1] = history[1:]
+            actor_obs(world, no_action, history[-1])
+    speed = float(np.linalg.norm(world.data.qpos[:2] - start_xy) / min(1.0, ticks * DECIMATION * world.dt))
+    return speed, history
 
 
 def _event(world: World, cfg: Config) -> None:
@@ -131,7 +147,7 @@ def run_config(
         speed = None
         for holder in sorted({holder_of(n) for n in controllers}, reverse=True):  # walker first
             rng = np.random.default_rng(cfg.seed(seed, r))  # same noise and event time for every holder
-            achieved = _pre_event(world, holders[holder], cfg, rng)
+            achieved, history = _pre_event(world, holders[holder], cfg, rng)
             speed = achieved if speed is None else speed
             state = world.get_state()
             walker_state = walker.snapshot()
@@ -145,6 +161,8 @@ def run_config(
                     walker.restore(walker_state)
                 else:
                     ctrl.reset(world)
+                    if hasattr(ctrl, "takeover"):
+                        ctrl.takeover(history)
                 _event(world, cfg)
                 arrays, unstable = _window(world, ctrl)
                 arrays["unstable"] = np.array(unstable)
@@ -263,6 +281,29 @@ def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]
         except BaseException:
             pool.terminate()
             raise
+
+
+# ---------------------------------------------------------------------------- evaluation subset
+def eval_subset() -> list[Config]:
+    """A small fixed subset of all three scenarios for evaluations during training (and tuning)."""
+    from g1fall.scenarios import Grid, configs
+
+    return (
+        configs("stance-push", Grid(forces=(550.0,), directions=(0.0, 90.0, 180.0, 270.0), bodies=("torso",)))
+        + configs("stance-push", Grid(forces=(750.0,), directions=(45.0, 225.0), bodies=("head", "pelvis")))
+        + configs("walk-push", Grid(directions=(0.0, 180.0), bodies=("torso",), speeds=(0.4,)))
+        + configs("walk-break", Grid(broken=("left_knee", "left_hip_pitch"), speeds=(0.4,)))
+    )
+
+
+def eval_subset_metrics(algorithm: str, policy: LearnedPolicy | None, n_rollouts: int, seed: int) -> dict[str, float]:
+    """Mean over the subset's configs of the object-averaged upper means, in this process."""
+    world = World()
+    spec = AlgorithmSpec(algorithm, policy or "")
+    results = [run_config(cfg, [spec], n_rollouts, seed, world=world)[algorithm] for cfg in eval_subset()]
+    out = {m: float(np.mean([r[m].mean() for r in results])) for m in METRICS}
+    out["fall_rate"] = float(np.mean(np.concatenate([r["fell"] for r in results])))
+    return out
 
 
 # ---------------------------------------------------------------------------- summaries

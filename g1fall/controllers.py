@@ -8,6 +8,8 @@ torque, so ZTC is a PD with kp = kd = 0.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -148,3 +150,90 @@ class Walker:
         self.command[:], self.last_action[:], self.phase[:], self._was_standing = (
             snap[0], snap[1], snap[2], snap[3],
         )  # fmt: skip
+
+
+class LearnedPolicy:
+    """Our fall policy as deployed: last 10 actor observations → action → PD target, fall-protection gains.
+
+    Sees proprioception only (the adaptation module, never privileged input). Built from an exported
+    ONNX file, a run folder (best model if present, else final) or an in-memory deployment module.
+    """
+
+    name = "ours"
+
+    def __init__(self, run: Callable[[np.ndarray], np.ndarray], action_scale: float):
+        from g1fall.env import HISTORY, N_OBS
+
+        self._run = run
+        self.action_scale = action_scale
+        self.kp, self.kd = fall_pd_gains()
+        self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32)
+        self.last_action = np.zeros(NJ)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_module(cls, module, action_scale: float) -> LearnedPolicy:
+        import torch
+
+        module.eval()
+
+        def run(history: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return module(torch.as_tensor(history)).numpy()[0].astype(np.float64)
+
+        return cls(run, action_scale)
+
+    @classmethod
+    def from_onnx(cls, path: str | Path) -> LearnedPolicy:
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        opts.inter_op_num_threads = 1
+        sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        meta = sess.get_modelmeta().custom_metadata_map
+        if "action_scale" not in meta:
+            raise PolicyError(f"'{path}' is not a g1fall policy export (no action_scale metadata)")
+        from g1fall.env import HISTORY, N_OBS
+
+        shape = sess.get_inputs()[0].shape
+        if list(shape[1:]) != [HISTORY, N_OBS]:
+            raise PolicyError(f"'{path}' expects input {shape}, the G1 observation history is [1, {HISTORY}, {N_OBS}]")
+        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), float(meta["action_scale"]))
+
+    @classmethod
+    def load(cls, path: str | Path) -> LearnedPolicy:
+        """From ``.onnx`` or a ``g1fall train`` run folder; :class:`PolicyError` for anything else."""
+        path = Path(path)
+        if path.suffix == ".onnx" and path.is_file():
+            return cls.from_onnx(path)
+        if path.is_dir():
+            from g1fall.export import load_run
+
+            module, action_scale = load_run(path)
+            return cls.from_module(module, action_scale)
+        raise PolicyError(f"policy '{path}' not found; accepted: an exported .onnx file or a g1fall train run folder")
+
+    # ------------------------------------------------------------------ control
+    def reset(self, world: World) -> None:
+        from g1fall.env import actor_obs
+
+        self.last_action[:] = 0.0
+        self.history[0, :] = actor_obs(world, self.last_action)
+
+    def takeover(self, history: np.ndarray) -> None:
+        """Start from the observations recorded before the event (a_{t−1} = 0), as in training."""
+        self.history[0] = history
+
+    def act(self, world: World) -> Command:
+        from g1fall.env import actor_obs
+
+        self.history[0, :-1] = self.history[0, 1:]
+        actor_obs(world, self.last_action, self.history[0, -1])
+        a = np.clip(self._run(self.history), -1.0, 1.0)
+        self.last_action[:] = a
+        return DEFAULT_POSE + self.action_scale * a, self.kp, self.kd
+
+
+class PolicyError(ValueError):
+    """A policy file or folder that cannot be used; one-line message."""

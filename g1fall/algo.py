@@ -1,0 +1,247 @@
+"""FallPPO: SB3's PPO plus the ROA losses (Fu et al. 2022) and the LCP gradient penalty (Chen et al. 2024).
+
+Per minibatch, on top of PPO's loss:
+- ROA regulariser ``λ · mean ‖z − sg(ẑ)‖₂``: pulls the privileged latent towards what φ can estimate (encoder only);
+- adaptation loss ``mean ‖sg(z) − ẑ‖₂``: trains φ with its own Adam optimizer, separate from the PPO step;
+- LCP penalty ``lcp_coef · mean ‖∇_obs log π(a|o)‖²`` over the actor's ``obs`` and ``history`` inputs, which
+  bounds the policy's Lipschitz constant and so keeps actions smooth.
+Every ``estimate_every``-th iteration the next rollout is acted with ẑ so the policy learns to use the estimate.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import PyTorchObs
+from stable_baselines3.common.utils import explained_variance
+from torch.nn import functional as F
+
+from g1fall.policy import ROAPolicy
+
+
+def roa_lambda(progress: float, start: float, end: float, delay: float, ramp: float) -> float:
+    """λ at training progress in [0, 1]: ``start`` until ``delay``, then linear to ``end`` over ``ramp``."""
+    if progress < delay:
+        return start
+    frac = 1.0 if ramp <= 0 else min(1.0, (progress - delay) / ramp)
+    return start + (end - start) * frac
+
+
+def roa_losses(z: th.Tensor, z_hat: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """(regulariser, adaptation loss); stop-gradients route the first to μ only and the second to φ only."""
+    regulariser = th.linalg.vector_norm(z - z_hat.detach(), dim=-1).mean()
+    adaptation = th.linalg.vector_norm(z.detach() - z_hat, dim=-1).mean()
+    return regulariser, adaptation
+
+
+def evaluate_with_lcp(
+    policy: ROAPolicy, obs: PyTorchObs, actions: th.Tensor, enabled: bool = True
+) -> tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor]:
+    """``policy.evaluate_actions`` plus the LCP penalty from the same forward pass.
+
+    Returns (values, log_prob, entropy, gp) with gp = mean over the batch of ‖∇ log π(a|o)‖² summed over the
+    actor's ``obs`` and ``history`` inputs (zero, without graph, when disabled).
+    """
+    if not enabled:
+        values, log_prob, entropy = policy.evaluate_actions(obs, actions)
+        return values, log_prob, entropy, th.zeros((), device=log_prob.device)
+    obs = dict(obs)
+    inputs = [obs[key].detach().clone().requires_grad_() for key in ("obs", "history")]
+    obs["obs"], obs["history"] = inputs
+    values, log_prob, entropy = policy.evaluate_actions(obs, actions)
+    # allow_unused: with ROA the actor acts on z during training, so it does not read the history.
+    grads = th.autograd.grad(log_prob.sum(), inputs, create_graph=True, allow_unused=True)
+    per_sample = [g.pow(2).flatten(1).sum(1) for g in grads if g is not None]
+    gp = th.stack(per_sample).sum(0).mean() if per_sample else th.zeros((), device=log_prob.device)
+    return values, log_prob, entropy, gp
+
+
+class FallPPO(PPO):
+    """PPO for :class:`~g1fall.policy.ROAPolicy` with the ROA losses and the LCP penalty (see module docstring).
+
+    :param roa_enabled: add the ROA regulariser, train φ and act with ẑ every ``estimate_every`` iterations.
+    :param roa_lambda_start, roa_lambda_end, roa_delay, roa_ramp: λ schedule, see :func:`roa_lambda`
+        (delay and ramp are fractions of the total training progress).
+    :param adaptation_lr: learning rate of φ's own Adam optimizer.
+    :param estimate_every: after every Nth iteration the next rollout acts with ẑ (0 disables).
+    :param lcp_enabled, lcp_coef: LCP gradient penalty switch and weight.
+    """
+
+    policy: ROAPolicy
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, "ROAPolicy": ROAPolicy}
+
+    def __init__(
+        self,
+        policy: str | type[ROAPolicy],
+        env: Any,
+        *args: Any,
+        roa_enabled: bool = True,
+        roa_lambda_start: float = 0.0,
+        roa_lambda_end: float = 0.1,
+        roa_delay: float = 0.1,
+        roa_ramp: float = 0.4,
+        adaptation_lr: float = 1e-3,
+        estimate_every: int = 20,
+        lcp_enabled: bool = True,
+        lcp_coef: float = 0.002,
+        _init_setup_model: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(policy, env, *args, _init_setup_model=False, **kwargs)
+        self.roa_enabled = bool(roa_enabled)
+        self.roa_lambda_start = float(roa_lambda_start)
+        self.roa_lambda_end = float(roa_lambda_end)
+        self.roa_delay = float(roa_delay)
+        self.roa_ramp = float(roa_ramp)
+        self.adaptation_lr = float(adaptation_lr)
+        self.estimate_every = int(estimate_every)
+        self.lcp_enabled = bool(lcp_enabled)
+        self.lcp_coef = float(lcp_coef)
+        self._train_iterations = 0
+        self.adaptation_optimizer: th.optim.Optimizer | None = None
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if not isinstance(self.policy, ROAPolicy):
+            raise TypeError(f"FallPPO needs g1fall.policy.ROAPolicy, got {type(self.policy).__name__}")
+        # Built here (not in __init__) so that load(), which calls _setup_model(), recreates it before restoring it.
+        params = self.policy.adaptation_parameters()
+        self.adaptation_optimizer = th.optim.Adam(params, lr=self.adaptation_lr) if params else None
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, variables = super()._get_torch_save_params()
+        if self.adaptation_optimizer is not None:
+            state_dicts.append("adaptation_optimizer")
+        return state_dicts, variables
+
+    @property
+    def roa_active(self) -> bool:
+        """ROA terms apply only when enabled here and the policy has μ and φ."""
+        return self.roa_enabled and self.policy.use_roa
+
+    def current_roa_lambda(self) -> float:
+        """λ at the current training progress (1 − progress remaining)."""
+        progress = 1.0 - self._current_progress_remaining
+        return roa_lambda(progress, self.roa_lambda_start, self.roa_lambda_end, self.roa_delay, self.roa_ramp)
+
+    def train(self) -> None:
+        """PPO.train of SB3 2.9.2 with the ROA regulariser, φ's separate step and the LCP penalty added."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        roa = self.roa_active
+        roa_lam = self.current_roa_lambda() if roa else 0.0
+        main_params = list(self.policy.main_parameters())
+        adapt_params = self.policy.adaptation_parameters()
+
+        entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
+        roa_losses_log, adapt_losses_log, lcp_log = [], [], []
+
+        continue_training = True
+        for epoch in range(self.n_epochs):
+            approx_kl_divs = []
+            for rollout_data in self.rollout_buffer.get(self.batch_size):
+                actions = rollout_data.actions
+                if isinstance(self.action_space, spaces.Discrete):
+                    actions = rollout_data.actions.long().flatten()
+
+                values, log_prob, entropy, gp = evaluate_with_lcp(
+                    self.policy, rollout_data.observations, actions, enabled=self.lcp_enabled
+                )
+                values = values.flatten()
+                advantages = rollout_data.advantages
+                if self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+                ratio = th.exp(log_prob - rollout_data.old_log_prob)
+                policy_loss_1 = advantages * ratio
+                policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
+                policy_loss = -th.min(policy_loss_1, policy_loss_2).mean()
+                pg_losses.append(policy_loss.item())
+                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+
+                if self.clip_range_vf is None:
+                    values_pred = values
+                else:
+                    values_pred = rollout_data.old_values + th.clamp(
+                        values - rollout_data.old_values, -clip_range_vf, clip_range_vf
+                    )
+                value_loss = F.mse_loss(rollout_data.returns, values_pred)
+                value_losses.append(value_loss.item())
+
+                entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
+                entropy_losses.append(entropy_loss.item())
+
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                if self.lcp_enabled:
+                    loss = loss + self.lcp_coef * gp
+                    lcp_log.append(gp.item())
+                adapt_loss = None
+                if roa:
+                    z, z_hat = self.policy.latents(rollout_data.observations)
+                    roa_loss, adapt_loss = roa_losses(z, z_hat)
+                    loss = loss + roa_lam * roa_loss
+                    roa_losses_log.append(roa_loss.item())
+                    adapt_losses_log.append(adapt_loss.item())
+
+                with th.no_grad():
+                    log_ratio = log_prob - rollout_data.old_log_prob
+                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
+                    break
+
+                # PPO step over everything but φ (the main optimizer does not hold φ's parameters).
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(main_params, self.max_grad_norm)
+                self.policy.optimizer.step()
+
+                # φ's own supervised step; its zero_grad also drops anything the PPO backward left on φ.
+                if adapt_loss is not None and self.adaptation_optimizer is not None:
+                    self.adaptation_optimizer.zero_grad()
+                    adapt_loss.backward()
+                    th.nn.utils.clip_grad_norm_(adapt_params, self.max_grad_norm)
+                    self.adaptation_optimizer.step()
+
+            self._n_updates += 1
+            if not continue_training:
+                break
+
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+
+        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
+        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
+        self.logger.record("train/value_loss", np.mean(value_losses))
+        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
+        self.logger.record("train/loss", loss.item())
+        self.logger.record("train/explained_variance", explained_var)
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+        if self.clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_range_vf)
+        # Absent terms are logged as 0 so that every run has the same columns.
+        self.logger.record("train/roa_loss", float(np.mean(roa_losses_log)) if roa_losses_log else 0.0)
+        self.logger.record("train/roa_lambda", roa_lam)
+        self.logger.record("train/adaptation_loss", float(np.mean(adapt_losses_log)) if adapt_losses_log else 0.0)
+        self.logger.record("train/lcp_penalty", float(np.mean(lcp_log)) if lcp_log else 0.0)
+        self.logger.record("train/use_estimate", float(self.policy.use_estimate))  # how this rollout was acted
+
+        self._train_iterations += 1
+        self.policy.use_estimate = roa and self.estimate_every > 0 and self._train_iterations % self.estimate_every == 0

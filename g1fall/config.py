@@ -1,0 +1,121 @@
+"""Training hyperparameters from YAML (rl-zoo3 style: one block per env id), validated on load.
+
+An unknown key or a value of the wrong type is a :class:`ConfigError` whose one-line message names the
+key path and the accepted keys or type.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from g1fall import rewards
+from g1fall.curriculum import CurriculumConfig
+
+ENV_ID = "G1Fall-v0"
+DEFAULT_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "ppo.yml"
+
+
+class ConfigError(ValueError):
+    """A bad hyperparameters file; the message is one line."""
+
+
+# key -> type (or a nested schema). float accepts ints; lists of two numbers are ranges.
+_RANGE = "range"
+SCHEMA: dict[str, Any] = {
+    "n_envs": int,
+    "n_timesteps": int,
+    "vec_env": str,  # subproc | dummy
+    "policy_kwargs": {
+        "net_arch": {"pi": list, "vf": list},
+        "activation_fn": str,
+        "log_std_init": float,
+        "use_roa": bool,
+        "latent_dim": int,
+        "encoder_arch": list,
+    },
+    "ppo": {
+        "learning_rate": float, "n_steps": int, "batch_size": int, "n_epochs": int, "gamma": float,
+        "gae_lambda": float, "clip_range": float, "ent_coef": float, "vf_coef": float, "max_grad_norm": float,
+        "target_kl": float,
+    },  # fmt: skip
+    "roa": {"enabled": bool, "lambda_start": float, "lambda_end": float, "delay": float, "ramp": float,
+            "adaptation_lr": float, "estimate_every": int},  # fmt: skip
+    "lcp": {"enabled": bool, "coef": float},
+    "normalize": {"norm_obs": bool, "norm_reward": bool, "clip_obs": float, "clip_reward": float},
+    "env": {"episode_seconds": float, "action_scale": float, "walker_bank_seconds": float},
+    "reward_weights": {name: float for name in rewards.TERMS},
+    "curriculum": {f.name: (bool if f.type == "bool" else _RANGE if "tuple" in str(f.type) else float)
+                   for f in fields(CurriculumConfig)},  # fmt: skip
+    "train": {"checkpoint_every": int, "eval_every": int, "eval_rollouts": int, "torch_threads": int},
+}
+ACTIVATIONS = ("elu", "relu", "tanh")
+VEC_ENVS = ("subproc", "dummy")
+
+
+def _check(node: Any, schema: Any, path: str) -> None:
+    if isinstance(schema, dict):
+        if not isinstance(node, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {type(node).__name__}")
+        for key, value in node.items():
+            if key not in schema:
+                raise ConfigError(f"unknown key '{path}.{key}'; accepted: {', '.join(schema)}")
+            _check(value, schema[key], f"{path}.{key}")
+        return
+    if schema == _RANGE:
+        ok = isinstance(node, (list, tuple)) and len(node) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in node)  # fmt: skip
+        if not ok:
+            raise ConfigError(f"{path}: expected a range [low, high], got {node!r}")
+        return
+    if schema is float:
+        ok = isinstance(node, (int, float)) and not isinstance(node, bool)
+    elif schema is int:
+        ok = isinstance(node, int) and not isinstance(node, bool)
+    else:
+        ok = isinstance(node, schema)
+    if not ok:
+        raise ConfigError(f"{path}: expected {schema.__name__}, got {node!r}")
+
+
+def load(path: Path | str | None = None, env_id: str = ENV_ID) -> dict:
+    """The validated config block of ``env_id`` from ``path`` (default: hyperparams/ppo.yml)."""
+    path = Path(path) if path else DEFAULT_FILE
+    if not path.is_file():
+        raise ConfigError(f"hyperparameters file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict) or env_id not in data:
+        keys = ", ".join(data) if isinstance(data, dict) else "none"
+        raise ConfigError(f"{path}: no block for env id '{env_id}'; found: {keys}")
+    cfg = data[env_id]
+    _check(cfg, SCHEMA, env_id)
+    return validate(copy.deepcopy(cfg))
+
+
+def validate(cfg: dict) -> dict:
+    """Value checks beyond types (ranges of numbers, names)."""
+    pk = cfg.get("policy_kwargs", {})
+    if pk.get("activation_fn", "elu") not in ACTIVATIONS:
+        raise ConfigError(f"unknown activation_fn '{pk['activation_fn']}'; accepted: {', '.join(ACTIVATIONS)}")
+    if cfg.get("vec_env", "subproc") not in VEC_ENVS:
+        raise ConfigError(f"unknown vec_env '{cfg['vec_env']}'; accepted: {', '.join(VEC_ENVS)}")
+    for key in ("n_envs", "n_timesteps"):
+        if key in cfg and cfg[key] <= 0:
+            raise ConfigError(f"{key} must be >= 1, got {cfg[key]}")
+    return cfg
+
+
+def curriculum_config(cfg: dict) -> CurriculumConfig:
+    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in cfg.get("curriculum", {}).items()}
+    return CurriculumConfig(**values)
+
+
+def dump(cfg: dict, path: Path, env_id: str = ENV_ID) -> None:
+    path.write_text(yaml.safe_dump({env_id: cfg}, sort_keys=False))

@@ -1,0 +1,94 @@
+"""Table II of the paper as functions of the training progress p ∈ [0, 1], and the callback that sets p.
+
+The callback reaches the base envs through ``env_method("set_progress", p)``: ``set_attr`` would only
+set the attribute on the outermost wrapper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from g1fall.robot import BREAKABLE, JOINT_NAMES, PUSH_BODIES
+
+
+@dataclass
+class CurriculumConfig:
+    """Settings of the task distribution (from the YAML ``curriculum:`` block)."""
+
+    enabled: bool = True  # False: p stays at 1 (the hardest distribution) from the start
+    progress_fraction: float = 0.8  # p reaches 1 after this fraction of the training steps
+    break_prob: float = 0.2  # share of episodes whose event is an actuator failure instead of a push
+    push_duration: tuple[float, float] = (0.1, 0.3)  # s, uniform (the benchmark uses 0.2)
+    event_time: tuple[float, float] = (0.1, 0.4)  # s after the episode start, uniform
+    walk_start_prob: float = 0.3  # share of episodes starting from recorded walker states
+    # the usual domain randomisation beside Table II
+    friction: tuple[float, float] = (0.5, 1.0)
+    torso_mass_offset: tuple[float, float] = (-1.0, 2.0)  # kg added to torso_link
+    gain_scale: tuple[float, float] = (0.9, 1.1)  # multiplies the fall-protection PD gains
+    latency_steps: tuple[int, int] = (0, 2)  # physics steps (5 ms) the new target is late, uniform int
+
+
+def _idx(name: str) -> int:
+    return JOINT_NAMES.index(name)
+
+
+def initial_dof(rng: np.random.Generator, p: float, q0: np.ndarray) -> np.ndarray:
+    """Initial joint positions: U(0.8 q0, 1.2 q0), then Table II's extra waist/shoulder/elbow ranges."""
+    lo, hi = np.minimum(0.8 * q0, 1.2 * q0), np.maximum(0.8 * q0, 1.2 * q0)
+    q = rng.uniform(lo, hi)
+    q[_idx("waist_pitch")] = rng.uniform(-0.5, 0.5)
+    q[_idx("waist_roll")] = rng.uniform(-0.5, 0.5)
+    q[_idx("waist_yaw")] = rng.uniform(-(p + 0.2), p + 0.2)
+    for side in ("left", "right"):
+        sign = 1.0 if side == "left" else -1.0  # the right shoulder rolls the other way
+        q[_idx(f"{side}_shoulder_pitch")] = rng.uniform(-(p + 0.4), p + 0.4)
+        q[_idx(f"{side}_shoulder_roll")] = sign * rng.uniform(0.15, 1.3 * p + 0.15)
+        q[_idx(f"{side}_elbow")] = rng.uniform(-0.1 - 0.3 * p, 0.1 + 0.6 * p)
+    return q
+
+
+def root_velocity_range(p: float) -> tuple[float, float]:
+    """v_x, v_y ~ U(−0.1 − 0.25p, 0.1 + 0.25p)."""
+    return -0.1 - 0.25 * p, 0.1 + 0.25 * p
+
+
+def push_magnitude_range(p: float) -> tuple[float, float]:
+    """U(50 + 100p, 350 + 500p) N."""
+    return 50.0 + 100.0 * p, 350.0 + 500.0 * p
+
+
+def sample_push(rng: np.random.Generator, p: float) -> tuple[str, float, float]:
+    """(body, magnitude N, direction rad): body U{head, torso, pelvis}, direction U(−π, π)."""
+    body = PUSH_BODIES[int(rng.integers(len(PUSH_BODIES)))]
+    return body, float(rng.uniform(*push_magnitude_range(p))), float(rng.uniform(-np.pi, np.pi))
+
+
+def sample_broken(rng: np.random.Generator) -> str:
+    """U{hip yaw, hip roll, hip pitch, knee, ankle roll, ankle pitch} of either leg."""
+    return BREAKABLE[int(rng.integers(len(BREAKABLE)))]
+
+
+class CurriculumCallback(BaseCallback):
+    """Raises p linearly from 0 to 1 over ``progress_fraction`` of the run, in every worker env."""
+
+    def __init__(self, total_timesteps: int, cfg: CurriculumConfig, verbose: int = 0):
+        super().__init__(verbose)
+        self.total = max(1, total_timesteps)
+        self.cfg = cfg
+        self.p = 0.0
+
+    def progress(self) -> float:
+        if not self.cfg.enabled:
+            return 1.0
+        return float(min(1.0, self.num_timesteps / (self.cfg.progress_fraction * self.total)))
+
+    def _on_rollout_start(self) -> None:
+        self.p = self.progress()
+        self.training_env.env_method("set_progress", self.p)
+        self.logger.record("curriculum/p", self.p)
+
+    def _on_step(self) -> bool:
+        return True

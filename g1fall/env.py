@@ -1,0 +1,285 @@
+"""``G1Fall-v0``: the benchmark's world + observations + rewards + curriculum, as a gymnasium env.
+
+One episode (fixed length, ``episode_seconds``; no termination on falling, falling is the task):
+1. reset to a standing state randomised per Table II (initial DoF, extra waist/shoulder/elbow
+   randomisation, root velocity), or, with ``walk_start_prob``, to a state recorded from the walker
+   walking at 0.15–0.75 m/s, so the policy also learns walking falls;
+2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
+   target = default pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹;
+3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
+   at a random time in ``event_time``.
+
+Observations (a Dict): ``obs`` the actor's [ω torso (3), pelvis roll, pitch, q − q0 (29), q̇ (29),
+a_{t−1} (29)] = 92; ``history`` the last 10 of them (oldest first, the last is ``obs``);
+``privileged`` for the ROA encoder and the critic (see :func:`privileged_names`).
+A numerically unstable simulation ends the episode (truncated, ``info["unstable"] = True``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from g1fall import rewards
+from g1fall.controllers import Walker, fall_pd_gains
+from g1fall.curriculum import (
+    CurriculumConfig, initial_dof, root_velocity_range, sample_broken, sample_push,
+)  # fmt: skip
+from g1fall.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, PUSH_BODIES, World
+from g1fall.scenarios import WALKER, command_for_speed
+
+HISTORY = 10
+N_OBS = 3 + 2 + 3 * NJ  # 92
+ANKLE_WEIGHT = 0.1  # down-weight of ankle links in the all-bodies contact term (standing contact)
+CONTACT_BODIES = ("pelvis", "torso_link", "left_wrist_yaw_link", "right_wrist_yaw_link")
+
+
+@dataclass
+class EnvConfig:
+    """Everything that shapes the task; filled from hyperparams/ppo.yml (``env:`` block)."""
+
+    episode_seconds: float = 3.5
+    action_scale: float = 1.0  # rad per unit action around the default pose
+    reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
+
+
+def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The paper's actor observation; the same function feeds training and deployment."""
+    d = world.data
+    out = np.empty(N_OBS, dtype=np.float32) if out is None else out
+    tid = world.torso_id
+    # cvel[:, :3] is the world-frame angular velocity; rotate into the torso frame (its IMU)
+    out[0:3] = d.xmat[tid].reshape(3, 3).T @ d.cvel[tid, :3]
+    out[3:5] = world.roll_pitch()
+    out[5 : 5 + NJ] = world.q - DEFAULT_POSE
+    out[5 + NJ : 5 + 2 * NJ] = world.qd
+    out[5 + 2 * NJ :] = last_action
+    return out
+
+
+def privileged_names() -> list[str]:
+    names = ["push_fx", "push_fy", "push_fz", "push_active"]
+    names += [f"push_{b}" for b in PUSH_BODIES] + ["time_since_event"]
+    names += [f"broken_{j}" for j in BREAKABLE]
+    names += ["base_vx", "base_vy", "base_vz", "base_height"]
+    names += ["friction", "torso_mass_offset", "gain_scale", "latency_steps"]
+    names += [f"contact_{b}" for b in CONTACT_BODIES]
+    return names
+
+
+N_PRIV = len(privileged_names())
+
+
+class WalkerBank:
+    """States recorded from the walker walking at the benchmark's speeds, for walking starts.
+
+    Each entry holds the MuJoCo state and the last 10 actor observations with a_{t−1} = 0, exactly
+    what the benchmark hands the policy when it takes over from the walker.
+    """
+
+    def __init__(self, world: World, seconds: float, rng: np.random.Generator):
+        self.states: list[tuple[np.ndarray, np.ndarray]] = []
+        walker = Walker(WALKER)
+        tick = DECIMATION * world.dt
+        no_action = np.zeros(NJ)
+        for speed in (0.15, 0.4, 0.75):
+            world.reset(joint_pos=DEFAULT_POSE + rng.uniform(-0.05, 0.05, NJ))
+            walker.reset(world)
+            walker.set_command(command_for_speed(speed))
+            hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
+            for k in range(int((2.0 + seconds) / tick)):
+                target, kp, kd = walker.act(world)
+                for _ in range(DECIMATION):
+                    world.step(target, kp, kd)
+                hist[:-1] = hist[1:]
+                actor_obs(world, no_action, hist[-1])
+                if k * tick >= 2.0 and k % 5 == 0:
+                    self.states.append((world.get_state(), hist.copy()))
+
+
+class G1FallEnv(gym.Env):
+    """The G1 fall-protection task (see the module docstring)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: EnvConfig | None = None, seed: int | None = None):
+        super().__init__()
+        self.cfg = config or EnvConfig()
+        rewards.validate_weights(self.cfg.reward_weights)
+        self.world = World()
+        w = self.world
+        self.progress = 0.0
+        self.tick = DECIMATION * w.dt
+        self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
+        self.kp0, self.kd0 = fall_pd_gains()
+        self.kp, self.kd = self.kp0.copy(), self.kd0.copy()
+        lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
+        span = hi - lo
+        self.q_low = lo + (1 - rewards.SOFT_LIMIT) * span
+        self.q_high = lo + rewards.SOFT_LIMIT * span
+        self.body_weight = np.ones(w.model.nbody - 1)
+        for i, name in enumerate(w.body_names):
+            if "ankle" in name:
+                self.body_weight[i] = ANKLE_WEIGHT
+        self.critical = np.array([w.pelvis_id - 1, w.torso_id - 1])
+        self.contact_ids = np.array([w.body_id(b) for b in CONTACT_BODIES])
+        self.floor_friction0 = w.model.geom_friction[w.floor_geom].copy()
+        self.torso_mass0 = float(w.model.body_mass[w.torso_id])
+        self.torso_inertia0 = w.model.body_inertia[w.torso_id].copy()
+        self.observation_space = gym.spaces.Dict({
+            "obs": gym.spaces.Box(-np.inf, np.inf, (N_OBS,), np.float32),
+            "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
+            "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
+        })  # fmt: skip
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (NJ,), np.float32)
+        self._hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
+        self._priv = np.zeros(N_PRIV, dtype=np.float32)
+        self._action = np.zeros(NJ)
+        self._action_prev = np.zeros(NJ)
+        self._target = DEFAULT_POSE.copy()
+        self._cf_peak = np.zeros(w.model.nbody - 1)
+        self._bank: WalkerBank | None = None
+        self.n_unstable = 0
+        if seed is not None:
+            self.reset(seed=seed)
+
+    # ------------------------------------------------------------------ curriculum
+    def set_progress(self, p: float) -> None:
+        """Called by :class:`g1fall.curriculum.CurriculumCallback` through ``env_method``."""
+        self.progress = float(np.clip(p, 0.0, 1.0))
+
+    def set_reward_weights(self, weights: dict[str, float]) -> None:
+        rewards.validate_weights(weights)
+        self.cfg.reward_weights = dict(weights)
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rng, w, c, p = self.np_random, self.world, self.cfg.curriculum, self.progress
+        self._randomise_physics(rng)
+        walk = c.walk_start_prob > 0 and rng.random() < c.walk_start_prob
+        if walk:
+            if self._bank is None:
+                self._bank = WalkerBank(w, self.cfg.walker_bank_seconds, np.random.default_rng(0))
+            state, hist = self._bank.states[int(rng.integers(len(self._bank.states)))]
+            w.reset()
+            w.set_state(state)
+            self._action[:] = 0.0
+            self._hist[:] = hist
+        else:
+            vlo, vhi = root_velocity_range(p)
+            w.reset(joint_pos=initial_dof(rng, p, DEFAULT_POSE),
+                    base_lin_vel=np.array([rng.uniform(vlo, vhi), rng.uniform(vlo, vhi), 0.0]))  # fmt: skip
+            self._action[:] = 0.0
+            actor_obs(w, self._action, self._hist[-1])
+            self._hist[:] = self._hist[-1]
+        self._action_prev[:] = self._action
+        self._target[:] = DEFAULT_POSE + self.cfg.action_scale * self._action
+        self._qd_prev = w.qd.copy()
+        self.t = 0
+        self.event_tick = 0 if walk else int(round(rng.uniform(*c.event_time) / self.tick))
+        self.event = None
+        self._sample_event(rng)
+        self._cf_peak[:] = 0.0
+        self._fill_privileged()
+        return self._obs(), {}
+
+    def _randomise_physics(self, rng: np.random.Generator) -> None:
+        c, m = self.cfg.curriculum, self.world.model
+        self.friction = float(rng.uniform(*c.friction))
+        m.geom_friction[self.world.floor_geom, 0] = self.friction
+        self.mass_offset = float(rng.uniform(*c.torso_mass_offset))
+        m.body_mass[self.world.torso_id] = self.torso_mass0 + self.mass_offset
+        m.body_inertia[self.world.torso_id] = self.torso_inertia0 * (1 + self.mass_offset / self.torso_mass0)
+        self.gain_scale = float(rng.uniform(*c.gain_scale))
+        self.kp[:] = self.kp0 * self.gain_scale
+        self.kd[:] = self.kd0 * self.gain_scale
+        self.latency = int(rng.integers(c.latency_steps[0], c.latency_steps[1] + 1))
+
+    def _sample_event(self, rng: np.random.Generator) -> None:
+        c = self.cfg.curriculum
+        if rng.random() < c.break_prob:
+            self.event = ("break", sample_broken(rng))
+        else:
+            body, force, direction = sample_push(rng, self.progress)
+            self.event = ("push", body, force, direction, float(rng.uniform(*c.push_duration)))
+
+    def _start_event(self) -> None:
+        if self.event[0] == "break":
+            self.world.break_actuator(self.event[1])
+        else:
+            _, body, force, direction, duration = self.event
+            self.world.push(body, force, direction, duration)
+
+    def step(self, action: np.ndarray):
+        w, d = self.world, self.world.data
+        if self.t == self.event_tick:
+            self._start_event()
+        self._action_prev[:] = self._action
+        self._action[:] = np.clip(action, -1.0, 1.0)
+        new_target = DEFAULT_POSE + self.cfg.action_scale * self._action
+        self._qd_prev[:] = w.qd
+        self._cf_peak[:] = 0.0
+        for k in range(DECIMATION):
+            if k == self.latency:
+                self._target[:] = new_target
+            w.step(self._target, self.kp, self.kd)
+            mujoco.mj_rnePostConstraint(w.model, d)
+            cf = d.cfrc_ext[1:, 3:] - d.xfrc_applied[1:, :3]
+            np.maximum(self._cf_peak, np.sqrt(np.einsum("ij,ij->i", cf, cf)), out=self._cf_peak)
+        self._target[:] = new_target
+        self.t += 1
+        unstable = w.unstable()
+        if unstable:
+            self.n_unstable += 1
+            obs = self._obs()
+            return obs, 0.0, False, True, {"unstable": True, "reward_terms": {}}
+        state = rewards.RewardState(
+            root_lin_vel=d.qvel[0:3], contact_force=self._cf_peak, body_weight=self.body_weight,
+            critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low,
+            q_high=self.q_high, torque=w.alive * (self.kp * (self._target - w.q) - self.kd * w.qd),
+            torque_limit=w.effort_limit, action=self._action, action_prev=self._action_prev,
+        )  # fmt: skip
+        reward, terms = rewards.compute(state, self.cfg.reward_weights, self.tick)
+        self._hist[:-1] = self._hist[1:]
+        actor_obs(w, self._action, self._hist[-1])
+        self._fill_privileged()
+        truncated = self.t >= self.n_ticks
+        info = {"reward_terms": terms, "unstable": False}
+        return self._obs(), reward, False, truncated, info
+
+    # ------------------------------------------------------------------ read-outs
+    def _fill_privileged(self) -> None:
+        w, d, e = self.world, self.world.data, self._priv
+        e[:] = 0.0
+        started = self.t > self.event_tick
+        if self.event[0] == "push":
+            _, body, force, direction, _ = self.event
+            if started:
+                e[0:3] = (force * np.cos(direction) / 100.0, force * np.sin(direction) / 100.0, 0.0)
+                e[3] = float(w.pushing)
+                e[4 + PUSH_BODIES.index(body)] = 1.0
+        elif started:
+            e[8 + BREAKABLE.index(self.event[1])] = 1.0
+        e[7] = (self.t - self.event_tick) * self.tick if started else 0.0
+        o = 8 + len(BREAKABLE)
+        e[o : o + 3] = d.qvel[0:3]
+        e[o + 3] = d.qpos[2]
+        e[o + 4 : o + 8] = (self.friction, self.mass_offset, self.gain_scale, self.latency)
+        e[o + 8 : o + 8 + len(CONTACT_BODIES)] = self._cf_peak[self.contact_ids - 1] > 1.0
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {"obs": self._hist[-1].copy(), "history": self._hist.copy(), "privileged": self._priv.copy()}
+
+
+def register() -> None:
+    if "G1Fall-v0" not in gym.registry:
+        gym.register(id="G1Fall-v0", entry_point="g1fall.env:G1FallEnv")
+
+
+register()

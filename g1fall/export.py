@@ -1,0 +1,86 @@
+"""From a run folder to the deployment policy: history → action, VecNormalize statistics folded in.
+
+The exported ONNX file takes ``history`` float32 [batch, 10, 92] (raw, unnormalised actor observations,
+oldest first) and returns ``action`` [batch, 29] in [−1, 1]; PD target = default pose + action_scale · a
+with the fall-protection gains. The metadata carries all of that (README, "Robot-side interface").
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import yaml
+
+from g1fall.controllers import PolicyError, fall_pd_gains
+from g1fall.robot import DEFAULT_POSE, JOINT_NAMES
+
+
+def run_files(run_dir: Path) -> tuple[Path, Path | None]:
+    """(model zip, VecNormalize pkl or None): best model if present, else final, else the last checkpoint."""
+    for model, stats in (("best_model.zip", "best_vecnormalize.pkl"), ("final_model.zip", "vecnormalize.pkl")):
+        if (run_dir / model).is_file():
+            return run_dir / model, (run_dir / stats) if (run_dir / stats).is_file() else None
+    from g1fall.train import latest_checkpoint
+
+    ckpt = latest_checkpoint(run_dir)
+    if ckpt:
+        return ckpt[0], ckpt[1]
+    raise PolicyError(f"no model in '{run_dir}'; expected best_model.zip, final_model.zip or checkpoints/")
+
+
+def action_scale_of(run_dir: Path) -> float:
+    cfg_file = run_dir / "config.yml"
+    if not cfg_file.is_file():
+        return 1.0
+    cfg = next(iter(yaml.safe_load(cfg_file.read_text()).values()))
+    return float(cfg.get("env", {}).get("action_scale", 1.0))
+
+
+def load_run(run_dir: Path):
+    """(DeploymentPolicy, action_scale) of a ``g1fall train`` run folder."""
+    from g1fall.algo import FallPPO
+    from g1fall.env import HISTORY, N_OBS
+    from g1fall.policy import deployment_module
+
+    model_file, stats_file = run_files(run_dir)
+    try:
+        model = FallPPO.load(model_file, device="cpu")
+    except Exception as exc:  # a zip that is not ours, or of another SB3 algorithm
+        raise PolicyError(f"cannot load '{model_file}' as a g1fall policy: {str(exc).splitlines()[0]}") from None
+    space = model.observation_space
+    shape = getattr(space, "spaces", {}).get("history")
+    if shape is None or tuple(shape.shape) != (HISTORY, N_OBS):
+        raise PolicyError(f"checkpoint '{model_file}' has observation {space}, expected history of shape "
+                          f"({HISTORY}, {N_OBS})")  # fmt: skip
+    obs_rms, clip = None, 10.0
+    if stats_file:
+        with open(stats_file, "rb") as f:
+            vecnorm = pickle.load(f)
+        obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
+    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip), action_scale_of(run_dir)
+
+
+def export(run_dir: Path, onnx_path: Path) -> Path:
+    """Write the deployment policy of ``run_dir`` as ONNX with its interface in the metadata."""
+    from g1fall.env import HISTORY, N_OBS
+    from g1fall.policy import export_onnx
+
+    module, action_scale = load_run(run_dir)
+    kp, kd = fall_pd_gains()
+    metadata = {
+        "g1fall_version": "1",
+        "action_scale": repr(action_scale),
+        "default_pose": json.dumps(DEFAULT_POSE.tolist()),
+        "joint_names": json.dumps(list(JOINT_NAMES)),
+        "kp": json.dumps(kp.tolist()),
+        "kd": json.dumps(kd.tolist()),
+        "observation": "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)",
+        "history": str(HISTORY),
+        "policy_rate_hz": "50",
+        "pd_rate_hz": "200",
+    }
+    onnx_path.parent.mkdir(parents=True, exist_ok=True)
+    export_onnx(module, onnx_path, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)
+    return onnx_path

@@ -1,0 +1,309 @@
+"""Regularized Online Adaptation (ROA) actor-critic for SB3, and its deployment-time network.
+
+ROA (Fu, Cheng, Pathak, CoRL 2022) trains in one phase what RMA trains in two: a privileged encoder μ maps
+simulator-only information ``e`` to a latent ``z``, an adaptation module φ estimates it from the observation
+history (``ẑ``), and a regulariser pulls ``z`` towards ``ẑ`` so the policy learns to rely on what is
+estimable. The actor consumes ``[obs, z]`` (or ``[obs, ẑ]`` when :attr:`ROAPolicy.use_estimate` is set);
+the critic is asymmetric and sees ``[obs, privileged]``. At deployment only φ is used (:class:`DeploymentPolicy`).
+
+The observation space is a ``spaces.Dict`` with keys ``obs`` (n_obs,), ``history`` (H, n_obs) and
+``privileged`` (n_priv,). The losses that train μ and φ live in :mod:`g1fall.algo`.
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+OBS_KEYS = ("obs", "history", "privileged")
+
+
+class DictPassthrough(BaseFeaturesExtractor):
+    """Features extractor that returns the observation dict unchanged.
+
+    SB3 requires a features extractor; ROAPolicy routes the dict keys to its own modules instead.
+    """
+
+    def __init__(self, observation_space: spaces.Dict) -> None:
+        super().__init__(observation_space, features_dim=1)  # features_dim is unused but must be > 0
+
+    def forward(self, observations: dict[str, th.Tensor]) -> dict[str, th.Tensor]:  # type: ignore[override]
+        return observations
+
+
+def mlp(
+    in_dim: int, hidden: Sequence[int], activation_fn: type[nn.Module], out_dim: int | None = None
+) -> nn.Sequential:
+    """Linear+activation per hidden size, plus an optional bare output Linear."""
+    layers: list[nn.Module] = []
+    for size in hidden:
+        layers += [nn.Linear(in_dim, size), activation_fn()]
+        in_dim = size
+    if out_dim is not None:
+        layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class AdaptationModule(nn.Module):
+    """φ: observation history (B, H, n_obs) → latent estimate ẑ (B, latent_dim), by temporal convolution.
+
+    Per-step Linear(n_obs→30)+ELU, Conv1d(30→20, k=4, s=2)+ELU, Conv1d(20→10, k=2, s=1)+ELU, flatten, Linear.
+    """
+
+    def __init__(self, n_obs: int, history_len: int, latent_dim: int) -> None:
+        super().__init__()
+        steps = (history_len - 4) // 2 + 1 - 1  # length after conv(k=4, s=2) then conv(k=2, s=1)
+        if steps < 1:
+            raise ValueError(f"history of {history_len} steps is too short for the adaptation module (needs >= 6)")
+        self.embed = nn.Sequential(nn.Linear(n_obs, 30), nn.ELU())
+        self.conv = nn.Sequential(
+            nn.Conv1d(30, 20, kernel_size=4, stride=2), nn.ELU(), nn.Conv1d(20, 10, kernel_size=2, stride=1), nn.ELU()
+        )
+        self.head = nn.Linear(10 * steps, latent_dim)
+
+    def forward(self, history: th.Tensor) -> th.Tensor:
+        x = self.embed(history).transpose(1, 2)  # (B, 30, H): Conv1d convolves over the last axis, i.e. time
+        return self.head(self.conv(x).flatten(1))
+
+
+class ROAExtractor(nn.Module):
+    """Actor and critic MLP trunks with different input sizes (SB3's MlpExtractor assumes one shared input).
+
+    Keeps SB3's ``mlp_extractor`` interface (``forward_actor``, ``forward_critic``, ``latent_dim_pi/vf``).
+    """
+
+    def __init__(self, pi_in: int, vf_in: int, pi: Sequence[int], vf: Sequence[int], activation_fn: type[nn.Module]):
+        super().__init__()
+        self.policy_net = mlp(pi_in, pi, activation_fn)
+        self.value_net = mlp(vf_in, vf, activation_fn)
+        self.latent_dim_pi = pi[-1] if pi else pi_in
+        self.latent_dim_vf = vf[-1] if vf else vf_in
+
+    def forward_actor(self, x: th.Tensor) -> th.Tensor:
+        return self.policy_net(x)
+
+    def forward_critic(self, x: th.Tensor) -> th.Tensor:
+        return self.value_net(x)
+
+    def forward(self, pi_x: th.Tensor, vf_x: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return self.forward_actor(pi_x), self.forward_critic(vf_x)
+
+
+class ROAPolicy(ActorCriticPolicy):
+    """Actor-critic with a privileged encoder μ, an adaptation module φ and an asymmetric critic.
+
+    :param net_arch: ``dict(pi=[...], vf=[...])`` or one list used for both (default 256-256 each).
+    :param activation_fn: activation of the actor, critic and encoder MLPs (default ELU).
+    :param encoder_arch: hidden sizes of μ (its output size is ``latent_dim``).
+    :param latent_dim: size of z and ẑ.
+    :param use_roa: False is the ablation without μ/φ: the actor sees ``[obs, flattened history]``.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ELU,
+        *args: Any,
+        encoder_arch: Sequence[int] = (64,),
+        latent_dim: int = 20,
+        use_roa: bool = True,
+        **kwargs: Any,
+    ) -> None:
+        if not isinstance(observation_space, spaces.Dict) or any(k not in observation_space.spaces for k in OBS_KEYS):
+            raise ValueError(f"ROAPolicy needs a spaces.Dict observation space with keys {OBS_KEYS}")
+        if kwargs.get("features_extractor_class", DictPassthrough) is not DictPassthrough:
+            raise ValueError("ROAPolicy builds its own networks; features_extractor_class cannot be changed")
+        kwargs["features_extractor_class"] = DictPassthrough
+        self.encoder_arch = list(encoder_arch)
+        self.latent_dim = int(latent_dim)
+        self.use_roa = bool(use_roa)
+        self.use_estimate = False  # set by FallPPO between rollouts; not part of the saved state
+        hist_shape = observation_space["history"].shape
+        self.n_obs = int(observation_space["obs"].shape[0])
+        self.history_len = int(hist_shape[0])
+        self.n_priv = int(observation_space["privileged"].shape[0])
+        if hist_shape != (self.history_len, self.n_obs):
+            raise ValueError(f"history shape {hist_shape} must be (H, n_obs={self.n_obs})")
+        if net_arch is None:
+            net_arch = {"pi": [256, 256], "vf": [256, 256]}
+        super().__init__(observation_space, action_space, lr_schedule, net_arch, activation_fn, *args, **kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(encoder_arch=self.encoder_arch, latent_dim=self.latent_dim, use_roa=self.use_roa)
+        return data
+
+    def _build_mlp_extractor(self) -> None:
+        arch = self.net_arch if isinstance(self.net_arch, dict) else {"pi": self.net_arch, "vf": self.net_arch}
+        extra = self.latent_dim if self.use_roa else self.history_len * self.n_obs
+        self.mlp_extractor = ROAExtractor(
+            self.n_obs + extra, self.n_obs + self.n_priv, arch.get("pi", []), arch.get("vf", []), self.activation_fn
+        )
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        # μ and φ exist before super()._build() so that the main optimizer can be built without φ.
+        if self.use_roa:
+            self.encoder = mlp(self.n_priv, self.encoder_arch, self.activation_fn, self.latent_dim)
+            self.adaptation = AdaptationModule(self.n_obs, self.history_len, self.latent_dim)
+        else:
+            self.encoder = None
+            self.adaptation = None
+        super()._build(lr_schedule)
+        if self.ortho_init and self.encoder is not None:
+            self.encoder.apply(lambda m: self.init_weights(m, gain=np.sqrt(2)))
+        # φ is trained by its own optimizer in FallPPO on a supervised loss, never by the PPO loss.
+        self.optimizer = self.optimizer_class(self.main_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def main_parameters(self) -> Iterator[nn.Parameter]:
+        """All parameters except the adaptation module's (those the PPO optimizer updates)."""
+        skip = {id(p) for p in self.adaptation_parameters()}
+        return (p for p in self.parameters() if id(p) not in skip)
+
+    def adaptation_parameters(self) -> list[nn.Parameter]:
+        """Parameters of φ (empty without ROA)."""
+        return list(self.adaptation.parameters()) if self.adaptation is not None else []
+
+    def latents(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+        """(z, ẑ): privileged-encoder latent and adaptation-module estimate, both with gradients."""
+        if not self.use_roa:
+            raise RuntimeError("latents() needs use_roa=True")
+        obs = self.extract_features(obs)
+        return self.encoder(obs["privileged"]), self.adaptation(obs["history"])
+
+    def _actor_input(self, obs: dict[str, th.Tensor], use_estimate: bool) -> th.Tensor:
+        if not self.use_roa:
+            return th.cat([obs["obs"], obs["history"].flatten(1)], dim=1)
+        latent = self.adaptation(obs["history"]) if use_estimate else self.encoder(obs["privileged"])
+        return th.cat([obs["obs"], latent], dim=1)
+
+    def _critic_input(self, obs: dict[str, th.Tensor]) -> th.Tensor:
+        return th.cat([obs["obs"], obs["privileged"]], dim=1)
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Rollout step: action (with z or ẑ per ``use_estimate``), value and log-probability."""
+        obs = self.extract_features(obs)
+        latent_pi = self.mlp_extractor.forward_actor(self._actor_input(obs, self.use_estimate))
+        values = self.value_net(self.mlp_extractor.forward_critic(self._critic_input(obs)))
+        distribution = self._get_action_dist_from_latent(latent_pi)
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), values, log_prob
+
+    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """Training-time evaluation; the actor always uses the privileged latent z, as in ROA."""
+        obs = self.extract_features(obs)
+        latent_pi = self.mlp_extractor.forward_actor(self._actor_input(obs, use_estimate=False))
+        distribution = self._get_action_dist_from_latent(latent_pi)
+        values = self.value_net(self.mlp_extractor.forward_critic(self._critic_input(obs)))
+        return values, distribution.log_prob(actions), distribution.entropy()
+
+    def get_distribution(self, obs: PyTorchObs) -> Distribution:
+        obs = self.extract_features(obs)
+        latent_pi = self.mlp_extractor.forward_actor(self._actor_input(obs, self.use_estimate))
+        return self._get_action_dist_from_latent(latent_pi)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self.get_distribution(observation).get_actions(deterministic=deterministic)
+
+    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
+        obs = self.extract_features(obs)
+        return self.value_net(self.mlp_extractor.forward_critic(self._critic_input(obs)))
+
+
+class Normalizer(nn.Module):
+    """VecNormalize's observation normalisation as a module: clip((x - mean) / sqrt(var + eps), ±clip)."""
+
+    def __init__(self, mean: np.ndarray, var: np.ndarray, clip: float, epsilon: float) -> None:
+        super().__init__()
+        self.register_buffer("mean", th.as_tensor(np.asarray(mean), dtype=th.float32))
+        self.register_buffer("std", th.sqrt(th.as_tensor(np.asarray(var), dtype=th.float32) + epsilon))
+        self.clip = float(clip)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return th.clamp((x - self.mean) / self.std, -self.clip, self.clip)
+
+
+class DeploymentPolicy(nn.Module):
+    """Deployment network: raw history (B, H, n_obs) → deterministic action in [-1, 1] (B, n_act).
+
+    Uses only what the robot has: the current obs is ``history[:, -1]`` and the latent is φ's estimate ẑ.
+    """
+
+    def __init__(
+        self,
+        policy: ROAPolicy,
+        obs_norm: nn.Module | None = None,
+        history_norm: nn.Module | None = None,
+    ) -> None:
+        super().__init__()
+        # Copies, so that the exported network is frozen and independent of further training.
+        self.use_roa = policy.use_roa
+        self.adaptation = copy.deepcopy(policy.adaptation) if policy.use_roa else None
+        self.actor = copy.deepcopy(policy.mlp_extractor.policy_net)
+        self.action_net = copy.deepcopy(policy.action_net)
+        self.obs_norm = obs_norm if obs_norm is not None else nn.Identity()
+        self.history_norm = history_norm if history_norm is not None else nn.Identity()
+
+    def forward(self, history: th.Tensor) -> th.Tensor:
+        obs = self.obs_norm(history[:, -1])
+        hist = self.history_norm(history)
+        extra = self.adaptation(hist) if self.adaptation is not None else hist.flatten(1)
+        return th.clamp(self.action_net(self.actor(th.cat([obs, extra], dim=1))), -1.0, 1.0)
+
+
+def deployment_module(
+    policy: ROAPolicy, obs_rms: dict[str, Any] | None = None, clip_obs: float = 10.0, epsilon: float = 1e-8
+) -> DeploymentPolicy:
+    """Build the deployment network, folding VecNormalize's ``obs_rms`` (``{"obs": rms, "history": rms}``) in."""
+    obs_norm = history_norm = None
+    if obs_rms is not None:
+        obs_norm = Normalizer(obs_rms["obs"].mean, obs_rms["obs"].var, clip_obs, epsilon)
+        history_norm = Normalizer(obs_rms["history"].mean, obs_rms["history"].var, clip_obs, epsilon)
+    module = DeploymentPolicy(policy, obs_norm, history_norm).to("cpu")
+    return module.eval()
+
+
+def export_onnx(
+    module: nn.Module, path: str | Path, n_obs: int, history_len: int = 10, metadata: dict[str, str] | None = None
+) -> Path:
+    """Export a deployment network to ONNX (input ``history`` (B, H, n_obs), output ``action``), with metadata."""
+    import onnx  # local import: only export needs it
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dummy = th.zeros(1, history_len, n_obs, dtype=th.float32)
+    # The legacy (TorchScript) exporter is deprecated but dependency-free and exact for this small MLP/conv net.
+    with th.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        th.onnx.export(
+            module.eval(),
+            (dummy,),
+            str(path),
+            input_names=["history"],
+            output_names=["action"],
+            dynamic_axes={"history": {0: "batch"}, "action": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )
+    if metadata:
+        model = onnx.load(str(path))
+        for key, value in metadata.items():
+            entry = model.metadata_props.add()
+            entry.key, entry.value = str(key), str(value)
+        onnx.save(model, str(path))
+    return path

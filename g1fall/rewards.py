@@ -1,0 +1,133 @@
+"""The paper's nine reward terms (Table I), one function each, named after what it penalises.
+
+Every function takes a :class:`RewardState` and returns a non-negative penalty; the weight (negative,
+as in the paper) comes from the YAML config and a zero weight switches the term off. The step reward is
+``dt · Σ weight · term`` (legged_gym's convention, dt = 0.02 s). How the table's ambiguities are
+resolved is written next to each term and in the README ("Rewards").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+# Table I. Keys are the names used in hyperparams/ppo.yml.
+PAPER_WEIGHTS: dict[str, float] = {
+    "root_velocity": -1.03125,
+    "critical_contact": -0.02,
+    "body_contact": -0.001,
+    "actuation_impulse": -7.25,
+    "dof_pos_limits": -29.0,
+    "torque_limits": -24.65,
+    "torques": -2.9e-3,
+    "action_rate": -2.0 / 3.0 * 1e-2,
+    "dof_acc": -2e-4,
+}
+CRITICAL_FORCE_FLOOR = 10.0  # N: max(‖c_cb‖, 10) of the table
+SOFT_LIMIT = 0.95  # q_u / q_l and τ_u fractions, as in the benchmark's actuation-impulse metric
+
+
+@dataclass
+class RewardState:
+    """What the reward terms read after one 50 Hz policy step."""
+
+    root_lin_vel: np.ndarray  # (3,) pelvis linear velocity, world frame
+    contact_force: np.ndarray  # (bodies,) peak ‖contact force‖ over the step's physics steps, push excluded
+    body_weight: np.ndarray  # (bodies,) per-body weight of the all-bodies contact term
+    critical: np.ndarray  # indices of head/torso (one body: torso_link) and pelvis
+    q: np.ndarray  # (29,)
+    qd: np.ndarray  # (29,)
+    qd_prev: np.ndarray  # (29,) joint velocity one policy step earlier
+    q_low: np.ndarray  # (29,) soft lower limit q_l
+    q_high: np.ndarray  # (29,) soft upper limit q_u
+    torque: np.ndarray  # (29,) commanded PD torque before clipping, last physics step
+    torque_limit: np.ndarray  # (29,) τ_u, the effort limit
+    action: np.ndarray  # (29,)
+    action_prev: np.ndarray  # (29,)
+
+
+def root_velocity(s: RewardState) -> float:
+    """‖v_root‖²."""
+    return float(s.root_lin_vel @ s.root_lin_vel)
+
+
+def critical_contact(s: RewardState) -> float:
+    """max(‖c_cb‖, 10) − 10: the table's max(‖c_cb‖, 10) without its constant 10 N offset.
+
+    c_cb stacks the forces on head+torso (one body) and pelvis; below 10 N nothing is penalised, and
+    dropping the constant changes no optimal policy in fixed-length episodes.
+    """
+    return max(float(np.linalg.norm(s.contact_force[s.critical])), CRITICAL_FORCE_FLOOR) - CRITICAL_FORCE_FLOOR
+
+
+def body_contact(s: RewardState) -> float:
+    """‖w_bodies × c_bodies‖², ankles down-weighted (standing contact)."""
+    wc = s.body_weight * s.contact_force
+    return float(wc @ wc)
+
+
+def actuation_impulse(s: RewardState) -> float:
+    """𝕀(q ≥ q_u)·max(q̇, 0)² + 𝕀(q ≤ q_l)·min(q̇, 0)², summed over joints."""
+    up = np.where(s.q >= s.q_high, np.maximum(s.qd, 0.0), 0.0)
+    low = np.where(s.q <= s.q_low, np.minimum(s.qd, 0.0), 0.0)
+    return float(up @ up + low @ low)
+
+
+def dof_pos_limits(s: RewardState) -> float:
+    """−min(q − q_l, 0) + max(q − q_u, 0), summed over joints."""
+    return float(np.sum(-np.minimum(s.q - s.q_low, 0.0) + np.maximum(s.q - s.q_high, 0.0)))
+
+
+def torque_limits(s: RewardState) -> float:
+    """max(|τ|/τ_u − 0.95, 0), summed over joints.
+
+    The table prints min(·, 0), which with its negative weight would reward torque below 95 % of the
+    limit and never penalise exceeding it; max is what the remark ("out-of-limit driving torque") means.
+    τ is the commanded PD torque before clipping, so demanding more than the motor can give is seen.
+    """
+    return float(np.sum(np.maximum(np.abs(s.torque) / s.torque_limit - SOFT_LIMIT, 0.0)))
+
+
+def torques(s: RewardState) -> float:
+    """τ², summed over joints (commanded torque)."""
+    return float(s.torque @ s.torque)
+
+
+def action_rate(s: RewardState) -> float:
+    """‖a_t − a_{t−1}‖₂ (a norm, as printed, not its square)."""
+    return float(np.linalg.norm(s.action - s.action_prev))
+
+
+def dof_acc(s: RewardState) -> float:
+    """‖q̇_t − q̇_{t−1}‖² over one policy step (a difference, as printed, not divided by dt)."""
+    d = s.qd - s.qd_prev
+    return float(d @ d)
+
+
+TERMS: dict[str, Callable[[RewardState], float]] = {
+    "root_velocity": root_velocity,
+    "critical_contact": critical_contact,
+    "body_contact": body_contact,
+    "actuation_impulse": actuation_impulse,
+    "dof_pos_limits": dof_pos_limits,
+    "torque_limits": torque_limits,
+    "torques": torques,
+    "action_rate": action_rate,
+    "dof_acc": dof_acc,
+}
+
+
+def validate_weights(weights: dict[str, float]) -> None:
+    for name, value in weights.items():
+        if name not in TERMS:
+            raise ValueError(f"unknown reward term '{name}'; accepted: {', '.join(TERMS)}")
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ValueError(f"reward weight '{name}' must be a number, got {value!r}")
+
+
+def compute(s: RewardState, weights: dict[str, float], dt: float) -> tuple[float, dict[str, float]]:
+    """Total step reward and the weighted, dt-scaled value of every active term."""
+    terms = {name: dt * w * TERMS[name](s) for name, w in weights.items() if w != 0.0}
+    return float(sum(terms.values())), terms

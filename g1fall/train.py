@@ -1,0 +1,267 @@
+"""``g1fall train``: run folders, vec envs, callbacks, checkpoints and resume around :class:`FallPPO`.
+
+Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
+
+    config.yml, command.txt         the resolved hyperparameters and the command line
+    events.out.tfevents.*, progress.csv   TensorBoard / CSV: PPO, rewards/<term>, curriculum/p, eval/*
+    checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl   every checkpoint_every
+    best_model.zip, best_vecnormalize.pkl      best by the damage metrics on the evaluation subset
+    final_model.zip, vecnormalize.pkl          at the end (or on Ctrl-C)
+    eval.csv                        the evaluation subset's metrics at every evaluation
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import shlex
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+
+from g1fall import config as config_mod
+from g1fall.curriculum import CurriculumCallback
+from g1fall.env import EnvConfig, G1FallEnv
+
+ENV_ID = config_mod.ENV_ID
+NORM_KEYS = ["obs", "history", "privileged"]
+
+
+# ---------------------------------------------------------------------------- building blocks
+def env_config(cfg: dict) -> EnvConfig:
+    e = cfg.get("env", {})
+    return EnvConfig(
+        episode_seconds=float(e.get("episode_seconds", 3.5)),
+        action_scale=float(e.get("action_scale", 1.0)),
+        walker_bank_seconds=float(e.get("walker_bank_seconds", 4.0)),
+        reward_weights={k: float(v) for k, v in cfg["reward_weights"].items()},
+        curriculum=config_mod.curriculum_config(cfg),
+    )
+
+
+def _make_env(env_cfg: EnvConfig, seed: int) -> Callable[[], G1FallEnv]:
+    def init():
+        torch.set_num_threads(1)
+        env = Monitor(G1FallEnv(env_cfg))
+        env.reset(seed=seed)
+        return env
+
+    return init
+
+
+def make_vec_env(cfg: dict, n_envs: int, seed: int) -> VecEnv:
+    env_cfg = env_config(cfg)
+    fns = [_make_env(env_cfg, seed + i) for i in range(n_envs)]
+    if n_envs == 1 or cfg.get("vec_env", "subproc") == "dummy":
+        return DummyVecEnv(fns)
+    return SubprocVecEnv(fns, start_method="spawn")
+
+
+def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):
+    from g1fall.algo import FallPPO
+    from g1fall.policy import ROAPolicy
+
+    pk = dict(cfg.get("policy_kwargs", {}))
+    pk["activation_fn"] = {"elu": torch.nn.ELU, "relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[
+        pk.get("activation_fn", "elu")]  # fmt: skip
+    roa, lcp = cfg.get("roa", {}), cfg.get("lcp", {})
+    return FallPPO(
+        ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
+        roa_enabled=roa.get("enabled", True), roa_lambda_start=roa.get("lambda_start", 0.0),
+        roa_lambda_end=roa.get("lambda_end", 0.1), roa_delay=roa.get("delay", 0.1), roa_ramp=roa.get("ramp", 0.4),
+        adaptation_lr=roa.get("adaptation_lr", 1e-3), estimate_every=roa.get("estimate_every", 20),
+        lcp_enabled=lcp.get("enabled", True), lcp_coef=lcp.get("coef", 0.002),
+        **cfg.get("ppo", {}),
+    )  # fmt: skip
+
+
+def next_run_dir(log_dir: Path) -> Path:
+    base = log_dir / "ppo"
+    base.mkdir(parents=True, exist_ok=True)
+    ids = [int(m.group(1)) for p in base.iterdir() if (m := re.fullmatch(rf"{ENV_ID}_(\d+)", p.name))]
+    run = base / f"{ENV_ID}_{max(ids, default=0) + 1}"
+    run.mkdir()
+    return run
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
+    """(model zip, VecNormalize pkl, steps) of the newest checkpoint with both files present."""
+    found = []
+    for z in (run_dir / "checkpoints").glob("model_*_steps.zip"):
+        m = re.fullmatch(r"model_(\d+)_steps\.zip", z.name)
+        pkl = z.with_name(f"model_vecnormalize_{m.group(1)}_steps.pkl") if m else None
+        if m and pkl.is_file():
+            found.append((z, pkl, int(m.group(1))))
+    return max(found, key=lambda t: t[2]) if found else None
+
+
+# ---------------------------------------------------------------------------- callbacks
+class RewardTermsCallback(BaseCallback):
+    """Logs the per-episode sum of every reward term and the count of unstable episodes."""
+
+    def __init__(self):
+        super().__init__()
+        self._sums: list[dict[str, float]] = []
+        self._episodes: list[dict[str, float]] = []
+        self.unstable = 0
+        self._t0 = time.time()
+        self._steps0 = 0
+
+    def _on_training_start(self) -> None:
+        self._sums = [{} for _ in range(self.training_env.num_envs)]
+        self._steps0 = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        for i, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"])):
+            for k, v in info.get("reward_terms", {}).items():
+                self._sums[i][k] = self._sums[i].get(k, 0.0) + v
+            if info.get("unstable"):
+                self.unstable += 1
+            if done:
+                self._episodes.append(self._sums[i])
+                self._sums[i] = {}
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self._episodes:
+            for k in self._episodes[0]:
+                self.logger.record(f"rewards/{k}", float(np.mean([e.get(k, 0.0) for e in self._episodes])))
+            self._episodes = []
+        self.logger.record("env/unstable_episodes", self.unstable)
+        elapsed = time.time() - self._t0
+        self.logger.record("time/env_steps_per_s", (self.num_timesteps - self._steps0) / max(elapsed, 1e-9))
+
+
+class BenchmarkEvalCallback(BaseCallback):
+    """Every ``every`` env steps: the deployment policy (adaptation module only) on a fixed benchmark
+    subset; logs eval/* and keeps the best model by contact force + motion energy relative to DPC."""
+
+    def __init__(self, run_dir: Path, every: int, n_rollouts: int, seed: int = 10_000):
+        super().__init__()
+        self.run_dir, self.every, self.n_rollouts, self.seed = run_dir, every, n_rollouts, seed
+        self._last = -1
+        self.best = np.inf
+        self.reference: dict[str, float] | None = None
+
+    def _on_training_start(self) -> None:
+        best_file = self.run_dir / "best_score.txt"
+        if best_file.is_file():
+            self.best = float(best_file.read_text())
+        self._last = self.num_timesteps
+        if self.num_timesteps == 0:
+            self.evaluate()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last >= self.every:
+            self._last = self.num_timesteps
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict[str, float]:
+        from g1fall.benchmark import eval_subset_metrics
+        from g1fall.controllers import LearnedPolicy
+        from g1fall.policy import deployment_module
+
+        venv = self.model.get_env()
+        rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
+        module = deployment_module(self.model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
+        ctrl = LearnedPolicy.from_module(module, action_scale=env_config(self.model._g1fall_cfg).action_scale)
+        if self.reference is None:
+            self.reference = eval_subset_metrics("dpc", None, self.n_rollouts, self.seed)
+        metrics = eval_subset_metrics("ours", ctrl, self.n_rollouts, self.seed)
+        score = sum(metrics[m] / self.reference[m] for m in ("contact_force", "motion_energy")) / 2
+        for k, v in metrics.items():
+            self.logger.record(f"eval/{k}", v)
+        self.logger.record("eval/score_vs_dpc", score)
+        row = {"timesteps": self.num_timesteps, **metrics, "score_vs_dpc": score,
+               **{f"dpc_{k}": v for k, v in self.reference.items()}}  # fmt: skip
+        path = self.run_dir / "eval.csv"
+        new = not path.is_file()
+        with open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        if score < self.best:
+            self.best = score
+            self.model.save(self.run_dir / "best_model.zip")
+            if isinstance(venv, VecNormalize):
+                venv.save(str(self.run_dir / "best_vecnormalize.pkl"))
+            (self.run_dir / "best_score.txt").write_text(f"{score:.6f}")
+        return metrics
+
+
+# ---------------------------------------------------------------------------- train
+def train(
+    cfg: dict,
+    log_dir: Path,
+    seed: int = 0,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    resume: Path | None = None,
+    progress_bar: bool = True,
+    command: str | None = None,
+) -> Path:
+    """Train (or resume) and return the run folder."""
+    tcfg = cfg.get("train", {})
+    torch.set_num_threads(int(tcfg.get("torch_threads", 1)))
+    set_random_seed(seed)
+    n_envs = n_envs or int(cfg.get("n_envs", 4))
+    total = timesteps or int(cfg.get("n_timesteps", 3_000_000))
+    if resume:
+        run_dir = resume
+        ckpt = latest_checkpoint(run_dir)
+        if ckpt is None:
+            raise FileNotFoundError(f"no checkpoint with VecNormalize statistics in {run_dir / 'checkpoints'}")
+    else:
+        run_dir = next_run_dir(log_dir)
+        ckpt = None
+    cfg = {**cfg, "n_envs": n_envs, "n_timesteps": total}
+    config_mod.dump(cfg, run_dir / "config.yml")
+    with open(run_dir / "command.txt", "a") as f:
+        f.write((command or shlex.join(sys.argv)) + "\n")
+
+    venv = make_vec_env(cfg, n_envs, seed)
+    norm = cfg.get("normalize", {})
+    if ckpt:
+        from g1fall.algo import FallPPO
+
+        venv = VecNormalize.load(str(ckpt[1]), venv)
+        model = FallPPO.load(ckpt[0], env=venv, device="cpu")
+    else:
+        venv = VecNormalize(venv, norm_obs=norm.get("norm_obs", True), norm_reward=norm.get("norm_reward", True),
+                            clip_obs=norm.get("clip_obs", 10.0), clip_reward=norm.get("clip_reward", 10.0),
+                            gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)  # fmt: skip
+        model = make_model(cfg, venv, seed)
+    model._g1fall_cfg = cfg
+    model.set_logger(configure(str(run_dir), ["tensorboard", "csv"]))
+    every_env = max(1, int(tcfg.get("checkpoint_every", 200_000)) // n_envs)
+    callbacks = CallbackList([
+        CurriculumCallback(total, config_mod.curriculum_config(cfg)),
+        RewardTermsCallback(),
+        CheckpointCallback(every_env, str(run_dir / "checkpoints"), name_prefix="model", save_vecnormalize=True),
+        BenchmarkEvalCallback(run_dir, int(tcfg.get("eval_every", 500_000)), int(tcfg.get("eval_rollouts", 1))),
+    ])  # fmt: skip
+    remaining = total - model.num_timesteps
+    try:
+        if remaining > 0:
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=ckpt is None, progress_bar=progress_bar)
+    except KeyboardInterrupt:
+        steps = model.num_timesteps
+        model.save(run_dir / "checkpoints" / f"model_{steps}_steps.zip")
+        venv.save(str(run_dir / "checkpoints" / f"model_vecnormalize_{steps}_steps.pkl"))
+        venv.close()
+        raise
+    model.save(run_dir / "final_model.zip")
+    venv.save(str(run_dir / "vecnormalize.pkl"))
+    venv.close()
+    return run_dir
