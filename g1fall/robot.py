@@ -280,9 +280,10 @@ class World:
         return float(roll), float(pitch)
 
     def unstable(self) -> bool:
-        """True when the state is no longer finite or MuJoCo flagged a divergence."""
-        d = self.data
-        return bool(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) or not np.isfinite(d.qpos).all()
+        """True when MuJoCo flagged a divergence (it then resets the state itself) or the state is not finite."""
+        w = self.data.warning
+        bad = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+        return any(w[int(k)].number for k in bad) or not np.isfinite(self.data.qpos).all()
 
     def get_state(self) -> np.ndarray:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION

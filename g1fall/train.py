@@ -4,6 +4,7 @@ Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
 
     config.yml, command.txt         the resolved hyperparameters and the command line
     events.out.tfevents.*, progress.csv   TensorBoard / CSV: PPO, rewards/<term>, curriculum/p, eval/*
+                                    (a resumed run adds progress_<steps>.csv)
     checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl   every checkpoint_every
     best_model.zip, best_vecnormalize.pkl      best by the damage metrics on the evaluation subset
     final_model.zip, vecnormalize.pkl          at the end (or on Ctrl-C)
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
-from stable_baselines3.common.logger import configure
+from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
@@ -102,6 +103,13 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
         if m and pkl.is_file():
             found.append((z, pkl, int(m.group(1))))
     return max(found, key=lambda t: t[2]) if found else None
+
+
+def _logger(run_dir: Path, start_steps: int) -> Logger:
+    """TensorBoard events plus progress.csv; a resumed run writes progress_<steps>.csv beside it (SB3's CSV
+    writer truncates its file)."""
+    name = "progress.csv" if start_steps == 0 else f"progress_{start_steps}.csv"
+    return Logger(str(run_dir), [make_output_format("tensorboard", str(run_dir)), CSVOutputFormat(str(run_dir / name))])
 
 
 # ---------------------------------------------------------------------------- callbacks
@@ -243,7 +251,7 @@ def train(
                             gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)  # fmt: skip
         model = make_model(cfg, venv, seed)
     model._g1fall_cfg = cfg
-    model.set_logger(configure(str(run_dir), ["tensorboard", "csv"]))
+    model.set_logger(_logger(run_dir, model.num_timesteps if ckpt else 0))
     every_env = max(1, int(tcfg.get("checkpoint_every", 200_000)) // n_envs)
     callbacks = CallbackList([
         CurriculumCallback(total, config_mod.curriculum_config(cfg)),

@@ -1,0 +1,173 @@
+"""G1Fall-v0: env checkers, observation layout, reward terms by hand, Table II at p = 0 and 1."""
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from g1fall import rewards
+from g1fall.curriculum import (
+    CurriculumCallback, CurriculumConfig, initial_dof, push_magnitude_range, root_velocity_range, sample_broken,
+    sample_push,
+)  # fmt: skip
+from g1fall.env import HISTORY, N_OBS, N_PRIV, EnvConfig, G1FallEnv, privileged_names
+from g1fall.robot import BREAKABLE, DEFAULT_POSE, JOINT_NAMES
+
+
+@pytest.fixture(scope="module")
+def env():
+    cfg = EnvConfig(walker_bank_seconds=1.0)
+    return G1FallEnv(cfg, seed=0)
+
+
+def test_env_checkers(env):
+    gym_check_env(env, skip_render_check=True)
+    sb3_check_env(env, warn=False)
+
+
+def test_observation_layout(env):
+    obs, _ = env.reset(seed=1)
+    assert obs["obs"].shape == (N_OBS,) == (92,)
+    assert obs["history"].shape == (HISTORY, N_OBS)
+    assert obs["privileged"].shape == (N_PRIV,) == (len(privileged_names()),)
+    for _ in range(3):
+        obs, *_ = env.step(env.action_space.sample())
+    np.testing.assert_array_equal(obs["history"][-1], obs["obs"])
+    np.testing.assert_array_equal(obs["obs"][5 + 2 * 29 :], np.clip(env._action, -1, 1).astype(np.float32))
+
+
+def test_event_shows_in_privileged_vector_only_after_it_starts(env):
+    env.cfg.curriculum.break_prob = 0.0
+    env.cfg.curriculum.walk_start_prob = 0.0
+    obs, _ = env.reset(seed=3)
+    names = privileged_names()
+    assert obs["privileged"][names.index("push_active")] == 0.0
+    for _ in range(env.event_tick + 1):
+        obs, *_ = env.step(np.zeros(29, dtype=np.float32))
+    _, body, force, direction, _ = env.event
+    e = obs["privileged"]
+    assert e[names.index(f"push_{body}")] == 1.0
+    assert e[names.index("push_fx")] == pytest.approx(force * np.cos(direction) / 100.0, rel=1e-5)
+    env.cfg.curriculum = CurriculumConfig(walk_start_prob=0.3)
+
+
+def test_episode_has_fixed_length_and_no_termination(env):
+    env.reset(seed=4)
+    steps, done = 0, False
+    while not done:
+        _, r, terminated, truncated, info = env.step(env.action_space.sample())
+        assert not terminated and np.isfinite(r)
+        assert set(info["reward_terms"]) == set(rewards.PAPER_WEIGHTS)
+        steps, done = steps + 1, truncated
+    assert steps == int(round(env.cfg.episode_seconds / 0.02))
+
+
+def test_unstable_simulation_ends_the_episode_and_is_counted(env):
+    env.reset(seed=5)
+    before = env.n_unstable
+    env.world.data.qvel[:] = np.nan
+    _, reward, terminated, truncated, info = env.step(np.zeros(29, dtype=np.float32))
+    assert truncated and not terminated and info["unstable"] and reward == 0.0
+    assert env.n_unstable == before + 1
+    env.reset(seed=6)  # and the env is usable again
+    assert np.isfinite(env.world.data.qpos).all()
+
+
+def test_zero_weight_switches_a_term_off(env):
+    env.set_reward_weights({**rewards.PAPER_WEIGHTS, "torques": 0.0})
+    env.reset(seed=7)
+    _, _, _, _, info = env.step(env.action_space.sample())
+    assert "torques" not in info["reward_terms"]
+    env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
+    with pytest.raises(ValueError, match="unknown reward term 'torque'"):
+        env.set_reward_weights({"torque": -1.0})
+
+
+def _state(**kw):
+    n = 29
+    base = dict(root_lin_vel=np.zeros(3), contact_force=np.zeros(30), body_weight=np.ones(30), critical=np.array([0, 14]),
+                q=np.zeros(n), qd=np.zeros(n), qd_prev=np.zeros(n), q_low=-np.ones(n), q_high=np.ones(n),
+                torque=np.zeros(n), torque_limit=np.full(n, 10.0), action=np.zeros(n), action_prev=np.zeros(n))  # fmt: skip
+    base.update(kw)
+    return rewards.RewardState(**base)
+
+
+def test_each_reward_term_by_hand():
+    assert rewards.root_velocity(_state(root_lin_vel=np.array([1.0, 2.0, 2.0]))) == pytest.approx(9.0)
+    cf = np.zeros(30)
+    cf[0], cf[14], cf[5] = 30.0, 40.0, 1000.0  # pelvis, torso, a knee
+    assert rewards.critical_contact(_state(contact_force=cf)) == pytest.approx(50.0 - 10.0)
+    cf_small = np.zeros(30)
+    cf_small[0] = 6.0
+    assert rewards.critical_contact(_state(contact_force=cf_small)) == 0.0
+    w = np.ones(30)
+    w[5] = 0.1
+    assert rewards.body_contact(_state(contact_force=cf, body_weight=w)) == pytest.approx(30**2 + 40**2 + 100**2)
+    q = np.zeros(29)
+    qd = np.zeros(29)
+    q[0], qd[0] = 1.2, 2.0  # past the upper soft limit, moving up: counts
+    q[1], qd[1] = -1.5, -3.0  # past the lower, moving down: counts
+    q[2], qd[2] = 1.5, -4.0  # past the upper, moving back: no impulse
+    s = _state(q=q, qd=qd)
+    assert rewards.actuation_impulse(s) == pytest.approx(4.0 + 9.0)
+    assert rewards.dof_pos_limits(s) == pytest.approx(0.2 + 0.5 + 0.5)
+    tau = np.zeros(29)
+    tau[0], tau[1] = 10.0, -9.0  # 100 % and 90 % of a 10 N·m limit
+    s = _state(torque=tau)
+    assert rewards.torque_limits(s) == pytest.approx(0.05)
+    assert rewards.torques(s) == pytest.approx(181.0)
+    a = np.zeros(29)
+    a[:2] = (0.3, 0.4)
+    assert rewards.action_rate(_state(action=a)) == pytest.approx(0.5)
+    qd_now = np.zeros(29)
+    qd_now[3] = 3.0
+    assert rewards.dof_acc(_state(qd=qd_now, qd_prev=np.ones(29))) == pytest.approx(28 * 1.0 + 4.0)
+    total, terms = rewards.compute(_state(root_lin_vel=np.array([1.0, 0, 0])), {"root_velocity": -2.0, "torques": 0.0}, 0.02)
+    assert terms == {"root_velocity": pytest.approx(-0.04)} and total == pytest.approx(-0.04)
+
+
+def test_curriculum_table_at_p0_and_p1():
+    assert push_magnitude_range(0.0) == (50.0, 350.0) and push_magnitude_range(1.0) == (150.0, 850.0)
+    assert root_velocity_range(0.0) == (-0.1, 0.1) and root_velocity_range(1.0) == (-0.35, 0.35)
+    rng = np.random.default_rng(0)
+    i = JOINT_NAMES.index
+    for p, bounds in ((0.0, {"waist_yaw": 0.2, "left_shoulder_pitch": 0.4}), (1.0, {"waist_yaw": 1.2, "left_shoulder_pitch": 1.4})):
+        qs = np.array([initial_dof(rng, p, DEFAULT_POSE) for _ in range(4000)])
+        for joint, b in bounds.items():
+            assert qs[:, i(joint)].min() >= -b and qs[:, i(joint)].max() <= b
+            assert qs[:, i(joint)].max() > 0.95 * b  # the whole range is used
+        roll = qs[:, i("left_shoulder_roll")]
+        assert roll.min() >= 0.15 and roll.max() <= 1.3 * p + 0.15 + 1e-12
+        assert (qs[:, i("right_shoulder_roll")] <= -0.15).all()
+        elbow = qs[:, i("left_elbow")]
+        assert elbow.min() >= -0.1 - 0.3 * p and elbow.max() <= 0.1 + 0.6 * p
+        assert np.abs(qs[:, i("waist_pitch")]).max() <= 0.5
+        knee = qs[:, i("left_knee")]
+        assert knee.min() >= 0.8 * 0.669 - 1e-12 and knee.max() <= 1.2 * 0.669 + 1e-12
+    bodies = {sample_push(rng, 0.5)[0] for _ in range(200)}
+    assert bodies == {"head", "torso", "pelvis"}
+    assert {sample_broken(rng) for _ in range(500)} == set(BREAKABLE)
+
+
+def test_curriculum_callback_reaches_the_base_envs():
+    from stable_baselines3.common.logger import configure
+
+    venv = VecNormalize(DummyVecEnv([lambda: G1FallEnv(EnvConfig(walker_bank_seconds=1.0)) for _ in range(2)]),
+                        norm_obs_keys=["obs", "history", "privileged"])  # fmt: skip
+
+    class FakeModel:  # what the callback reads of a model
+        logger = configure(None, [])
+
+        def get_env(self):
+            return venv
+
+    cb = CurriculumCallback(total_timesteps=1000, cfg=CurriculumConfig(progress_fraction=0.5))
+    cb.init_callback(FakeModel())
+    cb.num_timesteps = 250
+    cb._on_rollout_start()
+    assert venv.get_attr("progress") == [0.5, 0.5]  # through VecNormalize and DummyVecEnv to the base envs
+    cb.num_timesteps = 900
+    cb._on_rollout_start()
+    assert venv.get_attr("progress") == [1.0, 1.0]
+    assert CurriculumCallback(1000, CurriculumConfig(enabled=False)).progress() == 1.0

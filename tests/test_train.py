@@ -1,0 +1,122 @@
+"""Training end to end on a tiny budget: run folder, resume, export, evaluate `ours`; config errors."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from typer.testing import CliRunner
+
+from g1fall import config as config_mod
+from g1fall.controllers import PolicyError
+from g1fall.export import load_run
+from g1fall_cli.main import app
+
+runner = CliRunner()
+
+
+def tiny_yaml(tmp_path, **overrides):
+    cfg = yaml.safe_load(config_mod.DEFAULT_FILE.read_text())
+    block = cfg["G1Fall-v0"]
+    block.update(n_envs=2, n_timesteps=512, vec_env="subproc")
+    block["ppo"].update(n_steps=128, batch_size=128, n_epochs=2)
+    block["train"].update(checkpoint_every=256, eval_every=100_000)
+    block["env"]["walker_bank_seconds"] = 1.0
+    block.update(overrides)
+    path = tmp_path / "tiny.yml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    hp = tiny_yaml(tmp)
+    result = runner.invoke(app, ["train", "--hyperparams", str(hp), "--log-dir", str(tmp / "logs"), "--seed", "1"])
+    assert result.exit_code == 0, result.output
+    return tmp / "logs" / "ppo" / "G1Fall-v0_1"
+
+
+def test_training_writes_the_run_folder(run_dir):
+    for name in ("config.yml", "command.txt", "final_model.zip", "vecnormalize.pkl", "best_model.zip",
+                 "best_vecnormalize.pkl", "eval.csv", "progress.csv"):  # fmt: skip
+        assert (run_dir / name).is_file(), name
+    assert list(run_dir.glob("events.out.tfevents.*"))
+    assert (run_dir / "checkpoints" / "model_512_steps.zip").is_file()
+    assert (run_dir / "checkpoints" / "model_vecnormalize_512_steps.pkl").is_file()
+    header = (run_dir / "progress.csv").read_text().splitlines()[0].split(",")
+    for key in ("curriculum/p", "rewards/body_contact", "rewards/critical_contact", "train/roa_loss",
+                "train/lcp_penalty", "train/adaptation_loss", "time/env_steps_per_s"):  # fmt: skip
+        assert key in header, key
+    evals = (run_dir / "eval.csv").read_text().splitlines()
+    assert evals[0].startswith("timesteps,contact_force,motion_energy,actuation_impulse")
+    resolved = config_mod.load(run_dir / "config.yml")
+    assert resolved["n_envs"] == 2 and resolved["n_timesteps"] == 512
+
+
+def test_resume_continues_step_count(run_dir):
+    result = runner.invoke(app, ["train", "--resume", str(run_dir), "--timesteps", "768"])
+    assert result.exit_code == 0, result.output
+    rows = (run_dir / "progress_512.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    steps = [int(float(r.split(",")[header.index("time/total_timesteps")])) for r in rows[1:] if r]
+    assert steps == [768]  # continued from the 512-step checkpoint, not from 0
+    assert (run_dir / "progress.csv").read_text().count("\n") == 3  # the first run's rows are kept
+    assert len((run_dir / "command.txt").read_text().splitlines()) == 2
+
+
+def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
+    onnx_file = tmp_path / "policy.onnx"
+    result = runner.invoke(app, ["export", str(run_dir), "--onnx", str(onnx_file)])
+    assert result.exit_code == 0, result.output
+    import onnxruntime as ort
+
+    module, scale = load_run(run_dir)
+    sess = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"])
+    history = np.random.default_rng(0).normal(0, 1, (4, 10, 92)).astype(np.float32)
+    with torch.no_grad():
+        expected = module(torch.as_tensor(history)).numpy()
+    np.testing.assert_allclose(sess.run(None, {"history": history})[0], expected, atol=1e-5)
+    assert float(sess.get_modelmeta().custom_metadata_map["action_scale"]) == scale
+    out = tmp_path / "ev"
+    result = runner.invoke(app, ["evaluate", "-a", "ours", "-a", "dpc", "--policy", str(onnx_file), "--rollouts", "1",
+                                 "--forces", "550", "--directions", "0", "--bodies", "torso", "--workers", "1",
+                                 "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())["stance-push"]
+    assert summary["ours"]["n_rollouts"] == 1 and np.isfinite(summary["ours"]["contact_force"])
+
+
+def test_wrong_checkpoint_and_missing_policy_are_one_line_errors(tmp_path):
+    bad = tmp_path / "run"
+    bad.mkdir()
+    (bad / "final_model.zip").write_bytes(b"not a zip")
+    with pytest.raises(PolicyError, match="cannot load"):
+        load_run(bad)
+    result = runner.invoke(app, ["evaluate", "-a", "ours", "--policy", str(tmp_path / "nope.onnx")])
+    assert result.exit_code == 2 and "not found" in result.output
+    result = runner.invoke(app, ["evaluate", "-a", "ours"])
+    assert result.exit_code == 2 and "needs --policy" in result.output
+
+
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda b: b["ppo"].update(lr=1e-3), "unknown key 'G1Fall-v0.ppo.lr'; accepted: learning_rate"),
+        (lambda b: b.update(n_envs="four"), "G1Fall-v0.n_envs: expected int, got 'four'"),
+        (lambda b: b["reward_weights"].update(torque=-1.0), "unknown key 'G1Fall-v0.reward_weights.torque'"),
+        (lambda b: b["curriculum"].update(friction=0.5), "G1Fall-v0.curriculum.friction: expected a range"),
+    ],
+)
+def test_bad_hyperparameters_are_one_line_errors(tmp_path, mutate, message):
+    cfg = yaml.safe_load(config_mod.DEFAULT_FILE.read_text())
+    mutate(cfg["G1Fall-v0"])
+    path = tmp_path / "bad.yml"
+    path.write_text(yaml.safe_dump(cfg))
+    result = runner.invoke(app, ["train", "--hyperparams", str(path), "--log-dir", str(tmp_path)])
+    assert result.exit_code == 2
+    assert message in " ".join(result.output.split())
+    assert "Traceback" not in result.output
+    missing = runner.invoke(app, ["train", "--hyperparams", str(tmp_path / "none.yml")])
+    assert missing.exit_code == 2 and "not found" in missing.output
