@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -29,7 +29,7 @@ def fail(message: str) -> None:
     raise typer.Exit(2)
 
 
-def _floats(values: Optional[list[str]], what: str) -> tuple[float, ...] | None:
+def _floats(values: list[str] | None, what: str) -> tuple[float, ...] | None:
     if not values:
         return None
     out = []
@@ -42,7 +42,7 @@ def _floats(values: Optional[list[str]], what: str) -> tuple[float, ...] | None:
     return tuple(out)
 
 
-def _strings(values: Optional[list[str]]) -> tuple[str, ...] | None:
+def _strings(values: list[str] | None) -> tuple[str, ...] | None:
     if not values:
         return None
     return tuple(p for v in values for p in v.split(",") if p)
@@ -61,7 +61,7 @@ def _check_out_dir(out: Path) -> None:
 @app.command()
 def evaluate(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
-    algorithm: Annotated[Optional[list[str]], typer.Option("--algorithm", "-a",
+    algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
                          help="baseline, ztc, dpc, ours (repeat; default: baseline, ztc, dpc)")] = None,  # fmt: skip
     rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
     seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
@@ -69,12 +69,12 @@ def evaluate(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("eval/latest"),
     resume: Annotated[bool, typer.Option(help="keep finished configs in --out and run the rest")] = False,
     paper_size: Annotated[bool, typer.Option(help="the paper's rollouts per scenario (98 / 98 / 112)")] = False,
-    forces: Annotated[Optional[list[str]], typer.Option(help="push forces in N (0 = unperturbed run)")] = None,
-    directions: Annotated[Optional[list[str]], typer.Option(help="push directions in degrees")] = None,
-    bodies: Annotated[Optional[list[str]], typer.Option(help="pushed bodies: head, torso, pelvis")] = None,
-    speeds: Annotated[Optional[list[str]], typer.Option(help="walking speeds in m/s")] = None,
-    broken: Annotated[Optional[list[str]], typer.Option(help="broken actuators, e.g. right_knee")] = None,
-    push_duration: Annotated[Optional[float], typer.Option(help="push duration in s (default 0.2)")] = None,
+    forces: Annotated[list[str] | None, typer.Option(help="push forces in N (0 = unperturbed run)")] = None,
+    directions: Annotated[list[str] | None, typer.Option(help="push directions in degrees")] = None,
+    bodies: Annotated[list[str] | None, typer.Option(help="pushed bodies: head, torso, pelvis")] = None,
+    speeds: Annotated[list[str] | None, typer.Option(help="walking speeds in m/s")] = None,
+    broken: Annotated[list[str] | None, typer.Option(help="broken actuators, e.g. right_knee")] = None,
+    push_duration: Annotated[float | None, typer.Option(help="push duration in s (default 0.2)")] = None,
     policy: Annotated[str, typer.Option(help="trained policy for --algorithm ours")] = "",
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
@@ -120,19 +120,19 @@ def evaluate(
         fail(str(exc))
     except KeyboardInterrupt:
         err.print(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
-        raise typer.Exit(130)
+        raise typer.Exit(130) from None
     console.print(summary_table(summary))
     console.print(f"results: {out}/summary.json, metrics.csv, raw/")
 
 
 @app.command()
 def train(
-    hyperparams: Annotated[Optional[Path], typer.Option(help="YAML file (default: hyperparams/ppo.yml)")] = None,
-    timesteps: Annotated[Optional[int], typer.Option(help="env steps (default: n_timesteps of the YAML)")] = None,
-    n_envs: Annotated[Optional[int], typer.Option(help="parallel envs (default: n_envs of the YAML)")] = None,
+    hyperparams: Annotated[Path | None, typer.Option(help="YAML file (default: hyperparams/ppo.yml)")] = None,
+    timesteps: Annotated[int | None, typer.Option(help="env steps (default: n_timesteps of the YAML)")] = None,
+    n_envs: Annotated[int | None, typer.Option(help="parallel envs (default: n_envs of the YAML)")] = None,
     seed: Annotated[int, typer.Option(help="seed of envs, networks and sampling")] = 0,
     log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/")] = Path("logs"),
-    resume: Annotated[Optional[Path], typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
+    resume: Annotated[Path | None, typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
 ) -> None:
     """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p."""
     from g1fall import config as config_mod
@@ -161,7 +161,7 @@ def train(
         fail(str(exc))
     except KeyboardInterrupt:
         err.print("interrupted: a checkpoint was saved; continue with --resume RUN_DIR")
-        raise typer.Exit(130)
+        raise typer.Exit(130) from None
     console.print(f"run folder: {run}")
 
 

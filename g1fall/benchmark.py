@@ -331,8 +331,8 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
                     rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg, "object": obj,
                                  "metric": metric, "upper_mean": f"{value:.6g}",
                                  **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})  # fmt: skip
-    for scenario, algs in summary.items():
-        for alg, entry in algs.items():
+    for algs in summary.values():
+        for entry in algs.values():
             results = entry.pop("_configs")
             for metric in METRICS + EXTRA_METRICS:
                 entry[metric] = float(np.mean([r[metric].mean() for r in results]))

@@ -30,6 +30,7 @@ SCHEMA: dict[str, Any] = {
     "n_envs": int,
     "n_timesteps": int,
     "vec_env": str,  # subproc | dummy
+    "n_workers": int,  # processes of the subproc vec env (default: one per core)
     "policy_kwargs": {
         "net_arch": {"pi": list, "vf": list},
         "activation_fn": str,

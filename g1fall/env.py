@@ -26,9 +26,13 @@ import numpy as np
 from g1fall import rewards
 from g1fall.controllers import Walker, fall_pd_gains
 from g1fall.curriculum import (
-    CurriculumConfig, initial_dof, root_velocity_range, sample_broken, sample_push,
+    CurriculumConfig,
+    initial_dof,
+    root_velocity_range,
+    sample_broken,
+    sample_push,
 )  # fmt: skip
-from g1fall.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, PUSH_BODIES, World
+from g1fall.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, World
 from g1fall.scenarios import WALKER, command_for_speed
 
 HISTORY = 10

@@ -27,11 +27,12 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from g1fall import config as config_mod
 from g1fall.curriculum import CurriculumCallback
 from g1fall.env import EnvConfig, G1FallEnv
+from g1fall.vec_env import GroupedSubprocVecEnv
 
 ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
@@ -64,7 +65,7 @@ def make_vec_env(cfg: dict, n_envs: int, seed: int) -> VecEnv:
     fns = [_make_env(env_cfg, seed + i) for i in range(n_envs)]
     if n_envs == 1 or cfg.get("vec_env", "subproc") == "dummy":
         return DummyVecEnv(fns)
-    return SubprocVecEnv(fns, start_method="spawn")
+    return GroupedSubprocVecEnv(fns, n_workers=cfg.get("n_workers"))
 
 
 def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):

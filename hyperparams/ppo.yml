@@ -2,7 +2,8 @@
 G1Fall-v0:
   n_envs: 4
   n_timesteps: 3000000          # ~35 min on 2 cores
-  vec_env: subproc              # subproc | dummy (one env is always dummy)
+  vec_env: subproc              # subproc (several envs per worker process) | dummy; one env is always dummy
+  n_workers: 2                  # worker processes of the subproc vec env
   policy_kwargs:
     net_arch: {pi: [256, 256], vf: [256, 256]}
     activation_fn: elu

@@ -3,10 +3,10 @@
 import json
 
 import pytest
+from g1fall_cli.main import app
 from typer.testing import CliRunner
 
 from g1fall import assets
-from g1fall_cli.main import app
 
 runner = CliRunner()
 

@@ -8,7 +8,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from g1fall import rewards
 from g1fall.curriculum import (
-    CurriculumCallback, CurriculumConfig, initial_dof, push_magnitude_range, root_velocity_range, sample_broken,
+    CurriculumCallback,
+    CurriculumConfig,
+    initial_dof,
+    push_magnitude_range,
+    root_velocity_range,
+    sample_broken,
     sample_push,
 )  # fmt: skip
 from g1fall.env import HISTORY, N_OBS, N_PRIV, EnvConfig, G1FallEnv, privileged_names
@@ -171,3 +176,31 @@ def test_curriculum_callback_reaches_the_base_envs():
     cb._on_rollout_start()
     assert venv.get_attr("progress") == [1.0, 1.0]
     assert CurriculumCallback(1000, CurriculumConfig(enabled=False)).progress() == 1.0
+
+
+def test_grouped_subproc_vec_env_equals_dummy_vec_env():
+    from g1fall.train import _make_env
+    from g1fall.vec_env import GroupedSubprocVecEnv
+
+    cfg = EnvConfig(walker_bank_seconds=1.0, episode_seconds=0.2)  # 10 steps: auto-reset is exercised
+    fns = [_make_env(cfg, seed) for seed in (1, 2, 3)]
+    grouped, dummy = GroupedSubprocVecEnv(fns, n_workers=2), DummyVecEnv(fns)
+    try:
+        assert grouped.groups == [[0, 1], [2]]
+        for venv in (grouped, dummy):
+            venv.seed(5)
+        o1, o2 = grouped.reset(), dummy.reset()
+        actions = np.random.default_rng(0).uniform(-1, 1, (12, 3, 29)).astype(np.float32)
+        resets = 0
+        for a in actions:
+            (o1, r1, d1, i1), (o2, r2, d2, _) = grouped.step(a), dummy.step(a)
+            for k in o1:
+                np.testing.assert_array_equal(o1[k], o2[k])
+            np.testing.assert_array_equal(r1, r2)
+            np.testing.assert_array_equal(d1, d2)
+            resets += sum("terminal_observation" in i for i in i1)
+        assert d1.dtype == bool and resets == 3
+        grouped.env_method("set_progress", 0.7, indices=[2])
+        assert grouped.get_attr("progress") == [0.0, 0.0, 0.7]
+    finally:
+        grouped.close()

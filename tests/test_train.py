@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from g1fall_cli.main import app
 from typer.testing import CliRunner
 
 from g1fall import config as config_mod
 from g1fall.controllers import PolicyError
 from g1fall.export import load_run
-from g1fall_cli.main import app
 
 runner = CliRunner()
 
