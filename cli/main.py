@@ -183,6 +183,29 @@ def export(
     console.print(f"wrote {path}")
 
 
+@app.command()
+def report(
+    eval_dir: Annotated[Path, typer.Argument(help="a g1fall evaluate output folder")],
+    out: Annotated[Path | None, typer.Option(help="figure folder (default: EVAL_DIR/report)")] = None,
+    compare: Annotated[str, typer.Option(help="A:B for the distribution difference (default ours:dpc)")] = "",
+) -> None:
+    """Draw the paper's figures (PNG) and one self-contained HTML report from an evaluation."""
+    from g1fall.report import ReportError
+    from g1fall.report import report as make_report
+
+    pair = None
+    if compare:
+        parts = compare.split(":")
+        if len(parts) != 2 or not all(parts):
+            fail(f"bad --compare '{compare}'; accepted: two algorithms as A:B, e.g. ours:dpc")
+        pair = (parts[0], parts[1])
+    try:
+        path = make_report(eval_dir, out, pair)
+    except ReportError as exc:
+        fail(str(exc))
+    console.print(f"wrote {path} and the PNG figures beside it")
+
+
 def summary_table(summary: dict):
     from rich.table import Table
 

@@ -1,0 +1,273 @@
+"""``g1fall report``: the paper's figures from an evaluation folder, as PNGs and one self-contained HTML.
+
+Reads what ``g1fall evaluate`` wrote (summary.json, metrics.csv, raw/…/*.npz) and draws:
+aggregated damage per metric and algorithm; stance-push by pushed body and force and walk-push by
+speed (radar plots, as the paper); walk-break by broken actuator (bars); per-object damage against time
+(heatmaps); the distribution difference between two algorithms (share of each object, element-wise).
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from g1fall.metrics import METRICS  # noqa: E402
+
+LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
+          "actuation_impulse": "Actuation impulse (rad/s)"}  # fmt: skip
+ALG_ORDER = ("baseline", "ztc", "dpc", "ours")
+COLORS = {"baseline": "#7f7f7f", "ztc": "#d62728", "dpc": "#1f77b4", "ours": "#2ca02c"}
+DPI = 100
+
+
+class ReportError(ValueError):
+    """An evaluation folder that cannot be reported; the message says what is missing."""
+
+
+def short_name(name: str) -> str:
+    """Paper-style labels: l-/r- prefix, -r/-p/-y suffix (``left_hip_pitch_link`` -> ``l-hip-p``)."""
+    n = name.removesuffix("_link").removesuffix("_joint")
+    for side, p in (("left_", "l-"), ("right_", "r-")):
+        if n.startswith(side):
+            n = p + n[len(side) :]
+    for word, s in (("_roll", "-r"), ("_pitch", "-p"), ("_yaw", "-y")):
+        if n.endswith(word):
+            n = n[: -len(word)] + s
+    return n.replace("_", "-")
+
+
+def load(eval_dir: Path) -> tuple[dict, list[dict]]:
+    if not eval_dir.is_dir():
+        raise ReportError(f"evaluation folder '{eval_dir}' not found; run g1fall evaluate --out {eval_dir} first")
+    missing = [f for f in ("summary.json", "metrics.csv") if not (eval_dir / f).is_file()]
+    if missing:
+        raise ReportError(f"'{eval_dir}' is not a finished evaluation: missing {', '.join(missing)} "
+                          "(rerun g1fall evaluate with --resume to finish it)")  # fmt: skip
+    summary = json.loads((eval_dir / "summary.json").read_text())
+    if not summary:
+        raise ReportError(f"'{eval_dir}/summary.json' holds no results")
+    with open(eval_dir / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    return summary, rows
+
+
+def _algs(present) -> list[str]:
+    return [a for a in ALG_ORDER if a in present] + sorted(a for a in present if a not in ALG_ORDER)
+
+
+# ---------------------------------------------------------------------------- figures
+def fig_aggregate(summary: dict, out: Path) -> Path:
+    scenarios = list(summary)
+    algs = _algs({a for s in summary.values() for a in s})
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    groups = scenarios + (["all"] if len(scenarios) > 1 else [])
+    width = 0.8 / len(algs)
+    for ax, metric in zip(axes, METRICS):
+        for i, alg in enumerate(algs):
+            vals = [summary[s][alg][metric] if alg in summary[s] else np.nan for s in scenarios]
+            if len(scenarios) > 1:
+                vals.append(np.nanmean(vals))
+            ax.bar(np.arange(len(groups)) + i * width, vals, width, label=alg, color=COLORS.get(alg))
+        ax.set_xticks(np.arange(len(groups)) + width * (len(algs) - 1) / 2, groups)
+        ax.set_title(LABELS[metric])
+    axes[0].legend()
+    fig.suptitle("Aggregated falling damage (upper mean of the top 5 %, mean over objects and configs)")
+    return _save(fig, out / "aggregate.png")
+
+
+def _factor_means(rows: list[dict], scenario: str, factor: str) -> dict:
+    """{metric: {alg: {level: mean over configs and objects}}}."""
+    acc: dict = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for r in rows:
+        if r["scenario"] == scenario and r["metric"] in METRICS:
+            acc[r["metric"]][r["algorithm"]][r[factor]].append(float(r["upper_mean"]))
+    return {m: {a: {lvl: float(np.mean(v)) for lvl, v in d.items()} for a, d in algs.items()} for m, algs in acc.items()}
+
+
+def fig_radar(rows: list[dict], scenario: str, factor: str, out: Path) -> Path | None:
+    data = _factor_means(rows, scenario, factor)
+    if not data:
+        return None
+    levels = sorted({lvl for algs in data.values() for d in algs.values() for lvl in d}, key=_level_key)
+    if len(levels) < 3:  # a radar needs three spokes; bars otherwise
+        return fig_bars(rows, scenario, factor, out)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), subplot_kw={"projection": "polar"})
+    angles = np.linspace(0, 2 * np.pi, len(levels), endpoint=False)
+    for ax, metric in zip(axes, METRICS):
+        for alg in _algs(data.get(metric, {})):
+            vals = [data[metric][alg].get(lvl, np.nan) for lvl in levels]
+            ax.plot(np.append(angles, angles[0]), vals + vals[:1], label=alg, color=COLORS.get(alg))
+        ax.set_xticks(angles, [_level_label(factor, lvl) for lvl in levels])
+        ax.set_title(LABELS[metric], pad=18)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(-0.3, -0.15))
+    fig.suptitle(f"{scenario} by {factor}")
+    return _save(fig, out / f"{scenario}_by_{factor}.png")
+
+
+def fig_bars(rows: list[dict], scenario: str, factor: str, out: Path) -> Path | None:
+    data = _factor_means(rows, scenario, factor)
+    if not data:
+        return None
+    levels = sorted({lvl for algs in data.values() for d in algs.values() for lvl in d}, key=_level_key)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for ax, metric in zip(axes, METRICS):
+        algs = _algs(data.get(metric, {}))
+        width = 0.8 / max(1, len(algs))
+        for i, alg in enumerate(algs):
+            ax.bar(np.arange(len(levels)) + i * width, [data[metric][alg].get(lvl, np.nan) for lvl in levels],
+                   width, label=alg, color=COLORS.get(alg))  # fmt: skip
+        ax.set_xticks(np.arange(len(levels)) + width * (len(algs) - 1) / 2,
+                      [_level_label(factor, lvl) for lvl in levels], rotation=30)  # fmt: skip
+        ax.set_title(LABELS[metric])
+    axes[0].legend()
+    fig.suptitle(f"{scenario} by {factor}")
+    return _save(fig, out / f"{scenario}_by_{factor}.png")
+
+
+def _level_key(level: str):
+    try:
+        return (0, float(level))
+    except ValueError:
+        return (1, level)
+
+
+def _level_label(factor: str, level: str) -> str:
+    return {"force": f"{level} N", "speed": f"{level} m/s"}.get(factor, short_name(level))
+
+
+def heatmap_data(eval_dir: Path, scenario: str, alg: str, metric: str) -> np.ndarray | None:
+    """(T, objects) per-step means averaged over the scenario's configs."""
+    files = sorted((eval_dir / "raw" / scenario).glob(f"*/{alg}.npz"))
+    if not files:
+        return None
+    arrays = []
+    for f in files:
+        with np.load(f) as z:
+            arrays.append(z[f"{metric}_per_step"])
+    return np.mean(arrays, axis=0)
+
+
+def fig_heatmap(eval_dir: Path, scenario: str, alg: str, metric: str, names: list[str], out: Path) -> Path | None:
+    data = heatmap_data(eval_dir, scenario, alg, metric)
+    if data is None:
+        return None
+    fig, ax = plt.subplots(figsize=(12, 6))
+    im = ax.imshow(data.T, aspect="auto", cmap="magma", extent=(0, data.shape[0] * 0.005, len(names) - 0.5, -0.5))
+    ax.set_yticks(range(len(names)), [short_name(n) for n in names], fontsize=7)
+    ax.set_xlabel("time after the event (s)")
+    fig.colorbar(im, ax=ax, label=LABELS[metric])
+    ax.set_title(f"{scenario}, {alg}: {LABELS[metric]} per object against time (mean over configs)")
+    return _save(fig, out / f"heatmap_{scenario}_{alg}_{metric}.png")
+
+
+def distribution_difference(rows: list[dict], scenario: str, a: str, b: str, metric: str) -> dict[str, float]:
+    """Share of each object in algorithm a's total minus its share in b's (the paper's D_a − D_b)."""
+    per: dict[str, dict[str, list[float]]] = {a: defaultdict(list), b: defaultdict(list)}
+    for r in rows:
+        if r["scenario"] == scenario and r["metric"] == metric and r["algorithm"] in per:
+            per[r["algorithm"]][r["object"]].append(float(r["upper_mean"]))
+    shares = {}
+    for alg, objs in per.items():
+        means = {o: float(np.mean(v)) for o, v in objs.items()}
+        total = sum(means.values()) or 1.0
+        shares[alg] = {o: v / total for o, v in means.items()}
+    return {o: shares[a].get(o, 0.0) - shares[b].get(o, 0.0) for o in shares[a]}
+
+
+def fig_distribution(rows: list[dict], scenario: str, a: str, b: str, out: Path) -> Path:
+    fig, axes = plt.subplots(3, 1, figsize=(14, 10))
+    for ax, metric in zip(axes, METRICS):
+        diff = distribution_difference(rows, scenario, a, b, metric)
+        names = list(diff)
+        vals = np.array([diff[n] for n in names])
+        ax.bar(range(len(names)), vals, color=np.where(vals > 0, "#d62728", "#2ca02c"))
+        ax.set_xticks(range(len(names)), [short_name(n) for n in names], rotation=90, fontsize=7)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_ylabel(f"Δ share, {metric.split('_')[0]}")
+    axes[0].set_title(f"{scenario}: distribution difference D_{a} − D_{b} (share of each object)")
+    return _save(fig, out / f"distribution_{scenario}_{a}_minus_{b}.png")
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------- the report
+def summary_table_html(summary: dict) -> str:
+    head = ("<tr><th>scenario</th><th>algorithm</th><th>contact force (N)</th><th>floor</th><th>self</th>"
+            "<th>motion energy (J)</th><th>actuation impulse (rad/s)</th><th>fall rate</th><th>rollouts</th></tr>")  # fmt: skip
+    body = []
+    for scenario, algs in summary.items():
+        for alg in _algs(algs):
+            e = algs[alg]
+            body.append(
+                f"<tr><td>{scenario}</td><td>{alg}</td><td>{e['contact_force']:.1f}</td>"
+                f"<td>{e['contact_force_floor']:.1f}</td><td>{e['contact_force_self']:.1f}</td>"
+                f"<td>{e['motion_energy']:.2f}</td><td>{e['actuation_impulse']:.3f}</td>"
+                f"<td>{e['fall_rate']:.1%}</td><td>{e['n_rollouts']}</td></tr>"
+            )
+    return f"<table>{head}{''.join(body)}</table>"
+
+
+def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | None = None) -> Path:
+    """Draw every figure into ``out`` (default ``EVAL_DIR/report``) and write ``report.html``."""
+    summary, rows = load(eval_dir)
+    out = out or eval_dir / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    present = _algs({a for s in summary.values() for a in s})
+    if compare is None:
+        compare = ("ours", "dpc") if {"ours", "dpc"} <= set(present) else tuple(present[:2])  # type: ignore[assignment]
+    elif not set(compare) <= set(present):
+        bad = [c for c in compare if c not in present]
+        raise ReportError(f"--compare names {', '.join(bad)}, not in this evaluation; present: {', '.join(present)}")
+    figures: list[tuple[str, Path]] = [("Aggregated damage", fig_aggregate(summary, out))]
+    breakdowns = {"stance-push": [("body", fig_radar), ("force", fig_radar)], "walk-push": [("speed", fig_radar)],
+                  "walk-break": [("broken", fig_bars)]}  # fmt: skip
+    for scenario in summary:
+        for factor, fn in breakdowns.get(scenario, []):
+            path = fn(rows, scenario, factor, out)
+            if path:
+                figures.append((f"{scenario} by {factor}", path))
+    objects = {m: [r["object"] for r in rows if r["metric"] == m and r["config"] == rows[0]["config"]
+                   and r["algorithm"] == rows[0]["algorithm"] and r["scenario"] == rows[0]["scenario"]]
+               for m in METRICS}  # fmt: skip
+    focus = compare[0] if compare else present[0]
+    for scenario in summary:
+        for metric in METRICS:
+            path = fig_heatmap(eval_dir, scenario, focus, metric, objects[metric], out)
+            if path:
+                figures.append((f"Heatmap: {scenario}, {focus}, {metric}", path))
+    if len(compare) == 2:
+        for scenario in summary:
+            figures.append((f"Distribution difference {compare[0]} − {compare[1]}: {scenario}",
+                            fig_distribution(rows, scenario, compare[0], compare[1], out)))  # fmt: skip
+    sections = "".join(
+        f"<h2>{html.escape(title)}</h2><img src='data:image/png;base64,"
+        f"{base64.b64encode(path.read_bytes()).decode()}' alt='{html.escape(title)}'>"
+        for title, path in figures
+    )
+    page = (
+        "<!doctype html><html><head><meta charset='utf-8'><title>g1fall report</title><style>"
+        "body{font-family:sans-serif;max-width:1500px;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}img{max-width:100%}</style></head><body>"
+        f"<h1>g1fall report: {html.escape(str(eval_dir))}</h1>"
+        "<p>Upper mean = mean of the top 5 % of an object's values over rollouts × time (200 Hz, 3 s after the "
+        "event); scenario figures average over objects and configs.</p>"
+        f"{summary_table_html(summary)}{sections}</body></html>"
+    )
+    path = out / "report.html"
+    path.write_text(page)
+    return path

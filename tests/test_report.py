@@ -1,0 +1,71 @@
+"""g1fall report on a tiny evaluation: every figure, the HTML, tables equal to summary.json."""
+
+import json
+import re
+
+import pytest
+from g1fall_cli.main import app
+from typer.testing import CliRunner
+
+from g1fall.benchmark import AlgorithmSpec, evaluate
+from g1fall.report import ReportError, distribution_difference, load, short_name
+from g1fall.scenarios import Grid, configs
+
+
+@pytest.fixture(scope="module")
+def eval_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    cfgs = (configs("stance-push", Grid(forces=(550.0, 750.0), directions=(0.0, 90.0, 180.0), bodies=("torso", "head")))
+            + configs("walk-push", Grid(directions=(0.0,), bodies=("torso",), speeds=(0.15, 0.4, 0.75)))
+            + configs("walk-break", Grid(broken=("left_knee", "left_hip_pitch"), speeds=(0.4,))))  # fmt: skip
+    evaluate(cfgs, [AlgorithmSpec(a) for a in ("ztc", "dpc")], 1, seed=0, out=out, workers=2)
+    return out
+
+
+def test_report_draws_every_figure_and_html(eval_dir, tmp_path):
+    result = CliRunner().invoke(app, ["report", str(eval_dir), "--out", str(tmp_path / "r"), "--compare", "dpc:ztc"])
+    assert result.exit_code == 0, result.output
+    pngs = {p.name: p for p in (tmp_path / "r").glob("*.png")}
+    expected = {"aggregate.png", "stance-push_by_body.png", "stance-push_by_force.png", "walk-push_by_speed.png",
+                "walk-break_by_broken.png"}  # fmt: skip
+    expected |= {f"heatmap_{s}_dpc_{m}.png" for s in ("stance-push", "walk-push", "walk-break")
+                 for m in ("contact_force", "motion_energy", "actuation_impulse")}  # fmt: skip
+    expected |= {f"distribution_{s}_dpc_minus_ztc.png" for s in ("stance-push", "walk-push", "walk-break")}
+    assert expected <= set(pngs)
+    from PIL import Image
+
+    for name in expected:
+        with Image.open(pngs[name]) as im:
+            assert im.size[0] >= 1000 and im.size[1] >= 400, name
+    page = (tmp_path / "r" / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == len(expected)  # self-contained
+    summary = json.loads((eval_dir / "summary.json").read_text())
+    for scenario, algs in summary.items():
+        for alg, e in algs.items():
+            row = re.search(rf"<tr><td>{scenario}</td><td>{alg}</td>(.*?)</tr>", page).group(1)
+            cells = re.findall(r"<td>(.*?)</td>", row)
+            assert cells[0] == f"{e['contact_force']:.1f}" and cells[3] == f"{e['motion_energy']:.2f}"
+            assert cells[4] == f"{e['actuation_impulse']:.3f}" and cells[6] == str(e["n_rollouts"])
+
+
+def test_distribution_difference_sums_to_zero(eval_dir):
+    _, rows = load(eval_dir)
+    diff = distribution_difference(rows, "stance-push", "dpc", "ztc", "contact_force")
+    assert len(diff) == 30 and abs(sum(diff.values())) < 1e-9
+
+
+def test_missing_or_partial_folder_says_what_is_missing(tmp_path):
+    with pytest.raises(ReportError, match="not found"):
+        load(tmp_path / "none")
+    (tmp_path / "partial").mkdir()
+    (tmp_path / "partial" / "summary.json").write_text("{}")
+    with pytest.raises(ReportError, match="missing metrics.csv"):
+        load(tmp_path / "partial")
+    result = CliRunner().invoke(app, ["report", str(tmp_path / "none")])
+    assert result.exit_code == 2 and "not found" in result.output
+
+
+def test_short_names_follow_the_paper():
+    assert short_name("left_hip_pitch_link") == "l-hip-p"
+    assert short_name("right_wrist_yaw_link") == "r-wrist-y"
+    assert short_name("torso_link") == "torso" and short_name("waist_roll") == "waist-r"
