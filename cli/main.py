@@ -206,6 +206,57 @@ def report(
     console.print(f"wrote {path} and the PNG figures beside it")
 
 
+@app.command()
+def render(
+    scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "stance-push",
+    config: Annotated[str, typer.Option(help="config index in the scenario's grid or its id, e.g. 550N_90deg_head")] = "0",
+    algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a", help="repeat for side by side")] = None,
+    policy: Annotated[str, typer.Option(help="trained policy for --algorithm ours")] = "",
+    seed: Annotated[int, typer.Option(help="seed, as in g1fall evaluate")] = 0,
+    rollout: Annotated[int, typer.Option(help="rollout index within the config")] = 0,
+    seconds: Annotated[float, typer.Option(help="seconds after the event")] = 3.0,
+    before: Annotated[float, typer.Option(help="seconds before the event")] = 0.5,
+    fps: Annotated[int, typer.Option(help="frames per second")] = 25,
+    width: Annotated[int, typer.Option(help="pixels per algorithm")] = 480,
+    height: Annotated[int, typer.Option(help="pixels")] = 360,
+    out: Annotated[Path, typer.Option(help=".mp4 or .gif; a _strip.png of 6 snapshots is written beside it")] = Path(
+        "fall.mp4"),
+) -> None:
+    """Render rollouts offscreen to a video, several algorithms side by side, plus a snapshot strip."""
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; Mesa's software EGL needs no GPU
+    from g1fall import benchmark, scenarios
+
+    algs = algorithm or ["ztc", "dpc"]
+    for a in algs:
+        if a not in benchmark.ALGORITHMS:
+            fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
+    if "ours" in algs and not policy:
+        fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
+    if scenario not in scenarios.SCENARIOS:
+        fail(f"unknown scenario '{scenario}'; accepted: {', '.join(scenarios.SCENARIOS)}")
+    grid = scenarios.configs(scenario)
+    ids = [c.id for c in grid]
+    if config.isdigit() and int(config) < len(grid):
+        cfg = grid[int(config)]
+    elif config in ids:
+        cfg = grid[ids.index(config)]
+    else:
+        fail(f"unknown config '{config}' of {scenario}; accepted: 0..{len(grid) - 1} or an id such as {ids[0]}")
+    if seconds <= 0 or before < 0 or fps <= 0 or fps > 50:
+        fail("bad timing; accepted: --seconds > 0, --before >= 0, 0 < --fps <= 50")
+    from g1fall.render import RenderError
+    from g1fall.render import render as render_video
+
+    console.print(f"[bold]g1fall render[/] {scenario} {cfg.id}: {', '.join(algs)} → {out}")
+    try:
+        video, strip = render_video(cfg, [benchmark.AlgorithmSpec(a, policy) for a in algs], out, seed=seed,
+                                    rollout=rollout, seconds=seconds, before=before, fps=fps, width=width,
+                                    height=height, progress=lambda name: console.print(f"  rendered {name}"))  # fmt: skip
+    except (RenderError, benchmark.BenchmarkError) as exc:
+        fail(str(exc))
+    console.print(f"wrote {video} and {strip}")
+
+
 def summary_table(summary: dict):
     from rich.table import Table
 

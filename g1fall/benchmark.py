@@ -68,11 +68,15 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
 
 
 # ---------------------------------------------------------------------------- one rollout
-def _pre_event(world: World, holder: Controller, cfg: Config, rng: np.random.Generator) -> tuple[float, np.ndarray]:
+def _pre_event(
+    world: World, holder: Controller, cfg: Config, rng: np.random.Generator,
+    on_tick: Callable[[int, int], None] | None = None,
+) -> tuple[float, np.ndarray]:
     """Stand or walk under ``holder`` until the event.
 
     Returns the achieved speed over the last second and the last 10 actor observations (with
-    a_{t−1} = 0), which a learned policy taking over at the event starts from.
+    a_{t−1} = 0), which a learned policy taking over at the event starts from. ``on_tick(k, ticks)``
+    is called before each 50 Hz tick (rendering).
     """
     from g1fall.env import HISTORY, actor_obs
 
@@ -90,6 +94,8 @@ def _pre_event(world: World, holder: Controller, cfg: Config, rng: np.random.Gen
     for k in range(ticks):
         if k == ticks - last_second:
             start_xy = world.data.qpos[:2].copy()
+        if on_tick:
+            on_tick(k, ticks)
         target, kp, kd = holder.act(world)
         for _ in range(DECIMATION):
             world.step(target, kp, kd)
@@ -108,11 +114,15 @@ def _event(world: World, cfg: Config) -> None:
         world.break_actuator(cfg.broken)
 
 
-def _window(world: World, controller: Controller) -> tuple[dict[str, np.ndarray], bool]:
+def _window(
+    world: World, controller: Controller, on_tick: Callable[[int, int], None] | None = None, window: float = WINDOW,
+) -> tuple[dict[str, np.ndarray], bool]:
     """Run ``controller`` for the recorded window; returns the metric arrays and an instability flag."""
-    n_ticks = int(round(WINDOW / (DECIMATION * world.dt)))
+    n_ticks = int(round(window / (DECIMATION * world.dt)))
     rec = Recorder(world, n_ticks * DECIMATION)
-    for _ in range(n_ticks):
+    for k in range(n_ticks):
+        if on_tick:
+            on_tick(k, n_ticks)
         target, kp, kd = controller.act(world)
         for _ in range(DECIMATION):
             world.step(target, kp, kd)
@@ -120,6 +130,34 @@ def _window(world: World, controller: Controller) -> tuple[dict[str, np.ndarray]
         if world.unstable():
             return rec.finish(), True
     return rec.finish(), False
+
+
+def pre_event_holder(cfg: Config, algorithm: str) -> str:
+    """Who controls the robot before the event: "walker" (walk scenarios, and Baseline) or "dpc"."""
+    return "walker" if algorithm == "baseline" or cfg.scenario.startswith("walk") else "dpc"
+
+
+def replay(
+    cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, world: World,
+    on_pre_tick: Callable[[int, int], None] | None = None, on_tick: Callable[[int, int], None] | None = None,
+    window: float = WINDOW,
+) -> dict[str, np.ndarray]:
+    """One rollout of one algorithm, exactly as :func:`run_config` runs it (for rendering and checks)."""
+    walker = Walker(WALKER)
+    ctrl = make_controller(spec, walker)
+    holder = walker if pre_event_holder(cfg, spec.name) == "walker" else DPC()
+    _, history = _pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, rollout)), on_pre_tick)
+    state = world.get_state()
+    world.set_state(state)  # the same restore run_config does before every algorithm
+    world.repair()
+    world.clear_push()
+    if spec.name != "baseline":
+        ctrl.reset(world)
+        if hasattr(ctrl, "takeover"):
+            ctrl.takeover(history)
+    _event(world, cfg)
+    arrays, _ = _window(world, ctrl, on_tick, window)
+    return arrays
 
 
 def run_config(
@@ -135,10 +173,9 @@ def run_config(
     world = world or World()
     walker = Walker(WALKER)
     controllers = {a.name: make_controller(a, walker) for a in algorithms}
-    stance = not cfg.scenario.startswith("walk")
 
     def holder_of(name: str) -> str:
-        return "walker" if name == "baseline" or not stance else "dpc"
+        return pre_event_holder(cfg, name)
 
     holders = {"walker": walker, "dpc": DPC()}
     per_alg: dict[str, dict[str, list]] = {a.name: {} for a in algorithms}

@@ -1,0 +1,96 @@
+"""``g1fall render``: offscreen videos of benchmark rollouts, algorithms side by side, and a snapshot strip.
+
+Rendering runs in the main process only. Without a GPU it uses Mesa: ``MUJOCO_GL=egl`` (Debian's
+libegl1, libegl-mesa0, libgl1-mesa-dri) or ``MUJOCO_GL=osmesa`` (libosmesa6). Shadows, reflections and
+the skybox are switched off and offscreen multisampling is 0: ≈ 7× faster on llvmpipe.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from g1fall.benchmark import AlgorithmSpec, replay
+from g1fall.robot import DECIMATION, World
+from g1fall.scenarios import Config
+
+GL_HINT = ("no OpenGL backend for offscreen rendering; install Debian's libegl1 libegl-mesa0 libgl1-mesa-dri "
+           "(MUJOCO_GL=egl, the default here) or libosmesa6 (MUJOCO_GL=osmesa)")  # fmt: skip
+
+
+class RenderError(RuntimeError):
+    """Rendering is impossible here (no GL backend, bad output file); one-line message."""
+
+
+class Camera:
+    """A renderer following the pelvis from the side-front, with the costly effects off."""
+
+    def __init__(self, world: World, width: int, height: int):
+        world.model.vis.quality.offsamples = 0
+        try:
+            self.renderer = mujoco.Renderer(world.model, height, width)
+        except Exception as exc:  # GL context creation failed
+            raise RenderError(f"{GL_HINT} ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        self.world = world
+        self.cam = mujoco.MjvCamera()
+        self.cam.distance, self.cam.azimuth, self.cam.elevation = 2.6, 135.0, -20.0
+
+    def frame(self) -> np.ndarray:
+        d = self.world.data
+        self.cam.lookat[:] = (d.qpos[0], d.qpos[1], 0.5)
+        self.renderer.update_scene(d, self.cam)
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX):
+            self.renderer.scene.flags[flag] = 0
+        return self.renderer.render().copy()
+
+
+def record(cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, seconds: float, before: float, fps: int,
+           width: int, height: int) -> list[np.ndarray]:  # fmt: skip
+    """Frames of one rollout: ``before`` s of the pre-event phase, then ``seconds`` s after the event."""
+    world = World()
+    cam = Camera(world, width, height)
+    ticks_per_s = round(1.0 / (DECIMATION * world.dt))
+    every = max(1, round(ticks_per_s / fps))
+    frames: list[np.ndarray] = []
+
+    def pre(k: int, n: int) -> None:
+        if k >= n - round(before * ticks_per_s) and (n - k) % every == 0:
+            frames.append(cam.frame())
+
+    def win(k: int, n: int) -> None:
+        if k % every == 0:
+            frames.append(cam.frame())
+
+    replay(cfg, spec, seed, rollout, world, on_pre_tick=pre, on_tick=win, window=seconds)
+    return frames
+
+
+def render(cfg: Config, specs: list[AlgorithmSpec], out: Path, seed: int = 0, rollout: int = 0,
+           seconds: float = 3.0, before: float = 0.5, fps: int = 25, width: int = 480, height: int = 360,
+           progress=None) -> tuple[Path, Path]:  # fmt: skip
+    """Write the side-by-side video to ``out`` (.mp4 or .gif) and a 6-snapshot strip beside it (PNG)."""
+    import imageio.v2 as imageio
+
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise RenderError(f"bad output file '{out}'; accepted: a .mp4 or .gif path")
+    videos = []
+    for spec in specs:
+        videos.append(record(cfg, spec, seed, rollout, seconds, before, fps, width, height))
+        if progress:
+            progress(spec.name)
+    n = min(len(v) for v in videos)
+    side = [np.concatenate([v[i] for v in videos], axis=1) for i in range(n)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == ".mp4":
+        imageio.mimwrite(out, side, fps=fps, codec="libx264", macro_block_size=8, quality=7)
+    else:
+        imageio.mimwrite(out, side, duration=1000 / fps, loop=0)
+    # the strip: 6 moments from the event to the end, one row per algorithm
+    first = n - round(seconds * fps)
+    picks = np.linspace(max(first, 0), n - 1, 6).round().astype(int)
+    strip = np.concatenate([np.concatenate([v[i] for i in picks], axis=1) for v in videos], axis=0)
+    strip_path = out.with_name(out.stem + "_strip.png")
+    imageio.imwrite(strip_path, strip)
+    return out, strip_path
