@@ -257,6 +257,66 @@ def render(
     console.print(f"wrote {video} and {strip}")
 
 
+@app.command()
+def tune(
+    trials: Annotated[int, typer.Option(help="run until the study holds this many finished trials")] = 50,
+    objective: Annotated[str, typer.Option(help="scalar (default, prunes) or multi (CF, E, AI Pareto front)")] = "scalar",
+    study_name: Annotated[str, typer.Option(help="study name; rerun the same command to continue it")] = "reward-weights",
+    storage: Annotated[str | None, typer.Option(help="postgresql://… or journal:FILE (default: SQLite in the log dir)")] = None,
+    n_jobs: Annotated[int, typer.Option(help="worker processes on this machine")] = 1,
+    timesteps_per_trial: Annotated[int | None, typer.Option(help="training budget of each trial")] = None,
+    space: Annotated[Path | None, typer.Option(help="search space YAML (default: hyperparams/tune.yml)")] = None,
+    hyperparams: Annotated[Path | None, typer.Option(help="base hyperparams (default: hyperparams/ppo.yml)")] = None,
+    tune_ppo: Annotated[bool, typer.Option(help="also search the PPO parameters of the space file")] = False,
+    seed: Annotated[int, typer.Option(help="sampler and training seed")] = 0,
+    log_dir: Annotated[Path, typer.Option(help="the study lives in LOG_DIR/tune/STUDY/")] = Path("logs"),
+) -> None:
+    """Search the reward weights with Optuna against the benchmark's damage metrics (normalised by DPC)."""
+    from g1fall import config as config_mod
+    from g1fall import tune as tune_mod
+
+    if trials <= 0:
+        fail(f"bad --trials {trials}; accepted: an integer >= 1")
+    if objective not in tune_mod.OBJECTIVES:
+        fail(f"unknown objective '{objective}'; accepted: {', '.join(tune_mod.OBJECTIVES)}")
+    if n_jobs <= 0:
+        fail(f"bad --n-jobs {n_jobs}; accepted: an integer >= 1")
+    if timesteps_per_trial is not None and timesteps_per_trial <= 0:
+        fail(f"bad --timesteps-per-trial {timesteps_per_trial}; accepted: an integer >= 1")
+    try:
+        base = config_mod.load(hyperparams)
+        settings = tune_mod.TuneSettings(
+            study_name=study_name, log_dir=log_dir, base_cfg=base, space=tune_mod.load_space(space),
+            objective=objective, trials=trials, storage=storage, n_jobs=n_jobs, seed=seed, tune_ppo=tune_ppo,
+            timesteps_per_trial=timesteps_per_trial,
+        )  # fmt: skip
+        if storage is None:
+            _check_out_dir(settings.study_dir)
+        console.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) → {trials} trials, "
+                      f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)  # fmt: skip
+        study = tune_mod.run(settings)
+    except (config_mod.ConfigError, tune_mod.TuneError) as exc:
+        fail(str(exc))
+    except KeyboardInterrupt:
+        err.print("interrupted: finished trials are stored; rerun the same command to continue the study")
+        raise typer.Exit(130) from None
+    console.print(tune_table(study, tune_mod))
+    console.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}")
+
+
+def tune_table(study, tune_mod):
+    from rich.table import Table
+
+    table = Table(title=f"best trial(s) of '{study.study_name}' (1.0 = as good as DPC)", title_justify="left")
+    for col in ("trial", "score", "CF/DPC", "E/DPC", "AI/DPC"):
+        table.add_column(col, justify="right")
+    for t in tune_mod.best_trials(study):
+        a = t.user_attrs
+        table.add_row(str(t.number), *(f"{a.get(k, float('nan')):.3f}" for k in
+                      ("score", "contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc")))  # fmt: skip
+    return table
+
+
 def summary_table(summary: dict):
     from rich.table import Table
 

@@ -87,12 +87,17 @@ def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):
 
 
 def next_run_dir(log_dir: Path) -> Path:
+    """``log_dir/ppo/G1Fall-v0_<n>`` with the next free n (safe when several processes start at once)."""
     base = log_dir / "ppo"
     base.mkdir(parents=True, exist_ok=True)
-    ids = [int(m.group(1)) for p in base.iterdir() if (m := re.fullmatch(rf"{ENV_ID}_(\d+)", p.name))]
-    run = base / f"{ENV_ID}_{max(ids, default=0) + 1}"
-    run.mkdir()
-    return run
+    while True:
+        ids = [int(m.group(1)) for p in base.iterdir() if (m := re.fullmatch(rf"{ENV_ID}_(\d+)", p.name))]
+        run = base / f"{ENV_ID}_{max(ids, default=0) + 1}"
+        try:
+            run.mkdir()
+            return run
+        except FileExistsError:
+            continue
 
 
 def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
@@ -219,6 +224,7 @@ def train(
     resume: Path | None = None,
     progress_bar: bool = True,
     command: str | None = None,
+    extra_callbacks: list[BaseCallback] | None = None,
 ) -> Path:
     """Train (or resume) and return the run folder."""
     tcfg = cfg.get("train", {})
@@ -254,23 +260,25 @@ def train(
     model._g1fall_cfg = cfg
     model.set_logger(_logger(run_dir, model.num_timesteps if ckpt else 0))
     every_env = max(1, int(tcfg.get("checkpoint_every", 200_000)) // n_envs)
+    eval_every = int(tcfg.get("eval_every", 500_000))
     callbacks = CallbackList([
         CurriculumCallback(total, config_mod.curriculum_config(cfg)),
         RewardTermsCallback(),
         CheckpointCallback(every_env, str(run_dir / "checkpoints"), name_prefix="model", save_vecnormalize=True),
-        BenchmarkEvalCallback(run_dir, int(tcfg.get("eval_every", 500_000)), int(tcfg.get("eval_rollouts", 1))),
+        *([BenchmarkEvalCallback(run_dir, eval_every, int(tcfg.get("eval_rollouts", 1)))] if eval_every > 0 else []),
+        *(extra_callbacks or []),
     ])  # fmt: skip
     remaining = total - model.num_timesteps
     try:
         if remaining > 0:
             model.learn(remaining, callback=callbacks, reset_num_timesteps=ckpt is None, progress_bar=progress_bar)
+        model.save(run_dir / "final_model.zip")
+        venv.save(str(run_dir / "vecnormalize.pkl"))
     except KeyboardInterrupt:
         steps = model.num_timesteps
         model.save(run_dir / "checkpoints" / f"model_{steps}_steps.zip")
         venv.save(str(run_dir / "checkpoints" / f"model_vecnormalize_{steps}_steps.pkl"))
-        venv.close()
         raise
-    model.save(run_dir / "final_model.zip")
-    venv.save(str(run_dir / "vecnormalize.pkl"))
-    venv.close()
+    finally:
+        venv.close()
     return run_dir

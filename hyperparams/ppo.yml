@@ -66,6 +66,6 @@ G1Fall-v0:
     latency_steps: [0, 2]
   train:
     checkpoint_every: 200000    # env steps
-    eval_every: 500000          # env steps; damage metrics on a fixed benchmark subset
+    eval_every: 500000          # env steps; damage metrics on a fixed benchmark subset (0: off)
     eval_rollouts: 1
     torch_threads: 1

@@ -1,0 +1,359 @@
+"""``g1fall tune``: Optuna searches the reward weights against the benchmark's damage metrics.
+
+Each trial trains with its sampled weights for ``timesteps_per_trial`` steps, then evaluates the deployment
+policy on a fixed tuning subset of all three scenarios (seed distinct from evaluation seeds) and reports
+contact force, motion energy and actuation impulse divided by DPC's values on the same subset (1.0 = as
+good as DPC). ``--objective multi`` minimises the three with multi-objective TPE; ``--objective scalar``
+(the default) minimises mean(CF, E) + 0.1·AI with TPE and prunes on intermediate evaluations.
+
+Storage: SQLite in the log folder by default; a PostgreSQL URL (RDB with heartbeats, so a killed worker's
+trial is failed and retried) or a journal file for several machines. The study continues when the same
+command is run again; ``--trials N`` runs until the study holds N finished (complete or pruned) trials.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import math
+import multiprocessing as mp
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import optuna
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+
+from g1fall import config as config_mod
+from g1fall import rewards
+
+OBJECTIVES = ("scalar", "multi")
+DEFAULT_SPACE = Path(__file__).resolve().parent.parent / "hyperparams" / "tune.yml"
+AI_WEIGHT = 0.1  # actuation impulse in the scalar objective: a stretch target, see the README
+SPACE_KEYS = {"reward_weights", "ppo", "timesteps_per_trial", "n_envs", "eval_rollouts", "report_every", "seed",
+              "max_configs"}
+
+
+class TuneError(ValueError):
+    """Bad tuning input; one-line message."""
+
+
+def mask_url(url: str) -> str:
+    """The storage URL with any password replaced by ***."""
+    return re.sub(r"(://[^:/@]+:).*@", r"\1***@", url)  # greedy: a password may itself hold '@'
+
+
+# ---------------------------------------------------------------------------- search space
+@dataclass
+class Space:
+    reward_weights: dict[str, tuple[float, float]]
+    ppo: dict[str, tuple[float, float]] = field(default_factory=dict)
+    timesteps_per_trial: int = 300_000
+    n_envs: int = 4
+    eval_rollouts: int = 2
+    report_every: int = 100_000
+    seed: int = 777  # the tuning subset's seed: not the evaluation default (0) nor training's eval (10000)
+    max_configs: int = 0  # use only the first N configs of the tuning subset (0: all 17); for quick checks
+
+
+def load_space(path: Path | None = None) -> Space:
+    path = Path(path) if path else DEFAULT_SPACE
+    if not path.is_file():
+        raise TuneError(f"search space file not found: {path}")
+    data = yaml.safe_load(path.read_text()) or {}
+    for key in data:
+        if key not in SPACE_KEYS:
+            raise TuneError(f"unknown key '{key}' in {path}; accepted: {', '.join(sorted(SPACE_KEYS))}")
+    weights = {}
+    for name, rng in (data.get("reward_weights") or {}).items():
+        if name not in rewards.TERMS:
+            raise TuneError(f"unknown reward term '{name}' in {path}; accepted: {', '.join(rewards.TERMS)}")
+        ok = isinstance(rng, list) and len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
+        if not ok or rng[0] * rng[1] <= 0 or rng[0] == rng[1]:
+            raise TuneError(f"reward_weights.{name}: expected [low, high] of one sign, nonzero, got {rng!r}")
+        weights[name] = (float(min(rng)), float(max(rng)))
+    ppo = {}
+    for name, rng in (data.get("ppo") or {}).items():
+        if name not in config_mod.SCHEMA["ppo"]:
+            raise TuneError(f"unknown PPO parameter '{name}' in {path}; accepted: {', '.join(config_mod.SCHEMA['ppo'])}")
+        if not (isinstance(rng, list) and len(rng) == 2):
+            raise TuneError(f"ppo.{name}: expected [low, high], got {rng!r}")
+        ppo[name] = (float(rng[0]), float(rng[1]))
+    rest = {k: data[k] for k in SPACE_KEYS - {"reward_weights", "ppo"} if k in data}
+    return Space(reward_weights=weights, ppo=ppo, **rest)
+
+
+def sample(trial: optuna.Trial, space: Space, tune_ppo: bool) -> tuple[dict[str, float], dict[str, float]]:
+    """Reward weights log-uniform in their range (sign kept) and, with ``tune_ppo``, PPO parameters."""
+    weights = {}
+    for name, (lo, hi) in space.reward_weights.items():
+        sign = -1.0 if hi < 0 else 1.0
+        a, b = sorted((abs(lo), abs(hi)))
+        weights[name] = sign * trial.suggest_float(f"w_{name}", a, b, log=True)
+    ppo = {}
+    if tune_ppo:
+        for name, (lo, hi) in space.ppo.items():
+            log = lo > 0 and hi / lo >= 10
+            ppo[name] = trial.suggest_float(f"ppo_{name}", lo, hi, log=log)
+    return weights, ppo
+
+
+# ---------------------------------------------------------------------------- evaluation
+def tune_subset():
+    """Fixed configs drawn from all three scenarios, other than the training evaluation subset's."""
+    from g1fall.scenarios import Grid, configs
+
+    return (
+        configs("stance-push", Grid(forces=(350.0, 750.0), directions=(45.0, 135.0, 315.0), bodies=("head",)))
+        + configs("stance-push", Grid(forces=(550.0,), directions=(90.0, 270.0), bodies=("pelvis", "torso")))
+        + configs("walk-push", Grid(directions=(90.0, 225.0), bodies=("head", "pelvis"), speeds=(0.15, 0.75)))
+        + configs("walk-break", Grid(broken=("left_knee", "left_ankle_pitch", "left_hip_yaw"), speeds=(0.4,)))
+    )
+
+
+def subset_metrics(policy, algorithm: str, space: Space) -> dict[str, float]:
+    from g1fall.benchmark import AlgorithmSpec, run_config
+    from g1fall.metrics import METRICS
+    from g1fall.robot import World
+
+    world = World()
+    spec = AlgorithmSpec(algorithm, policy or "")
+    cfgs = tune_subset()[: space.max_configs or None]
+    res = [run_config(c, [spec], space.eval_rollouts, space.seed, world=world)[algorithm] for c in cfgs]
+    return {m: float(np.mean([r[m].mean() for r in res])) for m in METRICS}
+
+
+def normalise(metrics: dict[str, float], reference: dict[str, float]) -> dict[str, float]:
+    return {m: metrics[m] / reference[m] for m in reference}
+
+
+def scalar_score(n: dict[str, float]) -> float:
+    return (n["contact_force"] + n["motion_energy"]) / 2 + AI_WEIGHT * n["actuation_impulse"]
+
+
+class TrialCallback(BaseCallback):
+    """Records the weights the envs really use, and reports intermediate scores for pruning."""
+
+    def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool):
+        super().__init__()
+        self.trial, self.reference, self.space, self.prune = trial, reference, space, prune
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        used = [c.reward_weights for c in self.training_env.get_attr("cfg")]
+        self.trial.set_user_attr("env_reward_weights", used[0])
+
+    def _on_step(self) -> bool:
+        if not self.prune or self.num_timesteps - self._last < self.space.report_every:
+            return True
+        self._last = self.num_timesteps
+        score = scalar_score(normalise(current_metrics(self.model, self.space), self.reference))
+        if not math.isfinite(score):
+            raise optuna.TrialPruned(f"non-finite score at {self.num_timesteps} steps")
+        self.trial.report(score, self.num_timesteps)
+        if self.trial.should_prune():
+            raise optuna.TrialPruned(f"pruned at {self.num_timesteps} steps (score {score:.3f})")
+        return True
+
+
+def current_metrics(model, space: Space) -> dict[str, float]:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from g1fall.controllers import LearnedPolicy
+    from g1fall.policy import deployment_module
+
+    venv = model.get_env()
+    rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
+    module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
+    ctrl = LearnedPolicy.from_module(module, action_scale=float(model._g1fall_cfg.get("env", {}).get("action_scale", 1.0)))
+    return subset_metrics(ctrl, "ours", space)
+
+
+# ---------------------------------------------------------------------------- the study
+@dataclass
+class TuneSettings:
+    study_name: str
+    log_dir: Path
+    base_cfg: dict
+    space: Space
+    objective: str = "scalar"
+    trials: int = 50
+    storage: str | None = None
+    n_jobs: int = 1
+    seed: int = 0
+    tune_ppo: bool = False
+    timesteps_per_trial: int | None = None
+
+    @property
+    def study_dir(self) -> Path:
+        return self.log_dir / "tune" / self.study_name
+
+    @property
+    def storage_url(self) -> str:
+        return self.storage or f"sqlite:///{(self.study_dir / 'study.db').resolve()}"
+
+
+def make_storage(url: str):
+    """RDB storage (heartbeats + retry of dead workers' trials) or a journal file; TuneError if unreachable."""
+    try:
+        if url.startswith(("postgresql", "mysql", "sqlite")):
+            from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+
+            kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                # a worker that stops beating for 180 s is dead: its trial is failed and requeued once
+                return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=60, grace_period=180,
+                                  heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))  # fmt: skip
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+
+        path = url.removeprefix("journal:")
+        return JournalStorage(JournalFileBackend(path))
+    except Exception as exc:  # sqlalchemy / driver errors: unreachable server, bad URL, missing driver
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TuneError(f"cannot open storage '{mask_url(url)}': {mask_url(first)[:200]}") from None
+
+
+def create_study(s: TuneSettings) -> optuna.Study:
+    s.study_dir.mkdir(parents=True, exist_ok=True)
+    storage = make_storage(s.storage_url)
+    if s.objective == "multi":
+        sampler = optuna.samplers.TPESampler(seed=s.seed, multivariate=True, n_startup_trials=10)
+        kwargs = {"directions": ["minimize"] * 3}
+    else:
+        sampler = optuna.samplers.TPESampler(seed=s.seed, multivariate=True, n_startup_trials=10)
+        kwargs = {"direction": "minimize"}
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1) if s.objective == "scalar" else None
+    try:
+        study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=sampler, pruner=pruner,
+                                    load_if_exists=True, **kwargs)  # fmt: skip
+    except ValueError as exc:  # e.g. a scalar study reopened as multi-objective
+        raise TuneError(f"study '{s.study_name}': {exc}") from None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        study.set_metric_names(["contact_force", "motion_energy", "actuation_impulse"] if s.objective == "multi"
+                               else ["score"])  # fmt: skip
+    return study
+
+
+def dpc_reference(study: optuna.Study, space: Space) -> dict[str, float]:
+    """DPC on the tuning subset, computed once per study and kept in the study."""
+    ref = study.user_attrs.get("dpc_reference")
+    if ref is None:
+        ref = subset_metrics(None, "dpc", space)
+        study.set_user_attr("dpc_reference", ref)
+    return ref
+
+
+def objective_fn(s: TuneSettings, reference: dict[str, float]):
+    from g1fall.train import train
+
+    def objective(trial: optuna.Trial):
+        weights, ppo = sample(trial, s.space, s.tune_ppo)
+        cfg = copy.deepcopy(s.base_cfg)
+        cfg["reward_weights"] = {**cfg["reward_weights"], **weights}
+        cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
+        cfg["train"] = {**cfg.get("train", {}), "eval_every": 0, "checkpoint_every": 10**12}
+        trial.set_user_attr("reward_weights", cfg["reward_weights"])
+        trial.set_user_attr("pid", os.getpid())
+        steps = s.timesteps_per_trial or s.space.timesteps_per_trial
+        cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar")
+        run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
+                    progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])  # fmt: skip
+        trial.set_user_attr("run_dir", str(run))
+        from g1fall.controllers import LearnedPolicy
+
+        final = subset_metrics(LearnedPolicy.load(run), "ours", s.space)
+        n = normalise(final, reference)
+        if not all(math.isfinite(v) for v in n.values()):
+            raise optuna.TrialPruned("non-finite metrics")
+        for k, v in n.items():
+            trial.set_user_attr(f"{k}_vs_dpc", v)
+        trial.set_user_attr("score", scalar_score(n))
+        if s.objective == "multi":
+            return n["contact_force"], n["motion_energy"], n["actuation_impulse"]
+        return scalar_score(n)
+
+    return objective
+
+
+def finished(study: optuna.Study) -> int:
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    return len(study.get_trials(deepcopy=False, states=states))
+
+
+def _worker(s: TuneSettings) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = create_study(s)
+    reference = dpc_reference(study, s.space)
+    if finished(study) >= s.trials:
+        return
+    stop = optuna.study.MaxTrialsCallback(s.trials, states=(optuna.trial.TrialState.COMPLETE,
+                                                            optuna.trial.TrialState.PRUNED))  # fmt: skip
+    study.optimize(objective_fn(s, reference), callbacks=[stop], catch=(RuntimeError, ValueError, FloatingPointError))
+
+
+def run(s: TuneSettings) -> optuna.Study:
+    """Run (or continue) the study until it holds ``s.trials`` finished trials; write the outputs."""
+    study = create_study(s)  # fails early (one line) on an unreachable storage
+    dpc_reference(study, s.space)
+    if s.n_jobs <= 1:
+        _worker(s)
+    else:
+        ctx = mp.get_context("spawn")
+        procs = [ctx.Process(target=_worker, args=(s,)) for _ in range(s.n_jobs)]
+        for p in procs:
+            p.start()
+        try:
+            for p in procs:
+                p.join()
+        except KeyboardInterrupt:
+            for p in procs:
+                p.terminate()
+            raise
+    study = create_study(s)
+    write_outputs(study, s)
+    return study
+
+
+def best_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
+    try:
+        return list(study.best_trials) if len(study.directions) > 1 else [study.best_trial]
+    except ValueError:
+        return []
+
+
+def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
+    """best.yml (a hyperparams file for g1fall train), trials.csv."""
+    s.study_dir.mkdir(parents=True, exist_ok=True)
+    best = best_trials(study)
+    if best:
+        pick = min(best, key=lambda t: t.user_attrs.get("score", math.inf))
+        cfg = copy.deepcopy(s.base_cfg)
+        cfg["reward_weights"] = pick.user_attrs["reward_weights"]
+        ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
+        cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
+        header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
+                  " (mean of CF and E vs DPC + 0.1 AI vs DPC)\n")  # fmt: skip
+        (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg}, sort_keys=False))
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score")}
+        for k in ("contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc"):
+            row[k] = t.user_attrs.get(k)
+        row.update(t.params)
+        rows.append(row)
+    if rows:
+        keys = list(dict.fromkeys(k for r in rows for k in r))
+        with open(s.study_dir / "trials.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)

@@ -1,0 +1,21 @@
+# g1fall tune: the search space. Reward weights are sampled log-uniformly in [low, high] (one sign:
+# the paper's, negative); terms not listed keep the weight of the base hyperparams file.
+reward_weights:
+  root_velocity: [-10.3125, -0.103125]   # paper -1.03125
+  critical_contact: [-0.2, -0.002]   # paper -0.02
+  body_contact: [-0.01, -0.0001]   # paper -0.001
+  actuation_impulse: [-72.5, -0.725]   # paper -7.25
+  dof_pos_limits: [-290, -2.9]   # paper -29
+  torque_limits: [-246.5, -2.465]   # paper -24.65
+  torques: [-0.029, -0.00029]   # paper -0.0029
+  action_rate: [-0.0666667, -0.000666667]   # paper -0.00666667
+  dof_acc: [-0.002, -2.0e-05]   # paper -0.0002
+ppo:                     # only with --tune-ppo
+  learning_rate: [3.0e-5, 3.0e-4]
+  ent_coef: [0.0, 0.01]
+  clip_range: [0.1, 0.3]
+timesteps_per_trial: 300000   # 50 trials in about 8 h on 2 cores (README, Tuning)
+n_envs: 4
+eval_rollouts: 2              # rollouts per config of the tuning subset
+report_every: 100000          # intermediate evaluation (pruning) every this many steps
+seed: 777                     # the tuning subset's seed, distinct from evaluation and training seeds

@@ -1,0 +1,134 @@
+"""g1fall tune with tiny budgets: a study completes and writes best.yml, continues on rerun, two workers
+share one storage, a real PostgreSQL server works (skipped with the reason where none can start)."""
+
+import os
+import shutil
+import socket
+import subprocess
+import tempfile
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+from g1fall_cli.main import app
+from typer.testing import CliRunner
+
+from g1fall import config as config_mod
+from g1fall import tune as tune_mod
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("tune")
+    cfg = yaml.safe_load(config_mod.DEFAULT_FILE.read_text())
+    block = cfg["G1Fall-v0"]
+    block["ppo"].update(n_steps=64, batch_size=64, n_epochs=1)
+    block["env"]["walker_bank_seconds"] = 0.5
+    (tmp / "base.yml").write_text(yaml.safe_dump(cfg))
+    space = {"reward_weights": {"body_contact": [-0.01, -0.0001], "torques": [-0.029, -0.00029]},
+             "timesteps_per_trial": 128, "n_envs": 1, "eval_rollouts": 1, "report_every": 64, "seed": 777,
+             "max_configs": 2}  # fmt: skip
+    (tmp / "space.yml").write_text(yaml.safe_dump(space))
+    return tmp
+
+
+def tune(files, *args):
+    return runner.invoke(app, ["tune", "--space", str(files / "space.yml"), "--hyperparams", str(files / "base.yml"),
+                               "--log-dir", str(files / "logs"), *args])  # fmt: skip
+
+
+def load_study(files, name):
+    return optuna.load_study(study_name=name, storage=f"sqlite:///{files / 'logs' / 'tune' / name / 'study.db'}")
+
+
+def test_two_trials_write_best_yml_and_rerun_continues(files):
+    result = tune(files, "--trials", "2", "--study-name", "s1")
+    assert result.exit_code == 0, result.output
+    study_dir = files / "logs" / "tune" / "s1"
+    best = config_mod.load(study_dir / "best.yml")  # a hyperparams file g1fall train takes as it is
+    study = load_study(files, "s1")
+    assert len(study.trials) == 2
+    assert best["reward_weights"] == study.best_trial.user_attrs["reward_weights"]
+    assert (study_dir / "trials.csv").read_text().count("\n") == 3
+    for t in study.trials:
+        # the weights a trial samples are the weights its env uses
+        assert t.user_attrs["env_reward_weights"] == t.user_attrs["reward_weights"]
+        assert t.user_attrs["reward_weights"]["body_contact"] == -t.params["w_body_contact"]
+    result = tune(files, "--trials", "3", "--study-name", "s1")
+    assert result.exit_code == 0, result.output
+    assert len(load_study(files, "s1").trials) == 3  # the same study, one trial more
+
+
+def test_two_workers_share_one_study(files):
+    result = tune(files, "--trials", "2", "--n-jobs", "2", "--study-name", "s2", "--objective", "multi")
+    assert result.exit_code == 0, result.output
+    study = load_study(files, "s2")
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) >= 2
+    assert len({t.user_attrs["pid"] for t in done}) == 2  # both processes ran trials
+    assert len(study.directions) == 3
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--trials", "0"], "bad --trials 0; accepted: an integer >= 1"),
+        (["--objective", "best"], "unknown objective 'best'; accepted: scalar, multi"),
+        (["--storage", "postgresql://me:hunter2@127.0.0.1:9/db"], "cannot open storage 'postgresql://me:***@127.0.0.1:9/db'"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(files, args, message):
+    result = tune(files, *args)
+    assert result.exit_code == 2
+    assert message in " ".join(result.output.split())
+    assert "hunter2" not in result.output and "Traceback" not in result.output
+
+
+def test_mask_url():
+    assert tune_mod.mask_url("postgresql://u:p@ss@h:5/d") == "postgresql://u:***@h:5/d"
+    assert tune_mod.mask_url("sqlite:///x.db") == "sqlite:///x.db"
+
+
+@pytest.fixture(scope="module")
+def postgres():
+    """A throwaway PostgreSQL server on 127.0.0.1 (Debian's postgresql package)."""
+    initdb, pg_ctl = shutil.which("initdb"), shutil.which("pg_ctl")
+    if not (initdb and pg_ctl):
+        pytest.skip("PostgreSQL server binaries (initdb, pg_ctl) not found: apt-get install postgresql")
+    prefix: list[str] = []
+    if os.geteuid() == 0:  # the server refuses to run as root
+        if subprocess.run(["id", "postgres"], capture_output=True).returncode != 0 or not shutil.which("runuser"):
+            pytest.skip("running as root and no 'postgres' user to start the server as")
+        prefix = ["runuser", "-u", "postgres", "--"]
+    root = Path(tempfile.mkdtemp(prefix="g1fall-pg-"))
+    os.chmod(root, 0o777)
+    data = root / "data"
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    try:
+        subprocess.run([*prefix, initdb, "-D", str(data), "-A", "trust", "-U", "postgres"], check=True,
+                       capture_output=True, timeout=120)  # fmt: skip
+        subprocess.run([*prefix, pg_ctl, "-D", str(data), "-l", str(root / "log"), "-w", "-t", "60", "-o",
+                        f"-p {port} -k {root} -c listen_addresses=127.0.0.1", "start"], check=True,
+                       capture_output=True, timeout=120)  # fmt: skip
+        subprocess.run([*prefix, shutil.which("createdb") or "createdb", "-h", "127.0.0.1", "-p", str(port),
+                        "-U", "postgres", "optuna"], check=True, capture_output=True, timeout=60)  # fmt: skip
+    except (subprocess.CalledProcessError, subprocess.TimeoutExpired, OSError) as exc:
+        detail = getattr(exc, "stderr", b"") or b""
+        pytest.skip(f"PostgreSQL could not start: {exc} {detail.decode(errors='replace')[-200:]}")
+    yield f"postgresql://postgres:s3cret-pw@127.0.0.1:{port}/optuna"
+    subprocess.run([*prefix, pg_ctl, "-D", str(data), "-m", "fast", "stop"], capture_output=True, timeout=60)
+    shutil.rmtree(root, ignore_errors=True)
+
+
+def test_study_on_a_real_postgresql_server(files, postgres):
+    result = tune(files, "--trials", "1", "--study-name", "pg", "--storage", postgres)
+    assert result.exit_code == 0, result.output
+    assert "s3cret-pw" not in result.output and "postgres:***@" in " ".join(result.output.split())
+    study = optuna.load_study(study_name="pg", storage=postgres)
+    assert len(study.trials) == 1 and study.trials[0].state == optuna.trial.TrialState.COMPLETE
+    assert "dpc_reference" in study.user_attrs
