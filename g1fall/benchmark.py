@@ -9,6 +9,7 @@ Output folder::
 
     summary.json                    {scenario: {algorithm: {metric: value, ...}}}
     metrics.csv                     one row per (scenario, config, algorithm, object, metric)
+    configs.csv                     one row per (scenario, config, algorithm): object means, fall rate, speed
     raw/<scenario>/<config>/<algorithm>.npz   per-object upper means, per-rollout flags,
                                     per-timestep means over rollouts (for heatmaps)
     run.json                        the settings of the run (checked on --resume)
@@ -354,7 +355,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
     """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``."""
     names = object_names(World())
     summary: dict[str, dict[str, dict]] = {}
-    rows = []
+    rows, config_rows = [], []
     for cfg in configs:
         for alg in algorithms:
             res = load_result(out, cfg, alg)
@@ -363,6 +364,11 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             entry = summary.setdefault(cfg.scenario, {}).setdefault(alg, {"_configs": []})
             entry["_configs"].append(res)
             factors = cfg.factors()
+            config_rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg,
+                                **{m: f"{res[m].mean():.6g}" for m in METRICS + EXTRA_METRICS},
+                                "fall_rate": f"{res['fell'].mean():.4g}",
+                                "achieved_speed": f"{res['achieved_speed'].mean():.4g}",
+                                **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})  # fmt: skip
             for metric in METRICS + EXTRA_METRICS:
                 for obj, value in zip(names[metric], res[metric]):
                     rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg, "object": obj,
@@ -388,4 +394,9 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
+    if config_rows:
+        with open(out / "configs.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(config_rows[0]))
+            writer.writeheader()
+            writer.writerows(config_rows)
     return summary
