@@ -210,10 +210,17 @@ def run_config(
     results = {}
     for name, lists in per_alg.items():
         out: dict[str, np.ndarray] = {"achieved_speed": np.array(speeds)}
+        # a numerically unstable rollout ended early and its values are not physics: leave it out
+        stable = [i for i, u in enumerate(lists["unstable"]) if not u]
         for key in METRICS + EXTRA_METRICS:
-            stacked = np.stack(lists[key])  # (N, T, objects)
-            out[key] = upper_mean(stacked)
-            out[f"{key}_per_step"] = stacked.mean(axis=0).astype(np.float32)
+            if stable:
+                stacked = np.stack([lists[key][i] for i in stable])  # (N, T, objects)
+                out[key] = upper_mean(stacked)
+                out[f"{key}_per_step"] = stacked.mean(axis=0).astype(np.float32)
+            else:
+                full = max(lists[key], key=len)
+                out[key] = np.full(full.shape[-1], np.nan)
+                out[f"{key}_per_step"] = np.full((int(round(WINDOW / world.dt)), full.shape[-1]), np.nan, np.float32)
         for key in ("fell", "critical_touch_time", "unstable"):
             out[key] = np.array(lists[key])
         results[name] = out
