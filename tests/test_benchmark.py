@@ -88,3 +88,21 @@ def test_unperturbed_control_run_does_not_fall(tmp_path):
     s = evaluate(cfgs, [AlgorithmSpec("dpc"), AlgorithmSpec("baseline")], 2, seed=0, out=tmp_path, workers=1)
     assert s["stance-push"]["dpc"]["fall_rate"] == 0.0
     assert s["stance-push"]["baseline"]["fall_rate"] == 0.0
+
+
+def test_unstable_rollout_is_left_out_and_counted(monkeypatch):
+    real = benchmark._window
+    calls = []
+
+    def flaky(world, ctrl, on_tick=None, window=benchmark.WINDOW):
+        arrays, unstable = real(world, ctrl, on_tick, window)
+        calls.append(1)
+        if len(calls) == 1:  # the first rollout "diverges" after 50 steps
+            return {k: (v[:50] if v.ndim == 2 else v) for k, v in arrays.items()}, True
+        return arrays, unstable
+
+    monkeypatch.setattr(benchmark, "_window", flaky)
+    cfg = configs("stance-push", Grid(forces=(550.0,), directions=(0.0,), bodies=("torso",)))[0]
+    res = benchmark.run_config(cfg, [AlgorithmSpec("ztc")], 3, seed=0)["ztc"]
+    assert res["unstable"].tolist() == [True, False, False]
+    assert res["contact_force_per_step"].shape == (600, 30) and np.isfinite(res["contact_force"]).all()
