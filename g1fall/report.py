@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from g1fall.metrics import METRICS  # noqa: E402
+from g1fall.scenarios import SCENARIOS  # noqa: E402
 
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
           "actuation_impulse": "Actuation impulse (rad/s)"}  # fmt: skip
@@ -54,6 +55,8 @@ def load(eval_dir: Path) -> tuple[dict, list[dict]]:
         raise ReportError(f"'{eval_dir}' is not a finished evaluation: missing {', '.join(missing)} "
                           "(rerun g1fall evaluate with --resume to finish it)")  # fmt: skip
     summary = json.loads((eval_dir / "summary.json").read_text())
+    order = {name: i for i, name in enumerate(SCENARIOS)}
+    summary = dict(sorted(summary.items(), key=lambda kv: order.get(kv[0], len(order))))  # the paper's order
     if not summary:
         raise ReportError(f"'{eval_dir}/summary.json' holds no results")
     with open(eval_dir / "metrics.csv") as f:
@@ -222,6 +225,25 @@ def summary_table_html(summary: dict) -> str:
     return f"<table>{head}{''.join(body)}</table>"
 
 
+def summary_markdown(summary: dict) -> str:
+    """The summary as a Markdown table (best of each metric per scenario in bold)."""
+    lines = ["| scenario | algorithm | contact force (N) | floor / self | motion energy (J) | actuation impulse (rad/s) "
+             "| fall rate | rollouts |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for scenario, algs in summary.items():
+        best = {m: min(e[m] for e in algs.values()) for m in METRICS}
+        for alg in _algs(algs):
+            e = algs[alg]
+
+            def cell(m: str, fmt: str) -> str:
+                text = format(e[m], fmt)
+                return f"**{text}**" if len(algs) > 1 and e[m] == best[m] else text
+
+            lines.append(f"| {scenario} | {alg} | {cell('contact_force', '.1f')} | {e['contact_force_floor']:.1f} / "
+                         f"{e['contact_force_self']:.1f} | {cell('motion_energy', '.2f')} | "
+                         f"{cell('actuation_impulse', '.3f')} | {e['fall_rate']:.1%} | {e['n_rollouts']} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | None = None) -> Path:
     """Draw every figure into ``out`` (default ``EVAL_DIR/report``) and write ``report.html``."""
     summary, rows = load(eval_dir)
@@ -268,6 +290,7 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
         "event); scenario figures average over objects and configs.</p>"
         f"{summary_table_html(summary)}{sections}</body></html>"
     )
+    (out / "summary.md").write_text(summary_markdown(summary))
     path = out / "report.html"
     path.write_text(page)
     return path
