@@ -54,7 +54,7 @@ def env_rate(n_steps: int) -> float:
 def ppo_rate(kind: str, cfg: dict, n_steps: int) -> float:
     fns = [_make_env(env_config(cfg), i) for i in range(4)]
     venv = {"dummy": lambda: DummyVecEnv(fns), "grouped": lambda: GroupedSubprocVecEnv(fns, n_workers=2),
-            "subproc": lambda: SubprocVecEnv(fns, start_method="spawn")}[kind]()  # fmt: skip
+            "subproc": lambda: SubprocVecEnv(fns, start_method="forkserver")}[kind]()  # fmt: skip
     venv = VecNormalize(venv, norm_obs_keys=NORM_KEYS)
     model = make_model(cfg, venv, seed=0)
     model.learn(cfg["ppo"]["n_steps"] * 4)  # warm-up: process start, walker bank, first update

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -17,6 +18,9 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices
 from stable_baselines3.common.vec_env.subproc_vec_env import SubprocVecEnv, _stack_obs
+
+
+SPIN_SECONDS = 0.002
 
 
 def _group_worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
@@ -27,6 +31,11 @@ def _group_worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> Non
     space = envs[0].observation_space
     while True:
         try:
+            # spin briefly before blocking: waking a sleeping process costs ~0.5 ms on small VMs, more than
+            # the main process needs to compute the next actions
+            deadline = time.perf_counter() + SPIN_SECONDS
+            while not remote.poll(0) and time.perf_counter() < deadline:
+                pass
             cmd, data = remote.recv()
         except (EOFError, KeyboardInterrupt):
             break
@@ -72,7 +81,7 @@ def _group_worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> Non
 class GroupedSubprocVecEnv(SubprocVecEnv):
     """``len(env_fns)`` envs in ``n_workers`` processes (default: one per core, at most one per env)."""
 
-    def __init__(self, env_fns: list[Callable[[], gym.Env]], n_workers: int | None = None, start_method: str = "spawn"):
+    def __init__(self, env_fns: list[Callable[[], gym.Env]], n_workers: int | None = None, start_method: str | None = None):
         self.waiting = False
         self.closed = False
         n_envs = len(env_fns)
@@ -80,6 +89,9 @@ class GroupedSubprocVecEnv(SubprocVecEnv):
         groups = [list(g) for g in np.array_split(np.arange(n_envs), n_workers)]
         self.groups = groups
         self.where = [(w, j) for w, g in enumerate(groups) for j in range(len(g))]  # env index -> (worker, local)
+        # forkserver: children fork from a clean server; measured here, envs in spawned children step
+        # 1.4x slower than in the main process, in forked / forkserver children as fast
+        start_method = start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
         ctx = mp.get_context(start_method)
         self.remotes, self.work_remotes = zip(*[ctx.Pipe() for _ in range(n_workers)])
         self.processes = []

@@ -1,9 +1,9 @@
 # g1fall training hyperparameters, keyed by env id (rl-zoo3 style). Every key is validated on load.
 G1Fall-v0:
   n_envs: 4
-  n_timesteps: 3000000          # ~35 min on 2 cores
-  vec_env: subproc              # subproc (several envs per worker process) | dummy; one env is always dummy
-  n_workers: 2                  # worker processes of the subproc vec env
+  n_timesteps: 3000000          # ~50 min on 2 cores (~1,000 steps/s)
+  vec_env: dummy                # dummy | subproc (several envs per worker process); on 2 cores dummy is
+  n_workers: 2                  # faster end to end (966 vs 804 steps/s, benchmarks/train_speed.py)
   policy_kwargs:
     net_arch: {pi: [256, 256], vf: [256, 256]}
     activation_fn: elu
@@ -66,6 +66,6 @@ G1Fall-v0:
     latency_steps: [0, 2]
   train:
     checkpoint_every: 200000    # env steps
-    eval_every: 500000          # env steps; damage metrics on a fixed benchmark subset (0: off)
+    eval_every: 250000          # env steps; damage metrics on a fixed benchmark subset (0: off)
     eval_rollouts: 1
     torch_threads: 1
