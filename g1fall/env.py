@@ -246,7 +246,7 @@ class G1FallEnv(gym.Env):
         state = rewards.RewardState(
             root_lin_vel=d.qvel[0:3], contact_force=self._cf_peak, body_weight=self.body_weight,
             critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low,
-            q_high=self.q_high, torque=w.alive * (self.kp * (self._target - w.q) - self.kd * w.qd),
+            q_high=self.q_high, torque=d.actuator_force,
             torque_limit=w.effort_limit, action=self._action, action_prev=self._action_prev,
         )  # fmt: skip
         reward, terms = rewards.compute(state, self.cfg.reward_weights, self.tick)

@@ -42,7 +42,7 @@ class RewardState:
     qd_prev: np.ndarray  # (29,) joint velocity one policy step earlier
     q_low: np.ndarray  # (29,) soft lower limit q_l
     q_high: np.ndarray  # (29,) soft upper limit q_u
-    torque: np.ndarray  # (29,) commanded PD torque before clipping, last physics step
+    torque: np.ndarray  # (29,) applied PD torque (clipped at the effort limit, 0 if broken), last physics step
     torque_limit: np.ndarray  # (29,) τ_u, the effort limit
     action: np.ndarray  # (29,)
     action_prev: np.ndarray  # (29,)
@@ -85,13 +85,15 @@ def torque_limits(s: RewardState) -> float:
 
     The table prints min(·, 0), which with its negative weight would reward torque below 95 % of the
     limit and never penalise exceeding it; max is what the remark ("out-of-limit driving torque") means.
-    τ is the commanded PD torque before clipping, so demanding more than the motor can give is seen.
+    τ is the applied torque, clipped at the limit as in legged_gym, so the term penalises running a motor
+    in its last 5 % (at most 0.05 per joint). The commanded, unclipped torque made it dominate the return
+    (−4,600 of −16,800 per episode at the start of training).
     """
     return float(np.sum(np.maximum(np.abs(s.torque) / s.torque_limit - SOFT_LIMIT, 0.0)))
 
 
 def torques(s: RewardState) -> float:
-    """τ², summed over joints (commanded torque)."""
+    """τ², summed over joints (applied torque)."""
     return float(s.torque @ s.torque)
 
 
