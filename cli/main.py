@@ -76,6 +76,7 @@ def evaluate(
     broken: Annotated[list[str] | None, typer.Option(help="broken actuators, e.g. right_knee")] = None,
     push_duration: Annotated[float | None, typer.Option(help="push duration in s (default 0.2)")] = None,
     policy: Annotated[str, typer.Option(help="trained policy for --algorithm ours")] = "",
+    trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector, or both")] = "oracle",
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
     from g1fall import benchmark, scenarios
@@ -104,7 +105,10 @@ def evaluate(
         fail(str(exc))
     _check_out_dir(out)
     workers = workers or os.cpu_count() or 1
-    specs = [benchmark.AlgorithmSpec(a, policy) for a in algs]
+    if trigger not in ("oracle", "detector", "both"):
+        fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both")
+    triggers = ("oracle", "detector") if trigger == "both" else (trigger,)
+    specs = [benchmark.AlgorithmSpec(a, policy, t) for a in algs for t in triggers if t == "oracle" or a != "baseline"]
 
     console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(algs)} algorithms, "
                   f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")  # fmt: skip
@@ -315,6 +319,88 @@ def tune_table(study, tune_mod):
         table.add_row(str(t.number), *(f"{a.get(k, float('nan')):.3f}" for k in
                       ("score", "contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc")))  # fmt: skip
     return table
+
+
+@app.command("detector")
+def detector_cmd(
+    config: Annotated[Path | None, typer.Option(help="detector thresholds (default: hyperparams/detector.yml)")] = None,
+    rollouts: Annotated[int, typer.Option(help="rollouts per benchmark config")] = 2,
+    minutes: Annotated[float, typer.Option(help="minutes of unperturbed standing and walking per speed")] = 10.0,
+    seed: Annotated[int, typer.Option(help="seed")] = 0,
+    out: Annotated[Path, typer.Option(help="JSON file for the figures")] = Path("eval/detector.json"),
+) -> None:
+    """Measure the fall detector: detection rate and latency on the grids, false alarms when unperturbed."""
+    import json
+
+    from g1fall import deploy, detector
+
+    if rollouts <= 0 or minutes <= 0:
+        fail("bad --rollouts or --minutes; accepted: values > 0")
+    try:
+        cfg = detector.load_config(config)
+    except ValueError as exc:
+        fail(str(exc))
+    _check_out_dir(out.parent)
+    res = deploy.measure_detector(cfg, rollouts, seed, minutes, progress=lambda s: console.print(f"  done: {s}"))
+    out.write_text(json.dumps(res, indent=1))
+    from rich.table import Table
+
+    table = Table(title="fall detector (pelvis IMU, 50 Hz)", title_justify="left")
+    for col in ("set", "falls", "detected", "median latency (s)", "p90 (s)", "false alarms"):
+        table.add_column(col, justify="right")
+    for scenario, g in res["grids"].items():
+        table.add_row(scenario, str(g["falls"]), f"{g['detection_rate']:.1%}" if g["falls"] else "-",
+                      f"{g['median_latency_s']:.3f}" if g["median_latency_s"] is not None else "-",
+                      f"{g['p90_latency_s']:.3f}" if g["p90_latency_s"] is not None else "-",
+                      f"{g['alarms_without_fall'] + g['pre_event_alarms']} (of {g['rollouts_without_fall']} not falling)")  # fmt: skip
+    for speed, u in res["unperturbed"].items():
+        table.add_row(f"unperturbed {speed} m/s, {u['seconds'] / 60:g} min", "-", "-", "-", "-", str(u["alarms"]))
+    m = res["mild_pushes"]
+    table.add_row("mild pushes (150 N, 0.1 s)", "-", "-", "-", "-", f"{m['false_alarms']} (of {m['not_toppled']} not toppled)")
+    console.print(table)
+    console.print(f"figures: {out}")
+
+
+@app.command("deploy-sim")
+def deploy_sim(
+    scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "walk-push",
+    config: Annotated[str, typer.Option(help="config index or id in the scenario's grid")] = "0",
+    algorithm: Annotated[str, typer.Option(help="fall controller the detector switches to: ours, dpc, ztc")] = "dpc",
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder, for --algorithm ours")] = "",
+    rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
+    seed: Annotated[int, typer.Option(help="seed")] = 0,
+    out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)")] = Path("eval/deploy"),
+) -> None:
+    """Walker runs, the perturbation comes, the detector switches to the fall controller; oracle beside it."""
+    from g1fall import benchmark, scenarios
+
+    if algorithm not in ("ours", "dpc", "ztc"):
+        fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, ztc")
+    if algorithm == "ours" and not policy:
+        fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
+    if scenario not in scenarios.SCENARIOS:
+        fail(f"unknown scenario '{scenario}'; accepted: {', '.join(scenarios.SCENARIOS)}")
+    if rollouts <= 0:
+        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
+    grid = scenarios.configs(scenario)
+    ids = [c.id for c in grid]
+    if config.isdigit() and int(config) < len(grid):
+        cfg = grid[int(config)]
+    elif config in ids:
+        cfg = grid[ids.index(config)]
+    else:
+        fail(f"unknown config '{config}' of {scenario}; accepted: 0..{len(grid) - 1} or an id such as {ids[0]}")
+    _check_out_dir(out)
+    specs = [benchmark.AlgorithmSpec(algorithm, policy, "oracle"), benchmark.AlgorithmSpec(algorithm, policy, "detector"),
+             benchmark.AlgorithmSpec("baseline")]  # fmt: skip
+    try:
+        summary = benchmark.evaluate([cfg], specs, rollouts, seed, out, workers=1)
+    except benchmark.BenchmarkError as exc:
+        fail(str(exc))
+    console.print(summary_table(summary))
+    det = summary[scenario][f"{algorithm}@det"]
+    console.print(f"detector: fired in {det.get('detected_rate', 0):.0%} of rollouts, median "
+                  f"{det.get('median_trigger_latency') or float('nan'):.3f} s after the event")  # fmt: skip
 
 
 def summary_table(summary: dict):

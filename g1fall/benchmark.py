@@ -28,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from g1fall.controllers import DPC, ZTC, Controller, LearnedPolicy, PolicyError, Walker
+from g1fall.detector import FallDetector
+from g1fall.detector import load_config as load_detector_config
 from g1fall.metrics import METRICS, Recorder, upper_mean
 from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World
 from g1fall.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WALKER, WINDOW, Config
@@ -47,6 +49,12 @@ class AlgorithmSpec:
 
     name: str
     policy: str | LearnedPolicy = ""  # for "ours": a path (.onnx or run folder) or a loaded policy
+    trigger: str = "oracle"  # "oracle": take over at the event; "detector": when the fall detector fires
+
+    @property
+    def label(self) -> str:
+        """The name results are stored under: ``dpc``, or ``dpc@det`` when triggered by the detector."""
+        return self.name if self.trigger == "oracle" or self.name == "baseline" else f"{self.name}@det"
 
 
 def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
@@ -117,20 +125,45 @@ def _event(world: World, cfg: Config) -> None:
 
 def _window(
     world: World, controller: Controller, on_tick: Callable[[int, int], None] | None = None, window: float = WINDOW,
+    holder: Controller | None = None, detector: FallDetector | None = None, history: np.ndarray | None = None,
 ) -> tuple[dict[str, np.ndarray], bool]:
-    """Run ``controller`` for the recorded window; returns the metric arrays and an instability flag."""
+    """Run the recorded window from the event; returns the metric arrays and an instability flag.
+
+    With a ``detector`` the ``holder`` (walker or DPC) stays in control after the event until the
+    detector fires on the pelvis IMU; then ``controller`` takes over (a learned policy with the last 10
+    observations). ``trigger_time`` is the firing time after the event (NaN: never; 0: oracle).
+    """
+    from g1fall.env import actor_obs
+
     n_ticks = int(round(window / (DECIMATION * world.dt)))
     rec = Recorder(world, n_ticks * DECIMATION)
+    active, trigger_time = controller, 0.0
+    if detector is not None:
+        active, trigger_time = holder, np.nan
+        detector.reset()
+        hist = history.copy()
+        no_action = np.zeros(NJ)
     for k in range(n_ticks):
         if on_tick:
             on_tick(k, n_ticks)
-        target, kp, kd = controller.act(world)
+        if active is holder and detector is not None:
+            hist[:-1] = hist[1:]
+            actor_obs(world, no_action, hist[-1])
+            if detector.observe(world):
+                trigger_time = k * DECIMATION * world.dt
+                controller.reset(world)
+                if hasattr(controller, "takeover"):
+                    controller.takeover(hist)
+                active = controller
+        target, kp, kd = active.act(world)
         for _ in range(DECIMATION):
             world.step(target, kp, kd)
             rec.record()
         if world.unstable():
-            return rec.finish(), True
-    return rec.finish(), False
+            break
+    arrays = rec.finish()
+    arrays["trigger_time"] = np.array(trigger_time)
+    return arrays, world.unstable()
 
 
 def pre_event_holder(cfg: Config, algorithm: str) -> str:
@@ -173,13 +206,17 @@ def run_config(
     """
     world = world or World()
     walker = Walker(WALKER)
-    controllers = {a.name: make_controller(a, walker) for a in algorithms}
+    specs = {a.label: a for a in algorithms}
+    # the walker object is Baseline's controller and the walking holder; others get their own instance
+    controllers = {a.label: make_controller(a, walker) if a.name == "baseline" else
+                   make_controller(a, Walker(WALKER)) for a in algorithms}  # fmt: skip
 
-    def holder_of(name: str) -> str:
-        return pre_event_holder(cfg, name)
+    def holder_of(label: str) -> str:
+        return pre_event_holder(cfg, specs[label].name)
 
     holders = {"walker": walker, "dpc": DPC()}
-    per_alg: dict[str, dict[str, list]] = {a.name: {} for a in algorithms}
+    detector = FallDetector(load_detector_config()) if any(a.trigger == "detector" for a in algorithms) else None
+    per_alg: dict[str, dict[str, list]] = {a.label: {} for a in algorithms}
     speeds = []
     for r in range(n_rollouts):
         speed = None
@@ -195,14 +232,18 @@ def run_config(
                 world.set_state(state)
                 world.repair()
                 world.clear_push()
-                if name == "baseline":
-                    walker.restore(walker_state)
-                else:
+                walker.restore(walker_state)
+                by_detector = specs[name].trigger == "detector" and specs[name].name != "baseline"
+                if name != "baseline" and not by_detector:
                     ctrl.reset(world)
                     if hasattr(ctrl, "takeover"):
                         ctrl.takeover(history)
                 _event(world, cfg)
-                arrays, unstable = _window(world, ctrl)
+                if by_detector:
+                    holders["dpc"].reset(world)
+                    arrays, unstable = _window(world, ctrl, holder=holders[holder], detector=detector, history=history)
+                else:
+                    arrays, unstable = _window(world, ctrl)
                 arrays["unstable"] = np.array(unstable)
                 for key, value in arrays.items():
                     per_alg[name].setdefault(key, []).append(value)
@@ -221,7 +262,7 @@ def run_config(
                 full = max(lists[key], key=len)
                 out[key] = np.full(full.shape[-1], np.nan)
                 out[f"{key}_per_step"] = np.full((int(round(WINDOW / world.dt)), full.shape[-1]), np.nan, np.float32)
-        for key in ("fell", "critical_touch_time", "unstable"):
+        for key in ("fell", "critical_touch_time", "unstable", "trigger_time"):
             out[key] = np.array(lists[key])
         results[name] = out
     return results
@@ -300,7 +341,7 @@ def evaluate(
     run_file.write_text(json.dumps(settings, indent=1))
     todo = []
     for cfg in configs:
-        missing = [a for a in algorithms if not (resume and raw_path(out, cfg, a.name).is_file())]
+        missing = [a for a in algorithms if not (resume and raw_path(out, cfg, a.label).is_file())]
         if missing:
             todo.append((cfg, tuple(missing), per_scenario[cfg.scenario], seed))
         elif progress:
@@ -310,7 +351,7 @@ def evaluate(
             save_result(out, cfg, name, result)
         if progress:
             progress(cfg)
-    return write_summary(out, configs, [a.name for a in algorithms])
+    return write_summary(out, configs, [a.label for a in algorithms])
 
 
 def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]:
@@ -391,6 +432,10 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             touch = np.concatenate([r["critical_touch_time"] for r in results])
             entry["critical_touch_time"] = float(np.nanmean(touch)) if np.isfinite(touch).any() else None
             entry["unstable_rollouts"] = int(np.concatenate([r["unstable"] for r in results]).sum())
+            trig = np.concatenate([r["trigger_time"] for r in results if "trigger_time" in r] or [np.zeros(0)])
+            if trig.size and np.nanmax(np.nan_to_num(trig, nan=1.0)) > 0:  # detector-triggered
+                entry["detected_rate"] = float(np.isfinite(trig).mean())
+                entry["median_trigger_latency"] = float(np.nanmedian(trig)) if np.isfinite(trig).any() else None
             entry["achieved_speed"] = float(np.mean([r["achieved_speed"].mean() for r in results]))
             entry["n_configs"] = len(results)
             entry["n_rollouts"] = int(fell.size)

@@ -19,7 +19,6 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnvIndices
 from stable_baselines3.common.vec_env.subproc_vec_env import SubprocVecEnv, _stack_obs
 
-
 SPIN_SECONDS = 0.002
 
 

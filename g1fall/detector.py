@@ -1,0 +1,79 @@
+"""Online fall detection from proprioception only, at 50 Hz: when to hand control to the fall policy.
+
+On a robot nobody says when the push came. The detector reads the pelvis IMU (projected gravity and
+angular velocity) and fires when the pelvis is tilted past ``tilt_max``, or past ``tilt_min`` while
+still tilting away at more than ``tilt_rate_min`` — for ``consecutive`` ticks in a row. Thresholds live
+in ``hyperparams/detector.yml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+DEFAULT_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "detector.yml"
+TICK = 0.02  # s, 50 Hz
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    tilt_max: float = 0.6  # rad: tilted this far is a fall whatever the rate
+    tilt_min: float = 0.25  # rad: from here on a fast tilt is a fall
+    tilt_rate_min: float = 1.0  # rad/s, tilt angle growing faster than this
+    gyro_min: float = 0.0  # rad/s: optional extra condition on ‖ω‖ for the fast-tilt rule (0 = off)
+    consecutive: int = 2  # ticks the condition must hold
+
+
+def load_config(path: Path | str | None = None) -> DetectorConfig:
+    path = Path(path) if path else DEFAULT_FILE
+    if not path.is_file():
+        raise ValueError(f"detector config not found: {path}")
+    data = yaml.safe_load(path.read_text()) or {}
+    names = [f.name for f in fields(DetectorConfig)]
+    for key, value in data.items():
+        if key not in names:
+            raise ValueError(f"unknown detector key '{key}' in {path}; accepted: {', '.join(names)}")
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ValueError(f"detector key '{key}' in {path} must be a number, got {value!r}")
+    return DetectorConfig(**data)
+
+
+def tilt_of(projected_gravity: np.ndarray) -> float:
+    """Angle (rad) between the pelvis z axis and the world's up, from Rᵀ·[0, 0, −1]."""
+    return float(np.arccos(np.clip(-projected_gravity[2], -1.0, 1.0)))
+
+
+class FallDetector:
+    """Call :meth:`update` once per 50 Hz tick; it returns True from the tick the fall is detected on."""
+
+    def __init__(self, cfg: DetectorConfig = DetectorConfig()):
+        self.cfg = cfg
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev_tilt: float | None = None
+        self._count = 0
+        self.triggered = False
+
+    def update(self, projected_gravity: np.ndarray, gyro: np.ndarray) -> bool:
+        if self.triggered:
+            return True
+        c = self.cfg
+        tilt = tilt_of(projected_gravity)
+        rate = 0.0 if self._prev_tilt is None else (tilt - self._prev_tilt) / TICK
+        self._prev_tilt = tilt
+        fast = tilt > c.tilt_min and rate > c.tilt_rate_min and float(np.linalg.norm(gyro)) >= c.gyro_min
+        self._count = self._count + 1 if (tilt > c.tilt_max or fast) else 0
+        self.triggered = self._count >= c.consecutive
+        return self.triggered
+
+    def observe(self, world) -> bool:
+        """Update from a :class:`g1fall.robot.World` (pelvis IMU: projected gravity and body-frame gyro)."""
+        return self.update(world.projected_gravity(), world.data.qvel[3:6])
+
+
+def as_dict(cfg: DetectorConfig) -> dict:
+    return asdict(cfg)
