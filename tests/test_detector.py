@@ -1,0 +1,57 @@
+"""The fall detector: its rule on synthetic IMU data, and on real walking and pushes."""
+
+import numpy as np
+import pytest
+
+from g1fall.benchmark import AlgorithmSpec, evaluate
+from g1fall.deploy import _watch, unperturbed_alarms
+from g1fall.detector import DetectorConfig, FallDetector, load_config, tilt_of
+from g1fall.robot import World
+from g1fall.scenarios import Grid, configs
+
+
+def gravity(tilt):
+    return np.array([np.sin(tilt), 0.0, -np.cos(tilt)])
+
+
+def test_tilt_of_projected_gravity():
+    assert tilt_of(np.array([0, 0, -1.0])) == pytest.approx(0.0)
+    assert tilt_of(gravity(0.4)) == pytest.approx(0.4)
+
+
+def test_rule_on_synthetic_imu():
+    det = FallDetector(DetectorConfig(tilt_max=0.6, tilt_min=0.25, tilt_rate_min=1.0, consecutive=2))
+    # slow lean to 0.5 rad (0.2 rad/s): never a fall
+    assert not any(det.update(gravity(t), np.zeros(3)) for t in np.linspace(0, 0.5, 126))
+    det.reset()
+    # fast tilt (2 rad/s) past 0.25 rad: fires on the 2nd tick beyond it
+    fired = [det.update(gravity(0.04 * k), np.zeros(3)) for k in range(12)]
+    assert fired.index(True) == 8  # 0.28 rad at tick 7 (first), tick 8 (second)
+    det.reset()
+    assert not det.update(gravity(0.7), np.zeros(3)) and det.update(gravity(0.7), np.zeros(3))  # tilt_max, 2 ticks
+
+
+def test_config_file_is_validated(tmp_path):
+    assert load_config().consecutive >= 1
+    bad = tmp_path / "d.yml"
+    bad.write_text("tilt_maxx: 1\n")
+    with pytest.raises(ValueError, match="unknown detector key 'tilt_maxx'"):
+        load_config(bad)
+
+
+def test_detects_a_walking_push_early_and_stays_quiet_walking():
+    world, det = World(), FallDetector(load_config())
+    cfg = configs("walk-push", Grid(directions=(90.0,), bodies=("torso",), speeds=(0.4,)))[0]
+    row = _watch(world, cfg, seed=0, rollout=0, det=det)
+    assert row["fell"] and not row["pre_alarm"]
+    assert row["latency"] <= 0.2 and row["latency"] < row["touch"]
+    assert unperturbed_alarms(world, 0.4, 30.0, det) == 0
+
+
+def test_trigger_detector_in_evaluate(tmp_path):
+    cfgs = configs("walk-push", Grid(directions=(0.0,), bodies=("torso",), speeds=(0.4,)))
+    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("dpc", trigger="detector")]
+    s = evaluate(cfgs, specs, 1, seed=0, out=tmp_path, workers=1)["walk-push"]
+    assert set(s) == {"dpc", "dpc@det"}
+    assert s["dpc@det"]["detected_rate"] == 1.0 and 0 < s["dpc@det"]["median_trigger_latency"] <= 0.2
+    assert "detected_rate" not in s["dpc"]
