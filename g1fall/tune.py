@@ -52,7 +52,7 @@ def mask_url(url: str) -> str:
 class Space:
     reward_weights: dict[str, tuple[float, float]]
     ppo: dict[str, tuple[float, float]] = field(default_factory=dict)
-    timesteps_per_trial: int = 300_000
+    timesteps_per_trial: int = 500_000
     n_envs: int = 4
     eval_rollouts: int = 2
     report_every: int = 100_000
