@@ -54,7 +54,7 @@ def env_rate(n_steps: int) -> float:
 def ppo_rate(kind: str, cfg: dict, n_steps: int) -> float:
     fns = [_make_env(env_config(cfg), i) for i in range(4)]
     venv = {"dummy": lambda: DummyVecEnv(fns), "grouped": lambda: GroupedSubprocVecEnv(fns, n_workers=2),
-            "subproc": lambda: SubprocVecEnv(fns, start_method="forkserver")}[kind]()  # fmt: skip
+            "subproc": lambda: SubprocVecEnv(fns, start_method="forkserver")}[kind]()
     venv = VecNormalize(venv, norm_obs_keys=NORM_KEYS)
     model = make_model(cfg, venv, seed=0)
     model.learn(cfg["ppo"]["n_steps"] * 4)  # warm-up: process start, walker bank, first update
@@ -78,7 +78,7 @@ def main() -> None:
     print(f"G1Fall-v0, one process, random actions: {rate:,.0f} env steps/s ({rate / (raw / 4):.0%} of the ceiling)")
     for kind in ("dummy", "grouped", "subproc"):
         label = {"dummy": "DummyVecEnv(4)", "grouped": "GroupedSubprocVecEnv(4 envs, 2 procs)",
-                 "subproc": "SB3 SubprocVecEnv(4)"}[kind]  # fmt: skip
+                 "subproc": "SB3 SubprocVecEnv(4)"}[kind]
         print(f"PPO end to end, {label}: {ppo_rate(kind, cfg, args.steps):,.0f} env steps/s")
 
 

@@ -13,7 +13,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Train, tune and benchmark self-protective falling policies for the Unitree G1.")  # fmt: skip
+                  help="Train, tune and benchmark self-protective falling policies for the Unitree G1.")
 console = Console()
 err = Console(stderr=True)
 
@@ -62,7 +62,7 @@ def _check_out_dir(out: Path) -> None:
 def evaluate(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
-                         help="baseline, ztc, dpc, ours (repeat; default: baseline, ztc, dpc)")] = None,  # fmt: skip
+                         help="baseline, ztc, dpc, ours (repeat; default: baseline, ztc, dpc)")] = None,
     rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
     seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
     workers: Annotated[int, typer.Option(help="processes (default: all cores)")] = 0,
@@ -98,7 +98,7 @@ def evaluate(
             forces=_floats(forces, "forces"), directions=_floats(directions, "directions"),
             bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken),
             push_duration=scenarios.DEFAULT_PUSH_DURATION if push_duration is None else push_duration,
-        )  # fmt: skip
+        )
         cfgs = [c for s in names for c in scenarios.configs(s, grid)]
         walker_onnx(scenarios.WALKER)
     except (ValueError, AssetError) as exc:
@@ -111,15 +111,15 @@ def evaluate(
     specs = [benchmark.AlgorithmSpec(a, policy, t) for a in algs for t in triggers if t == "oracle" or a != "baseline"]
 
     console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(algs)} algorithms, "
-                  f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")  # fmt: skip
+                  f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TimeRemainingColumn())  # fmt: skip
+               TimeRemainingColumn())
     n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
     try:
         with Progress(*columns, console=console, transient=False) as bar:
             task = bar.add_task("configs", total=len(cfgs))
             summary = benchmark.evaluate(cfgs, specs, n_rollouts, seed, out, workers=workers, resume=resume,
-                                         progress=lambda _c: bar.advance(task))  # fmt: skip
+                                         progress=lambda _c: bar.advance(task))
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     except KeyboardInterrupt:
@@ -158,7 +158,7 @@ def train(
     if resume is None:
         _check_out_dir(log_dir)
     console.print(f"[bold]g1fall train[/] {cfg.get('n_timesteps') if timesteps is None else timesteps} steps, "
-                  f"{n_envs or cfg.get('n_envs')} envs, seed {seed}")  # fmt: skip
+                  f"{n_envs or cfg.get('n_envs')} envs, seed {seed}")
     try:
         run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume)
     except FileNotFoundError as exc:
@@ -255,7 +255,7 @@ def render(
     try:
         video, strip = render_video(cfg, [benchmark.AlgorithmSpec(a, policy) for a in algs], out, seed=seed,
                                     rollout=rollout, seconds=seconds, before=before, fps=fps, width=width,
-                                    height=height, progress=lambda name: console.print(f"  rendered {name}"))  # fmt: skip
+                                    height=height, progress=lambda name: console.print(f"  rendered {name}"))
     except (RenderError, benchmark.BenchmarkError) as exc:
         fail(str(exc))
     console.print(f"wrote {video} and {strip}")
@@ -293,11 +293,11 @@ def tune(
             study_name=study_name, log_dir=log_dir, base_cfg=base, space=tune_mod.load_space(space),
             objective=objective, trials=trials, storage=storage, n_jobs=n_jobs, seed=seed, tune_ppo=tune_ppo,
             timesteps_per_trial=timesteps_per_trial,
-        )  # fmt: skip
+        )
         if storage is None:
             _check_out_dir(settings.study_dir)
         console.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) → {trials} trials, "
-                      f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)  # fmt: skip
+                      f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)
         study = tune_mod.run(settings)
     except (config_mod.ConfigError, tune_mod.TuneError) as exc:
         fail(str(exc))
@@ -317,7 +317,7 @@ def tune_table(study, tune_mod):
     for t in tune_mod.best_trials(study):
         a = t.user_attrs
         table.add_row(str(t.number), *(f"{a.get(k, float('nan')):.3f}" for k in
-                      ("score", "contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc")))  # fmt: skip
+                      ("score", "contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc")))
     return table
 
 
@@ -352,7 +352,7 @@ def detector_cmd(
         table.add_row(scenario, str(g["falls"]), f"{g['detection_rate']:.1%}" if g["falls"] else "-",
                       f"{g['median_latency_s']:.3f}" if g["median_latency_s"] is not None else "-",
                       f"{g['p90_latency_s']:.3f}" if g["p90_latency_s"] is not None else "-",
-                      f"{g['alarms_without_fall'] + g['pre_event_alarms']} (of {g['rollouts_without_fall']} not falling)")  # fmt: skip
+                      f"{g['alarms_without_fall'] + g['pre_event_alarms']} (of {g['rollouts_without_fall']} not falling)")
     for speed, u in res["unperturbed"].items():
         table.add_row(f"unperturbed {speed} m/s, {u['seconds'] / 60:g} min", "-", "-", "-", "-", str(u["alarms"]))
     m = res["mild_pushes"]
@@ -392,7 +392,7 @@ def deploy_sim(
         fail(f"unknown config '{config}' of {scenario}; accepted: 0..{len(grid) - 1} or an id such as {ids[0]}")
     _check_out_dir(out)
     specs = [benchmark.AlgorithmSpec(algorithm, policy, "oracle"), benchmark.AlgorithmSpec(algorithm, policy, "detector"),
-             benchmark.AlgorithmSpec("baseline")]  # fmt: skip
+             benchmark.AlgorithmSpec("baseline")]
     try:
         summary = benchmark.evaluate([cfg], specs, rollouts, seed, out, workers=1)
     except benchmark.BenchmarkError as exc:
@@ -400,7 +400,7 @@ def deploy_sim(
     console.print(summary_table(summary))
     det = summary[scenario][f"{algorithm}@det"]
     console.print(f"detector: fired in {det.get('detected_rate', 0):.0%} of rollouts, median "
-                  f"{det.get('median_trigger_latency') or float('nan'):.3f} s after the event")  # fmt: skip
+                  f"{det.get('median_trigger_latency') or float('nan'):.3f} s after the event")
 
 
 def summary_table(summary: dict):
@@ -418,7 +418,7 @@ def summary_table(summary: dict):
 
             table.add_row(scenario, alg, cell("contact_force", ".1f"), f"{e['contact_force_floor']:.1f}",
                           f"{e['contact_force_self']:.1f}", cell("motion_energy", ".2f"),
-                          cell("actuation_impulse", ".3f"), f"{e['fall_rate']:.0%}", str(e["n_rollouts"]))  # fmt: skip
+                          cell("actuation_impulse", ".3f"), f"{e['fall_rate']:.0%}", str(e["n_rollouts"]))
     return table
 
 

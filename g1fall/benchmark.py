@@ -209,7 +209,7 @@ def run_config(
     specs = {a.label: a for a in algorithms}
     # the walker object is Baseline's controller and the walking holder; others get their own instance
     controllers = {a.label: make_controller(a, walker) if a.name == "baseline" else
-                   make_controller(a, Walker(WALKER)) for a in algorithms}  # fmt: skip
+                   make_controller(a, Walker(WALKER)) for a in algorithms}
 
     def holder_of(label: str) -> str:
         return pre_event_holder(cfg, specs[label].name)
@@ -396,7 +396,7 @@ def eval_subset_metrics(algorithm: str, policy: LearnedPolicy | None, n_rollouts
 def object_names(world: World) -> dict[str, tuple[str, ...]]:
     bodies = world.body_names
     return {"contact_force": bodies, "contact_force_floor": bodies, "contact_force_self": bodies,
-            "motion_energy": bodies, "actuation_impulse": JOINT_NAMES}  # fmt: skip
+            "motion_energy": bodies, "actuation_impulse": JOINT_NAMES}
 
 
 def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str]) -> dict:
@@ -416,12 +416,12 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
                                 **{m: f"{res[m].mean():.6g}" for m in METRICS + EXTRA_METRICS},
                                 "fall_rate": f"{res['fell'].mean():.4g}",
                                 "achieved_speed": f"{res['achieved_speed'].mean():.4g}",
-                                **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})  # fmt: skip
+                                **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})
             for metric in METRICS + EXTRA_METRICS:
                 for obj, value in zip(names[metric], res[metric]):
                     rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg, "object": obj,
                                  "metric": metric, "upper_mean": f"{value:.6g}",
-                                 **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})  # fmt: skip
+                                 **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})
     for algs in summary.values():
         for entry in algs.values():
             results = entry.pop("_configs")
@@ -442,7 +442,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
     (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
     with open(out / "metrics.csv", "w", newline="") as f:
         fields = ["scenario", "config", "algorithm", "object", "metric", "upper_mean",
-                  "force", "direction", "body", "speed", "broken"]  # fmt: skip
+                  "force", "direction", "body", "speed", "broken"]
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)

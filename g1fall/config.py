@@ -43,15 +43,15 @@ SCHEMA: dict[str, Any] = {
         "learning_rate": float, "n_steps": int, "batch_size": int, "n_epochs": int, "gamma": float,
         "gae_lambda": float, "clip_range": float, "ent_coef": float, "vf_coef": float, "max_grad_norm": float,
         "target_kl": float,
-    },  # fmt: skip
+    },
     "roa": {"enabled": bool, "lambda_start": float, "lambda_end": float, "delay": float, "ramp": float,
-            "adaptation_lr": float, "estimate_every": int},  # fmt: skip
+            "adaptation_lr": float, "estimate_every": int},
     "lcp": {"enabled": bool, "coef": float},
     "normalize": {"norm_obs": bool, "norm_reward": bool, "clip_obs": float, "clip_reward": float},
     "env": {"episode_seconds": float, "action_scale": float, "walker_bank_seconds": float},
     "reward_weights": {name: float for name in rewards.TERMS},
     "curriculum": {f.name: (bool if f.type == "bool" else _RANGE if "tuple" in str(f.type) else float)
-                   for f in fields(CurriculumConfig)},  # fmt: skip
+                   for f in fields(CurriculumConfig)},
     "train": {"checkpoint_every": int, "eval_every": int, "eval_rollouts": int, "torch_threads": int},
 }
 ACTIVATIONS = ("elu", "relu", "tanh")
@@ -69,7 +69,7 @@ def _check(node: Any, schema: Any, path: str) -> None:
         return
     if schema == _RANGE:
         ok = isinstance(node, (list, tuple)) and len(node) == 2 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in node)  # fmt: skip
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in node)
         if not ok:
             raise ConfigError(f"{path}: expected a range [low, high], got {node!r}")
         return

@@ -149,7 +149,7 @@ class Walker:
     def restore(self, snap: tuple) -> None:
         self.command[:], self.last_action[:], self.phase[:], self._was_standing = (
             snap[0], snap[1], snap[2], snap[3],
-        )  # fmt: skip
+        )
 
 
 class LearnedPolicy:

@@ -33,7 +33,7 @@ def _watch(world: World, cfg: Config, seed: int, rollout: int, det: FallDetector
     arrays = replay(cfg, AlgorithmSpec("baseline"), seed, rollout, world, on_pre_tick=pre, on_tick=win)
     latency = np.nan if fired["tick"] is None else fired["tick"] * DECIMATION * world.dt
     return {"fell": bool(arrays["fell"]), "pre_alarm": fired["pre"], "latency": latency,
-            "touch": float(arrays["critical_touch_time"])}  # fmt: skip
+            "touch": float(arrays["critical_touch_time"])}
 
 
 def unperturbed_alarms(world: World, speed: float, seconds: float, det: FallDetector, seed: int = 0) -> int:
@@ -59,7 +59,7 @@ def unperturbed_alarms(world: World, speed: float, seconds: float, det: FallDete
 
 
 def measure_detector(cfg: DetectorConfig, n_rollouts: int = 2, seed: int = 0, minutes: float = 10.0,
-                     progress: Callable[[str], None] | None = None) -> dict:  # fmt: skip
+                     progress: Callable[[str], None] | None = None) -> dict:
     """The detector's figures on the three benchmark grids, unperturbed runs and mild pushes."""
     world, det = World(), FallDetector(cfg)
     out: dict = {"config": cfg.__dict__, "grids": {}, "unperturbed": {}, "mild_pushes": {}}
@@ -78,12 +78,12 @@ def measure_detector(cfg: DetectorConfig, n_rollouts: int = 2, seed: int = 0, mi
             "alarms_without_fall": int(sum(np.isfinite(r["latency"]) for r in rows if not r["fell"])),
             "rollouts_without_fall": len(rows) - len(falls),
             "pre_event_alarms": int(sum(r["pre_alarm"] for r in rows)),
-        }  # fmt: skip
+        }
         if progress:
             progress(scenario)
     for speed in (0.0, 0.15, 0.4, 0.75):
         out["unperturbed"][f"{speed:g}"] = {"seconds": minutes * 60,
-                                            "alarms": unperturbed_alarms(world, speed, minutes * 60, det, seed)}  # fmt: skip
+                                            "alarms": unperturbed_alarms(world, speed, minutes * 60, det, seed)}
         if progress:
             progress(f"unperturbed {speed:g} m/s")
     mild = configs("walk-push", Grid(forces=(150.0,), push_duration=0.1)) + configs(
@@ -92,5 +92,5 @@ def measure_detector(cfg: DetectorConfig, n_rollouts: int = 2, seed: int = 0, mi
     standing = [r for r in rows if not r["fell"]]
     out["mild_pushes"] = {"pushes": "150 N for 0.1 s, 8 directions x head/torso/pelvis, standing and 3 speeds",
                           "rollouts": len(rows), "not_toppled": len(standing),
-                          "false_alarms": int(sum(np.isfinite(r["latency"]) or r["pre_alarm"] for r in standing))}  # fmt: skip
+                          "false_alarms": int(sum(np.isfinite(r["latency"]) or r["pre_alarm"] for r in standing))}
     return out

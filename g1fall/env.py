@@ -31,7 +31,7 @@ from g1fall.curriculum import (
     root_velocity_range,
     sample_broken,
     sample_push,
-)  # fmt: skip
+)
 from g1fall.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, World
 from g1fall.scenarios import WALKER, command_for_speed
 
@@ -139,7 +139,7 @@ class G1FallEnv(gym.Env):
             "obs": gym.spaces.Box(-np.inf, np.inf, (N_OBS,), np.float32),
             "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
             "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
-        })  # fmt: skip
+        })
         self.action_space = gym.spaces.Box(-1.0, 1.0, (NJ,), np.float32)
         self._hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
         self._priv = np.zeros(N_PRIV, dtype=np.float32)
@@ -178,7 +178,7 @@ class G1FallEnv(gym.Env):
         else:
             vlo, vhi = root_velocity_range(p)
             w.reset(joint_pos=initial_dof(rng, p, DEFAULT_POSE),
-                    base_lin_vel=np.array([rng.uniform(vlo, vhi), rng.uniform(vlo, vhi), 0.0]))  # fmt: skip
+                    base_lin_vel=np.array([rng.uniform(vlo, vhi), rng.uniform(vlo, vhi), 0.0]))
             self._action[:] = 0.0
             actor_obs(w, self._action, self._hist[-1])
             self._hist[:] = self._hist[-1]
@@ -248,7 +248,7 @@ class G1FallEnv(gym.Env):
             critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low,
             q_high=self.q_high, torque=d.actuator_force,
             torque_limit=w.effort_limit, action=self._action, action_prev=self._action_prev,
-        )  # fmt: skip
+        )
         reward, terms = rewards.compute(state, self.cfg.reward_weights, self.tick)
         self._hist[:-1] = self._hist[1:]
         actor_obs(w, self._action, self._hist[-1])

@@ -53,7 +53,7 @@ def load_run(run_dir: Path):
     shape = getattr(space, "spaces", {}).get("history")
     if shape is None or tuple(shape.shape) != (HISTORY, N_OBS):
         raise PolicyError(f"checkpoint '{model_file}' has observation {space}, expected history of shape "
-                          f"({HISTORY}, {N_OBS})")  # fmt: skip
+                          f"({HISTORY}, {N_OBS})")
     obs_rms, clip = None, 10.0
     if stats_file:
         with open(stats_file, "rb") as f:

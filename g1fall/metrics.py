@@ -130,7 +130,7 @@ class Recorder:
             self._contacts.append(
                 (t, self._efc_offset, con.geom.copy(), con.efc_address.copy(), con.dim.copy(), con.frame.copy(),
                  con.friction[:, :2].copy())
-            )  # fmt: skip
+            )
             efc = d.efc_force.copy()
             self._efc.append(efc)
             self._efc_offset += efc.size

@@ -17,7 +17,7 @@ from g1fall.robot import DECIMATION, World
 from g1fall.scenarios import Config
 
 GL_HINT = ("no OpenGL backend for offscreen rendering; install Debian's libegl1 libegl-mesa0 libgl1-mesa-dri "
-           "(MUJOCO_GL=egl, the default here) or libosmesa6 (MUJOCO_GL=osmesa)")  # fmt: skip
+           "(MUJOCO_GL=egl, the default here) or libosmesa6 (MUJOCO_GL=osmesa)")
 
 
 class RenderError(RuntimeError):
@@ -47,7 +47,7 @@ class Camera:
 
 
 def record(cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, seconds: float, before: float, fps: int,
-           width: int, height: int) -> list[np.ndarray]:  # fmt: skip
+           width: int, height: int) -> list[np.ndarray]:
     """Frames of one rollout: ``before`` s of the pre-event phase, then ``seconds`` s after the event."""
     world = World()
     cam = Camera(world, width, height)
@@ -69,7 +69,7 @@ def record(cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, seconds: f
 
 def render(cfg: Config, specs: list[AlgorithmSpec], out: Path, seed: int = 0, rollout: int = 0,
            seconds: float = 3.0, before: float = 0.5, fps: int = 25, width: int = 480, height: int = 360,
-           progress=None) -> tuple[Path, Path]:  # fmt: skip
+           progress=None) -> tuple[Path, Path]:
     """Write the side-by-side video to ``out`` (.mp4 or .gif) and a 6-snapshot strip beside it (PNG)."""
     import imageio.v2 as imageio
 

@@ -25,7 +25,7 @@ from g1fall.metrics import METRICS  # noqa: E402
 from g1fall.scenarios import SCENARIOS  # noqa: E402
 
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
-          "actuation_impulse": "Actuation impulse (rad/s)"}  # fmt: skip
+          "actuation_impulse": "Actuation impulse (rad/s)"}
 ALG_ORDER = ("baseline", "ztc", "dpc", "ours")
 COLORS = {"baseline": "#7f7f7f", "ztc": "#d62728", "dpc": "#1f77b4", "ours": "#2ca02c"}
 DPI = 100
@@ -53,7 +53,7 @@ def load(eval_dir: Path) -> tuple[dict, list[dict]]:
     missing = [f for f in ("summary.json", "metrics.csv") if not (eval_dir / f).is_file()]
     if missing:
         raise ReportError(f"'{eval_dir}' is not a finished evaluation: missing {', '.join(missing)} "
-                          "(rerun g1fall evaluate with --resume to finish it)")  # fmt: skip
+                          "(rerun g1fall evaluate with --resume to finish it)")
     summary = json.loads((eval_dir / "summary.json").read_text())
     order = {name: i for i, name in enumerate(SCENARIOS)}
     summary = dict(sorted(summary.items(), key=lambda kv: order.get(kv[0], len(order))))  # the paper's order
@@ -128,9 +128,9 @@ def fig_bars(rows: list[dict], scenario: str, factor: str, out: Path) -> Path | 
         width = 0.8 / max(1, len(algs))
         for i, alg in enumerate(algs):
             ax.bar(np.arange(len(levels)) + i * width, [data[metric][alg].get(lvl, np.nan) for lvl in levels],
-                   width, label=alg, color=COLORS.get(alg))  # fmt: skip
+                   width, label=alg, color=COLORS.get(alg))
         ax.set_xticks(np.arange(len(levels)) + width * (len(algs) - 1) / 2,
-                      [_level_label(factor, lvl) for lvl in levels], rotation=30)  # fmt: skip
+                      [_level_label(factor, lvl) for lvl in levels], rotation=30)
         ax.set_title(LABELS[metric])
     axes[0].legend()
     fig.suptitle(f"{scenario} by {factor}")
@@ -211,7 +211,7 @@ def _save(fig, path: Path) -> Path:
 # ---------------------------------------------------------------------------- the report
 def summary_table_html(summary: dict) -> str:
     head = ("<tr><th>scenario</th><th>algorithm</th><th>contact force (N)</th><th>floor</th><th>self</th>"
-            "<th>motion energy (J)</th><th>actuation impulse (rad/s)</th><th>fall rate</th><th>rollouts</th></tr>")  # fmt: skip
+            "<th>motion energy (J)</th><th>actuation impulse (rad/s)</th><th>fall rate</th><th>rollouts</th></tr>")
     body = []
     for scenario, algs in summary.items():
         for alg in _algs(algs):
@@ -228,7 +228,7 @@ def summary_table_html(summary: dict) -> str:
 def summary_markdown(summary: dict) -> str:
     """The summary as a Markdown table (best of each metric per scenario in bold)."""
     lines = ["| scenario | algorithm | contact force (N) | floor / self | motion energy (J) | actuation impulse (rad/s) "
-             "| fall rate | rollouts |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| fall rate | rollouts |", "|---|---|---|---|---|---|---|---|"]
     for scenario, algs in summary.items():
         best = {m: min(e[m] for e in algs.values()) for m in METRICS}
         for alg in _algs(algs):
@@ -240,7 +240,7 @@ def summary_markdown(summary: dict) -> str:
 
             lines.append(f"| {scenario} | {alg} | {cell('contact_force', '.1f')} | {e['contact_force_floor']:.1f} / "
                          f"{e['contact_force_self']:.1f} | {cell('motion_energy', '.2f')} | "
-                         f"{cell('actuation_impulse', '.3f')} | {e['fall_rate']:.1%} | {e['n_rollouts']} |")  # fmt: skip
+                         f"{cell('actuation_impulse', '.3f')} | {e['fall_rate']:.1%} | {e['n_rollouts']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -257,7 +257,7 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
         raise ReportError(f"--compare names {', '.join(bad)}, not in this evaluation; present: {', '.join(present)}")
     figures: list[tuple[str, Path]] = [("Aggregated damage", fig_aggregate(summary, out))]
     breakdowns = {"stance-push": [("body", fig_radar), ("force", fig_radar)], "walk-push": [("speed", fig_radar)],
-                  "walk-break": [("broken", fig_bars)]}  # fmt: skip
+                  "walk-break": [("broken", fig_bars)]}
     for scenario in summary:
         for factor, fn in breakdowns.get(scenario, []):
             path = fn(rows, scenario, factor, out)
@@ -265,7 +265,7 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
                 figures.append((f"{scenario} by {factor}", path))
     objects = {m: [r["object"] for r in rows if r["metric"] == m and r["config"] == rows[0]["config"]
                    and r["algorithm"] == rows[0]["algorithm"] and r["scenario"] == rows[0]["scenario"]]
-               for m in METRICS}  # fmt: skip
+               for m in METRICS}
     focus = compare[0] if compare else present[0]
     for scenario in summary:
         for metric in METRICS:
@@ -275,7 +275,7 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
     if len(compare) == 2:
         for scenario in summary:
             figures.append((f"Distribution difference {compare[0]} − {compare[1]}: {scenario}",
-                            fig_distribution(rows, scenario, compare[0], compare[1], out)))  # fmt: skip
+                            fig_distribution(rows, scenario, compare[0], compare[1], out)))
     sections = "".join(
         f"<h2>{html.escape(title)}</h2><img src='data:image/png;base64,"
         f"{base64.b64encode(path.read_bytes()).decode()}' alt='{html.escape(title)}'>"

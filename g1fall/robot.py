@@ -36,7 +36,7 @@ JOINT_NAMES: tuple[str, ...] = (
     "left_wrist_roll", "left_wrist_pitch", "left_wrist_yaw",
     "right_shoulder_pitch", "right_shoulder_roll", "right_shoulder_yaw", "right_elbow",
     "right_wrist_roll", "right_wrist_pitch", "right_wrist_yaw",
-)  # fmt: skip
+)
 NJ = len(JOINT_NAMES)
 
 # The walker's default pose (holosoma G1 29-DoF), also DPC's target and our policy's action origin.
@@ -50,7 +50,8 @@ DEFAULT_POSE = np.array(
 # Gains of the fall-protection PD (DPC and our policy). The walker's gains (ankle Kp 28.5 N·m/rad)
 # cannot hold a standing pose (m·g·h ≈ 200 N·m/rad): DPC with them topples at ≈1.4 s unpushed.
 # These are the walker's gains ×FALL_PD_SCALE, Kd ×sqrt(FALL_PD_SCALE) (same damping ratio);
-# the smallest round scale at which DPC stands 10 s unpushed with margin (README, "PD gains").
+# ×8 is the smallest scale that stood in all of 6 unpushed 4 s runs with 0.05 rad joint noise; ×10 leaves
+# margin (README, "The world").
 FALL_PD_SCALE = 10.0
 
 # Pairs of bodies of one limb that Menagerie's convex hulls make collide although the real links
@@ -58,7 +59,7 @@ FALL_PD_SCALE = 10.0
 # leg folds. Parent-child pairs are excluded by MuJoCo already.
 _LEG = ("hip_pitch_link", "hip_roll_link", "hip_yaw_link", "knee_link", "ankle_pitch_link", "ankle_roll_link")
 _ARM = ("shoulder_pitch_link", "shoulder_roll_link", "shoulder_yaw_link", "elbow_link",
-        "wrist_roll_link", "wrist_pitch_link", "wrist_yaw_link")  # fmt: skip
+        "wrist_roll_link", "wrist_pitch_link", "wrist_yaw_link")
 EXCLUDED_PAIRS: tuple[tuple[str, str], ...] = tuple(
     (f"{side}_{a}", f"{side}_{b}")
     for side in ("left", "right")
@@ -70,7 +71,7 @@ EXCLUDED_PAIRS: tuple[tuple[str, str], ...] = tuple(
 PUSH_BODIES = ("head", "torso", "pelvis")
 # Joints the paper breaks (either leg); names as accepted on the command line, e.g. "left_knee".
 BREAKABLE = tuple(f"{side}_{j}" for side in ("left", "right")
-                  for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"))  # fmt: skip
+                  for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll"))
 CRITICAL_BODIES = ("pelvis", "torso_link")  # the head is a geom of torso_link
 
 

@@ -41,7 +41,7 @@ WALKER = "fastsac"
 SPEED_CALIBRATION = (
     (0.0, 0.0), (0.15, 0.105), (0.2, 0.147), (0.22, 0.165), (0.25, 0.19), (0.45, 0.37),
     (0.5, 0.415), (0.55, 0.453), (0.6, 0.491), (0.9, 0.688), (1.0, 0.731),
-)  # fmt: skip
+)
 
 
 def command_for_speed(speed: float) -> float:
@@ -136,7 +136,7 @@ def configs(scenario: str, grid: Grid = Grid()) -> list[Config]:
     if scenario == "walk-push":
         forces = grid.forces or (750.0,)
         return [replace(base, force=f, direction=d, body=b, speed=s)
-                for s in speeds for f in forces for d in dirs for b in bodies]  # fmt: skip
+                for s in speeds for f in forces for d in dirs for b in bodies]
     broken = grid.broken or PAPER_BROKEN
     return [replace(base, broken=j, speed=s) for s in speeds for j in broken]
 

@@ -74,7 +74,7 @@ def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):
 
     pk = dict(cfg.get("policy_kwargs", {}))
     pk["activation_fn"] = {"elu": torch.nn.ELU, "relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[
-        pk.get("activation_fn", "elu")]  # fmt: skip
+        pk.get("activation_fn", "elu")]
     roa, lcp = cfg.get("roa", {}), cfg.get("lcp", {})
     return FallPPO(
         ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
@@ -83,7 +83,7 @@ def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):
         adaptation_lr=roa.get("adaptation_lr", 1e-3), estimate_every=roa.get("estimate_every", 20),
         lcp_enabled=lcp.get("enabled", True), lcp_coef=lcp.get("coef", 0.002),
         **cfg.get("ppo", {}),
-    )  # fmt: skip
+    )
 
 
 def next_run_dir(log_dir: Path) -> Path:
@@ -197,7 +197,7 @@ class BenchmarkEvalCallback(BaseCallback):
             self.logger.record(f"eval/{k}", v)
         self.logger.record("eval/score_vs_dpc", score)
         row = {"timesteps": self.num_timesteps, **metrics, "score_vs_dpc": score,
-               **{f"dpc_{k}": v for k, v in self.reference.items()}}  # fmt: skip
+               **{f"dpc_{k}": v for k, v in self.reference.items()}}
         path = self.run_dir / "eval.csv"
         new = not path.is_file()
         with open(path, "a", newline="") as f:
@@ -255,7 +255,7 @@ def train(
     else:
         venv = VecNormalize(venv, norm_obs=norm.get("norm_obs", True), norm_reward=norm.get("norm_reward", True),
                             clip_obs=norm.get("clip_obs", 10.0), clip_reward=norm.get("clip_reward", 10.0),
-                            gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)  # fmt: skip
+                            gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)
         model = make_model(cfg, venv, seed)
     model._g1fall_cfg = cfg
     model.set_logger(_logger(run_dir, model.num_timesteps if ckpt else 0))
@@ -267,7 +267,7 @@ def train(
         CheckpointCallback(every_env, str(run_dir / "checkpoints"), name_prefix="model", save_vecnormalize=True),
         *([BenchmarkEvalCallback(run_dir, eval_every, int(tcfg.get("eval_rollouts", 1)))] if eval_every > 0 else []),
         *(extra_callbacks or []),
-    ])  # fmt: skip
+    ])
     remaining = total - model.num_timesteps
     try:
         if remaining > 0:

@@ -208,7 +208,7 @@ def make_storage(url: str):
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 # a worker that stops beating for 180 s is dead: its trial is failed and requeued once
                 return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=60, grace_period=180,
-                                  heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))  # fmt: skip
+                                  heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 
@@ -231,13 +231,13 @@ def create_study(s: TuneSettings) -> optuna.Study:
     pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1) if s.objective == "scalar" else None
     try:
         study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=sampler, pruner=pruner,
-                                    load_if_exists=True, **kwargs)  # fmt: skip
+                                    load_if_exists=True, **kwargs)
     except ValueError as exc:  # e.g. a scalar study reopened as multi-objective
         raise TuneError(f"study '{s.study_name}': {exc}") from None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         study.set_metric_names(["contact_force", "motion_energy", "actuation_impulse"] if s.objective == "multi"
-                               else ["score"])  # fmt: skip
+                               else ["score"])
     return study
 
 
@@ -264,7 +264,7 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
         steps = s.timesteps_per_trial or s.space.timesteps_per_trial
         cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar")
         run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
-                    progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])  # fmt: skip
+                    progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])
         trial.set_user_attr("run_dir", str(run))
         from g1fall.controllers import LearnedPolicy
 
@@ -297,7 +297,7 @@ def _worker(s: TuneSettings) -> None:
     if finished(study) >= s.trials:
         return
     stop = optuna.study.MaxTrialsCallback(s.trials, states=(optuna.trial.TrialState.COMPLETE,
-                                                            optuna.trial.TrialState.PRUNED))  # fmt: skip
+                                                            optuna.trial.TrialState.PRUNED))
     study.optimize(objective_fn(s, reference), callbacks=[stop], catch=(RuntimeError, ValueError, FloatingPointError))
 
 
@@ -342,7 +342,7 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
         cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
-                  " (mean of CF and E vs DPC + 0.1 AI vs DPC)\n")  # fmt: skip
+                  " (mean of CF and E vs DPC + 0.1 AI vs DPC)\n")
         (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg}, sort_keys=False))
     rows = []
     for t in study.get_trials(deepcopy=False):

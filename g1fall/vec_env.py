@@ -114,7 +114,7 @@ class GroupedSubprocVecEnv(SubprocVecEnv):
         results = [remote.recv() for remote in self.remotes]
         self.waiting = False
         obs = {k: np.concatenate([r[0][k] for r in results]) for k in results[0][0]} if isinstance(
-            results[0][0], dict) else np.concatenate([r[0] for r in results])  # fmt: skip
+            results[0][0], dict) else np.concatenate([r[0] for r in results])
         rews = np.concatenate([r[1] for r in results]).astype(np.float32)  # as DummyVecEnv
         dones = np.concatenate([r[2] for r in results])
         infos = [i for r in results for i in r[3]]

@@ -15,7 +15,7 @@ from g1fall.curriculum import (
     root_velocity_range,
     sample_broken,
     sample_push,
-)  # fmt: skip
+)
 from g1fall.env import HISTORY, N_OBS, N_PRIV, EnvConfig, G1FallEnv, privileged_names
 from g1fall.robot import BREAKABLE, DEFAULT_POSE, JOINT_NAMES
 
@@ -93,7 +93,7 @@ def _state(**kw):
     n = 29
     base = dict(root_lin_vel=np.zeros(3), contact_force=np.zeros(30), body_weight=np.ones(30), critical=np.array([0, 14]),
                 q=np.zeros(n), qd=np.zeros(n), qd_prev=np.zeros(n), q_low=-np.ones(n), q_high=np.ones(n),
-                torque=np.zeros(n), torque_limit=np.full(n, 10.0), action=np.zeros(n), action_prev=np.zeros(n))  # fmt: skip
+                torque=np.zeros(n), torque_limit=np.full(n, 10.0), action=np.zeros(n), action_prev=np.zeros(n))
     base.update(kw)
     return rewards.RewardState(**base)
 
@@ -159,7 +159,7 @@ def test_curriculum_callback_reaches_the_base_envs():
     from stable_baselines3.common.logger import configure
 
     venv = VecNormalize(DummyVecEnv([lambda: G1FallEnv(EnvConfig(walker_bank_seconds=1.0)) for _ in range(2)]),
-                        norm_obs_keys=["obs", "history", "privileged"])  # fmt: skip
+                        norm_obs_keys=["obs", "history", "privileged"])
 
     class FakeModel:  # what the callback reads of a model
         logger = configure(None, [])

@@ -12,7 +12,7 @@ def test_one_second_render_has_the_expected_frames(tmp_path):
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "g1fall_cli.main", "render", "--scenario", "stance-push", "--config", "0",
            "-a", "ztc", "-a", "dpc", "--seconds", "1", "--before", "0", "--fps", "10", "--width", "160",
-           "--height", "120", "--out", str(out)]  # fmt: skip
+           "--height", "120", "--out", str(out)]
     result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     if result.returncode == 2 and "no OpenGL backend" in result.stderr:
         pytest.skip(f"no offscreen GL backend here: {result.stderr.strip()}")

@@ -17,7 +17,7 @@ def eval_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("eval")
     cfgs = (configs("stance-push", Grid(forces=(550.0, 750.0), directions=(0.0, 90.0, 180.0), bodies=("torso", "head")))
             + configs("walk-push", Grid(directions=(0.0,), bodies=("torso",), speeds=(0.15, 0.4, 0.75)))
-            + configs("walk-break", Grid(broken=("left_knee", "left_hip_pitch"), speeds=(0.4,))))  # fmt: skip
+            + configs("walk-break", Grid(broken=("left_knee", "left_hip_pitch"), speeds=(0.4,))))
     evaluate(cfgs, [AlgorithmSpec(a) for a in ("ztc", "dpc")], 1, seed=0, out=out, workers=2)
     return out
 
@@ -27,9 +27,9 @@ def test_report_draws_every_figure_and_html(eval_dir, tmp_path):
     assert result.exit_code == 0, result.output
     pngs = {p.name: p for p in (tmp_path / "r").glob("*.png")}
     expected = {"aggregate.png", "stance-push_by_body.png", "stance-push_by_force.png", "walk-push_by_speed.png",
-                "walk-break_by_broken.png"}  # fmt: skip
+                "walk-break_by_broken.png"}
     expected |= {f"heatmap_{s}_dpc_{m}.png" for s in ("stance-push", "walk-push", "walk-break")
-                 for m in ("contact_force", "motion_energy", "actuation_impulse")}  # fmt: skip
+                 for m in ("contact_force", "motion_energy", "actuation_impulse")}
     expected |= {f"distribution_{s}_dpc_minus_ztc.png" for s in ("stance-push", "walk-push", "walk-break")}
     assert expected <= set(pngs)
     from PIL import Image

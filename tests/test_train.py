@@ -40,14 +40,14 @@ def run_dir(tmp_path_factory):
 
 def test_training_writes_the_run_folder(run_dir):
     for name in ("config.yml", "command.txt", "final_model.zip", "vecnormalize.pkl", "best_model.zip",
-                 "best_vecnormalize.pkl", "eval.csv", "progress.csv"):  # fmt: skip
+                 "best_vecnormalize.pkl", "eval.csv", "progress.csv"):
         assert (run_dir / name).is_file(), name
     assert list(run_dir.glob("events.out.tfevents.*"))
     assert (run_dir / "checkpoints" / "model_512_steps.zip").is_file()
     assert (run_dir / "checkpoints" / "model_vecnormalize_512_steps.pkl").is_file()
     header = (run_dir / "progress.csv").read_text().splitlines()[0].split(",")
     for key in ("curriculum/p", "rewards/body_contact", "rewards/critical_contact", "train/roa_loss",
-                "train/lcp_penalty", "train/adaptation_loss", "time/env_steps_per_s"):  # fmt: skip
+                "train/lcp_penalty", "train/adaptation_loss", "time/env_steps_per_s"):
         assert key in header, key
     evals = (run_dir / "eval.csv").read_text().splitlines()
     assert evals[0].startswith("timesteps,contact_force,motion_energy,actuation_impulse")
@@ -82,7 +82,7 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     out = tmp_path / "ev"
     result = runner.invoke(app, ["evaluate", "-a", "ours", "-a", "dpc", "--policy", str(onnx_file), "--rollouts", "1",
                                  "--forces", "550", "--directions", "0", "--bodies", "torso", "--workers", "1",
-                                 "--out", str(out)])  # fmt: skip
+                                 "--out", str(out)])
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())["stance-push"]
     assert summary["ours"]["n_rollouts"] == 1 and np.isfinite(summary["ours"]["contact_force"])

@@ -30,14 +30,14 @@ def files(tmp_path_factory):
     (tmp / "base.yml").write_text(yaml.safe_dump(cfg))
     space = {"reward_weights": {"body_contact": [-0.01, -0.0001], "torques": [-0.029, -0.00029]},
              "timesteps_per_trial": 128, "n_envs": 1, "eval_rollouts": 1, "report_every": 64, "seed": 777,
-             "max_configs": 2}  # fmt: skip
+             "max_configs": 2}
     (tmp / "space.yml").write_text(yaml.safe_dump(space))
     return tmp
 
 
 def tune(files, *args):
     return runner.invoke(app, ["tune", "--space", str(files / "space.yml"), "--hyperparams", str(files / "base.yml"),
-                               "--log-dir", str(files / "logs"), *args])  # fmt: skip
+                               "--log-dir", str(files / "logs"), *args])
 
 
 def load_study(files, name):
@@ -111,12 +111,12 @@ def postgres():
         port = s.getsockname()[1]
     try:
         subprocess.run([*prefix, initdb, "-D", str(data), "-A", "trust", "-U", "postgres"], check=True,
-                       capture_output=True, timeout=120)  # fmt: skip
+                       capture_output=True, timeout=120)
         subprocess.run([*prefix, pg_ctl, "-D", str(data), "-l", str(root / "log"), "-w", "-t", "60", "-o",
                         f"-p {port} -k {root} -c listen_addresses=127.0.0.1", "start"], check=True,
-                       capture_output=True, timeout=120)  # fmt: skip
+                       capture_output=True, timeout=120)
         subprocess.run([*prefix, shutil.which("createdb") or "createdb", "-h", "127.0.0.1", "-p", str(port),
-                        "-U", "postgres", "optuna"], check=True, capture_output=True, timeout=60)  # fmt: skip
+                        "-U", "postgres", "optuna"], check=True, capture_output=True, timeout=60)
     except (subprocess.CalledProcessError, subprocess.TimeoutExpired, OSError) as exc:
         detail = getattr(exc, "stderr", b"") or b""
         pytest.skip(f"PostgreSQL could not start: {exc} {detail.decode(errors='replace')[-200:]}")
