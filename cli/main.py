@@ -236,16 +236,10 @@ def render(
             fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
     if "ours" in algs and not policy:
         fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
-    if scenario not in scenarios.SCENARIOS:
-        fail(f"unknown scenario '{scenario}'; accepted: {', '.join(scenarios.SCENARIOS)}")
-    grid = scenarios.configs(scenario)
-    ids = [c.id for c in grid]
-    if config.isdigit() and int(config) < len(grid):
-        cfg = grid[int(config)]
-    elif config in ids:
-        cfg = grid[ids.index(config)]
-    else:
-        fail(f"unknown config '{config}' of {scenario}; accepted: 0..{len(grid) - 1} or an id such as {ids[0]}")
+    try:
+        cfg = scenarios.find_config(scenario, config)
+    except ValueError as exc:
+        fail(str(exc))
     if seconds <= 0 or before < 0 or fps <= 0 or fps > 50:
         fail("bad timing; accepted: --seconds > 0, --before >= 0, 0 < --fps <= 50")
     from g1fall.render import RenderError
@@ -378,18 +372,12 @@ def deploy_sim(
         fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, ztc")
     if algorithm == "ours" and not policy:
         fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
-    if scenario not in scenarios.SCENARIOS:
-        fail(f"unknown scenario '{scenario}'; accepted: {', '.join(scenarios.SCENARIOS)}")
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
-    grid = scenarios.configs(scenario)
-    ids = [c.id for c in grid]
-    if config.isdigit() and int(config) < len(grid):
-        cfg = grid[int(config)]
-    elif config in ids:
-        cfg = grid[ids.index(config)]
-    else:
-        fail(f"unknown config '{config}' of {scenario}; accepted: 0..{len(grid) - 1} or an id such as {ids[0]}")
+    try:
+        cfg = scenarios.find_config(scenario, config)
+    except ValueError as exc:
+        fail(str(exc))
     _check_out_dir(out)
     specs = [benchmark.AlgorithmSpec(algorithm, policy, "oracle"), benchmark.AlgorithmSpec(algorithm, policy, "detector"),
              benchmark.AlgorithmSpec("baseline")]

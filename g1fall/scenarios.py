@@ -141,6 +141,19 @@ def configs(scenario: str, grid: Grid = Grid()) -> list[Config]:
     return [replace(base, broken=j, speed=s) for s in speeds for j in broken]
 
 
+def find_config(scenario: str, key: str) -> Config:
+    """A config of the paper's grid of ``scenario`` by index ("0") or id ("550N_90deg_head")."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}'; accepted: {', '.join(SCENARIOS)}")
+    grid = configs(scenario)
+    ids = [c.id for c in grid]
+    if key.isdigit() and int(key) < len(grid):
+        return grid[int(key)]
+    if key in ids:
+        return grid[ids.index(key)]
+    raise ValueError(f"unknown config '{key}' of {scenario}; accepted: 0..{len(grid) - 1} or an id such as {ids[0]}")
+
+
 def expand(scenario: str) -> tuple[str, ...]:
     if scenario == "all":
         return SCENARIOS
