@@ -62,6 +62,20 @@ def load_run(run_dir: Path):
     return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip), action_scale_of(run_dir)
 
 
+def policy_of_model(model):
+    """The deployment policy of a model in training (its VecNormalize statistics folded in), as a controller."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from g1fall.controllers import LearnedPolicy
+    from g1fall.policy import deployment_module
+
+    venv = model.get_env()
+    rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
+    module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
+    action_scale = float(model._g1fall_cfg.get("env", {}).get("action_scale", 1.0))
+    return LearnedPolicy.from_module(module, action_scale=action_scale)
+
+
 def export(run_dir: Path, onnx_path: Path) -> Path:
     """Write the deployment policy of ``run_dir`` as ONNX with its interface in the metadata."""
     from g1fall.env import HISTORY, N_OBS

@@ -182,13 +182,10 @@ class BenchmarkEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         from g1fall.benchmark import eval_subset_metrics
-        from g1fall.controllers import LearnedPolicy
-        from g1fall.policy import deployment_module
+        from g1fall.export import policy_of_model
 
         venv = self.model.get_env()
-        rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
-        module = deployment_module(self.model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
-        ctrl = LearnedPolicy.from_module(module, action_scale=env_config(self.model._g1fall_cfg).action_scale)
+        ctrl = policy_of_model(self.model)
         if self.reference is None:
             self.reference = eval_subset_metrics("dpc", None, self.n_rollouts, self.seed)
         metrics = eval_subset_metrics("ours", ctrl, self.n_rollouts, self.seed)

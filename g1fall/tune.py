@@ -161,16 +161,9 @@ class TrialCallback(BaseCallback):
 
 
 def current_metrics(model, space: Space) -> dict[str, float]:
-    from stable_baselines3.common.vec_env import VecNormalize
+    from g1fall.export import policy_of_model
 
-    from g1fall.controllers import LearnedPolicy
-    from g1fall.policy import deployment_module
-
-    venv = model.get_env()
-    rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
-    module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
-    ctrl = LearnedPolicy.from_module(module, action_scale=float(model._g1fall_cfg.get("env", {}).get("action_scale", 1.0)))
-    return subset_metrics(ctrl, "ours", space)
+    return subset_metrics(policy_of_model(model), "ours", space)
 
 
 # ---------------------------------------------------------------------------- the study
