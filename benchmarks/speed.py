@@ -21,7 +21,7 @@ from g1fall.benchmark import AlgorithmSpec, _event, _pre_event, make_controller,
 from g1fall.controllers import Walker
 from g1fall.metrics import Recorder
 from g1fall.robot import DECIMATION, World
-from g1fall.scenarios import PAPER_ROLLOUTS, WALKER, WINDOW, Config, configs
+from g1fall.scenarios import EVENT_JITTER, PAPER_ROLLOUTS, PRE_EVENT, WALKER, WINDOW, Config, configs
 
 
 def window_rates(world: World, name: str, repeats: int) -> tuple[float, float]:
@@ -70,7 +70,7 @@ def config_rate(world: World, scenario: str, name: str, n_rollouts: int) -> tupl
     steps = 0
     for cfg in cfgs:
         run_config(cfg, [AlgorithmSpec(name)], n_rollouts, seed=0, world=world)
-        pre = 0.5 * (2 * {"stance-push": 1.0}.get(scenario, 2.5) + 0.5)  # mean pre-event time
+        pre = PRE_EVENT[scenario] + EVENT_JITTER / 2  # mean pre-event time
         steps += n_rollouts * int((pre + WINDOW) / world.dt)
     wall = time.perf_counter() - t0
     return steps / wall, wall / (len(cfgs) * n_rollouts)

@@ -132,7 +132,6 @@ class G1FallEnv(gym.Env):
                 self.body_weight[i] = ANKLE_WEIGHT
         self.critical = np.array([w.pelvis_id - 1, w.torso_id - 1])
         self.contact_ids = np.array([w.body_id(b) for b in CONTACT_BODIES])
-        self.floor_friction0 = w.model.geom_friction[w.floor_geom].copy()
         self.torso_mass0 = float(w.model.body_mass[w.torso_id])
         self.torso_inertia0 = w.model.body_inertia[w.torso_id].copy()
         self.observation_space = gym.spaces.Dict({

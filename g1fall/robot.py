@@ -152,7 +152,7 @@ class World:
         self.q = d.qpos[7:]
         self.qd = d.qvel[6:]
         self.alive = np.ones(NJ)
-        self._gains: tuple = (None, None, None)  # (kp, kd, alive) last written into the model
+        self._gains: tuple = (None, None)  # (kp, kd) last written into the model; None: rewrite
         self._push_body = -1
         self._push_force = np.zeros(3)
         self._push_end = -1.0
@@ -194,8 +194,7 @@ class World:
             self.qd[:] = joint_vel
         if base_lin_vel is not None:
             d.qvel[0:3] = base_lin_vel
-        self.alive[:] = 1.0
-        self._gains = (None, None, None)
+        self.repair()
         self.clear_push()
         mujoco.mj_forward(m, d)
 
@@ -228,12 +227,12 @@ class World:
         if joint not in JOINT_NAMES:
             raise ValueError(f"unknown actuator '{joint}'; accepted: {', '.join(JOINT_NAMES)}")
         self.alive[JOINT_NAMES.index(joint)] = 0.0
-        self._gains = (None, None, None)
+        self._gains = (None, None)
 
     def repair(self) -> None:
         """Every actuator works again."""
         self.alive[:] = 1.0
-        self._gains = (None, None, None)
+        self._gains = (None, None)
 
     def set_gains(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
         """Write the PD gains (zero for broken joints) into the model's affine actuators."""
@@ -243,7 +242,7 @@ class World:
         m.actuator_gainprm[:, 0] = kp_eff
         m.actuator_biasprm[:, 1] = -kp_eff
         m.actuator_biasprm[:, 2] = -kd_eff
-        self._gains = (kp, kd, self.alive)
+        self._gains = (kp, kd)
 
     def _apply_push(self) -> None:
         d, b, f = self.data, self._push_body, self._push_force
