@@ -62,7 +62,7 @@ def _check_out_dir(out: Path) -> None:
 def evaluate(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
-                         help="baseline, ztc, dpc, ours (repeat; default: baseline, ztc, dpc)")] = None,
+                         help="baseline, ztc, dpc, ours (repeat; default: all four)")] = None,
     rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
     seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
     workers: Annotated[int, typer.Option(help="processes (default: all cores)")] = 0,
@@ -75,7 +75,7 @@ def evaluate(
     speeds: Annotated[list[str] | None, typer.Option(help="walking speeds in m/s")] = None,
     broken: Annotated[list[str] | None, typer.Option(help="broken actuators, e.g. right_knee")] = None,
     push_duration: Annotated[float | None, typer.Option(help="push duration in s (default 0.2)")] = None,
-    policy: Annotated[str, typer.Option(help="trained policy for --algorithm ours")] = "",
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector, or both")] = "oracle",
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
@@ -88,8 +88,6 @@ def evaluate(
     for a in algs:
         if a not in benchmark.ALGORITHMS:
             fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
-    if "ours" in algs and not policy:
-        fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
     if policy and not Path(policy).exists():
         fail(f"policy '{policy}' not found; accepted: an exported .onnx file or a g1fall train run folder")
     try:
@@ -215,7 +213,7 @@ def render(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "stance-push",
     config: Annotated[str, typer.Option(help="config index in the scenario's grid or its id, e.g. 550N_90deg_head")] = "0",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a", help="repeat for side by side")] = None,
-    policy: Annotated[str, typer.Option(help="trained policy for --algorithm ours")] = "",
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     seed: Annotated[int, typer.Option(help="seed, as in g1fall evaluate")] = 0,
     rollout: Annotated[int, typer.Option(help="rollout index within the config")] = 0,
     seconds: Annotated[float, typer.Option(help="seconds after the event")] = 3.0,
@@ -234,8 +232,6 @@ def render(
     for a in algs:
         if a not in benchmark.ALGORITHMS:
             fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
-    if "ours" in algs and not policy:
-        fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
     try:
         cfg = scenarios.find_config(scenario, config)
     except ValueError as exc:
@@ -360,7 +356,7 @@ def deploy_sim(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "walk-push",
     config: Annotated[str, typer.Option(help="config index or id in the scenario's grid")] = "0",
     algorithm: Annotated[str, typer.Option(help="fall controller the detector switches to: ours, dpc, ztc")] = "dpc",
-    policy: Annotated[str, typer.Option(help="ONNX file or run folder, for --algorithm ours")] = "",
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
     seed: Annotated[int, typer.Option(help="seed")] = 0,
     out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)")] = Path("eval/deploy"),
@@ -370,8 +366,6 @@ def deploy_sim(
 
     if algorithm not in ("ours", "dpc", "ztc"):
         fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, ztc")
-    if algorithm == "ours" and not policy:
-        fail("algorithm 'ours' needs --policy: an exported .onnx file or a g1fall train run folder")
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
     try:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from g1fall.assets import AssetError, shipped_policy
 from g1fall.controllers import DPC, ZTC, Controller, LearnedPolicy, PolicyError, Walker
 from g1fall.detector import FallDetector
 from g1fall.detector import load_config as load_detector_config
@@ -35,7 +36,7 @@ from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World
 from g1fall.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WALKER, WINDOW, Config
 
 ALGORITHMS = ("baseline", "ztc", "dpc", "ours")
-DEFAULT_ALGORITHMS = ("baseline", "ztc", "dpc")
+DEFAULT_ALGORITHMS = ALGORITHMS
 EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
 
 
@@ -48,7 +49,7 @@ class AlgorithmSpec:
     """What a worker needs to build an algorithm's controller (picklable)."""
 
     name: str
-    policy: str | LearnedPolicy = ""  # for "ours": a path (.onnx or run folder) or a loaded policy
+    policy: str | LearnedPolicy = ""  # for "ours": a path (.onnx or run folder), a loaded policy, "" = shipped
     trigger: str = "oracle"  # "oracle": take over at the event; "detector": when the fall detector fires
 
     @property
@@ -67,11 +68,9 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     if spec.name == "ours":
         if isinstance(spec.policy, LearnedPolicy):
             return spec.policy
-        if not spec.policy:
-            raise BenchmarkError("algorithm 'ours' needs --policy (an exported .onnx file or a g1fall train run folder)")
         try:
-            return LearnedPolicy.load(spec.policy)
-        except PolicyError as exc:
+            return LearnedPolicy.load(spec.policy or shipped_policy())
+        except (PolicyError, AssetError) as exc:
             raise BenchmarkError(str(exc)) from None
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
@@ -262,7 +261,7 @@ def run_config(
                 full = max(lists[key], key=len)
                 out[key] = np.full(full.shape[-1], np.nan)
                 out[f"{key}_per_step"] = np.full((int(round(WINDOW / world.dt)), full.shape[-1]), np.nan, np.float32)
-        for key in ("fell", "critical_touch_time", "unstable", "trigger_time"):
+        for key in ("fell", "critical_touch_time", "hand_touch_time", "unstable", "trigger_time"):
             out[key] = np.array(lists[key])
         results[name] = out
     return results
@@ -393,6 +392,15 @@ def eval_subset_metrics(algorithm: str, policy: LearnedPolicy | None, n_rollouts
 
 
 # ---------------------------------------------------------------------------- summaries
+def hands_first_rate(critical_touch: np.ndarray, hand_touch: np.ndarray) -> float:
+    """Share of rollouts that touch the floor with a wrist/hand before (or without) torso, head or pelvis,
+    among the rollouts in which any of them touches; NaN if none does."""
+    crit = np.where(np.isfinite(critical_touch), critical_touch, np.inf)
+    hand = np.where(np.isfinite(hand_touch), hand_touch, np.inf)
+    fell = np.isfinite(crit) | np.isfinite(hand)
+    return float((hand[fell] < crit[fell]).mean()) if fell.any() else float("nan")
+
+
 def object_names(world: World) -> dict[str, tuple[str, ...]]:
     bodies = world.body_names
     return {"contact_force": bodies, "contact_force_floor": bodies, "contact_force_self": bodies,
@@ -401,7 +409,9 @@ def object_names(world: World) -> dict[str, tuple[str, ...]]:
 
 def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str]) -> dict:
     """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``."""
-    names = object_names(World())
+    world = World()
+    names = object_names(world)
+    critical = np.array([world.pelvis_id - 1, world.torso_id - 1])
     summary: dict[str, dict[str, dict]] = {}
     rows, config_rows = [], []
     for cfg in configs:
@@ -415,6 +425,9 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             config_rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg,
                                 **{m: f"{res[m].mean():.6g}" for m in METRICS + EXTRA_METRICS},
                                 "fall_rate": f"{res['fell'].mean():.4g}",
+                                "critical_contact_force": f"{res['contact_force'][critical].mean():.6g}",
+                                "hands_first_rate": (f"{hands_first_rate(res['critical_touch_time'], res['hand_touch_time']):.4g}"
+                                                     if "hand_touch_time" in res else ""),
                                 "achieved_speed": f"{res['achieved_speed'].mean():.4g}",
                                 **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})
             for metric in METRICS + EXTRA_METRICS:
@@ -431,6 +444,10 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             entry["fall_rate"] = float(fell.mean())
             touch = np.concatenate([r["critical_touch_time"] for r in results])
             entry["critical_touch_time"] = float(np.nanmean(touch)) if np.isfinite(touch).any() else None
+            if all("hand_touch_time" in r for r in results):
+                entry["hands_first_rate"] = hands_first_rate(
+                    touch, np.concatenate([r["hand_touch_time"] for r in results]))
+            entry["critical_contact_force"] = float(np.mean([r["contact_force"][critical].mean() for r in results]))
             entry["unstable_rollouts"] = int(np.concatenate([r["unstable"] for r in results]).sum())
             trig = np.concatenate([r["trigger_time"] for r in results if "trigger_time" in r] or [np.zeros(0)])
             if trig.size and np.nanmax(np.nan_to_num(trig, nan=1.0)) > 0:  # detector-triggered

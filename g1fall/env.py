@@ -32,6 +32,7 @@ from g1fall.curriculum import (
     sample_broken,
     sample_push,
 )
+from g1fall.metrics import motion_energy
 from g1fall.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, World
 from g1fall.scenarios import WALKER, command_for_speed
 
@@ -247,6 +248,7 @@ class G1FallEnv(gym.Env):
             critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low,
             q_high=self.q_high, torque=d.actuator_force,
             torque_limit=w.effort_limit, action=self._action, action_prev=self._action_prev,
+            body_energy=motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1]),
         )
         reward, terms = rewards.compute(state, self.cfg.reward_weights, self.tick)
         self._hist[:-1] = self._hist[1:]

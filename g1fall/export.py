@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import zipfile
 from pathlib import Path
 
 import yaml
@@ -76,6 +77,24 @@ def policy_of_model(model):
     return LearnedPolicy.from_module(module, action_scale=action_scale)
 
 
+def _provenance(run_dir: Path) -> dict[str, str]:
+    """Where the policy came from: the model file, its env steps, the training command and reward weights."""
+    out = {}
+    try:
+        model_file, _ = run_files(run_dir)
+        out["model_file"] = model_file.name
+        with zipfile.ZipFile(model_file) as z:
+            out["num_timesteps"] = str(json.loads(z.read("data")).get("num_timesteps", ""))
+    except (PolicyError, OSError, KeyError, ValueError, zipfile.BadZipFile):
+        pass
+    if (run_dir / "command.txt").is_file():
+        out["train_command"] = (run_dir / "command.txt").read_text().strip()
+    if (run_dir / "config.yml").is_file():
+        cfg = next(iter(yaml.safe_load((run_dir / "config.yml").read_text()).values()))
+        out["reward_weights"] = json.dumps(cfg.get("reward_weights", {}))
+    return out
+
+
 def export(run_dir: Path, onnx_path: Path) -> Path:
     """Write the deployment policy of ``run_dir`` as ONNX with its interface in the metadata."""
     from g1fall.env import HISTORY, N_OBS
@@ -94,6 +113,7 @@ def export(run_dir: Path, onnx_path: Path) -> Path:
         "history": str(HISTORY),
         "policy_rate_hz": "50",
         "pd_rate_hz": "200",
+        **_provenance(run_dir),
     }
     onnx_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(module, onnx_path, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)

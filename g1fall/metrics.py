@@ -169,6 +169,8 @@ class Recorder:
         floor_mag = np.linalg.norm(floor, axis=-1)
         touched = (floor_mag[:, crit] > 1.0).any(axis=1)
         first = int(np.argmax(touched)) if touched.any() else -1
+        hands = (floor_mag[:, w.wrist_ids - 1] > 1.0).any(axis=1)  # bracing: a wrist/hand link on the floor
+        first_hand = int(np.argmax(hands)) if hands.any() else -1
         pelvis_z = self.xipos[:T, w.pelvis_id - 1, 2]
         return {
             "contact_force": np.linalg.norm(cf, axis=-1),
@@ -178,4 +180,5 @@ class Recorder:
             "actuation_impulse": actuation_impulse(self.q[:T], self.qd[:T], w.joint_range),
             "fell": np.array(bool(touched.any() or pelvis_z[-1] < 0.45)),
             "critical_touch_time": np.array(first * w.dt if first >= 0 else np.nan),
+            "hand_touch_time": np.array(first_hand * w.dt if first_hand >= 0 else np.nan),
         }

@@ -1,9 +1,11 @@
-"""The paper's nine reward terms (Table I), one function each, named after what it penalises.
+"""The paper's nine reward terms (Table I) plus one of ours, one function each, named after what it penalises.
 
 Every function takes a :class:`RewardState` and returns a non-negative penalty; the weight (negative,
 as in the paper) comes from the YAML config and a zero weight switches the term off. The step reward is
 ``dt · Σ weight · term`` (legged_gym's convention, dt = 0.02 s). How the table's ambiguities are
-resolved is written next to each term and in the README ("Rewards").
+resolved is written next to each term and in the README ("Rewards"). ``motion_energy`` is not in the
+paper's table (its weight there is 0): the paper's terms leave the benchmark's motion-energy metric flat
+(README, "Training"), so our default config adds the metric itself as a penalty.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ class RewardState:
     torque_limit: np.ndarray  # (29,) τ_u, the effort limit
     action: np.ndarray  # (29,)
     action_prev: np.ndarray  # (29,)
+    body_energy: np.ndarray | None = None  # (bodies,) ½ m ‖v_com‖² per body, as in the benchmark metric
 
 
 def root_velocity(s: RewardState) -> float:
@@ -108,6 +111,12 @@ def dof_acc(s: RewardState) -> float:
     return float(d @ d)
 
 
+def motion_energy(s: RewardState) -> float:
+    """Σ_bodies ½ m ‖v_com‖² (J): the robot's translational kinetic energy, the benchmark's motion energy
+    summed over bodies. Not in the paper's table; falling lower and slower is what lowers it."""
+    return float(np.sum(s.body_energy))
+
+
 TERMS: dict[str, Callable[[RewardState], float]] = {
     "root_velocity": root_velocity,
     "critical_contact": critical_contact,
@@ -118,6 +127,7 @@ TERMS: dict[str, Callable[[RewardState], float]] = {
     "torques": torques,
     "action_rate": action_rate,
     "dof_acc": dof_acc,
+    "motion_energy": motion_energy,
 }
 
 

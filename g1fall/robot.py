@@ -146,6 +146,8 @@ class World:
         self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.pelvis_id = self.body_id("pelvis")
         self.torso_id = self.body_id("torso_link")
+        self.wrist_ids = np.array([self.body_id(f"{side}_wrist_{part}_link") for side in ("left", "right")
+                                   for part in ("roll", "pitch", "yaw")])
         head_mesh = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MESH, "head_link")
         self.head_geom = int(np.flatnonzero((m.geom_dataid == head_mesh) & (m.geom_contype > 0))[0])
         # cached views into MjData (the buffers never move)

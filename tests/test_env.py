@@ -17,6 +17,7 @@ from g1fall.curriculum import (
     sample_push,
 )
 from g1fall.env import HISTORY, N_OBS, N_PRIV, EnvConfig, G1FallEnv, privileged_names
+from g1fall.metrics import motion_energy
 from g1fall.robot import BREAKABLE, DEFAULT_POSE, JOINT_NAMES
 
 
@@ -204,3 +205,16 @@ def test_grouped_subproc_vec_env_equals_dummy_vec_env():
         assert grouped.get_attr("progress") == [0.0, 0.0, 0.7]
     finally:
         grouped.close()
+
+
+def test_motion_energy_term_is_the_robots_kinetic_energy(env):
+    energy = np.array([0.5 * 2.0 * 1.5**2, 0.0, 3.0])
+    assert rewards.motion_energy(_state(body_energy=energy)) == pytest.approx(2.25 + 3.0)
+    # in the env, with the term on: dt · weight · Σ ½ m v² of the world after the step
+    env.set_reward_weights({"motion_energy": -2.0})
+    env.reset(seed=8)
+    _, reward, _, _, info = env.step(np.zeros(29, dtype=np.float32))
+    w, d = env.world, env.world.data
+    ke = motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1]).sum()
+    assert ke > 0 and reward == pytest.approx(0.02 * -2.0 * ke) == info["reward_terms"]["motion_energy"]
+    env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))

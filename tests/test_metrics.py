@@ -47,3 +47,14 @@ def test_motion_energy_matches_mj_objectvelocity(world):
         expected.append(0.5 * m.body_mass[b] * v6[3:] @ v6[3:])
     got = motion_energy(world.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1])
     np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
+
+
+def test_hands_first_rate_hand_computed():
+    from g1fall.benchmark import hands_first_rate
+
+    nan = np.nan
+    critical = np.array([0.5, 0.5, nan, 0.4, nan])
+    hands = np.array([0.3, 0.7, 0.2, nan, nan])  # first: hands first; 2nd: torso first; 3rd: hands only;
+    # 4th: torso only; 5th: nothing touched (left out)
+    assert hands_first_rate(critical, hands) == pytest.approx(2 / 4)
+    assert np.isnan(hands_first_rate(np.array([nan]), np.array([nan])))
