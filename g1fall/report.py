@@ -244,6 +244,43 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+FALL_SIDES = {"forward": (0.0, 45.0, 315.0), "sideways": (90.0, 270.0), "backward": (135.0, 180.0, 225.0)}
+
+
+def bracing(eval_dir: Path) -> dict[str, dict[str, dict[str, float]]]:
+    """{side: {algorithm: {hands_first, critical_cf, configs}}} over the push scenarios' configs.
+
+    ``hands_first``: mean share of falls in which a wrist/hand link touches the floor before torso, head or
+    pelvis; ``critical_cf``: mean upper-mean contact force of pelvis and torso (with the head). The push
+    direction is in the world frame, 0° = the robot's initial forward, so 0° pushes make forward falls.
+    """
+    path = eval_dir / "configs.csv"
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["scenario"] != "walk-break" and r.get("hands_first_rate")]
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for side, dirs in FALL_SIDES.items():
+        acc: dict[str, list[tuple[float, float]]] = defaultdict(list)
+        for r in rows:
+            if float(r["direction"]) % 360 in dirs:
+                acc[r["algorithm"]].append((float(r["hands_first_rate"]), float(r["critical_contact_force"])))
+        for alg in _algs(acc):
+            vals = np.array(acc[alg])
+            out.setdefault(side, {})[alg] = {"hands_first": float(np.nanmean(vals[:, 0])),
+                                             "critical_cf": float(vals[:, 1].mean()), "configs": len(vals)}
+    return out
+
+
+def bracing_markdown(table: dict) -> str:
+    lines = ["| push-scenario falls | algorithm | wrist/hand first | pelvis + torso contact force (N) | configs |",
+             "|---|---|---|---|---|"]
+    for side, algs in table.items():
+        for alg, e in algs.items():
+            lines.append(f"| {side} | {alg} | {e['hands_first']:.0%} | {e['critical_cf']:.1f} | {e['configs']} |")
+    return "\n".join(lines) + "\n"
+
+
 def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | None = None) -> Path:
     """Draw every figure into ``out`` (default ``EVAL_DIR/report``) and write ``report.html``."""
     summary, rows = load(eval_dir)
@@ -290,7 +327,8 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
         "event); scenario figures average over objects and configs.</p>"
         f"{summary_table_html(summary)}{sections}</body></html>"
     )
-    (out / "summary.md").write_text(summary_markdown(summary))
+    brace = bracing(eval_dir)
+    (out / "summary.md").write_text(summary_markdown(summary) + ("\n" + bracing_markdown(brace) if brace else ""))
     path = out / "report.html"
     path.write_text(page)
     return path

@@ -69,3 +69,18 @@ def test_short_names_follow_the_paper():
     assert short_name("left_hip_pitch_link") == "l-hip-p"
     assert short_name("right_wrist_yaw_link") == "r-wrist-y"
     assert short_name("torso_link") == "torso" and short_name("waist_roll") == "waist-r"
+
+
+def test_bracing_table_matches_configs_csv(eval_dir):
+    import csv
+
+    from g1fall.report import bracing
+
+    table = bracing(eval_dir)
+    assert set(table) == {"forward", "sideways", "backward"}
+    rows = [r for r in csv.DictReader(open(eval_dir / "configs.csv"))
+            if r["scenario"] != "walk-break" and r["algorithm"] == "dpc" and float(r["direction"]) == 90.0]
+    e = table["sideways"]["dpc"]
+    assert e["configs"] == len(rows) == 4  # 2 forces × 2 bodies at 90°; 270° is not in this grid
+    assert e["critical_cf"] == pytest.approx(sum(float(r["critical_contact_force"]) for r in rows) / 4)
+    assert 0.0 <= e["hands_first"] <= 1.0
