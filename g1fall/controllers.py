@@ -83,10 +83,13 @@ def walker_gains(name: str = "fastsac") -> tuple[np.ndarray, np.ndarray]:
     return kp, kd
 
 
-def fall_pd_gains() -> tuple[np.ndarray, np.ndarray]:
-    """The fall-protection PD: walker gains ×FALL_PD_SCALE, Kd ×√FALL_PD_SCALE (same damping ratio)."""
+def fall_pd_gains(scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The fall-protection PD: walker gains ×FALL_PD_SCALE, Kd ×√FALL_PD_SCALE (same damping ratio).
+
+    ``scale`` softens them further for a learned policy (``env.pd_gain_scale``): Kp ×scale, Kd ×√scale.
+    """
     kp, kd = walker_gains("fastsac")
-    return kp * FALL_PD_SCALE, kd * np.sqrt(FALL_PD_SCALE)
+    return kp * FALL_PD_SCALE * scale, kd * np.sqrt(FALL_PD_SCALE * scale)
 
 
 class Walker:
@@ -161,18 +164,19 @@ class LearnedPolicy:
 
     name = "ours"
 
-    def __init__(self, run: Callable[[np.ndarray], np.ndarray], action_scale: float):
+    def __init__(self, run: Callable[[np.ndarray], np.ndarray], action_scale: float, pd_gain_scale: float = 1.0):
         from g1fall.env import HISTORY, N_OBS
 
         self._run = run
         self.action_scale = action_scale
-        self.kp, self.kd = fall_pd_gains()
+        self.pd_gain_scale = pd_gain_scale
+        self.kp, self.kd = fall_pd_gains(pd_gain_scale)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32)
         self.last_action = np.zeros(NJ)
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_module(cls, module, action_scale: float) -> LearnedPolicy:
+    def from_module(cls, module, action_scale: float, pd_gain_scale: float = 1.0) -> LearnedPolicy:
         import torch
 
         module.eval()
@@ -181,7 +185,7 @@ class LearnedPolicy:
             with torch.no_grad():
                 return module(torch.as_tensor(history)).numpy()[0].astype(np.float64)
 
-        return cls(run, action_scale)
+        return cls(run, action_scale, pd_gain_scale)
 
     @classmethod
     def from_onnx(cls, path: str | Path) -> LearnedPolicy:
@@ -199,7 +203,8 @@ class LearnedPolicy:
         shape = sess.get_inputs()[0].shape
         if list(shape[1:]) != [HISTORY, N_OBS]:
             raise PolicyError(f"'{path}' expects input {shape}, the G1 observation history is [1, {HISTORY}, {N_OBS}]")
-        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), float(meta["action_scale"]))
+        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), float(meta["action_scale"]),
+                   float(meta.get("pd_gain_scale", 1.0)))
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -208,10 +213,10 @@ class LearnedPolicy:
         if path.suffix == ".onnx" and path.is_file():
             return cls.from_onnx(path)
         if path.is_dir():
-            from g1fall.export import load_run
+            from g1fall.export import env_setting, load_run
 
             module, action_scale = load_run(path)
-            return cls.from_module(module, action_scale)
+            return cls.from_module(module, action_scale, env_setting(path, "pd_gain_scale", 1.0))
         raise PolicyError(f"policy '{path}' not found; accepted: an exported .onnx file or a g1fall train run folder")
 
     # ------------------------------------------------------------------ control

@@ -48,6 +48,7 @@ class EnvConfig:
 
     episode_seconds: float = 3.5
     action_scale: float = 1.0  # rad per unit action around the default pose
+    pd_gain_scale: float = 1.0  # the policy's PD: fall-protection gains, Kp ×scale, Kd ×√scale
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
@@ -121,7 +122,7 @@ class G1FallEnv(gym.Env):
         self.progress = 0.0
         self.tick = DECIMATION * w.dt
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
-        self.kp0, self.kd0 = fall_pd_gains()
+        self.kp0, self.kd0 = fall_pd_gains(self.cfg.pd_gain_scale)
         self.kp, self.kd = self.kp0.copy(), self.kd0.copy()
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo

@@ -31,12 +31,17 @@ def run_files(run_dir: Path) -> tuple[Path, Path | None]:
     raise PolicyError(f"no model in '{run_dir}'; expected best_model.zip, final_model.zip or checkpoints/")
 
 
-def action_scale_of(run_dir: Path) -> float:
+def env_setting(run_dir: Path, key: str, default: float) -> float:
+    """A number of the run's ``env:`` block (``action_scale``, ``pd_gain_scale``), or ``default``."""
     cfg_file = run_dir / "config.yml"
     if not cfg_file.is_file():
-        return 1.0
+        return default
     cfg = next(iter(yaml.safe_load(cfg_file.read_text()).values()))
-    return float(cfg.get("env", {}).get("action_scale", 1.0))
+    return float(cfg.get("env", {}).get(key, default))
+
+
+def action_scale_of(run_dir: Path) -> float:
+    return env_setting(run_dir, "action_scale", 1.0)
 
 
 def load_run(run_dir: Path):
@@ -73,8 +78,9 @@ def policy_of_model(model):
     venv = model.get_env()
     rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
     module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
-    action_scale = float(model._g1fall_cfg.get("env", {}).get("action_scale", 1.0))
-    return LearnedPolicy.from_module(module, action_scale=action_scale)
+    env = model._g1fall_cfg.get("env", {})
+    return LearnedPolicy.from_module(module, action_scale=float(env.get("action_scale", 1.0)),
+                                     pd_gain_scale=float(env.get("pd_gain_scale", 1.0)))
 
 
 def _provenance(run_dir: Path) -> dict[str, str]:
@@ -101,8 +107,10 @@ def export(run_dir: Path, onnx_path: Path) -> Path:
     from g1fall.policy import export_onnx
 
     module, action_scale = load_run(run_dir)
-    kp, kd = fall_pd_gains()
+    gain_scale = env_setting(run_dir, "pd_gain_scale", 1.0)
+    kp, kd = fall_pd_gains(gain_scale)
     metadata = {
+        "pd_gain_scale": repr(gain_scale),
         "g1fall_version": "1",
         "action_scale": repr(action_scale),
         "default_pose": json.dumps(DEFAULT_POSE.tolist()),

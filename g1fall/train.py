@@ -44,6 +44,7 @@ def env_config(cfg: dict) -> EnvConfig:
     return EnvConfig(
         episode_seconds=float(e.get("episode_seconds", 3.5)),
         action_scale=float(e.get("action_scale", 1.0)),
+        pd_gain_scale=float(e.get("pd_gain_scale", 1.0)),
         walker_bank_seconds=float(e.get("walker_bank_seconds", 4.0)),
         reward_weights={k: float(v) for k, v in cfg["reward_weights"].items()},
         curriculum=config_mod.curriculum_config(cfg),

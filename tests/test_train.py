@@ -78,7 +78,17 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     with torch.no_grad():
         expected = module(torch.as_tensor(history)).numpy()
     np.testing.assert_allclose(sess.run(None, {"history": history})[0], expected, atol=1e-5)
-    assert float(sess.get_modelmeta().custom_metadata_map["action_scale"]) == scale
+    meta = sess.get_modelmeta().custom_metadata_map
+    assert float(meta["action_scale"]) == scale
+    # the policy's PD gains travel with it: the run's pd_gain_scale, in the metadata and in both loaders
+    from g1fall.controllers import LearnedPolicy, fall_pd_gains
+
+    gain_scale = config_mod.load(run_dir / "config.yml").get("env", {}).get("pd_gain_scale", 1.0)
+    assert float(meta["pd_gain_scale"]) == gain_scale
+    for policy in (LearnedPolicy.from_onnx(onnx_file), LearnedPolicy.load(run_dir)):
+        np.testing.assert_allclose(policy.kp, fall_pd_gains(gain_scale)[0])
+        np.testing.assert_allclose(policy.kp, json.loads(meta["kp"]))
+    assert meta["train_command"] == (run_dir / "command.txt").read_text().strip() and "reward_weights" in meta
     out = tmp_path / "ev"
     result = runner.invoke(app, ["evaluate", "-a", "ours", "-a", "dpc", "--policy", str(onnx_file), "--rollouts", "1",
                                  "--forces", "550", "--directions", "0", "--bodies", "torso", "--workers", "1",
@@ -96,8 +106,13 @@ def test_wrong_checkpoint_and_missing_policy_are_one_line_errors(tmp_path):
         load_run(bad)
     result = runner.invoke(app, ["evaluate", "-a", "ours", "--policy", str(tmp_path / "nope.onnx")])
     assert result.exit_code == 2 and "not found" in result.output
-    result = runner.invoke(app, ["evaluate", "-a", "ours"])
-    assert result.exit_code == 2 and "needs --policy" in result.output
+    not_ours = tmp_path / "walker.onnx"  # an ONNX file that is not a g1fall export
+    from g1fall.assets import walker_onnx
+
+    not_ours.write_bytes(walker_onnx().read_bytes())
+    result = runner.invoke(app, ["evaluate", "-a", "ours", "--policy", str(not_ours), "--forces", "350",
+                                 "--directions", "0", "--bodies", "torso", "--rollouts", "1", "--out", str(tmp_path / "e")])
+    assert result.exit_code == 2 and "not a g1fall policy export" in result.output
 
 
 @pytest.mark.parametrize(
