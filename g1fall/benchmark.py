@@ -49,7 +49,7 @@ class AlgorithmSpec:
     """What a worker needs to build an algorithm's controller (picklable)."""
 
     name: str
-    policy: str | LearnedPolicy = ""  # for "ours": a path (.onnx or run folder), a loaded policy, "" = shipped
+    policy: str | Path | Controller = ""  # for "ours": a path (.onnx or run folder), a loaded policy, "" = shipped
     trigger: str = "oracle"  # "oracle": take over at the event; "detector": when the fall detector fires
 
     @property
@@ -66,8 +66,8 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     if spec.name == "dpc":
         return DPC()
     if spec.name == "ours":
-        if isinstance(spec.policy, LearnedPolicy):
-            return spec.policy
+        if not isinstance(spec.policy, (str, Path)):
+            return spec.policy  # a loaded policy (or any controller, for ablations)
         try:
             return LearnedPolicy.load(spec.policy or shipped_policy())
         except (PolicyError, AssetError) as exc:

@@ -42,3 +42,16 @@ def test_observation_layout_matches_actor_obs():
     np.testing.assert_allclose(obs[qd_span[0] : qd_span[1] + 1], np.arange(NJ) * 0.01, atol=1e-6)
     np.testing.assert_allclose(obs[a_span[0] : a_span[1] + 1], last, atol=1e-6)
     assert a_span[1] + 1 == N_OBS
+
+
+def test_readme_results_table_is_the_committed_evaluation():
+    """The README's shipped-policy table is ``summary_markdown`` of ``results/shipped/summary.json``: the
+    output of the command printed above it."""
+    import json
+
+    from g1fall.report import summary_markdown
+
+    summary = json.loads((Path(__file__).resolve().parent.parent / "results/shipped/summary.json").read_text())
+    assert summary_markdown(summary) in README
+    assert set(summary) == {"stance-push", "walk-push", "walk-break"}
+    assert all(set(algs) == {"baseline", "ztc", "dpc", "ours"} for algs in summary.values())
