@@ -47,9 +47,9 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
     result = call("--rollouts", "1", "--directions", "90", "--bodies", "head", "--forces", "550",
                   "--workers", "1", "--out", str(out))
     assert result.exit_code == 0, result.output
-    assert "dpc" in result.output and "ztc" in result.output and "baseline" in result.output
+    assert all(a in result.output for a in ("dpc", "ztc", "baseline", "ours"))
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc"}
+    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "ours"}  # the default: all four
     for entry in summary["stance-push"].values():
         assert set(entry) >= {"contact_force", "motion_energy", "actuation_impulse", "fall_rate", "n_rollouts"}
         assert entry["n_rollouts"] == 1
