@@ -10,7 +10,7 @@ reward_weights:
   torques: [-0.029, -0.00029]   # paper -0.0029
   action_rate: [-0.0666667, -0.000666667]   # paper -0.00666667
   dof_acc: [-0.002, -2.0e-05]   # paper -0.0002
-  motion_energy: [-50.0, -0.5]   # ours (not in the paper); default -5
+  motion_energy: [-50.0, -0.5]   # ours, not in the paper (off in ppo.yml; tried -5 and -15)
 ppo:                     # only with --tune-ppo
   learning_rate: [3.0e-5, 3.0e-4]
   ent_coef: [0.0, 0.01]
