@@ -25,7 +25,7 @@ test: install
 	$(BIN)/python -m pytest -q
 
 lint: install
-	$(BIN)/ruff check g1fall cli tests benchmarks
+	$(BIN)/ruff check g1fall cli tests benchmarks results
 
 benchmark: install
 	$(BIN)/python benchmarks/speed.py

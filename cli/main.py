@@ -390,7 +390,8 @@ def summary_table(summary: dict):
 
     table = Table(title="Fall damage: upper mean (top 5 %), mean over objects and configs", title_justify="left")
     for col in ("scenario", "algorithm", "CF (N)", "floor", "self", "E (J)", "AI (rad/s)", "fell", "N"):
-        table.add_column(col, justify="left" if col in ("scenario", "algorithm") else "right")
+        table.add_column(col, justify="left" if col in ("scenario", "algorithm") else "right",
+                         no_wrap=col in ("scenario", "algorithm"), min_width=11 if col == "scenario" else None)
     for scenario, algs in summary.items():
         best = {m: min(a[m] for a in algs.values()) for m in ("contact_force", "motion_energy", "actuation_impulse")}
         for alg, e in algs.items():

@@ -229,7 +229,8 @@ def summary_markdown(summary: dict) -> str:
     """The summary as a Markdown table (best of each metric per scenario in bold)."""
     lines = ["| scenario | algorithm | contact force (N) | floor / self | motion energy (J) | actuation impulse (rad/s) "
              "| fall rate | rollouts |", "|---|---|---|---|---|---|---|---|"]
-    for scenario, algs in summary.items():
+    for scenario in sorted(summary, key=lambda sc: list(SCENARIOS).index(sc) if sc in SCENARIOS else len(SCENARIOS)):
+        algs = summary[scenario]  # scenarios in the order g1fall evaluate prints them
         best = {m: min(e[m] for e in algs.values()) for m in METRICS}
         for alg in _algs(algs):
             e = algs[alg]

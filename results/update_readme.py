@@ -1,0 +1,91 @@
+"""Fill the README's shipped-policy section (between its ``shipped:start`` / ``shipped:end`` markers) from
+``results/shipped/`` and ``results/generalisation/``, so that no number there is typed by hand.
+
+    python results/update_readme.py
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from g1fall.report import bracing, bracing_markdown, summary_markdown
+from g1fall.scenarios import SCENARIOS
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERALISATION = (
+    ("stance", "stance-push 450 / 650 N × 22.5°, 112.5°, 202.5°, 292.5° × 3 bodies (24 configs)"),
+    ("walkpush", "walk-push 600 N × the same 4 directions × 3 bodies × 0.3 / 0.6 m/s (24 configs)"),
+    ("walkbreak", "walk-break, right-leg failures (6 actuators × 3 speeds, 18 configs)"),
+)
+
+
+def pct(a: float, b: float) -> str:
+    return f"{100 * (a - b) / b:+.0f} %"
+
+
+def relative_table(summary: dict) -> str:
+    lines = ["| scenario | CF vs DPC | CF vs ZTC | CF vs Baseline | E vs the best other | AI vs DPC |",
+             "|---|---|---|---|---|---|"]
+    for sc in (s for s in SCENARIOS if s in summary):
+        algs = summary[sc]
+        ours = algs["ours"]
+        others = {k: v for k, v in algs.items() if k != "ours"}
+        best_e = min(others, key=lambda k: others[k]["motion_energy"])
+        cf = ours["contact_force"]
+        lines.append(f"| {sc} | {pct(cf, algs['dpc']['contact_force'])} | {pct(cf, algs['ztc']['contact_force'])} | "
+                     f"{pct(cf, algs['baseline']['contact_force'])} | "
+                     f"{pct(ours['motion_energy'], others[best_e]['motion_energy'])} ({best_e}) | "
+                     f"{pct(ours['actuation_impulse'], algs['dpc']['actuation_impulse'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def generalisation_table() -> str:
+    lines = ["| grid (4 rollouts per config, seed 0) | contact force (N), low to high | motion energy (J), low to high |",
+             "|---|---|---|"]
+    for name, label in GENERALISATION:
+        path = ROOT / "results" / "generalisation" / f"{name}_summary.json"
+        if not path.is_file():
+            continue
+        algs = next(iter(json.loads(path.read_text()).values()))
+
+        def ranking(metric: str, digits: int) -> str:
+            order = sorted(algs, key=lambda a: algs[a][metric])
+            return " < ".join(f"{a} {algs[a][metric]:.{digits}f}" for a in order)
+
+        lines.append(f"| {label} | {ranking('contact_force', 1)} | {ranking('motion_energy', 2)} |")
+    return "\n".join(lines) + "\n"
+
+
+def section() -> str:
+    summary = json.loads((ROOT / "results" / "shipped" / "summary.json").read_text())
+    return f"""<!-- shipped:start (filled from results/shipped/ and results/generalisation/) -->
+{summary_markdown(summary)}
+Relative to the others (negative = less damage):
+
+{relative_table(summary)}
+![aggregated damage, shipped policy](results/shipped/aggregate.png)
+
+**Bracing** (`g1fall report` on the same run; push scenarios, falls grouped by push direction; "wrist/hand
+first" = the share of falls in which a wrist or hand link touches the floor before torso, head or pelvis):
+
+{bracing_markdown(bracing(ROOT / "results" / "shipped"))}
+**Generalisation** to grids the policy was neither trained on as a benchmark grid nor selected on
+(`g1fall evaluate` with grid overrides; commands in `results/generalisation/README.md`):
+
+{generalisation_table()}<!-- shipped:end -->"""
+
+
+def main() -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    if "<!-- shipped:start" not in text:
+        raise SystemExit("README.md has no <!-- shipped:start --> marker")
+    body = section()
+    readme.write_text(re.sub(r"<!-- shipped:start.*?<!-- shipped:end -->", lambda _m: body, text, flags=re.S))
+    print("README.md: shipped-policy section updated")
+
+
+if __name__ == "__main__":
+    main()
