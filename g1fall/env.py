@@ -249,7 +249,8 @@ class G1FallEnv(gym.Env):
             critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low,
             q_high=self.q_high, torque=d.actuator_force,
             torque_limit=w.effort_limit, action=self._action, action_prev=self._action_prev,
-            body_energy=motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1]),
+            body_energy=(motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1])
+                         if self.cfg.reward_weights.get("motion_energy") else None),  # only when the term is on
         )
         reward, terms = rewards.compute(state, self.cfg.reward_weights, self.tick)
         self._hist[:-1] = self._hist[1:]

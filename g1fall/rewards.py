@@ -4,8 +4,8 @@ Every function takes a :class:`RewardState` and returns a non-negative penalty; 
 as in the paper) comes from the YAML config and a zero weight switches the term off. The step reward is
 ``dt · Σ weight · term`` (legged_gym's convention, dt = 0.02 s). How the table's ambiguities are
 resolved is written next to each term and in the README ("Rewards"). ``motion_energy`` is not in the
-paper's table (its weight there is 0): the paper's terms leave the benchmark's motion-energy metric flat
-(README, "Training"), so our default config adds the metric itself as a penalty.
+paper's table: it adds the benchmark's motion-energy metric itself as a penalty, off unless a config gives
+it a weight (README, "Training experiments": the paper's terms leave that metric flat).
 """
 
 from __future__ import annotations
