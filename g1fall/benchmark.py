@@ -411,7 +411,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
     """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``."""
     world = World()
     names = object_names(world)
-    critical = np.array([world.pelvis_id - 1, world.torso_id - 1])
+    critical = world.critical_ids
     summary: dict[str, dict[str, dict]] = {}
     rows, config_rows = [], []
     for cfg in configs:

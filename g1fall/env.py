@@ -132,7 +132,7 @@ class G1FallEnv(gym.Env):
         for i, name in enumerate(w.body_names):
             if "ankle" in name:
                 self.body_weight[i] = ANKLE_WEIGHT
-        self.critical = np.array([w.pelvis_id - 1, w.torso_id - 1])
+        self.critical = w.critical_ids
         self.contact_ids = np.array([w.body_id(b) for b in CONTACT_BODIES])
         self.torso_mass0 = float(w.model.body_mass[w.torso_id])
         self.torso_inertia0 = w.model.body_inertia[w.torso_id].copy()

@@ -40,10 +40,6 @@ def env_setting(run_dir: Path, key: str, default: float) -> float:
     return float(cfg.get("env", {}).get(key, default))
 
 
-def action_scale_of(run_dir: Path) -> float:
-    return env_setting(run_dir, "action_scale", 1.0)
-
-
 def load_run(run_dir: Path):
     """(DeploymentPolicy, action_scale) of a ``g1fall train`` run folder."""
     from g1fall.algo import FallPPO
@@ -65,7 +61,7 @@ def load_run(run_dir: Path):
         with open(stats_file, "rb") as f:
             vecnorm = pickle.load(f)
         obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
-    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip), action_scale_of(run_dir)
+    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip), env_setting(run_dir, "action_scale", 1.0)
 
 
 def policy_of_model(model):

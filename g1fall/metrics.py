@@ -165,7 +165,7 @@ class Recorder:
         """Per-step metric arrays of the recorded steps (T, objects) and the fall read-outs."""
         w, T = self.world, self.t
         cf, floor = self.cf[:T], self.floor_forces()
-        crit = [w.pelvis_id - 1, w.torso_id - 1]
+        crit = w.critical_ids
         floor_mag = np.linalg.norm(floor, axis=-1)
         touched = (floor_mag[:, crit] > 1.0).any(axis=1)
         first = int(np.argmax(touched)) if touched.any() else -1

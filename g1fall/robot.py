@@ -146,6 +146,8 @@ class World:
         self.floor_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
         self.pelvis_id = self.body_id("pelvis")
         self.torso_id = self.body_id("torso_link")
+        # pelvis and torso (with the head) as indices into per-body arrays without the world body
+        self.critical_ids = np.array([self.pelvis_id - 1, self.torso_id - 1])
         self.wrist_ids = np.array([self.body_id(f"{side}_wrist_{part}_link") for side in ("left", "right")
                                    for part in ("roll", "pitch", "yaw")])
         head_mesh = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MESH, "head_link")
