@@ -48,7 +48,8 @@ SCHEMA: dict[str, Any] = {
             "adaptation_lr": float, "estimate_every": int},
     "lcp": {"enabled": bool, "coef": float},
     "normalize": {"norm_obs": bool, "norm_reward": bool, "clip_obs": float, "clip_reward": float},
-    "env": {"episode_seconds": float, "action_scale": float, "pd_gain_scale": float, "walker_bank_seconds": float},
+    "env": {"episode_seconds": float, "action_scale": float, "pd_gain_scale": float, "leg_gain_scale": float,
+            "crouch": float, "walker_bank_seconds": float},
     "reward_weights": {name: float for name in rewards.TERMS},
     "curriculum": {f.name: (bool if f.type == "bool" else _RANGE if "tuple" in str(f.type) else float)
                    for f in fields(CurriculumConfig)},

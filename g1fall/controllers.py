@@ -8,7 +8,8 @@ torque, so ZTC is a PD with kp = kd = 0.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -92,6 +93,44 @@ def fall_pd_gains(scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     return kp * FALL_PD_SCALE * scale, kd * np.sqrt(FALL_PD_SCALE * scale)
 
 
+# A crouch of depth 1 bends each leg by hip pitch −0.5, knee +1, ankle pitch −0.5 rad (the feet stay flat).
+CROUCH_DIRECTION = np.array([-0.5 if n.endswith("hip_pitch") else 1.0 if n.endswith("knee") else
+                             -0.5 if n.endswith("ankle_pitch") else 0.0 for n in JOINT_NAMES])
+LEGS = np.array(["hip" in n or "knee" in n or "ankle" in n for n in JOINT_NAMES])
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """How a learned policy's action becomes a PD command (the ``env:`` block of a run, the ONNX metadata).
+
+    target = nominal + ``action_scale`` · a with nominal = default pose + ``crouch`` · CROUCH_DIRECTION;
+    gains = fall-protection PD × ``pd_gain_scale`` (× ``leg_gain_scale`` on leg joints), Kd × √scale.
+    A crouched nominal with soft legs makes the untrained policy a soft crouch, which falls with less
+    motion energy than DPC's stiff default pose (README, "Training experiments").
+    """
+
+    action_scale: float = 1.0
+    pd_gain_scale: float = 1.0
+    leg_gain_scale: float = 1.0
+    crouch: float = 0.0
+
+    @classmethod
+    def from_mapping(cls, values: Mapping) -> Actuation:
+        """From a run's ``env:`` block or ONNX metadata (strings); missing keys keep their defaults."""
+        return cls(**{k: float(values[k]) for k in asdict(cls()) if k in values})
+
+    def nominal(self) -> np.ndarray:
+        return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
+
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        kp, kd = fall_pd_gains(self.pd_gain_scale)
+        leg = np.where(LEGS, self.leg_gain_scale, 1.0)
+        return kp * leg, kd * np.sqrt(leg)
+
+    def metadata(self) -> dict[str, str]:
+        return {k: repr(v) for k, v in asdict(self).items()}
+
+
 class Walker:
     """A holosoma G1 locomotion policy (ONNX) with a velocity command; the paper's Baseline.
 
@@ -156,7 +195,7 @@ class Walker:
 
 
 class LearnedPolicy:
-    """Our fall policy as deployed: last 10 actor observations → action → PD target, fall-protection gains.
+    """Our fall policy as deployed: last 10 actor observations → action → PD command (its :class:`Actuation`).
 
     Sees proprioception only (the adaptation module, never privileged input). Built from an exported
     ONNX file, a run folder (best model if present, else final) or an in-memory deployment module.
@@ -164,19 +203,19 @@ class LearnedPolicy:
 
     name = "ours"
 
-    def __init__(self, run: Callable[[np.ndarray], np.ndarray], action_scale: float, pd_gain_scale: float = 1.0):
+    def __init__(self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation()):
         from g1fall.env import HISTORY, N_OBS
 
         self._run = run
-        self.action_scale = action_scale
-        self.pd_gain_scale = pd_gain_scale
-        self.kp, self.kd = fall_pd_gains(pd_gain_scale)
+        self.actuation = actuation
+        self.nominal = actuation.nominal()
+        self.kp, self.kd = actuation.gains()
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32)
         self.last_action = np.zeros(NJ)
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_module(cls, module, action_scale: float, pd_gain_scale: float = 1.0) -> LearnedPolicy:
+    def from_module(cls, module, actuation: Actuation = Actuation()) -> LearnedPolicy:
         import torch
 
         module.eval()
@@ -185,7 +224,7 @@ class LearnedPolicy:
             with torch.no_grad():
                 return module(torch.as_tensor(history)).numpy()[0].astype(np.float64)
 
-        return cls(run, action_scale, pd_gain_scale)
+        return cls(run, actuation)
 
     @classmethod
     def from_onnx(cls, path: str | Path) -> LearnedPolicy:
@@ -203,8 +242,7 @@ class LearnedPolicy:
         shape = sess.get_inputs()[0].shape
         if list(shape[1:]) != [HISTORY, N_OBS]:
             raise PolicyError(f"'{path}' expects input {shape}, the G1 observation history is [1, {HISTORY}, {N_OBS}]")
-        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), float(meta["action_scale"]),
-                   float(meta.get("pd_gain_scale", 1.0)))
+        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), Actuation.from_mapping(meta))
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -213,10 +251,9 @@ class LearnedPolicy:
         if path.suffix == ".onnx" and path.is_file():
             return cls.from_onnx(path)
         if path.is_dir():
-            from g1fall.export import env_setting, load_run
+            from g1fall.export import load_run, run_actuation
 
-            module, action_scale = load_run(path)
-            return cls.from_module(module, action_scale, env_setting(path, "pd_gain_scale", 1.0))
+            return cls.from_module(load_run(path), run_actuation(path))
         raise PolicyError(f"policy '{path}' not found; accepted: an exported .onnx file or a g1fall train run folder")
 
     # ------------------------------------------------------------------ control
@@ -237,7 +274,7 @@ class LearnedPolicy:
         actor_obs(world, self.last_action, self.history[0, -1])
         a = np.clip(self._run(self.history), -1.0, 1.0)
         self.last_action[:] = a
-        return DEFAULT_POSE + self.action_scale * a, self.kp, self.kd
+        return self.nominal + self.actuation.action_scale * a, self.kp, self.kd
 
 
 class PolicyError(ValueError):

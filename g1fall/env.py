@@ -5,7 +5,8 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    randomisation, root velocity), or, with ``walk_start_prob``, to a state recorded from the walker
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
-   target = default pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹;
+   target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.controllers.Actuation`:
+   nominal = default pose unless ``crouch`` is set);
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -24,7 +25,7 @@ import mujoco
 import numpy as np
 
 from g1fall import rewards
-from g1fall.controllers import Walker, fall_pd_gains
+from g1fall.controllers import Actuation, Walker
 from g1fall.curriculum import (
     CurriculumConfig,
     initial_dof,
@@ -47,8 +48,7 @@ class EnvConfig:
     """Everything that shapes the task; filled from hyperparams/ppo.yml (``env:`` block)."""
 
     episode_seconds: float = 3.5
-    action_scale: float = 1.0  # rad per unit action around the default pose
-    pd_gain_scale: float = 1.0  # the policy's PD: fall-protection gains, Kp ×scale, Kd ×√scale
+    actuation: Actuation = Actuation()  # action → PD target and gains (action_scale, gain scales, crouch)
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
@@ -122,7 +122,8 @@ class G1FallEnv(gym.Env):
         self.progress = 0.0
         self.tick = DECIMATION * w.dt
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
-        self.kp0, self.kd0 = fall_pd_gains(self.cfg.pd_gain_scale)
+        self.nominal = self.cfg.actuation.nominal()
+        self.kp0, self.kd0 = self.cfg.actuation.gains()
         self.kp, self.kd = self.kp0.copy(), self.kd0.copy()
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo
@@ -184,7 +185,7 @@ class G1FallEnv(gym.Env):
             actor_obs(w, self._action, self._hist[-1])
             self._hist[:] = self._hist[-1]
         self._action_prev[:] = self._action
-        self._target[:] = DEFAULT_POSE + self.cfg.action_scale * self._action
+        self._target[:] = self.nominal + self.cfg.actuation.action_scale * self._action
         self._qd_prev = w.qd.copy()
         self.t = 0
         self.event_tick = 0 if walk else int(round(rng.uniform(*c.event_time) / self.tick))
@@ -227,7 +228,7 @@ class G1FallEnv(gym.Env):
             self._start_event()
         self._action_prev[:] = self._action
         self._action[:] = np.clip(action, -1.0, 1.0)
-        new_target = DEFAULT_POSE + self.cfg.action_scale * self._action
+        new_target = self.nominal + self.cfg.actuation.action_scale * self._action
         self._qd_prev[:] = w.qd
         self._cf_peak[:] = 0.0
         for k in range(DECIMATION):

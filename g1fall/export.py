@@ -1,8 +1,8 @@
 """From a run folder to the deployment policy: history → action, VecNormalize statistics folded in.
 
 The exported ONNX file takes ``history`` float32 [batch, 10, 92] (raw, unnormalised actor observations,
-oldest first) and returns ``action`` [batch, 29] in [−1, 1]; PD target = default pose + action_scale · a
-with the fall-protection gains. The metadata carries all of that (README, "Robot-side interface").
+oldest first) and returns ``action`` [batch, 29] in [−1, 1]; PD target = nominal pose + action_scale · a with the
+run's gains (:class:`g1fall.controllers.Actuation`). The metadata carries all of that (README, "Robot-side interface").
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import yaml
 
-from g1fall.controllers import PolicyError, fall_pd_gains
+from g1fall.controllers import Actuation, PolicyError
 from g1fall.robot import DEFAULT_POSE, JOINT_NAMES
 
 
@@ -31,17 +31,17 @@ def run_files(run_dir: Path) -> tuple[Path, Path | None]:
     raise PolicyError(f"no model in '{run_dir}'; expected best_model.zip, final_model.zip or checkpoints/")
 
 
-def env_setting(run_dir: Path, key: str, default: float) -> float:
-    """A number of the run's ``env:`` block (``action_scale``, ``pd_gain_scale``), or ``default``."""
+def run_actuation(run_dir: Path) -> Actuation:
+    """The run's action → PD mapping (its ``env:`` block), or the defaults without a config."""
     cfg_file = run_dir / "config.yml"
     if not cfg_file.is_file():
-        return default
+        return Actuation()
     cfg = next(iter(yaml.safe_load(cfg_file.read_text()).values()))
-    return float(cfg.get("env", {}).get(key, default))
+    return Actuation.from_mapping(cfg.get("env", {}))
 
 
 def load_run(run_dir: Path):
-    """(DeploymentPolicy, action_scale) of a ``g1fall train`` run folder."""
+    """The DeploymentPolicy of a ``g1fall train`` run folder."""
     from g1fall.algo import FallPPO
     from g1fall.env import HISTORY, N_OBS
     from g1fall.policy import deployment_module
@@ -61,7 +61,7 @@ def load_run(run_dir: Path):
         with open(stats_file, "rb") as f:
             vecnorm = pickle.load(f)
         obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
-    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip), env_setting(run_dir, "action_scale", 1.0)
+    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip)
 
 
 def policy_of_model(model):
@@ -74,9 +74,7 @@ def policy_of_model(model):
     venv = model.get_env()
     rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
     module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
-    env = model._g1fall_cfg.get("env", {})
-    return LearnedPolicy.from_module(module, action_scale=float(env.get("action_scale", 1.0)),
-                                     pd_gain_scale=float(env.get("pd_gain_scale", 1.0)))
+    return LearnedPolicy.from_module(module, Actuation.from_mapping(model._g1fall_cfg.get("env", {})))
 
 
 def _provenance(run_dir: Path) -> dict[str, str]:
@@ -102,14 +100,14 @@ def export(run_dir: Path, onnx_path: Path) -> Path:
     from g1fall.env import HISTORY, N_OBS
     from g1fall.policy import export_onnx
 
-    module, action_scale = load_run(run_dir)
-    gain_scale = env_setting(run_dir, "pd_gain_scale", 1.0)
-    kp, kd = fall_pd_gains(gain_scale)
+    module = load_run(run_dir)
+    actuation = run_actuation(run_dir)
+    kp, kd = actuation.gains()
     metadata = {
-        "pd_gain_scale": repr(gain_scale),
+        **actuation.metadata(),
         "g1fall_version": "1",
-        "action_scale": repr(action_scale),
         "default_pose": json.dumps(DEFAULT_POSE.tolist()),
+        "nominal_pose": json.dumps(actuation.nominal().tolist()),
         "joint_names": json.dumps(list(JOINT_NAMES)),
         "kp": json.dumps(kp.tolist()),
         "kd": json.dumps(kd.tolist()),

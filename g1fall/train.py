@@ -30,6 +30,7 @@ from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecNormalize
 
 from g1fall import config as config_mod
+from g1fall.controllers import Actuation
 from g1fall.curriculum import CurriculumCallback
 from g1fall.env import EnvConfig, G1FallEnv
 from g1fall.vec_env import GroupedSubprocVecEnv
@@ -43,8 +44,7 @@ def env_config(cfg: dict) -> EnvConfig:
     e = cfg.get("env", {})
     return EnvConfig(
         episode_seconds=float(e.get("episode_seconds", 3.5)),
-        action_scale=float(e.get("action_scale", 1.0)),
-        pd_gain_scale=float(e.get("pd_gain_scale", 1.0)),
+        actuation=Actuation.from_mapping(e),
         walker_bank_seconds=float(e.get("walker_bank_seconds", 4.0)),
         reward_weights={k: float(v) for k, v in cfg["reward_weights"].items()},
         curriculum=config_mod.curriculum_config(cfg),

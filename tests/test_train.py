@@ -22,7 +22,7 @@ def tiny_yaml(tmp_path, **overrides):
     block.update(n_envs=2, n_timesteps=512, vec_env="subproc")
     block["ppo"].update(n_steps=128, batch_size=128, n_epochs=2)
     block["train"].update(checkpoint_every=256, eval_every=100_000)
-    block["env"]["walker_bank_seconds"] = 1.0
+    block["env"].update(walker_bank_seconds=1.0, crouch=0.6, leg_gain_scale=0.5)  # non-defaults must travel
     block.update(overrides)
     path = tmp_path / "tiny.yml"
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
@@ -72,22 +72,23 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     assert result.exit_code == 0, result.output
     import onnxruntime as ort
 
-    module, scale = load_run(run_dir)
+    module = load_run(run_dir)
     sess = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"])
     history = np.random.default_rng(0).normal(0, 1, (4, 10, 92)).astype(np.float32)
     with torch.no_grad():
         expected = module(torch.as_tensor(history)).numpy()
     np.testing.assert_allclose(sess.run(None, {"history": history})[0], expected, atol=1e-5)
     meta = sess.get_modelmeta().custom_metadata_map
-    assert float(meta["action_scale"]) == scale
-    # the policy's PD gains travel with it: the run's pd_gain_scale, in the metadata and in both loaders
-    from g1fall.controllers import LearnedPolicy, fall_pd_gains
+    # the action -> PD mapping travels with the policy: the run's env block, in the metadata and in both loaders
+    from g1fall.controllers import Actuation, LearnedPolicy
 
-    gain_scale = config_mod.load(run_dir / "config.yml").get("env", {}).get("pd_gain_scale", 1.0)
-    assert float(meta["pd_gain_scale"]) == gain_scale
+    actuation = Actuation.from_mapping(config_mod.load(run_dir / "config.yml").get("env", {}))
+    assert Actuation.from_mapping(meta) == actuation
     for policy in (LearnedPolicy.from_onnx(onnx_file), LearnedPolicy.load(run_dir)):
-        np.testing.assert_allclose(policy.kp, fall_pd_gains(gain_scale)[0])
+        assert policy.actuation == actuation
+        np.testing.assert_allclose(policy.kp, actuation.gains()[0])
         np.testing.assert_allclose(policy.kp, json.loads(meta["kp"]))
+        np.testing.assert_allclose(policy.nominal, json.loads(meta["nominal_pose"]))
     assert meta["train_command"] == (run_dir / "command.txt").read_text().strip() and "reward_weights" in meta
     out = tmp_path / "ev"
     result = runner.invoke(app, ["evaluate", "-a", "ours", "-a", "dpc", "--policy", str(onnx_file), "--rollouts", "1",

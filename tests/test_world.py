@@ -6,7 +6,7 @@ import numpy as np
 from g1fall.benchmark import _window
 from g1fall.controllers import DPC, ZTC, Walker
 from g1fall.metrics import Recorder
-from g1fall.robot import DECIMATION, DEFAULT_POSE, World
+from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, World
 from g1fall.scenarios import command_for_speed
 
 
@@ -148,3 +148,27 @@ def test_floor_priority_gives_floor_friction():
     w = World()
     feet = w.model.geom_priority[w.model.geom_type == mujoco.mjtGeom.mjGEOM_SPHERE]
     assert w.model.geom_priority[w.floor_geom] > feet.max()
+
+
+def test_untrained_crouch_policy_is_a_soft_crouch_that_falls_with_less_energy(world):
+    """a = 0 under env.crouch / leg_gain_scale is the policy's starting point: a soft crouch (Actuation)."""
+    from g1fall.benchmark import AlgorithmSpec, run_config
+    from g1fall.controllers import CROUCH_DIRECTION, Actuation, LearnedPolicy, fall_pd_gains
+    from g1fall.robot import NJ
+    from g1fall.scenarios import find_config
+
+    actuation = Actuation(crouch=1.2, leg_gain_scale=0.1)
+    prior = LearnedPolicy(lambda history: np.zeros(NJ), actuation)
+    prior.reset(world)
+    target, kp, _ = prior.act(world)
+    knee = [i for i, n in enumerate(JOINT_NAMES) if n.endswith("knee")]
+    np.testing.assert_allclose(target[knee], DEFAULT_POSE[knee] + 1.2)  # knees bend by the crouch depth
+    np.testing.assert_allclose(target - DEFAULT_POSE, 1.2 * CROUCH_DIRECTION)
+    full = fall_pd_gains()[0]
+    np.testing.assert_allclose(kp[knee], 0.1 * full[knee])  # soft legs
+    np.testing.assert_allclose(kp[-1], full[-1])  # stiff arms
+    # falling lower and softer: less motion energy than DPC's stiff default pose (measured 0.89x and 0.48x)
+    for scenario, key, ratio in (("stance-push", "750N_90deg_torso", 0.95), ("walk-break", "left_knee_0.4mps", 0.7)):
+        res = run_config(find_config(scenario, key), [AlgorithmSpec("dpc"), AlgorithmSpec("ours", prior)], 1, 0,
+                         world=world)
+        assert res["ours"]["motion_energy"].mean() < ratio * res["dpc"]["motion_energy"].mean(), key
