@@ -1,7 +1,8 @@
 # g1fall training hyperparameters, keyed by env id (rl-zoo3 style). Every key is validated on load.
+# The recipe of the shipped policy; hyperparams/paper.yml is the paper's (README "Training experiments").
 G1Fall-v0:
   n_envs: 4
-  n_timesteps: 3000000          # ~50 min on 2 cores (~1,000 steps/s)
+  n_timesteps: 2000000          # ~50 min on 2 cores; the shipped policy is the 1.0M checkpoint (README)
   vec_env: dummy                # dummy | subproc (several envs per worker process); on 2 cores dummy is
   n_workers: 2                  # faster end to end (966 vs 804 steps/s, benchmarks/train_speed.py)
   policy_kwargs:
@@ -41,9 +42,11 @@ G1Fall-v0:
     clip_reward: 10.0
   env:
     episode_seconds: 3.5        # fixed length, 175 policy steps
-    action_scale: 1.0           # PD target = default pose + action_scale * a, a in [-1, 1]
+    action_scale: 1.0           # PD target = nominal pose + action_scale * a, a in [-1, 1]
+    crouch: 1.2                 # nominal pose = default + a 1.2 crouch (knees +1.2 rad): a = 0 is a soft crouch,
+    leg_gain_scale: 0.1         # with leg PD gains x0.1, which falls with less motion energy than DPC
     walker_bank_seconds: 4.0
-  reward_weights:               # Table I of the paper; 0 switches a term off
+  reward_weights:               # Table I of the paper plus motion_energy; 0 switches a term off
     root_velocity: -1.03125
     critical_contact: -0.02
     body_contact: -0.001
@@ -53,13 +56,14 @@ G1Fall-v0:
     torques: -0.0029
     action_rate: -0.0066667
     dof_acc: -0.0002
+    motion_energy: -5.0         # not in the paper: the benchmark's motion energy as a penalty
   curriculum:                   # Table II ranges live in g1fall/curriculum.py; these shape the rest
     enabled: true
     progress_fraction: 0.8
-    break_prob: 0.2
+    break_prob: 0.5             # actuator failures: half the episodes (walk-break contact force)
     push_duration: [0.1, 0.3]
     event_time: [0.1, 0.4]
-    walk_start_prob: 0.3
+    walk_start_prob: 0.5
     friction: [0.5, 1.0]
     torso_mass_offset: [-1.0, 2.0]
     gain_scale: [0.9, 1.1]
