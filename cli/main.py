@@ -171,6 +171,7 @@ def train(
 def export(
     run_dir: Annotated[Path, typer.Argument(help="a g1fall train run folder")],
     onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
+    steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.controllers import PolicyError
@@ -179,7 +180,7 @@ def export(
     if not run_dir.is_dir():
         fail(f"run folder '{run_dir}' not found")
     try:
-        path = export_run(run_dir, onnx)
+        path = export_run(run_dir, onnx, steps)
     except PolicyError as exc:
         fail(str(exc))
     console.print(f"wrote {path}")

@@ -18,16 +18,23 @@ from g1fall.controllers import Actuation, PolicyError
 from g1fall.robot import DEFAULT_POSE, JOINT_NAMES
 
 
-def run_files(run_dir: Path) -> tuple[Path, Path | None]:
-    """(model zip, VecNormalize pkl or None): best model if present, else final, else the last checkpoint."""
+def run_files(run_dir: Path, steps: int | None = None) -> tuple[Path, Path | None]:
+    """(model zip, VecNormalize pkl or None): the checkpoint at ``steps`` env steps if given, else the best
+    model if present, else the final one, else the last checkpoint."""
+    from g1fall.train import checkpoints
+
+    if steps is not None:
+        found = {n: (z, pkl) for z, pkl, n in checkpoints(run_dir)}
+        if steps not in found:
+            have = ", ".join(str(n) for n in found) or "none"
+            raise PolicyError(f"no checkpoint at {steps} steps in '{run_dir / 'checkpoints'}'; available: {have}")
+        return found[steps]
     for model, stats in (("best_model.zip", "best_vecnormalize.pkl"), ("final_model.zip", "vecnormalize.pkl")):
         if (run_dir / model).is_file():
             return run_dir / model, (run_dir / stats) if (run_dir / stats).is_file() else None
-    from g1fall.train import latest_checkpoint
-
-    ckpt = latest_checkpoint(run_dir)
-    if ckpt:
-        return ckpt[0], ckpt[1]
+    found = checkpoints(run_dir)
+    if found:
+        return found[-1][0], found[-1][1]
     raise PolicyError(f"no model in '{run_dir}'; expected best_model.zip, final_model.zip or checkpoints/")
 
 
@@ -40,13 +47,13 @@ def run_actuation(run_dir: Path) -> Actuation:
     return Actuation.from_mapping(cfg.get("env", {}))
 
 
-def load_run(run_dir: Path):
-    """The DeploymentPolicy of a ``g1fall train`` run folder."""
+def load_run(run_dir: Path, steps: int | None = None):
+    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given)."""
     from g1fall.algo import FallPPO
     from g1fall.env import HISTORY, N_OBS
     from g1fall.policy import deployment_module
 
-    model_file, stats_file = run_files(run_dir)
+    model_file, stats_file = run_files(run_dir, steps)
     try:
         model = FallPPO.load(model_file, device="cpu")
     except Exception as exc:  # a zip that is not ours, or of another SB3 algorithm
@@ -77,11 +84,11 @@ def policy_of_model(model):
     return LearnedPolicy.from_module(module, Actuation.from_mapping(model._g1fall_cfg.get("env", {})))
 
 
-def _provenance(run_dir: Path) -> dict[str, str]:
+def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     """Where the policy came from: the model file, its env steps, the training command and reward weights."""
     out = {}
     try:
-        model_file, _ = run_files(run_dir)
+        model_file, _ = run_files(run_dir, steps)
         out["model_file"] = model_file.name
         with zipfile.ZipFile(model_file) as z:
             out["num_timesteps"] = str(json.loads(z.read("data")).get("num_timesteps", ""))
@@ -95,12 +102,13 @@ def _provenance(run_dir: Path) -> dict[str, str]:
     return out
 
 
-def export(run_dir: Path, onnx_path: Path) -> Path:
-    """Write the deployment policy of ``run_dir`` as ONNX with its interface in the metadata."""
+def export(run_dir: Path, onnx_path: Path, steps: int | None = None) -> Path:
+    """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``) as ONNX, with its
+    interface and provenance in the metadata."""
     from g1fall.env import HISTORY, N_OBS
     from g1fall.policy import export_onnx
 
-    module = load_run(run_dir)
+    module = load_run(run_dir, steps)
     actuation = run_actuation(run_dir)
     kp, kd = actuation.gains()
     metadata = {
@@ -115,7 +123,7 @@ def export(run_dir: Path, onnx_path: Path) -> Path:
         "history": str(HISTORY),
         "policy_rate_hz": "50",
         "pd_rate_hz": "200",
-        **_provenance(run_dir),
+        **_provenance(run_dir, steps),
     }
     onnx_path.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(module, onnx_path, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)

@@ -101,15 +101,21 @@ def next_run_dir(log_dir: Path) -> Path:
             continue
 
 
-def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
-    """(model zip, VecNormalize pkl, steps) of the newest checkpoint with both files present."""
+def checkpoints(run_dir: Path) -> list[tuple[Path, Path, int]]:
+    """(model zip, VecNormalize pkl, steps) of every checkpoint with both files present, oldest first."""
     found = []
     for z in (run_dir / "checkpoints").glob("model_*_steps.zip"):
         m = re.fullmatch(r"model_(\d+)_steps\.zip", z.name)
         pkl = z.with_name(f"model_vecnormalize_{m.group(1)}_steps.pkl") if m else None
         if m and pkl.is_file():
             found.append((z, pkl, int(m.group(1))))
-    return max(found, key=lambda t: t[2]) if found else None
+    return sorted(found, key=lambda t: t[2])
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
+    """The newest of :func:`checkpoints`, or None."""
+    found = checkpoints(run_dir)
+    return found[-1] if found else None
 
 
 def _logger(run_dir: Path, start_steps: int) -> Logger:

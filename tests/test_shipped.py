@@ -1,4 +1,4 @@
-"""The fall policy shipped with g1fall: it loads by default and beats DPC on contact force."""
+"""The fall policy shipped with g1fall: it loads by default and beats DPC on contact force and motion energy."""
 
 import numpy as np
 
@@ -15,15 +15,36 @@ def test_shipped_policy_is_the_default_for_ours():
     assert isinstance(policy, LearnedPolicy)
 
 
-def test_shipped_policy_beats_dpc_on_contact_force(world):
+def test_shipped_policy_beats_dpc_on_contact_force_and_motion_energy(world):
     """The 750 N stance pushes (8 directions, torso and head), one rollout each, a seed the README table
-    does not use: mean contact force of ours at least 5 % below DPC's (README: −8 % on the whole grid)."""
+    does not use: ours at least 10 % below DPC on contact force and 4 % below on motion energy (measured
+    0.83 / 0.93 at seed 123, 0.86 / 0.92 at seed 7; README: −11 % / −2 % on the whole grid)."""
     cfgs = configs("stance-push", Grid(forces=(750.0,), bodies=("torso", "head")))
     specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours")]
     cf = {"dpc": [], "ours": []}
+    energy = {"dpc": [], "ours": []}
     for cfg in cfgs:
         res = run_config(cfg, specs, n_rollouts=1, seed=123, world=world)
         for name in cf:
             cf[name].append(res[name]["contact_force"].mean())
+            energy[name].append(res[name]["motion_energy"].mean())
     assert len(cfgs) == 16
-    assert np.mean(cf["ours"]) < 0.95 * np.mean(cf["dpc"]), cf
+    assert np.mean(cf["ours"]) < 0.90 * np.mean(cf["dpc"]), cf
+    assert np.mean(energy["ours"]) < 0.96 * np.mean(energy["dpc"]), energy
+
+
+def test_shipped_policy_falls_softly_after_a_walking_failure(world):
+    """The six left-leg failures at 0.4 m/s: ours falls with about half of DPC's motion energy (measured
+    0.49 at seed 123) and no more contact force. Baseline's lower energy at this speed is the walker
+    staying up in half of them; over all three speeds ours is lower (README table)."""
+    cfgs = configs("walk-break", Grid(speeds=(0.4,)))
+    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours")]
+    energy = {"dpc": [], "ours": []}
+    cf = {"dpc": [], "ours": []}
+    for cfg in cfgs:
+        res = run_config(cfg, specs, n_rollouts=1, seed=123, world=world)
+        for name in energy:
+            energy[name].append(res[name]["motion_energy"].mean())
+            cf[name].append(res[name]["contact_force"].mean())
+    assert np.mean(energy["ours"]) < 0.6 * np.mean(energy["dpc"]), energy
+    assert np.mean(cf["ours"]) < np.mean(cf["dpc"]), cf

@@ -99,6 +99,19 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     assert summary["ours"]["n_rollouts"] == 1 and np.isfinite(summary["ours"]["contact_force"])
 
 
+def test_export_a_chosen_checkpoint(run_dir, tmp_path):
+    onnx_file = tmp_path / "at512.onnx"
+    result = runner.invoke(app, ["export", str(run_dir), "--steps", "512", "--onnx", str(onnx_file)])
+    assert result.exit_code == 0, result.output
+    import onnxruntime as ort
+
+    meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
+    assert meta["model_file"] == "model_512_steps.zip" and meta["num_timesteps"] == "512"
+    result = runner.invoke(app, ["export", str(run_dir), "--steps", "300", "--onnx", str(onnx_file)])
+    assert result.exit_code == 2
+    assert "no checkpoint at 300 steps" in result.output and "available: 256, 512" in result.output
+
+
 def test_wrong_checkpoint_and_missing_policy_are_one_line_errors(tmp_path):
     bad = tmp_path / "run"
     bad.mkdir()
