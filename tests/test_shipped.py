@@ -15,36 +15,33 @@ def test_shipped_policy_is_the_default_for_ours():
     assert isinstance(policy, LearnedPolicy)
 
 
+def _mean_metrics(world, cfgs, seed: int = 123) -> dict[str, dict[str, float]]:
+    """{algorithm: {metric: mean over configs}} for DPC and ours, one rollout per config."""
+    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours")]
+    values: dict[str, dict[str, list]] = {a.name: {"contact_force": [], "motion_energy": []} for a in specs}
+    for cfg in cfgs:
+        res = run_config(cfg, specs, n_rollouts=1, seed=seed, world=world)
+        for name, metrics in values.items():
+            for metric, acc in metrics.items():
+                acc.append(res[name][metric].mean())
+    return {name: {m: float(np.mean(v)) for m, v in metrics.items()} for name, metrics in values.items()}
+
+
 def test_shipped_policy_beats_dpc_on_contact_force_and_motion_energy(world):
     """The 750 N stance pushes (8 directions, torso and head), one rollout each, a seed the README table
     does not use: ours at least 10 % below DPC on contact force and 4 % below on motion energy (measured
     0.83 / 0.93 at seed 123, 0.86 / 0.92 at seed 7; README: −11 % / −2 % on the whole grid)."""
     cfgs = configs("stance-push", Grid(forces=(750.0,), bodies=("torso", "head")))
-    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours")]
-    cf = {"dpc": [], "ours": []}
-    energy = {"dpc": [], "ours": []}
-    for cfg in cfgs:
-        res = run_config(cfg, specs, n_rollouts=1, seed=123, world=world)
-        for name in cf:
-            cf[name].append(res[name]["contact_force"].mean())
-            energy[name].append(res[name]["motion_energy"].mean())
     assert len(cfgs) == 16
-    assert np.mean(cf["ours"]) < 0.90 * np.mean(cf["dpc"]), cf
-    assert np.mean(energy["ours"]) < 0.96 * np.mean(energy["dpc"]), energy
+    m = _mean_metrics(world, cfgs)
+    assert m["ours"]["contact_force"] < 0.90 * m["dpc"]["contact_force"], m
+    assert m["ours"]["motion_energy"] < 0.96 * m["dpc"]["motion_energy"], m
 
 
 def test_shipped_policy_falls_softly_after_a_walking_failure(world):
     """The six left-leg failures at 0.4 m/s: ours falls with about half of DPC's motion energy (measured
     0.49 at seed 123) and no more contact force. Baseline's lower energy at this speed is the walker
     staying up in half of them; over all three speeds ours is lower (README table)."""
-    cfgs = configs("walk-break", Grid(speeds=(0.4,)))
-    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours")]
-    energy = {"dpc": [], "ours": []}
-    cf = {"dpc": [], "ours": []}
-    for cfg in cfgs:
-        res = run_config(cfg, specs, n_rollouts=1, seed=123, world=world)
-        for name in energy:
-            energy[name].append(res[name]["motion_energy"].mean())
-            cf[name].append(res[name]["contact_force"].mean())
-    assert np.mean(energy["ours"]) < 0.6 * np.mean(energy["dpc"]), energy
-    assert np.mean(cf["ours"]) < np.mean(cf["dpc"]), cf
+    m = _mean_metrics(world, configs("walk-break", Grid(speeds=(0.4,))))
+    assert m["ours"]["motion_energy"] < 0.6 * m["dpc"]["motion_energy"], m
+    assert m["ours"]["contact_force"] < m["dpc"]["contact_force"], m
