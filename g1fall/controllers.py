@@ -94,7 +94,7 @@ def fall_pd_gains(scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
 
 
 # A crouch of depth 1 bends each leg by hip pitch −0.5, knee +1, ankle pitch −0.5 rad: the foot keeps its pitch
-# relative to the pelvis. Depth 1.2 puts the ankle target (−0.96 rad) past its lower limit (−0.87; README).
+# relative to the pelvis. Depth 1.2 puts the ankle target (−0.96 rad) past its lower limit (−0.87 rad).
 CROUCH_DIRECTION = np.array([-0.5 if n.endswith("hip_pitch") else 1.0 if n.endswith("knee") else
                              -0.5 if n.endswith("ankle_pitch") else 0.0 for n in JOINT_NAMES])
 LEGS = np.array(["hip" in n or "knee" in n or "ankle" in n for n in JOINT_NAMES])
