@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from g1fall.assets import walker_onnx
-from g1fall.robot import DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, World
+from g1fall.robot import BREAKABLE, DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, World
 
 Command = tuple[np.ndarray, np.ndarray | float, np.ndarray | float]
 
@@ -97,7 +97,7 @@ def fall_pd_gains(scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
 # relative to the pelvis. Depth 1.2 puts the ankle target (−0.96 rad) past its lower limit (−0.87 rad).
 CROUCH_DIRECTION = np.array([-0.5 if n.endswith("hip_pitch") else 1.0 if n.endswith("knee") else
                              -0.5 if n.endswith("ankle_pitch") else 0.0 for n in JOINT_NAMES])
-LEGS = np.array(["hip" in n or "knee" in n or "ankle" in n for n in JOINT_NAMES])
+LEGS = np.isin(JOINT_NAMES, BREAKABLE)  # the 12 leg joints
 
 
 @dataclass(frozen=True)
