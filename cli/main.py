@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -62,7 +63,8 @@ def _check_out_dir(out: Path) -> None:
 def evaluate(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
-                         help="baseline, ztc, dpc, ours (repeat; default: all four)")] = None,
+                         help="baseline, ztc, dpc, crouch, ours, NAME=PATH (a learned policy: .onnx or run "
+                              "folder) or NAME-a0 (its a = 0 controller); repeat; default: the five built-ins")] = None,
     rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
     seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
     workers: Annotated[int, typer.Option(help="processes (default: all cores)")] = 0,
@@ -85,12 +87,14 @@ def evaluate(
 
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
-    algs = tuple(algorithm) if algorithm else benchmark.DEFAULT_ALGORITHMS
-    for a in algs:
-        if a not in benchmark.ALGORITHMS:
-            fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
     if policy and not Path(policy).exists():
         fail(f"policy '{policy}' not found; accepted: an exported .onnx file or a g1fall train run folder")
+    try:
+        base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
+        if not algorithm:
+            base_specs = benchmark.with_priors(base_specs)
+    except benchmark.BenchmarkError as exc:
+        fail(str(exc))
     try:
         names = scenarios.expand(scenario)
         grid = scenarios.Grid(
@@ -108,9 +112,10 @@ def evaluate(
     if trigger not in ("oracle", "detector", "both"):
         fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both")
     triggers = ("oracle", "detector") if trigger == "both" else (trigger,)
-    specs = [benchmark.AlgorithmSpec(a, policy, t) for a in algs for t in triggers if t == "oracle" or a != "baseline"]
+    specs = [dataclasses.replace(a, trigger=t) for a in base_specs for t in triggers
+             if t == "oracle" or a.name != "baseline"]
 
-    console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(algs)} algorithms, "
+    console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(base_specs)} algorithms, "
                   f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
@@ -235,12 +240,10 @@ def render(
     from g1fall import benchmark, scenarios
 
     algs = algorithm or ["ztc", "dpc"]
-    for a in algs:
-        if a not in benchmark.ALGORITHMS:
-            fail(f"unknown algorithm '{a}'; accepted: {', '.join(benchmark.ALGORITHMS)}")
     try:
+        specs = benchmark.parse_algorithms(algs, policy)
         cfg = scenarios.find_config(scenario, config)
-    except ValueError as exc:
+    except ValueError as exc:  # BenchmarkError included
         fail(str(exc))
     if seconds <= 0 or before < 0 or fps <= 0 or fps > 50:
         fail("bad timing; accepted: --seconds > 0, --before >= 0, 0 < --fps <= 50")
@@ -249,7 +252,7 @@ def render(
 
     console.print(f"[bold]g1fall render[/] {scenario} {cfg.id}: {', '.join(algs)} → {out}")
     try:
-        video, strip = render_video(cfg, [benchmark.AlgorithmSpec(a, policy) for a in algs], out, seed=seed,
+        video, strip = render_video(cfg, specs, out, seed=seed,
                                     rollout=rollout, seconds=seconds, before=before, fps=fps, width=width,
                                     height=height, progress=lambda name: console.print(f"  rendered {name}"))
     except (RenderError, benchmark.BenchmarkError) as exc:
@@ -361,7 +364,7 @@ def detector_cmd(
 def deploy_sim(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "walk-push",
     config: Annotated[str, typer.Option(help="config index or id in the scenario's grid")] = "0",
-    algorithm: Annotated[str, typer.Option(help="fall controller the detector switches to: ours, dpc, ztc")] = "dpc",
+    algorithm: Annotated[str, typer.Option(help="fall controller the detector switches to: ours, dpc, crouch, ztc")] = "dpc",
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
     seed: Annotated[int, typer.Option(help="seed")] = 0,
@@ -370,8 +373,8 @@ def deploy_sim(
     """Walker runs, the perturbation comes, the detector switches to the fall controller; oracle beside it."""
     from g1fall import benchmark, scenarios
 
-    if algorithm not in ("ours", "dpc", "ztc"):
-        fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, ztc")
+    if algorithm not in ("ours", "dpc", "crouch", "ztc"):
+        fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, crouch, ztc")
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
     try:

@@ -21,6 +21,7 @@ import csv
 import json
 import multiprocessing as mp
 import os
+import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,16 +29,19 @@ from pathlib import Path
 import numpy as np
 
 from g1fall.assets import AssetError, shipped_policy
-from g1fall.controllers import DPC, ZTC, Controller, LearnedPolicy, PolicyError, Walker
+from g1fall.controllers import DPC, SCRIPTED_CROUCH, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
 from g1fall.detector import FallDetector
 from g1fall.detector import load_config as load_detector_config
 from g1fall.metrics import METRICS, Recorder, upper_mean
 from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World
 from g1fall.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WALKER, WINDOW, Config
 
-ALGORITHMS = ("baseline", "ztc", "dpc", "ours")
+ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "ours")
 DEFAULT_ALGORITHMS = ALGORITHMS
+LEARNED = ("ours", "learned")  # the roles of learned policies: the shipped/--policy one, and named ones
+PRIOR_SUFFIX = "-a0"  # NAME-a0: learned policy NAME's action mapping held at a = 0
 EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
 class BenchmarkError(ValueError):
@@ -49,8 +53,14 @@ class AlgorithmSpec:
     """What a worker needs to build an algorithm's controller (picklable)."""
 
     name: str
-    policy: str | Path | Controller = ""  # for "ours": a path (.onnx or run folder), a loaded policy, "" = shipped
+    policy: str | Path | Controller = ""  # for learned roles: a path (.onnx or run folder), a loaded policy, "" = shipped
     trigger: str = "oracle"  # "oracle": take over at the event; "detector": when the fall detector fires
+    kind: str = ""  # "" = the built-in algorithm ``name``; "learned": policy ``policy`` named ``name``;
+    # "prior": the a = 0 controller of the learned policy ``policy``
+
+    @property
+    def role(self) -> str:
+        return self.kind or self.name
 
     @property
     def label(self) -> str:
@@ -58,20 +68,70 @@ class AlgorithmSpec:
         return self.name if self.trigger == "oracle" or self.name == "baseline" else f"{self.name}@det"
 
 
+def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSpec]:
+    """``-a`` values: built-in names, ``NAME=PATH`` (a learned policy: .onnx or run folder) and ``NAME-a0``
+    (the a = 0 controller of learned policy NAME). ``policy`` is the file of ``ours`` ("" = shipped)."""
+    specs: list[AlgorithmSpec] = []
+    learned = {"ours": policy}
+    for text in texts:
+        name, sep, path = text.partition("=")
+        if sep:
+            if not _NAME.match(name) or name in ALGORITHMS or name.endswith(PRIOR_SUFFIX):
+                raise BenchmarkError(f"bad algorithm name '{name}' in '{text}'; accepted: letters, digits, '_', "
+                                     f"'.', '-', not a built-in ({', '.join(ALGORITHMS)}) and not ending in "
+                                     f"'{PRIOR_SUFFIX}'")
+            if not Path(path).exists():
+                raise BenchmarkError(f"policy '{path}' of algorithm '{name}' not found; accepted: an exported "
+                                     ".onnx file or a g1fall train run folder")
+            learned[name] = path
+            specs.append(AlgorithmSpec(name, path, kind="learned"))
+        elif text in ALGORITHMS:
+            specs.append(AlgorithmSpec(text, policy if text == "ours" else ""))
+        elif text.endswith(PRIOR_SUFFIX) and text.removesuffix(PRIOR_SUFFIX) in learned:
+            specs.append(AlgorithmSpec(text, learned[text.removesuffix(PRIOR_SUFFIX)], kind="prior"))
+        else:
+            raise BenchmarkError(f"unknown algorithm '{text}'; accepted: {', '.join(ALGORITHMS)}, NAME=PATH "
+                                 f"(a learned policy) or NAME{PRIOR_SUFFIX} (its a = 0 controller)")
+    labels = [s.name for s in specs]
+    if len(set(labels)) != len(labels):
+        raise BenchmarkError(f"algorithm named twice in {', '.join(texts)}; accepted: each name once")
+    return specs
+
+
+def with_priors(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
+    """``specs`` plus, for each learned policy whose action mapping is not the scripted crouch, its own
+    a = 0 controller (``NAME-a0``), so that every table shows what learning adds beyond its prior."""
+    out = list(specs)
+    for s in specs:
+        if s.role in LEARNED and f"{s.name}{PRIOR_SUFFIX}" not in {o.name for o in out}:
+            if learned_policy(s).actuation != SCRIPTED_CROUCH:
+                out.append(AlgorithmSpec(f"{s.name}{PRIOR_SUFFIX}", s.policy, s.trigger, kind="prior"))
+    return out
+
+
+def learned_policy(spec: AlgorithmSpec) -> LearnedPolicy:
+    if not isinstance(spec.policy, (str, Path)):
+        return spec.policy  # type: ignore[return-value]  # a loaded policy (or any controller, for ablations)
+    try:
+        return LearnedPolicy.load(spec.policy or shipped_policy())
+    except (PolicyError, AssetError) as exc:
+        raise BenchmarkError(str(exc)) from None
+
+
 def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
-    if spec.name == "baseline":
+    role = spec.role
+    if role == "baseline":
         return walker  # the walker keeps running through the fall
-    if spec.name == "ztc":
+    if role == "ztc":
         return ZTC()
-    if spec.name == "dpc":
+    if role == "dpc":
         return DPC()
-    if spec.name == "ours":
-        if not isinstance(spec.policy, (str, Path)):
-            return spec.policy  # a loaded policy (or any controller, for ablations)
-        try:
-            return LearnedPolicy.load(spec.policy or shipped_policy())
-        except (PolicyError, AssetError) as exc:
-            raise BenchmarkError(str(exc)) from None
+    if role == "crouch":
+        return Crouch()
+    if role in LEARNED:
+        return learned_policy(spec)
+    if role == "prior":
+        return Crouch(learned_policy(spec).actuation)
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
 
@@ -380,27 +440,53 @@ def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]
             raise
 
 
-# ---------------------------------------------------------------------------- evaluation subset
-def eval_subset() -> list[Config]:
-    """A small fixed subset of all three scenarios for evaluations during training (and tuning)."""
+# ---------------------------------------------------------------------------- selection subsets
+# Checkpoints (training) and reward weights (tuning) are chosen on these configs, never on what the README
+# reports: forces, directions, speeds and broken actuators all off the paper's grid (and right-leg failures,
+# where the paper breaks the left leg), with seeds of their own (training's below, tuning's in hyperparams/tune.yml).
+# The two subsets do not overlap.
+TRAIN_SELECTION_SEED = 10_000
+
+
+def selection_subset(purpose: str) -> list[Config]:
+    """The fixed configs that ``train`` evaluates checkpoints on, or ``tune`` scores trials on."""
     from g1fall.scenarios import Grid, configs
 
-    return (
-        configs("stance-push", Grid(forces=(550.0,), directions=(0.0, 90.0, 180.0, 270.0), bodies=("torso",)))
-        + configs("stance-push", Grid(forces=(750.0,), directions=(45.0, 225.0), bodies=("head", "pelvis")))
-        + configs("walk-push", Grid(directions=(0.0, 180.0), bodies=("torso",), speeds=(0.4,)))
-        + configs("walk-break", Grid(broken=("left_knee", "left_hip_pitch"), speeds=(0.4,)))
-    )
+    if purpose == "train":
+        return (
+            configs("stance-push", Grid(forces=(450.0, 650.0), directions=(22.5, 112.5, 202.5, 292.5), bodies=("torso",)))
+            + configs("walk-push", Grid(directions=(22.5, 202.5), bodies=("torso",), speeds=(0.25, 0.55)))
+            + configs("walk-break", Grid(broken=("right_knee", "right_hip_pitch"), speeds=(0.25, 0.55)))
+        )
+    if purpose == "tune":
+        return (
+            configs("stance-push", Grid(forces=(400.0, 700.0), directions=(67.5, 157.5, 247.5, 337.5), bodies=("head",)))
+            + configs("walk-push", Grid(directions=(67.5, 292.5), bodies=("pelvis",), speeds=(0.3, 0.6)))
+            + configs("walk-break", Grid(broken=("right_ankle_pitch", "right_hip_roll", "right_hip_yaw"), speeds=(0.3,)))
+        )
+    raise BenchmarkError(f"unknown selection subset '{purpose}'; accepted: train, tune")
 
 
-def eval_subset_metrics(algorithm: str, policy: LearnedPolicy | None, n_rollouts: int, seed: int) -> dict[str, float]:
-    """Mean over the subset's configs of the object-averaged upper means, in this process."""
+def subset_metrics(
+    configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_rollouts: int, seed: int,
+) -> dict[str, dict[str, float]]:
+    """Per algorithm: the mean over ``configs`` of the object-averaged upper means, and the fall rate; in this
+    process (paired rollouts, as in :func:`evaluate`)."""
     world = World()
-    spec = AlgorithmSpec(algorithm, policy or "")
-    results = [run_config(cfg, [spec], n_rollouts, seed, world=world)[algorithm] for cfg in eval_subset()]
-    out = {m: float(np.mean([r[m].mean() for r in results])) for m in METRICS}
-    out["fall_rate"] = float(np.mean(np.concatenate([r["fell"] for r in results])))
+    per = [run_config(cfg, algorithms, n_rollouts, seed, world=world) for cfg in configs]
+    out = {}
+    for a in algorithms:
+        res = [r[a.label] for r in per]
+        out[a.label] = {m: float(np.mean([r[m].mean() for r in res])) for m in METRICS}
+        out[a.label]["fall_rate"] = float(np.mean(np.concatenate([r["fell"] for r in res])))
     return out
+
+
+def scripted_reference(configs: Sequence[Config], n_rollouts: int, seed: int) -> dict[str, float]:
+    """The best scripted controller per metric (the lower of DPC and the crouch) on ``configs``: the bar a
+    learned policy is selected against."""
+    both = subset_metrics(configs, [AlgorithmSpec("dpc"), AlgorithmSpec("crouch")], n_rollouts, seed)
+    return {m: min(both["dpc"][m], both["crouch"][m]) for m in METRICS}
 
 
 # ---------------------------------------------------------------------------- summaries

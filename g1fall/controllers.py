@@ -132,6 +132,29 @@ class Actuation:
         return {k: repr(v) for k, v in asdict(self).items()}
 
 
+# The soft crouch that the shipped action mapping gives at a = 0: the prior a learned policy starts from, and
+# the scripted controller it must beat (issue #13). Fixed here, whatever later policies' mappings become.
+SCRIPTED_CROUCH = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, crouch=1.2)
+
+
+class Crouch:
+    """A scripted soft crouch: PD to the crouched nominal pose with soft legs, i.e. a learned policy's
+    action mapping held at a = 0 (default: :data:`SCRIPTED_CROUCH`)."""
+
+    name = "crouch"
+
+    def __init__(self, actuation: Actuation = SCRIPTED_CROUCH):
+        self.actuation = actuation
+        self.target = actuation.nominal()
+        self.kp, self.kd = actuation.gains()
+
+    def reset(self, world: World) -> None:
+        pass
+
+    def act(self, world: World) -> Command:
+        return self.target, self.kp, self.kd
+
+
 class Walker:
     """A holosoma G1 locomotion policy (ONNX) with a velocity command; the paper's Baseline.
 

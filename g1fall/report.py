@@ -26,8 +26,8 @@ from g1fall.scenarios import SCENARIOS  # noqa: E402
 
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
           "actuation_impulse": "Actuation impulse (rad/s)"}
-ALG_ORDER = ("baseline", "ztc", "dpc", "ours")
-COLORS = {"baseline": "#7f7f7f", "ztc": "#d62728", "dpc": "#1f77b4", "ours": "#2ca02c"}
+ALG_ORDER = ("baseline", "ztc", "dpc", "crouch", "ours")
+COLORS = {"baseline": "#7f7f7f", "ztc": "#d62728", "dpc": "#1f77b4", "crouch": "#ff7f0e", "ours": "#2ca02c"}
 DPI = 100
 
 

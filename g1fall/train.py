@@ -167,12 +167,16 @@ class RewardTermsCallback(BaseCallback):
 
 
 class BenchmarkEvalCallback(BaseCallback):
-    """Every ``every`` env steps: the deployment policy (adaptation module only) on a fixed benchmark
-    subset; logs eval/* and keeps the best model by contact force + motion energy relative to DPC."""
+    """Every ``every`` env steps: the deployment policy (adaptation module only) on the training selection
+    subset (off the README's grids and seeds); logs eval/* and keeps the best model by contact force + motion
+    energy relative to the best scripted controller (the lower of DPC and the crouch, per metric)."""
 
-    def __init__(self, run_dir: Path, every: int, n_rollouts: int, seed: int = 10_000):
+    def __init__(self, run_dir: Path, every: int, n_rollouts: int, seed: int | None = None):
+        from g1fall.benchmark import TRAIN_SELECTION_SEED
+
         super().__init__()
-        self.run_dir, self.every, self.n_rollouts, self.seed = run_dir, every, n_rollouts, seed
+        self.run_dir, self.every, self.n_rollouts = run_dir, every, n_rollouts
+        self.seed = TRAIN_SELECTION_SEED if seed is None else seed
         self._last = -1
         self.best = np.inf
         self.reference: dict[str, float] | None = None
@@ -192,20 +196,21 @@ class BenchmarkEvalCallback(BaseCallback):
         return True
 
     def evaluate(self) -> dict[str, float]:
-        from g1fall.benchmark import eval_subset_metrics
+        from g1fall.benchmark import AlgorithmSpec, scripted_reference, selection_subset, subset_metrics
         from g1fall.export import policy_of_model
 
         venv = self.model.get_env()
         ctrl = policy_of_model(self.model)
+        configs = selection_subset("train")
         if self.reference is None:
-            self.reference = eval_subset_metrics("dpc", None, self.n_rollouts, self.seed)
-        metrics = eval_subset_metrics("ours", ctrl, self.n_rollouts, self.seed)
+            self.reference = scripted_reference(configs, self.n_rollouts, self.seed)
+        metrics = subset_metrics(configs, [AlgorithmSpec("ours", ctrl)], self.n_rollouts, self.seed)["ours"]
         score = sum(metrics[m] / self.reference[m] for m in ("contact_force", "motion_energy")) / 2
         for k, v in metrics.items():
             self.logger.record(f"eval/{k}", v)
-        self.logger.record("eval/score_vs_dpc", score)
-        row = {"timesteps": self.num_timesteps, **metrics, "score_vs_dpc": score,
-               **{f"dpc_{k}": v for k, v in self.reference.items()}}
+        self.logger.record("eval/score_vs_scripted", score)
+        row = {"timesteps": self.num_timesteps, **metrics, "score_vs_scripted": score,
+               **{f"scripted_{k}": v for k, v in self.reference.items()}}
         path = self.run_dir / "eval.csv"
         new = not path.is_file()
         with open(path, "a", newline="") as f:

@@ -57,7 +57,7 @@ class Space:
     eval_rollouts: int = 2
     report_every: int = 100_000
     seed: int = 777  # the tuning subset's seed: not the evaluation default (0) nor training's eval (10000)
-    max_configs: int = 0  # use only the first N configs of the tuning subset (0: all 17); for quick checks
+    max_configs: int = 0  # use only the first N configs of the tuning subset (0: all 15); for quick checks
 
 
 def load_space(path: Path | None = None) -> Space:
@@ -104,27 +104,18 @@ def sample(trial: optuna.Trial, space: Space, tune_ppo: bool) -> tuple[dict[str,
 
 # ---------------------------------------------------------------------------- evaluation
 def tune_subset():
-    """Fixed configs drawn from all three scenarios, other than the training evaluation subset's."""
-    from g1fall.scenarios import Grid, configs
+    """The tuning selection subset (off the README's grids; disjoint from training's checkpoint subset)."""
+    from g1fall.benchmark import selection_subset
 
-    return (
-        configs("stance-push", Grid(forces=(350.0, 750.0), directions=(45.0, 135.0, 315.0), bodies=("head",)))
-        + configs("stance-push", Grid(forces=(550.0,), directions=(90.0, 270.0), bodies=("pelvis", "torso")))
-        + configs("walk-push", Grid(directions=(90.0, 225.0), bodies=("head", "pelvis"), speeds=(0.15, 0.75)))
-        + configs("walk-break", Grid(broken=("left_knee", "left_ankle_pitch", "left_hip_yaw"), speeds=(0.4,)))
-    )
+    return selection_subset("tune")
 
 
 def subset_metrics(policy, algorithm: str, space: Space) -> dict[str, float]:
-    from g1fall.benchmark import AlgorithmSpec, run_config
-    from g1fall.metrics import METRICS
-    from g1fall.robot import World
+    from g1fall.benchmark import AlgorithmSpec
+    from g1fall.benchmark import subset_metrics as metrics_on
 
-    world = World()
-    spec = AlgorithmSpec(algorithm, policy or "")
     cfgs = tune_subset()[: space.max_configs or None]
-    res = [run_config(c, [spec], space.eval_rollouts, space.seed, world=world)[algorithm] for c in cfgs]
-    return {m: float(np.mean([r[m].mean() for r in res])) for m in METRICS}
+    return metrics_on(cfgs, [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts, space.seed)[algorithm]
 
 
 # a DPC reference can be exactly 0 on a small subset (under the 0.1 s half-sine push DPC's joints never reach

@@ -2,7 +2,7 @@
 # The recipe of the shipped policy; hyperparams/paper.yml is the paper's (README "Training experiments").
 G1Fall-v0:
   n_envs: 16                    # x n_steps 256 = 4096 samples per update
-  n_timesteps: 2000000          # the shipped policy is the 1.0M checkpoint of such a run (README)
+  n_timesteps: 20000000         # run 2 (README "Training runs"): the curriculum reaches p = 1 at 10M
   vec_env: shared               # shared | subproc | dummy: shared-memory workers + a slice in the main process
                                 # (README "Speed", benchmarks/train_speed.py); n_workers: default one per core
                                 # beside the main process
@@ -60,7 +60,7 @@ G1Fall-v0:
     motion_energy: -5.0         # not in the paper: the benchmark's motion energy as a penalty
   curriculum:                   # Table II ranges live in g1fall/curriculum.py; these shape the rest
     enabled: true
-    progress_fraction: 0.8
+    progress_fraction: 0.5      # p reaches 1 halfway: the second half trains on the full ranges
     break_prob: 0.5             # actuator failures: half the episodes (walk-break contact force)
     push_duration: [0.05, 0.15]  # U(0.5, 1.5) x the benchmark push (half-sine, 0.1 s); the profile follows it
     event_time: [0.1, 0.4]
@@ -70,8 +70,8 @@ G1Fall-v0:
     gain_scale: [0.9, 1.1]
     latency_steps: [0, 2]
   train:
-    checkpoint_every: 200000    # env steps
-    eval_every: 250000          # env steps; damage metrics on a fixed benchmark subset (0: off)
-    eval_rollouts: 1
+    checkpoint_every: 500000    # env steps
+    eval_every: 250000          # env steps; damage metrics on the training selection subset (0: off)
+    eval_rollouts: 4            # 16 off-grid configs x 4 rollouts, ~7 s per evaluation
     torch_threads: 1            # during collection (more threads only slow small batches)
     learner_threads: 0          # during the update, when the envs idle: 0 = one per core

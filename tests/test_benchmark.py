@@ -106,3 +106,38 @@ def test_unstable_rollout_is_left_out_and_counted(monkeypatch):
     res = benchmark.run_config(cfg, [AlgorithmSpec("ztc")], 3, seed=0)["ztc"]
     assert res["unstable"].tolist() == [True, False, False]
     assert res["contact_force_per_step"].shape == (600, 30) and np.isfinite(res["contact_force"]).all()
+
+
+def test_crouch_is_the_learned_mapping_at_zero_action(world):
+    """The scripted crouch holds the shipped action mapping's a = 0 target with its gains; a policy whose
+    network always outputs 0 gives exactly the crouch's rollout."""
+    from g1fall.controllers import SCRIPTED_CROUCH, Crouch, LearnedPolicy
+
+    crouch = Crouch()
+    target, kp, kd = crouch.act(world)
+    np.testing.assert_array_equal(target, SCRIPTED_CROUCH.nominal())
+    assert kp[3] == pytest.approx(0.1 * benchmark.DPC().kp[3])  # left knee: leg gains x0.1
+    zero = LearnedPolicy(lambda h: np.zeros(29), SCRIPTED_CROUCH)
+    cfg = configs("stance-push", Grid(forces=(550.0,), directions=(90.0,), bodies=("torso",)))[0]
+    res = benchmark.run_config(cfg, [AlgorithmSpec("crouch"), AlgorithmSpec("ours", zero)], 1, seed=3, world=world)
+    for m in ("contact_force", "motion_energy", "actuation_impulse"):
+        np.testing.assert_array_equal(res["crouch"][m], res["ours"][m])
+
+
+def test_named_learned_policies_and_their_priors(tmp_path):
+    from g1fall.assets import shipped_policy
+
+    path = str(shipped_policy())
+    specs = benchmark.parse_algorithms(["dpc", f"mine={path}", "mine-a0", "ours"])
+    assert [(s.label, s.role) for s in specs] == [("dpc", "dpc"), ("mine", "learned"), ("mine-a0", "prior"),
+                                                  ("ours", "ours")]
+    # the shipped mapping is the scripted crouch: no extra prior is added by default
+    assert [s.label for s in benchmark.with_priors(specs)] == ["dpc", "mine", "mine-a0", "ours"]
+    cfgs = configs("stance-push", Grid(forces=(550.0,), directions=(90.0,), bodies=("torso",)))
+    s = evaluate(cfgs, specs, 1, seed=0, out=tmp_path, workers=1)["stance-push"]
+    assert s["mine"]["contact_force"] == s["ours"]["contact_force"]  # the same file, the same rollouts
+    for bad, says in ((["dpc=x.onnx"], "bad algorithm name 'dpc'"), ([f"a b={path}"], "bad algorithm name"),
+                      (["m=/nope.onnx"], "policy '/nope.onnx' of algorithm 'm' not found"),
+                      (["zz-a0"], "unknown algorithm 'zz-a0'"), (["dpc", "dpc"], "algorithm named twice")):
+        with pytest.raises(benchmark.BenchmarkError, match=says):
+            benchmark.parse_algorithms(bad)

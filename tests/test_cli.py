@@ -19,7 +19,7 @@ def call(*args):
     "args, expected",
     [
         (["--scenario", "fly"], "unknown scenario 'fly'; accepted: stance-push, walk-push, walk-break, all"),
-        (["-a", "pid"], "unknown algorithm 'pid'; accepted: baseline, ztc, dpc, ours"),
+        (["-a", "pid"], "unknown algorithm 'pid'; accepted: baseline, ztc, dpc, crouch, ours, NAME=PATH"),
         (["--bodies", "knee"], "unknown body 'knee'; accepted: head, torso, pelvis"),
         (["--scenario", "walk-break", "--broken", "left_wrist"], "unknown actuator 'left_wrist'; accepted: left_hip_pitch"),
         (["--rollouts", "0"], "bad --rollouts 0; accepted: an integer >= 1"),
@@ -50,9 +50,10 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
     result = call("--rollouts", "1", "--directions", "90", "--bodies", "head", "--forces", "550",
                   "--workers", "1", "--out", str(out))
     assert result.exit_code == 0, result.output
-    assert all(a in result.output for a in ("dpc", "ztc", "baseline", "ours"))
+    assert all(a in result.output for a in ("dpc", "ztc", "baseline", "crouch", "ours"))
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "ours"}  # the default: all four
+    # the default: the five built-ins (the shipped policy's a = 0 mapping is the scripted crouch: no ours-a0)
+    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "crouch", "ours"}
     for entry in summary["stance-push"].values():
         assert set(entry) >= {"contact_force", "motion_energy", "actuation_impulse", "fall_rate", "inverted_rate",
                               "n_rollouts"}
