@@ -131,6 +131,8 @@ def evaluate(
         err.print(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
         raise typer.Exit(130) from None
     console.print(summary_table(summary))
+    if (paired := paired_table(summary)) is not None:
+        console.print(paired)
     console.print(f"results: {out}/summary.json, metrics.csv, raw/")
 
 
@@ -412,6 +414,32 @@ def summary_table(summary: dict):
                           f"{e['contact_force_self']:.1f}", cell("motion_energy", ".2f"),
                           cell("actuation_impulse", ".3f"), f"{e['fall_rate']:.0%}",
                           f"{e['inverted_rate']:.0%}" if "inverted_rate" in e else "–", str(e["n_rollouts"]))
+    return table
+
+
+def paired_table(summary: dict):
+    """Each learned policy minus every other algorithm on the same rollouts: mean difference, its 95 % interval
+    over configs, and the share of configs won; None when no entry has comparisons."""
+    from rich.table import Table
+
+    rows = [(scen, alg, other, cmp) for scen, algs in summary.items() for alg, e in algs.items()
+            for other, cmp in e.get("paired", {}).items()]
+    if not rows:
+        return None
+    table = Table(title="Learned minus other, same rollouts: mean [95 % interval over configs] (configs won)",
+                  title_justify="left")
+    for col in ("scenario", "comparison", "CF (N)", "E (J)", "AI (rad/s)"):
+        table.add_column(col, justify="left" if col in ("scenario", "comparison") else "right", no_wrap=True)
+
+    def cell(c: dict, fmt: str) -> str:
+        ci = c["diff_ci95"]
+        interval = f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]" if ci else ""
+        text = f"{c['diff']:+{fmt}}{interval} ({c['won']:.0%})"
+        return f"[bold green]{text}[/]" if ci and ci[1] < 0 else f"[red]{text}[/]" if ci and ci[0] > 0 else text
+
+    for scen, alg, other, cmp in rows:
+        table.add_row(scen, f"{alg} − {other}", cell(cmp["contact_force"], ".1f"), cell(cmp["motion_energy"], ".2f"),
+                      cell(cmp["actuation_impulse"], ".3f"))
     return table
 
 

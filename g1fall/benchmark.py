@@ -422,7 +422,8 @@ def evaluate(
             save_result(out, cfg, name, result)
         if progress:
             progress(cfg)
-    return write_summary(out, configs, [a.label for a in algorithms])
+    return write_summary(out, configs, [a.label for a in algorithms],
+                         learned=[a.label for a in algorithms if a.role in LEARNED])
 
 
 def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]:
@@ -505,8 +506,42 @@ def object_names(world: World) -> dict[str, tuple[str, ...]]:
             "motion_energy": bodies, "actuation_impulse": JOINT_NAMES}
 
 
-def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str]) -> dict:
-    """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``."""
+HEADLINE = ("contact_force", "motion_energy", "actuation_impulse")
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def bootstrap_ci(values: np.ndarray, seed: int = 0, resamples: int = BOOTSTRAP_RESAMPLES) -> list[float] | None:
+    """95 % percentile interval of the mean of ``values`` (one per config), resampling the configs.
+
+    A config's value pools its rollouts in the upper mean (the top 5 % of all its samples), so the
+    rollouts are not resampled one by one: the interval says how much the grid mean could move on
+    another draw of configs like these; the spread over seeds is shown by running other seeds.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.size < 2 or not np.isfinite(values).all():
+        return None  # (JSON has no NaN) one config gives no interval
+    idx = np.random.default_rng(seed).integers(0, values.size, (resamples, values.size))
+    lo, hi = np.percentile(values[idx].mean(axis=1), [2.5, 97.5])
+    return [float(lo), float(hi)]
+
+
+def paired_comparison(mine: np.ndarray, other: np.ndarray) -> dict[str, object]:
+    """A learned policy against another algorithm on the same configs and rollouts: the mean difference and
+    its 95 % interval (bootstrap over configs), the relative difference and the share of configs won."""
+    mine, other = np.asarray(mine, np.float64), np.asarray(other, np.float64)
+    d = mine - other
+    rel = float(mine.mean() / other.mean() - 1) if other.mean() > 0 else None
+    return {"diff": float(d.mean()), "diff_ci95": bootstrap_ci(d), "rel": rel, "won": float((d < 0).mean()),
+            "n_configs": int(d.size)}
+
+
+def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str],
+                  learned: Sequence[str] = ()) -> dict:
+    """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``.
+
+    Each entry carries ``<metric>_ci95`` for the headline metrics; each ``learned`` algorithm's entry also has
+    ``paired``: {other algorithm: {metric: :func:`paired_comparison`}} on the configs both were run on.
+    """
     world = World()
     names = object_names(world)
     critical = world.critical_ids
@@ -517,8 +552,9 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             res = load_result(out, cfg, alg)
             if res is None:
                 continue
-            entry = summary.setdefault(cfg.scenario, {}).setdefault(alg, {"_configs": []})
+            entry = summary.setdefault(cfg.scenario, {}).setdefault(alg, {"_configs": [], "_ids": []})
             entry["_configs"].append(res)
+            entry["_ids"].append(cfg.id)
             factors = cfg.factors()
             config_rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg,
                                 **{m: f"{res[m].mean():.6g}" for m in METRICS + EXTRA_METRICS},
@@ -535,10 +571,23 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
                                  "metric": metric, "upper_mean": f"{value:.6g}",
                                  **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})
     for algs in summary.values():
-        for entry in algs.values():
+        per_config = {alg: {e["_ids"][i]: {m: r[m].mean() for m in HEADLINE} for i, r in enumerate(e["_configs"])}
+                      for alg, e in algs.items()}
+        for alg, entry in algs.items():
             results = entry.pop("_configs")
+            entry.pop("_ids")
             for metric in METRICS + EXTRA_METRICS:
                 entry[metric] = float(np.mean([r[metric].mean() for r in results]))
+            for metric in HEADLINE:
+                entry[f"{metric}_ci95"] = bootstrap_ci([r[metric].mean() for r in results])
+            if alg in learned:
+                entry["paired"] = {}
+                for other in algs:
+                    common = [c for c in per_config[alg] if c in per_config[other]] if other != alg else []
+                    if common:
+                        entry["paired"][other] = {m: paired_comparison([per_config[alg][c][m] for c in common],
+                                                                       [per_config[other][c][m] for c in common])
+                                                  for m in HEADLINE}
             fell = np.concatenate([r["fell"] for r in results])
             entry["fall_rate"] = float(fell.mean())
             if all("inverted" in r for r in results):  # results written before the flag existed lack it

@@ -78,13 +78,19 @@ def fig_aggregate(summary: dict, out: Path) -> Path:
     for ax, metric in zip(axes, METRICS):
         for i, alg in enumerate(algs):
             vals = [summary[s][alg][metric] if alg in summary[s] else np.nan for s in scenarios]
+            # 95 % intervals over configs (summary.json); none for the "all" bar or older summaries
+            cis = [summary[s].get(alg, {}).get(f"{metric}_ci95") for s in scenarios]
             if len(scenarios) > 1:
                 vals.append(np.nanmean(vals))
-            ax.bar(np.arange(len(groups)) + i * width, vals, width, label=alg, color=COLORS.get(alg))
+                cis.append(None)
+            err = np.array([[v - ci[0], ci[1] - v] if ci else [np.nan, np.nan] for v, ci in zip(vals, cis)]).T
+            ax.bar(np.arange(len(groups)) + i * width, vals, width, label=alg, color=COLORS.get(alg),
+                   yerr=err if np.isfinite(err).any() else None, capsize=2, error_kw={"lw": 0.8})
         ax.set_xticks(np.arange(len(groups)) + width * (len(algs) - 1) / 2, groups)
         ax.set_title(LABELS[metric])
     axes[0].legend()
-    fig.suptitle("Aggregated falling damage (upper mean of the top 5 %, mean over objects and configs)")
+    fig.suptitle("Aggregated falling damage (upper mean of the top 5 %, mean over objects and configs; "
+                 "bars: 95 % interval over configs)")
     return _save(fig, out / "aggregate.png")
 
 
@@ -214,6 +220,52 @@ def _rate(entry: dict, key: str) -> str:
     return f"{entry[key]:.1%}" if entry.get(key) is not None else "–"
 
 
+def _pm(e: dict, metric: str, fmt: str) -> str:
+    """``value ±h`` with h half the 95 % interval over configs (summary.json); the bare value without one."""
+    ci = e.get(f"{metric}_ci95")
+    return f"{e[metric]:{fmt}} ±{(ci[1] - ci[0]) / 2:{fmt}}" if ci else format(e[metric], fmt)
+
+
+def paired_rows(summary: dict) -> list[tuple[str, str, dict]]:
+    """(scenario, "learned − other", {metric: comparison}) for every learned policy's paired comparisons."""
+    return [(scen, f"{alg} − {other}", cmp) for scen, algs in summary.items() for alg in _algs(algs)
+            for other, cmp in algs[alg].get("paired", {}).items()]
+
+
+def _paired_cell(c: dict, fmt: str) -> str:
+    ci = c["diff_ci95"]
+    rel = f" ({c['rel']:+.1%})" if c.get("rel") is not None else ""
+    interval = f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]" if ci else ""
+    return f"{c['diff']:+{fmt}}{rel}{interval}, won {c['won']:.0%}"
+
+
+def paired_markdown(summary: dict) -> str:
+    """Learned minus each other algorithm on the same rollouts: difference (relative), 95 % interval over
+    configs, share of configs won; empty when the summary has no learned policy."""
+    rows = paired_rows(summary)
+    if not rows:
+        return ""
+    lines = ["| scenario | comparison | contact force (N) | motion energy (J) | actuation impulse (rad/s) |",
+             "|---|---|---|---|---|"]
+    for scen, name, cmp in rows:
+        lines.append(f"| {scen} | {name} | {_paired_cell(cmp['contact_force'], '.1f')} | "
+                     f"{_paired_cell(cmp['motion_energy'], '.2f')} | {_paired_cell(cmp['actuation_impulse'], '.3f')} |")
+    return "\n".join(lines) + "\n"
+
+
+def paired_table_html(summary: dict) -> str:
+    rows = paired_rows(summary)
+    if not rows:
+        return ""
+    head = ("<h2>Learned minus other, same rollouts (difference, relative, 95 % interval over configs, configs won)"
+            "</h2><table><tr><th>scenario</th><th>comparison</th><th>contact force (N)</th><th>motion energy (J)</th>"
+            "<th>actuation impulse (rad/s)</th></tr>")
+    body = [f"<tr><td>{scen}</td><td>{html.escape(name)}</td><td>{_paired_cell(c['contact_force'], '.1f')}</td>"
+            f"<td>{_paired_cell(c['motion_energy'], '.2f')}</td><td>{_paired_cell(c['actuation_impulse'], '.3f')}</td>"
+            "</tr>" for scen, name, c in rows]
+    return head + "".join(body) + "</table>"
+
+
 def summary_table_html(summary: dict) -> str:
     head = ("<tr><th>scenario</th><th>algorithm</th><th>contact force (N)</th><th>floor</th><th>self</th>"
             "<th>motion energy (J)</th><th>actuation impulse (rad/s)</th><th>fall rate</th><th>inverted</th>"
@@ -223,9 +275,9 @@ def summary_table_html(summary: dict) -> str:
         for alg in _algs(algs):
             e = algs[alg]
             body.append(
-                f"<tr><td>{scenario}</td><td>{alg}</td><td>{e['contact_force']:.1f}</td>"
+                f"<tr><td>{scenario}</td><td>{alg}</td><td>{_pm(e, 'contact_force', '.1f')}</td>"
                 f"<td>{e['contact_force_floor']:.1f}</td><td>{e['contact_force_self']:.1f}</td>"
-                f"<td>{e['motion_energy']:.2f}</td><td>{e['actuation_impulse']:.3f}</td>"
+                f"<td>{_pm(e, 'motion_energy', '.2f')}</td><td>{_pm(e, 'actuation_impulse', '.3f')}</td>"
                 f"<td>{e['fall_rate']:.1%}</td><td>{_rate(e, 'inverted_rate')}</td><td>{e['n_rollouts']}</td></tr>"
             )
     return f"<table>{head}{''.join(body)}</table>"
@@ -242,7 +294,7 @@ def summary_markdown(summary: dict) -> str:
             e = algs[alg]
 
             def cell(m: str, fmt: str) -> str:
-                text = format(e[m], fmt)
+                text = _pm(e, m, fmt)
                 return f"**{text}**" if len(algs) > 1 and e[m] == best[m] else text
 
             lines.append(f"| {scenario} | {alg} | {cell('contact_force', '.1f')} | {e['contact_force_floor']:.1f} / "
@@ -333,10 +385,12 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
         f"<h1>g1fall report: {html.escape(str(eval_dir))}</h1>"
         "<p>Upper mean = mean of the top 5 % of an object's values over rollouts × time (200 Hz, 3 s after the "
         "event); scenario figures average over objects and configs.</p>"
-        f"{summary_table_html(summary)}{sections}</body></html>"
+        f"{summary_table_html(summary)}{paired_table_html(summary)}{sections}</body></html>"
     )
     brace = bracing(eval_dir)
-    (out / "summary.md").write_text(summary_markdown(summary) + ("\n" + bracing_markdown(brace) if brace else ""))
+    paired = paired_markdown(summary)
+    (out / "summary.md").write_text(summary_markdown(summary) + ("\n" + paired if paired else "")
+                                    + ("\n" + bracing_markdown(brace) if brace else ""))
     path = out / "report.html"
     path.write_text(page)
     return path

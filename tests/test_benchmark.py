@@ -141,3 +141,31 @@ def test_named_learned_policies_and_their_priors(tmp_path):
                       (["zz-a0"], "unknown algorithm 'zz-a0'"), (["dpc", "dpc"], "algorithm named twice")):
         with pytest.raises(benchmark.BenchmarkError, match=says):
             benchmark.parse_algorithms(bad)
+
+
+def test_bootstrap_interval_and_paired_comparison_by_hand():
+    assert benchmark.bootstrap_ci([5.0, 5.0, 5.0]) == [5.0, 5.0]
+    assert benchmark.bootstrap_ci([1.0]) is None  # one config: no interval (and no NaN in summary.json)
+    values = np.arange(20.0)
+    lo, hi = benchmark.bootstrap_ci(values)
+    assert lo < values.mean() < hi and benchmark.bootstrap_ci(values) == [lo, hi]  # seeded: the same twice
+    se = values.std() / np.sqrt(values.size)
+    assert hi - lo == pytest.approx(2 * 1.96 * se, rel=0.1)  # the normal interval of a mean
+    c = benchmark.paired_comparison([1.0, 2.0, 6.0], [2.0, 2.0, 2.0])
+    assert c["diff"] == pytest.approx(1.0) and c["rel"] == pytest.approx(0.5) and c["won"] == pytest.approx(1 / 3)
+    assert c["n_configs"] == 3 and c["diff_ci95"][0] <= 1.0 <= c["diff_ci95"][1]
+    assert benchmark.paired_comparison([1.0, 1.0], [0.0, 0.0])["rel"] is None
+
+
+def test_summary_carries_intervals_and_paired_differences(tmp_path):
+    cfgs = configs("stance-push", Grid(forces=(550.0,), directions=(90.0, 270.0), bodies=("torso",)))
+    s = evaluate(cfgs, [AlgorithmSpec("dpc"), AlgorithmSpec("crouch"), AlgorithmSpec("ours")], 1, seed=5,
+                 out=tmp_path, workers=1)["stance-push"]
+    per = {a: [load_result(tmp_path, c, a)["contact_force"].mean() for c in cfgs] for a in ("dpc", "ours")}
+    cmp = s["ours"]["paired"]["dpc"]["contact_force"]
+    assert cmp["diff"] == pytest.approx(np.mean(per["ours"]) - np.mean(per["dpc"]))
+    assert cmp["won"] == np.mean(np.array(per["ours"]) < np.array(per["dpc"]))
+    assert set(s["ours"]["paired"]) == {"dpc", "crouch"} and "paired" not in s["dpc"]
+    lo, hi = s["dpc"]["contact_force_ci95"]
+    assert min(per["dpc"]) <= lo <= s["dpc"]["contact_force"] <= hi <= max(per["dpc"])
+    json.loads((tmp_path / "summary.json").read_text())  # strict JSON: no NaN

@@ -44,8 +44,10 @@ def test_report_draws_every_figure_and_html(eval_dir, tmp_path):
         for alg, e in algs.items():
             row = re.search(rf"<tr><td>{scenario}</td><td>{alg}</td>(.*?)</tr>", page).group(1)
             cells = re.findall(r"<td>(.*?)</td>", row)
-            assert cells[0] == f"{e['contact_force']:.1f}" and cells[3] == f"{e['motion_energy']:.2f}"
-            assert cells[4] == f"{e['actuation_impulse']:.3f}" and cells[5] == f"{e['fall_rate']:.1%}"
+            half = {m: (e[f"{m}_ci95"][1] - e[f"{m}_ci95"][0]) / 2 for m in ("contact_force", "motion_energy")}
+            assert cells[0] == f"{e['contact_force']:.1f} ±{half['contact_force']:.1f}"
+            assert cells[3] == f"{e['motion_energy']:.2f} ±{half['motion_energy']:.2f}"
+            assert cells[4].startswith(f"{e['actuation_impulse']:.3f}") and cells[5] == f"{e['fall_rate']:.1%}"
             assert cells[6] == f"{e['inverted_rate']:.1%}" and cells[7] == str(e["n_rollouts"])
 
 
