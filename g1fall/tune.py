@@ -23,7 +23,6 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import optuna
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
