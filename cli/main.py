@@ -276,7 +276,8 @@ def tune(
     seed: Annotated[int, typer.Option(help="sampler and training seed")] = 0,
     log_dir: Annotated[Path, typer.Option(help="the study lives in LOG_DIR/tune/STUDY/")] = Path("logs"),
 ) -> None:
-    """Search the reward weights with Optuna against the benchmark's damage metrics (normalised by DPC)."""
+    """Search the reward weights with Optuna against the benchmark's damage metrics (relative to the best scripted
+    controller on a selection subset off the README's grids)."""
     from g1fall import config as config_mod
     from g1fall import tune as tune_mod
 
@@ -312,13 +313,15 @@ def tune(
 def tune_table(study, tune_mod):
     from rich.table import Table
 
-    table = Table(title=f"best trial(s) of '{study.study_name}' (1.0 = as good as DPC)", title_justify="left")
-    for col in ("trial", "score", "CF/DPC", "E/DPC", "AI/DPC"):
+    table = Table(title=f"best trial(s) of '{study.study_name}' (1.0 = as good as the best scripted controller, "
+                        "DPC or the crouch, per metric)", title_justify="left")
+    for col in ("trial", "score", "CF/ref", "E/ref", "AI/ref"):
         table.add_column(col, justify="right")
     for t in tune_mod.best_trials(study):
         a = t.user_attrs
         table.add_row(str(t.number), *(f"{a.get(k, float('nan')):.3f}" for k in
-                      ("score", "contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc")))
+                      ("score", "contact_force_vs_scripted", "motion_energy_vs_scripted",
+                       "actuation_impulse_vs_scripted")))
     return table
 
 

@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import copy
 import csv
+import json
 import math
 import multiprocessing as mp
 import os
 import re
+import socket
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import optuna
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
@@ -43,7 +46,7 @@ class TuneError(ValueError):
 
 def mask_url(url: str) -> str:
     """The storage URL with any password replaced by ***."""
-    return re.sub(r"(://[^:/@]+:).*@", r"\1***@", url)  # greedy: a password may itself hold '@'
+    return re.sub(r"(://[^:/@]*:).*@", r"\1***@", url)  # greedy: a password may itself hold '@'
 
 
 # ---------------------------------------------------------------------------- search space
@@ -197,58 +200,150 @@ def make_storage(url: str):
                 # a worker that stops beating for 180 s is dead: its trial is failed and requeued once
                 return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=60, grace_period=180,
                                   heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))
+        if not url.startswith("journal:"):
+            raise TuneError(f"bad --storage '{mask_url(url)}'; accepted: postgresql://USER:PASSWORD@HOST/DB, "
+                            "sqlite:///FILE.db or journal:FILE")
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 
         path = url.removeprefix("journal:")
         return JournalStorage(JournalFileBackend(path))
+    except TuneError:
+        raise
     except Exception as exc:  # sqlalchemy / driver errors: unreachable server, bad URL, missing driver
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise TuneError(f"cannot open storage '{mask_url(url)}': {mask_url(first)[:200]}") from None
 
 
+LIVE = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED, optuna.trial.TrialState.RUNNING,
+        optuna.trial.TrialState.WAITING)
+FINISHED = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+HOST = socket.gethostname()
+
+
+class DuplicateTrial(RuntimeError):
+    """The sampler drew parameters another live trial already has (two workers with the same stream)."""
+
+
+class OverBudget(Exception):
+    """The study already holds ``--trials`` live trials: this worker stops."""
+
+
+def sampler_seed(seed: int, n_trials: int, worker: int) -> int:
+    """The sampler's seed for a worker that joins a study holding ``n_trials`` trials: a rerun, a second worker
+    and a second process each get their own stream (a seeded sampler otherwise replays trial 0's draws)."""
+    return int(np.random.SeedSequence([seed, n_trials, worker]).generate_state(1)[0])
+
+
+def make_sampler(s: TuneSettings, seed: int) -> optuna.samplers.BaseSampler:
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=10)
+
+
 def create_study(s: TuneSettings) -> optuna.Study:
     s.study_dir.mkdir(parents=True, exist_ok=True)
     storage = make_storage(s.storage_url)
-    if s.objective == "multi":
-        sampler = optuna.samplers.TPESampler(seed=s.seed, multivariate=True, n_startup_trials=10)
-        kwargs = {"directions": ["minimize"] * 3}
-    else:
-        sampler = optuna.samplers.TPESampler(seed=s.seed, multivariate=True, n_startup_trials=10)
-        kwargs = {"direction": "minimize"}
+    kwargs = {"directions": ["minimize"] * 3} if s.objective == "multi" else {"direction": "minimize"}
     pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1) if s.objective == "scalar" else None
     try:
-        study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=sampler, pruner=pruner,
-                                    load_if_exists=True, **kwargs)
+        study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=make_sampler(s, s.seed),
+                                    pruner=pruner, load_if_exists=True, **kwargs)
     except ValueError as exc:  # e.g. a scalar study reopened as multi-objective
         raise TuneError(f"study '{s.study_name}': {exc}") from None
+    if len(study.directions) != (3 if s.objective == "multi" else 1):
+        other = "scalar" if len(study.directions) == 1 else "multi"
+        raise TuneError(f"study '{s.study_name}' is a --objective {other} study; accepted: --objective {other} "
+                        "for it, or a new --study-name")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         study.set_metric_names(["contact_force", "motion_energy", "actuation_impulse"] if s.objective == "multi"
                                else ["score"])
+    check_settings(study, s)
     return study
 
 
-def dpc_reference(study: optuna.Study, space: Space) -> dict[str, float]:
-    """DPC on the tuning subset, computed once per study and kept in the study."""
-    ref = study.user_attrs.get("dpc_reference")
+def study_settings(s: TuneSettings) -> dict:
+    """What a trial's score depends on; a study refuses to continue under other settings (no mixed trials)."""
+    base = {k: v for k, v in s.base_cfg.items() if k not in ("n_timesteps", "train")}
+    space = {"reward_weights": s.space.reward_weights, **({"ppo": s.space.ppo} if s.tune_ppo else {})}
+    out = {"selection": [c.id for c in tune_subset()[: s.space.max_configs or None]],
+           "selection_seed": s.space.seed, "eval_rollouts": s.space.eval_rollouts, "n_envs": s.space.n_envs,
+           "timesteps_per_trial": s.timesteps_per_trial or s.space.timesteps_per_trial, "space": space, "base": base}
+    return json.loads(json.dumps(out))  # tuples -> lists, as the storage returns them
+
+
+def check_settings(study: optuna.Study, s: TuneSettings) -> None:
+    mine = study_settings(s)
+    stored = study.user_attrs.get("settings")
+    if stored is None:
+        if study.trials:
+            raise TuneError(f"study '{s.study_name}' holds {len(study.trials)} trials run before g1fall recorded a "
+                            "study's settings; accepted: a new --study-name")
+        study.set_user_attr("settings", mine)
+    elif stored != mine:
+        differ = ", ".join(k for k in mine if stored.get(k) != mine[k]) or "settings"
+        raise TuneError(f"study '{s.study_name}' was run with other {differ}; accepted: the same search space, "
+                        "hyperparams and --timesteps-per-trial as before, or a new --study-name")
+
+
+def scripted_reference(study: optuna.Study, space: Space) -> dict[str, float]:
+    """The best scripted controller (DPC or the crouch, per metric) on the tuning subset, once per study."""
+    from g1fall.benchmark import scripted_reference as reference_on
+
+    ref = study.user_attrs.get("scripted_reference")
     if ref is None:
-        ref = subset_metrics(None, "dpc", space)
-        study.set_user_attr("dpc_reference", ref)
+        ref = reference_on(tune_subset()[: space.max_configs or None], space.eval_rollouts, space.seed)
+        study.set_user_attr("scripted_reference", ref)
     return ref
+
+
+def recover_dead_trials(study: optuna.Study) -> list[int]:
+    """Fail the RUNNING trials whose process on this machine is gone (kill -9, a crash) and queue their
+    parameters once more; returns their numbers. Other machines' trials are left to the heartbeat."""
+    dead = []
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        pid = t.user_attrs.get("pid")
+        if t.user_attrs.get("host") != HOST or not pid or pid == os.getpid() or _alive(pid):
+            continue
+        # the storage API is the only way to end another process's trial (Optuna's heartbeat does the same)
+        study._storage.set_trial_state_values(t._trial_id, state=optuna.trial.TrialState.FAIL)
+        if "retry_of" not in t.user_attrs:
+            study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+        dead.append(t.number)
+    return dead
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def objective_fn(s: TuneSettings, reference: dict[str, float]):
     from g1fall.train import train
 
     def objective(trial: optuna.Trial):
+        ahead = [t for t in trial.study.get_trials(deepcopy=False, states=LIVE) if t.number < trial.number]
+        if len(ahead) >= s.trials:
+            trial.set_user_attr("reason", f"not run: the study already held {s.trials} trials")
+            raise OverBudget()
+        trial.set_user_attr("pid", os.getpid())
+        trial.set_user_attr("host", HOST)
         weights, ppo = sample(trial, s.space, s.tune_ppo)
+        same = [t.number for t in trial.study.get_trials(deepcopy=False, states=LIVE)
+                if t.number != trial.number and t.params == trial.params]
+        if same:
+            trial.study.sampler.reseed_rng()  # this worker shared another's stream: leave it
+            trial.set_user_attr("reason", f"not run: the parameters of trial {same[0]}")
+            raise DuplicateTrial(f"trial {trial.number} drew the parameters of trial {same[0]}")
         cfg = copy.deepcopy(s.base_cfg)
         cfg["reward_weights"] = {**cfg["reward_weights"], **weights}
         cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
         cfg["train"] = {**cfg.get("train", {}), "eval_every": 0, "checkpoint_every": 10**12}
         trial.set_user_attr("reward_weights", cfg["reward_weights"])
-        trial.set_user_attr("pid", os.getpid())
         steps = s.timesteps_per_trial or s.space.timesteps_per_trial
         cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar")
         run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
@@ -261,7 +356,7 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
         if not all(math.isfinite(v) for v in n.values()):
             raise optuna.TrialPruned("non-finite metrics")
         for k, v in n.items():
-            trial.set_user_attr(f"{k}_vs_dpc", v)
+            trial.set_user_attr(f"{k}_vs_scripted", v)
         trial.set_user_attr("score", scalar_score(n))
         if s.objective == "multi":
             return n["contact_force"], n["motion_energy"], n["actuation_impulse"]
@@ -271,33 +366,36 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
 
 
 def finished(study: optuna.Study) -> int:
-    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
-    return len(study.get_trials(deepcopy=False, states=states))
+    return len(study.get_trials(deepcopy=False, states=FINISHED))
 
 
-def _worker(s: TuneSettings) -> None:
+def _worker(s: TuneSettings, worker: int = 0) -> None:
     import torch
 
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = create_study(s)
-    reference = dpc_reference(study, s.space)
-    if finished(study) >= s.trials:
-        return
-    stop = optuna.study.MaxTrialsCallback(s.trials, states=(optuna.trial.TrialState.COMPLETE,
-                                                            optuna.trial.TrialState.PRUNED))
-    study.optimize(objective_fn(s, reference), callbacks=[stop], catch=(RuntimeError, ValueError, FloatingPointError))
+    reference = scripted_reference(study, s.space)
+    study.sampler = make_sampler(s, sampler_seed(s.seed, len(study.trials), worker))
+    objective = objective_fn(s, reference)
+    while finished(study) < s.trials:
+        recover_dead_trials(study)
+        try:  # one trial per call: the budget is checked before each (exact --trials with several workers)
+            study.optimize(objective, n_trials=1,
+                           catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError))
+        except OverBudget:
+            return
 
 
 def run(s: TuneSettings) -> optuna.Study:
     """Run (or continue) the study until it holds ``s.trials`` finished trials; write the outputs."""
-    study = create_study(s)  # fails early (one line) on an unreachable storage
-    dpc_reference(study, s.space)
+    study = create_study(s)  # fails early (one line) on an unreachable storage or other settings
+    scripted_reference(study, s.space)
     if s.n_jobs <= 1:
         _worker(s)
     else:
         ctx = mp.get_context("spawn")
-        procs = [ctx.Process(target=_worker, args=(s,)) for _ in range(s.n_jobs)]
+        procs = [ctx.Process(target=_worker, args=(s, i)) for i in range(s.n_jobs)]
         for p in procs:
             p.start()
         try:
@@ -308,6 +406,7 @@ def run(s: TuneSettings) -> optuna.Study:
                 p.terminate()
             raise
     study = create_study(s)
+    recover_dead_trials(study)
     write_outputs(study, s)
     return study
 
@@ -330,12 +429,13 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
         cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
-                  " (mean of CF and E vs DPC + 0.1 AI vs DPC)\n")
+                  " (mean of CF and E + 0.1 AI, each relative to the best scripted controller)\n")
         (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg}, sort_keys=False))
     rows = []
     for t in study.get_trials(deepcopy=False):
-        row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score")}
-        for k in ("contact_force_vs_dpc", "motion_energy_vs_dpc", "actuation_impulse_vs_dpc"):
+        row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score"),
+               "reason": t.user_attrs.get("reason", "")}
+        for k in ("contact_force_vs_scripted", "motion_energy_vs_scripted", "actuation_impulse_vs_scripted"):
             row[k] = t.user_attrs.get(k)
         row.update(t.params)
         rows.append(row)

@@ -59,17 +59,48 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
         assert t.user_attrs["reward_weights"]["body_contact"] == -t.params["w_body_contact"]
     result = tune(files, "--trials", "3", "--study-name", "s1")
     assert result.exit_code == 0, result.output
-    assert len(load_study(files, "s1").trials) == 3  # the same study, one trial more
+    study = load_study(files, "s1")
+    assert len(study.trials) == 3  # the same study, one trial more
+    assert_distinct(study)  # a rerun does not replay the seeded sampler (trial 2 was trial 0's draw)
+    result = tune(files, "--trials", "4", "--study-name", "s1", "--timesteps-per-trial", "256")
+    assert result.exit_code == 2 and "was run with other timesteps_per_trial" in " ".join(result.output.split())
+    assert len(load_study(files, "s1").trials) == 3  # refused before any trial: nothing mixed
+
+
+def assert_distinct(study):
+    params = [tuple(sorted(t.params.items())) for t in study.trials if t.state in tune_mod.FINISHED]
+    assert len(set(params)) == len(params), params
 
 
 def test_two_workers_share_one_study(files):
-    result = tune(files, "--trials", "2", "--n-jobs", "2", "--study-name", "s2", "--objective", "multi")
+    result = tune(files, "--trials", "3", "--n-jobs", "2", "--study-name", "s2", "--objective", "multi")
     assert result.exit_code == 0, result.output
     study = load_study(files, "s2")
-    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert len(done) >= 2
+    done = [t for t in study.trials if t.state in tune_mod.FINISHED]
+    assert len(done) == 3  # exactly --trials, not one per worker more
     assert len({t.user_attrs["pid"] for t in done}) == 2  # both processes ran trials
+    assert_distinct(study)  # each worker has its own sampler stream
     assert len(study.directions) == 3
+    result = tune(files, "--trials", "3", "--study-name", "s2")  # a multi-objective study reopened as scalar
+    assert result.exit_code == 2 and "is a --objective multi study" in " ".join(result.output.split())
+
+
+def test_killed_trial_is_failed_and_requeued(files):
+    study = optuna.create_study(storage=f"sqlite:///{files / 'dead.db'}", study_name="dead")
+    trial = study.ask({"w_x": optuna.distributions.FloatDistribution(0.1, 1.0)})
+    gone = subprocess.Popen(["true"])
+    gone.wait()  # a pid that no longer runs
+    trial.set_user_attr("pid", gone.pid)
+    trial.set_user_attr("host", tune_mod.HOST)
+    alive = study.ask({"w_x": optuna.distributions.FloatDistribution(0.1, 1.0)})
+    alive.set_user_attr("pid", os.getpid())  # this process: left alone
+    alive.set_user_attr("host", tune_mod.HOST)
+    assert tune_mod.recover_dead_trials(study) == [trial.number]
+    states = {t.number: t.state for t in study.trials}
+    assert states[trial.number] == optuna.trial.TrialState.FAIL and states[alive.number] == optuna.trial.TrialState.RUNNING
+    retry = [t for t in study.trials if t.state == optuna.trial.TrialState.WAITING]
+    assert len(retry) == 1 and retry[0].user_attrs["retry_of"] == trial.number
+    assert tune_mod.recover_dead_trials(study) == []
 
 
 @pytest.mark.parametrize(
@@ -78,6 +109,7 @@ def test_two_workers_share_one_study(files):
         (["--trials", "0"], "bad --trials 0; accepted: an integer >= 1"),
         (["--objective", "best"], "unknown objective 'best'; accepted: scalar, multi"),
         (["--storage", "postgresql://me:hunter2@127.0.0.1:9/db"], "cannot open storage 'postgresql://me:***@127.0.0.1:9/db'"),
+        (["--storage", "studies/my.db"], "bad --storage 'studies/my.db'; accepted: postgresql://"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(files, args, message):
@@ -90,6 +122,7 @@ def test_bad_input_is_one_line_exit_2(files, args, message):
 def test_mask_url():
     assert tune_mod.mask_url("postgresql://u:p@ss@h:5/d") == "postgresql://u:***@h:5/d"
     assert tune_mod.mask_url("sqlite:///x.db") == "sqlite:///x.db"
+    assert tune_mod.mask_url("postgresql://:hunter2@h/d") == "postgresql://:***@h/d"  # a password, no user
 
 
 @pytest.fixture(scope="module")
@@ -131,4 +164,23 @@ def test_study_on_a_real_postgresql_server(files, postgres):
     assert "s3cret-pw" not in result.output and "postgres:***@" in " ".join(result.output.split())
     study = optuna.load_study(study_name="pg", storage=postgres)
     assert len(study.trials) == 1 and study.trials[0].state == optuna.trial.TrialState.COMPLETE
-    assert "dpc_reference" in study.user_attrs
+    assert "scripted_reference" in study.user_attrs
+
+
+def test_two_tune_processes_join_one_postgresql_study(files, postgres):
+    """Two separate `g1fall tune` processes (as on two machines) on one PostgreSQL study: both contribute,
+    no parameters repeat, the study ends with exactly --trials finished trials, no password is printed."""
+    import sys
+
+    cmd = [sys.executable, "-c", "from g1fall_cli.main import main; main()", "tune", "--space", str(files / "space.yml"),
+           "--hyperparams", str(files / "base.yml"), "--log-dir", str(files / "logs"), "--trials", "4",
+           "--study-name", "pg2", "--storage", postgres]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for _ in range(2)]
+    outputs = [p.communicate(timeout=600)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), outputs
+    assert all("s3cret-pw" not in out for out in outputs)
+    study = optuna.load_study(study_name="pg2", storage=postgres)
+    done = [t for t in study.trials if t.state in tune_mod.FINISHED]
+    assert len(done) == 4
+    assert len({t.user_attrs["pid"] for t in done}) == 2
+    assert_distinct(study)
