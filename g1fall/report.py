@@ -228,8 +228,9 @@ def _pm(e: dict, metric: str, fmt: str) -> str:
 
 def paired_rows(summary: dict) -> list[tuple[str, str, dict]]:
     """(scenario, "learned − other", {metric: comparison}) for every learned policy's paired comparisons."""
-    return [(scen, f"{alg} − {other}", cmp) for scen, algs in summary.items() for alg in _algs(algs)
-            for other, cmp in algs[alg].get("paired", {}).items()]
+    order = sorted(summary, key=lambda sc: list(SCENARIOS).index(sc) if sc in SCENARIOS else len(SCENARIOS))
+    return [(scen, f"{alg} − {other}", summary[scen][alg]["paired"][other]) for scen in order
+            for alg in _algs(summary[scen]) for other in _algs(summary[scen][alg].get("paired", {}))]
 
 
 def _paired_cell(c: dict, fmt: str) -> str:

@@ -11,7 +11,7 @@ import json
 import re
 from pathlib import Path
 
-from g1fall.report import bracing, bracing_markdown, summary_markdown
+from g1fall.report import bracing, bracing_markdown, paired_markdown, summary_markdown
 from g1fall.scenarios import SCENARIOS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -20,26 +20,6 @@ GENERALISATION = (
     ("walkpush", "walk-push 600 N × the same 4 directions × 3 bodies × 0.3 / 0.6 m/s (24 configs)"),
     ("walkbreak", "walk-break, right-leg failures (6 actuators × 3 speeds, 18 configs)"),
 )
-
-
-def pct(a: float, b: float) -> str:
-    return f"{100 * (a - b) / b:+.0f} %"
-
-
-def relative_table(summary: dict) -> str:
-    lines = ["| scenario | CF vs DPC | CF vs ZTC | CF vs Baseline | E vs the best other | AI vs DPC |",
-             "|---|---|---|---|---|---|"]
-    for sc in (s for s in SCENARIOS if s in summary):
-        algs = summary[sc]
-        ours = algs["ours"]
-        others = {k: v for k, v in algs.items() if k != "ours"}
-        best_e = min(others, key=lambda k: others[k]["motion_energy"])
-        cf = ours["contact_force"]
-        lines.append(f"| {sc} | {pct(cf, algs['dpc']['contact_force'])} | {pct(cf, algs['ztc']['contact_force'])} | "
-                     f"{pct(cf, algs['baseline']['contact_force'])} | "
-                     f"{pct(ours['motion_energy'], others[best_e]['motion_energy'])} ({best_e}) | "
-                     f"{pct(ours['actuation_impulse'], algs['dpc']['actuation_impulse'])} |")
-    return "\n".join(lines) + "\n"
 
 
 def generalisation_table() -> str:
@@ -63,9 +43,10 @@ def section() -> str:
     summary = json.loads((ROOT / "results" / "shipped" / "summary.json").read_text())
     return f"""<!-- shipped:start (filled from results/shipped/ and results/generalisation/) -->
 {summary_markdown(summary)}
-Relative to the others (negative = less damage):
+Ours minus each other algorithm on the same rollouts (negative = less damage): mean difference, relative
+difference, 95 % interval over configs (bootstrap), and the share of configs in which ours has less:
 
-{relative_table(summary)}
+{paired_markdown(summary)}
 ![aggregated damage, shipped policy](results/shipped/aggregate.png)
 
 **Bracing** (`g1fall report` on the same run; push scenarios, falls grouped by push direction; "wrist/hand
