@@ -80,6 +80,13 @@ def evaluate(
     push_profile: Annotated[str | None, typer.Option(help="push force over time: half-sine (default; peak = --forces) or constant")] = None,
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector, or both")] = "oracle",
+    friction: Annotated[list[str] | None, typer.Option(help="floor friction (nominal 0.8); a list is one more factor")] = None,
+    torso_mass_offset: Annotated[list[str] | None, typer.Option(help="kg added to the torso link")] = None,
+    gain_scale: Annotated[list[str] | None, typer.Option(help="every PD gain: Kp ×S, Kd ×√S (all algorithms)")] = None,
+    latency_ms: Annotated[list[str] | None, typer.Option(help="each new PD target applied MS later (whole 5 ms steps)")] = None,
+    motor_strength: Annotated[list[str] | None, typer.Option(help="effort limits ×S")] = None,
+    robustness: Annotated[bool, typer.Option(help="the robustness preset: 10 physics shifts one at a time beside "
+                                                  "the nominal robot, on a subset of the grid (README)")] = False,
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
     from g1fall import benchmark, scenarios
@@ -95,15 +102,22 @@ def evaluate(
             base_specs = benchmark.with_priors(base_specs)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
+    shift_options = {"friction": friction, "torso_mass_offset": torso_mass_offset, "gain_scale": gain_scale,
+                     "latency_ms": latency_ms, "motor_strength": motor_strength}
+    if robustness and any(shift_options.values()):
+        given = ", ".join(f"--{k.replace('_', '-')}" for k, v in shift_options.items() if v)
+        fail(f"--robustness runs its own physics shifts; accepted: --robustness or {given}, not both")
     try:
         names = scenarios.expand(scenario)
-        grid = scenarios.Grid(
+        shifts = scenarios.ROBUSTNESS_SHIFTS if robustness else scenarios.shift_product(
+            **{k: _floats(v, k.replace("_", "-")) for k, v in shift_options.items()})
+        overrides = {k: v for k, v in dict(
             forces=_floats(forces, "forces"), directions=_floats(directions, "directions"),
-            bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken),
-            push_duration=scenarios.DEFAULT_PUSH_DURATION if push_duration is None else push_duration,
-            push_profile=scenarios.DEFAULT_PUSH_PROFILE if push_profile is None else push_profile,
-        )
-        cfgs = [c for s in names for c in scenarios.configs(s, grid)]
+            bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken)).items() if v}
+        push = dict(push_duration=scenarios.DEFAULT_PUSH_DURATION if push_duration is None else push_duration,
+                    push_profile=scenarios.DEFAULT_PUSH_PROFILE if push_profile is None else push_profile)
+        cfgs = [c for s in names for c in scenarios.configs(s, scenarios.Grid(
+            **{**(scenarios.ROBUSTNESS_GRID[s] if robustness else {}), **overrides}, **push, shifts=shifts))]
         walker_onnx(scenarios.WALKER)
     except (ValueError, AssetError) as exc:
         fail(str(exc))

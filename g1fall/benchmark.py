@@ -236,6 +236,7 @@ def replay(
     window: float = WINDOW,
 ) -> dict[str, np.ndarray]:
     """One rollout of one algorithm, exactly as :func:`run_config` runs it (for rendering and checks)."""
+    world.apply_shift(cfg.shift)
     walker = Walker(WALKER)
     ctrl = make_controller(spec, walker)
     holder = walker if pre_event_holder(cfg, spec.name) == "walker" else DPC()
@@ -264,6 +265,7 @@ def run_config(
     Algorithms that share a pre-event holder start from the same snapshot.
     """
     world = world or World()
+    world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
     walker = Walker(WALKER)
     specs = {a.label: a for a in algorithms}
     # the walker object is Baseline's controller and the walking holder; others get their own instance
@@ -545,6 +547,9 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
     world = World()
     names = object_names(world)
     critical = world.critical_ids
+    factor_keys = ["force", "direction", "body", "speed", "broken"]
+    if any(not c.shift.nominal for c in configs):  # robustness runs: the robot's physics as factors too
+        factor_keys += ["shift", "friction", "torso_mass_offset", "gain_scale", "latency_ms", "motor_strength"]
     summary: dict[str, dict[str, dict]] = {}
     rows, config_rows = [], []
     for cfg in configs:
@@ -552,7 +557,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             res = load_result(out, cfg, alg)
             if res is None:
                 continue
-            entry = summary.setdefault(cfg.scenario, {}).setdefault(alg, {"_configs": [], "_ids": []})
+            entry = summary.setdefault(cfg.group, {}).setdefault(alg, {"_configs": [], "_ids": []})
             entry["_configs"].append(res)
             entry["_ids"].append(cfg.id)
             factors = cfg.factors()
@@ -564,12 +569,12 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
                                 "hands_first_rate": (f"{hands_first_rate(res['critical_touch_time'], res['hand_touch_time']):.4g}"
                                                      if "hand_touch_time" in res else ""),
                                 "achieved_speed": f"{res['achieved_speed'].mean():.4g}",
-                                **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})
+                                **{k: factors[k] for k in factor_keys}})
             for metric in METRICS + EXTRA_METRICS:
                 for obj, value in zip(names[metric], res[metric]):
                     rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg, "object": obj,
                                  "metric": metric, "upper_mean": f"{value:.6g}",
-                                 **{k: factors[k] for k in ("force", "direction", "body", "speed", "broken")}})
+                                 **{k: factors[k] for k in factor_keys}})
     for algs in summary.values():
         per_config = {alg: {e["_ids"][i]: {m: r[m].mean() for m in HEADLINE} for i, r in enumerate(e["_configs"])}
                       for alg, e in algs.items()}
@@ -608,8 +613,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             entry["n_rollouts"] = int(fell.size)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
     with open(out / "metrics.csv", "w", newline="") as f:
-        fields = ["scenario", "config", "algorithm", "object", "metric", "upper_mean",
-                  "force", "direction", "body", "speed", "broken"]
+        fields = ["scenario", "config", "algorithm", "object", "metric", "upper_mean", *factor_keys]
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)

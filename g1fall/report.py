@@ -94,11 +94,72 @@ def fig_aggregate(summary: dict, out: Path) -> Path:
     return _save(fig, out / "aggregate.png")
 
 
+def shifted_changes(summary: dict) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
+    """{scenario: {shift: {algorithm: {metric: relative change vs the same algorithm at nominal}}}} for the
+    ``scenario@shift`` groups of a robustness run whose nominal group is present."""
+    out: dict = {}
+    for group, algs in summary.items():
+        scenario, _, shift = group.partition("@")
+        if not shift or scenario not in summary:
+            continue
+        for alg, e in algs.items():
+            ref = summary[scenario].get(alg)
+            if ref:
+                out.setdefault(scenario, {}).setdefault(shift, {})[alg] = {
+                    m: e[m] / ref[m] - 1 if ref[m] > 0 else float("nan") for m in METRICS}
+    return out
+
+
+def fig_robustness(summary: dict, out: Path) -> Path:
+    changes = shifted_changes(summary)
+    scenarios = [s for s in SCENARIOS if s in changes] + [s for s in changes if s not in SCENARIOS]
+    fig, axes = plt.subplots(len(scenarios), 2, figsize=(16, 3.6 * len(scenarios)), squeeze=False)
+    for row, scenario in zip(axes, scenarios):
+        shifts = list(changes[scenario])
+        algs = _algs({a for v in changes[scenario].values() for a in v})
+        width = 0.8 / len(algs)
+        for ax, metric in zip(row, ("contact_force", "motion_energy")):
+            for i, alg in enumerate(algs):
+                vals = [100 * changes[scenario][sh].get(alg, {}).get(metric, np.nan) for sh in shifts]
+                ax.bar(np.arange(len(shifts)) + i * width, vals, width, label=alg, color=COLORS.get(alg))
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set_xticks(np.arange(len(shifts)) + width * (len(algs) - 1) / 2, shifts, rotation=30, ha="right")
+            ax.set_ylabel("% vs nominal")
+            ax.set_title(f"{scenario}: {LABELS[metric]}")
+    axes[0][0].legend(fontsize=8)
+    return _save(fig, out / "robustness.png")
+
+
+def robustness_markdown(summary: dict) -> str:
+    """Per scenario and shift: CF and E of every algorithm relative to itself at nominal, and whether ours stays
+    below DPC and the crouch on the shifted robot; empty for a run without shifts."""
+    changes = shifted_changes(summary)
+    if not changes:
+        return ""
+    algs = _algs({a for sc in changes.values() for v in sc.values() for a in v})
+    lines = [f"| scenario | shift | CF vs nominal: {' / '.join(algs)} | E vs nominal: {' / '.join(algs)} "
+             "| ours below DPC and crouch (CF, E) |", "|---|---|---|---|---|"]
+    for scenario in [s for s in SCENARIOS if s in changes]:
+        for shift, per in changes[scenario].items():
+            group = summary[f"{scenario}@{shift}"]
+
+            def cells(metric: str) -> str:
+                return " / ".join(f"{100 * per[a][metric]:+.0f}%" if a in per else "–" for a in algs)
+
+            below = []
+            for m in ("contact_force", "motion_energy"):
+                rivals = [group[a][m] for a in ("dpc", "crouch") if a in group]
+                below.append("yes" if "ours" in group and rivals and group["ours"][m] < min(rivals) else "no")
+            lines.append(f"| {scenario} | {shift} | {cells('contact_force')} | {cells('motion_energy')} | "
+                         f"{', '.join(below)} |")
+    return "\n".join(lines) + "\n"
+
+
 def _factor_means(rows: list[dict], scenario: str, factor: str) -> dict:
     """{metric: {alg: {level: mean over configs and objects}}}."""
     acc: dict = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for r in rows:
-        if r["scenario"] == scenario and r["metric"] in METRICS:
+        if r["scenario"] == scenario and r["metric"] in METRICS and not r.get("shift"):
             acc[r["metric"]][r["algorithm"]][r[factor]].append(float(r["upper_mean"]))
     return {m: {a: {lvl: float(np.mean(v)) for lvl, v in d.items()} for a, d in algs.items()} for m, algs in acc.items()}
 
@@ -183,7 +244,7 @@ def distribution_difference(rows: list[dict], scenario: str, a: str, b: str, met
     """Share of each object in algorithm a's total minus its share in b's (the paper's D_a − D_b)."""
     per: dict[str, dict[str, list[float]]] = {a: defaultdict(list), b: defaultdict(list)}
     for r in rows:
-        if r["scenario"] == scenario and r["metric"] == metric and r["algorithm"] in per:
+        if r["scenario"] == scenario and r["metric"] == metric and r["algorithm"] in per and not r.get("shift"):
             per[r["algorithm"]][r["object"]].append(float(r["upper_mean"]))
     shares = {}
     for alg, objs in per.items():
@@ -319,7 +380,8 @@ def bracing(eval_dir: Path) -> dict[str, dict[str, dict[str, float]]]:
     if not path.is_file():
         return {}
     with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["scenario"] != "walk-break" and r.get("hands_first_rate")]
+        rows = [r for r in csv.DictReader(f) if r["scenario"] != "walk-break" and r.get("hands_first_rate")
+                and not r.get("shift")]  # the nominal robot only
     out: dict[str, dict[str, dict[str, float]]] = {}
     for side, dirs in FALL_SIDES.items():
         acc: dict[str, list[tuple[float, float]]] = defaultdict(list)
@@ -353,10 +415,14 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
     elif not set(compare) <= set(present):
         bad = [c for c in compare if c not in present]
         raise ReportError(f"--compare names {', '.join(bad)}, not in this evaluation; present: {', '.join(present)}")
-    figures: list[tuple[str, Path]] = [("Aggregated damage", fig_aggregate(summary, out))]
+    nominal = {k: v for k, v in summary.items() if "@" not in k}  # "scenario@shift": a robustness run's robots
+    figures: list[tuple[str, Path]] = [("Aggregated damage", fig_aggregate(nominal or summary, out))]
+    if len(nominal) < len(summary):
+        figures.append(("Robustness: each metric on shifted physics, relative to the same algorithm at nominal",
+                        fig_robustness(summary, out)))
     breakdowns = {"stance-push": [("body", fig_radar), ("force", fig_radar)], "walk-push": [("speed", fig_radar)],
                   "walk-break": [("broken", fig_bars)]}
-    for scenario in summary:
+    for scenario in nominal:
         for factor, fn in breakdowns.get(scenario, []):
             path = fn(rows, scenario, factor, out)
             if path:
@@ -365,13 +431,13 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
                    and r["algorithm"] == rows[0]["algorithm"] and r["scenario"] == rows[0]["scenario"]]
                for m in METRICS}
     focus = compare[0] if compare else present[0]
-    for scenario in summary:
+    for scenario in nominal:
         for metric in METRICS:
             path = fig_heatmap(eval_dir, scenario, focus, metric, objects[metric], out)
             if path:
                 figures.append((f"Heatmap: {scenario}, {focus}, {metric}", path))
     if len(compare) == 2:
-        for scenario in summary:
+        for scenario in nominal:
             figures.append((f"Distribution difference {compare[0]} − {compare[1]}: {scenario}",
                             fig_distribution(rows, scenario, compare[0], compare[1], out)))
     sections = "".join(
@@ -390,7 +456,9 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
     )
     brace = bracing(eval_dir)
     paired = paired_markdown(summary)
+    robust = robustness_markdown(summary)
     (out / "summary.md").write_text(summary_markdown(summary) + ("\n" + paired if paired else "")
+                                    + ("\n" + robust if robust else "")
                                     + ("\n" + bracing_markdown(brace) if brace else ""))
     path = out / "report.html"
     path.write_text(page)

@@ -19,6 +19,7 @@ Model edits against Menagerie's ``unitree_g1/scene.xml`` (all documented in the 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import mujoco
@@ -97,6 +98,55 @@ class WorldConfig:
     exclude_artefact_pairs: bool = True
 
 
+@dataclass(frozen=True)
+class PhysicsShift:
+    """A robot that differs from the nominal model, for the robustness benchmark (issue #17).
+
+    Applied to every controller alike: floor friction, mass added to the torso link (its inertia scaled
+    with it), every PD gain (Kp ×S, Kd ×√S: the same damping ratio), a command latency (each new PD target
+    and gain applied ``latency_ms`` later, rounded to whole physics steps) and the motor strength (effort
+    limits ×S). The defaults are the nominal model: a nominal shift changes no number.
+    """
+
+    friction: float = FloorConfig.friction
+    torso_mass_offset: float = 0.0  # kg
+    gain_scale: float = 1.0
+    latency_ms: float = 0.0
+    motor_strength: float = 1.0
+
+    LIMITS = {"friction": (0.0, 5.0), "torso_mass_offset": (-5.0, 30.0), "gain_scale": (0.0, 5.0),
+              "latency_ms": (0.0, 200.0), "motor_strength": (0.0, 5.0)}  # friction, gains, strength: > low
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in self.LIMITS.items():
+            v = getattr(self, name)
+            closed = name in ("torso_mass_offset", "latency_ms")  # these may sit on the low end
+            ok = isinstance(v, (int, float)) and math.isfinite(v) and (lo <= v if closed else lo < v) and v <= hi
+            if not ok:
+                low = f"{lo:g} <=" if closed else f"{lo:g} <"
+                raise ValueError(f"bad {name.replace('_', '-')} {v!r}; accepted: {low} value <= {hi:g}")
+
+    @property
+    def nominal(self) -> bool:
+        return self == PhysicsShift()
+
+    @property
+    def label(self) -> str:
+        """``""`` at nominal, else the shifted factors, e.g. ``friction0.4`` or ``latency20ms+strength0.7``."""
+        parts = []
+        if self.friction != FloorConfig.friction:
+            parts.append(f"friction{self.friction:g}")
+        if self.torso_mass_offset:
+            parts.append(f"torso{self.torso_mass_offset:+g}kg")
+        if self.gain_scale != 1.0:
+            parts.append(f"gains{self.gain_scale:g}")
+        if self.latency_ms:
+            parts.append(f"latency{self.latency_ms:g}ms")
+        if self.motor_strength != 1.0:
+            parts.append(f"strength{self.motor_strength:g}")
+        return "+".join(parts)
+
+
 def build_model(cfg: WorldConfig = WorldConfig()) -> mujoco.MjModel:
     """Compile Menagerie's G1 scene with the edits listed in the module docstring."""
     spec = mujoco.MjSpec.from_file(str(g1_scene_xml()))
@@ -170,6 +220,14 @@ class World:
         self._push_duration = 0.0
         self._push_shaped = False  # the force changes over the push (half-sine): rescale it every step
         self.stand_height = self._stand_height()
+        # nominal physics, restored exactly by apply_shift(PhysicsShift())
+        self._nominal = (m.geom_friction[self.floor_geom, 0], m.body_mass[self.torso_id],
+                         m.body_inertia[self.torso_id].copy(), m.actuator_forcerange.copy())
+        self.shift = PhysicsShift()
+        self._kp_scale, self._kd_scale = 1.0, 1.0
+        self._latency = 0  # physics steps
+        self._queue: deque = deque()  # commands issued but not yet applied (latency)
+        self._queue_saved: list = []
         # live views of MuJoCo's divergence counters (the structs never move), read every step by unstable()
         self._bad_warnings = tuple(d.warning[int(k)] for k in (
             mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC))
@@ -211,6 +269,7 @@ class World:
             d.qvel[0:3] = base_lin_vel
         self.repair()
         self.clear_push()
+        self._queue.clear()
         mujoco.mj_forward(m, d)
 
     # ------------------------------------------------------------------ events
@@ -252,6 +311,24 @@ class World:
         self.alive[JOINT_NAMES.index(joint)] = 0.0
         self._gains = (None, None)
 
+    def apply_shift(self, shift: PhysicsShift) -> None:
+        """Make this robot the shifted one (``PhysicsShift()``: the nominal model, exactly)."""
+        m = self.model
+        friction, mass, inertia, forcerange = self._nominal
+        m.geom_friction[self.floor_geom, 0] = shift.friction if shift.friction != FloorConfig.friction else friction
+        m.body_mass[self.torso_id] = mass + shift.torso_mass_offset
+        m.body_inertia[self.torso_id] = inertia * (1.0 + shift.torso_mass_offset / mass)
+        m.actuator_forcerange[:] = forcerange * shift.motor_strength
+        self.effort_limit = m.actuator_forcerange[:, 1].copy()
+        self.body_mass = m.body_mass[1:].copy()
+        self.total_mass = float(self.body_mass.sum())
+        self._kp_scale, self._kd_scale = shift.gain_scale, math.sqrt(shift.gain_scale)
+        self._latency = int(round(shift.latency_ms / 1000.0 / self.dt))
+        self._queue.clear()
+        self._queue_saved = []
+        self._gains = (None, None)
+        self.shift = shift
+
     def repair(self) -> None:
         """Every actuator works again."""
         self.alive[:] = 1.0
@@ -260,8 +337,8 @@ class World:
     def set_gains(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
         """Write the PD gains (zero for broken joints) into the model's affine actuators."""
         m = self.model
-        kp_eff = np.broadcast_to(kp, (NJ,)) * self.alive
-        kd_eff = np.broadcast_to(kd, (NJ,)) * self.alive
+        kp_eff = np.broadcast_to(kp, (NJ,)) * self.alive * self._kp_scale  # x1.0 at nominal: the same numbers
+        kd_eff = np.broadcast_to(kd, (NJ,)) * self.alive * self._kd_scale
         m.actuator_gainprm[:, 0] = kp_eff
         m.actuator_biasprm[:, 1] = -kp_eff
         m.actuator_biasprm[:, 2] = -kd_eff
@@ -281,6 +358,9 @@ class World:
     def step(self, target: np.ndarray, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
         """One physics step under the PD law (torque clipped at the effort limit)."""
         d = self.data
+        if self._latency:  # the command issued now is applied `_latency` steps later; until then the older ones
+            self._queue.append((np.array(target, dtype=np.float64), kp, kd))
+            target, kp, kd = self._queue.popleft() if len(self._queue) > self._latency else self._queue[0]
         g = self._gains
         if kp is not g[0] or kd is not g[1]:  # controllers hand back the same arrays: cheap check
             self.set_gains(kp, kd)
@@ -315,8 +395,10 @@ class World:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         state = np.empty(mujoco.mj_stateSize(self.model, spec))
         mujoco.mj_getState(self.model, self.data, state, spec)
+        self._queue_saved = list(self._queue)  # commands in flight belong to the state (latency)
         return state
 
     def set_state(self, state: np.ndarray) -> None:
         mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(self.model, self.data)
+        self._queue = deque(self._queue_saved)

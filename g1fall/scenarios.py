@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from g1fall.robot import BREAKABLE, PUSH_BODIES, PUSH_PROFILES
+from g1fall.robot import BREAKABLE, PUSH_BODIES, PUSH_PROFILES, PhysicsShift
 
 SCENARIOS = ("stance-push", "walk-push", "walk-break")
 
@@ -66,6 +66,7 @@ class Config:
     broken: str = ""  # actuator name, e.g. "left_knee"
     push_duration: float = DEFAULT_PUSH_DURATION
     push_profile: str = DEFAULT_PUSH_PROFILE
+    shift: PhysicsShift = PhysicsShift()  # robustness benchmark: the robot differs from the nominal model
 
     @property
     def is_push(self) -> bool:
@@ -73,6 +74,16 @@ class Config:
 
     @property
     def id(self) -> str:
+        """E.g. ``550N_90deg_head``, ``right_knee_0.4mps``; ``…@friction0.4`` on a shifted robot."""
+        return self.base_id + (f"@{self.shift.label}" if not self.shift.nominal else "")
+
+    @property
+    def group(self) -> str:
+        """Where summaries pool this config: its scenario, or ``scenario@shift`` on a shifted robot."""
+        return self.scenario + (f"@{self.shift.label}" if not self.shift.nominal else "")
+
+    @property
+    def base_id(self) -> str:
         if self.is_push:
             name = f"{self.force:g}N_{self.direction:g}deg_{self.body}"
         else:
@@ -91,11 +102,15 @@ class Config:
         # key it had before push profiles existed
         duration = self.push_duration if self.is_push else LEGACY_PUSH_DURATION
         profile = "" if not self.is_push or self.push_profile == "constant" else f"/{self.push_profile}"
-        key = zlib.crc32(f"{self.scenario}/{self.id}/{duration:g}{profile}".encode())
+        # base_id: a shifted robot meets the same noise, event time and push as the nominal one (paired)
+        key = zlib.crc32(f"{self.scenario}/{self.base_id}/{duration:g}{profile}".encode())
         return np.random.SeedSequence([base_seed, key, rollout])
 
     def factors(self) -> dict:
         d = asdict(self)
+        shift = d.pop("shift")
+        d["shift"] = self.shift.label
+        d.update(shift)
         d["config"] = self.id
         return d
 
@@ -111,6 +126,35 @@ class Grid:
     broken: tuple[str, ...] | None = None
     push_duration: float = DEFAULT_PUSH_DURATION
     push_profile: str = DEFAULT_PUSH_PROFILE
+    shifts: tuple[PhysicsShift, ...] = (PhysicsShift(),)  # one more factor: the robot's physics
+
+
+# the robustness preset (`g1fall evaluate --robustness`): one shift at a time, beside the nominal robot
+ROBUSTNESS_SHIFTS = (
+    PhysicsShift(), PhysicsShift(friction=0.4), PhysicsShift(friction=1.2),
+    PhysicsShift(torso_mass_offset=-1.0), PhysicsShift(torso_mass_offset=3.0),
+    PhysicsShift(gain_scale=0.8), PhysicsShift(gain_scale=1.2),
+    PhysicsShift(latency_ms=10.0), PhysicsShift(latency_ms=20.0), PhysicsShift(latency_ms=40.0),
+    PhysicsShift(motor_strength=0.7),
+)
+# its grid: a subset of the paper's, so that 11 robots x 5 algorithms fit in minutes
+ROBUSTNESS_GRID = {
+    "stance-push": dict(forces=(550.0, 750.0), bodies=("torso",)),
+    "walk-push": dict(bodies=("torso",), speeds=(0.4,)),
+    "walk-break": dict(speeds=(0.4,)),
+}
+
+
+def shift_product(friction=None, torso_mass_offset=None, gain_scale=None, latency_ms=None,
+                  motor_strength=None) -> tuple[PhysicsShift, ...]:
+    """Every combination of the given levels (``None``: nominal only); ValueError names a bad value."""
+    levels = {"friction": friction or (PhysicsShift.friction,), "torso_mass_offset": torso_mass_offset or (0.0,),
+              "gain_scale": gain_scale or (1.0,), "latency_ms": latency_ms or (0.0,),
+              "motor_strength": motor_strength or (1.0,)}
+    out = [PhysicsShift()]
+    for name, values in levels.items():
+        out = [replace(s, **{name: float(v)}) for s in out for v in values]
+    return tuple(dict.fromkeys(out))
 
 
 def validate_grid(grid: Grid) -> None:
@@ -144,13 +188,15 @@ def configs(scenario: str, grid: Grid = Grid()) -> list[Config]:
     base = Config(scenario, push_duration=grid.push_duration, push_profile=grid.push_profile)
     if scenario == "stance-push":
         forces = grid.forces or PAPER_FORCES
-        return [replace(base, force=f, direction=d, body=b) for f in forces for d in dirs for b in bodies]
-    if scenario == "walk-push":
+        nominal = [replace(base, force=f, direction=d, body=b) for f in forces for d in dirs for b in bodies]
+    elif scenario == "walk-push":
         forces = grid.forces or (750.0,)
-        return [replace(base, force=f, direction=d, body=b, speed=s)
-                for s in speeds for f in forces for d in dirs for b in bodies]
-    broken = grid.broken or PAPER_BROKEN
-    return [replace(base, broken=j, speed=s) for s in speeds for j in broken]
+        nominal = [replace(base, force=f, direction=d, body=b, speed=s)
+                   for s in speeds for f in forces for d in dirs for b in bodies]
+    else:
+        broken = grid.broken or PAPER_BROKEN
+        nominal = [replace(base, broken=j, speed=s) for s in speeds for j in broken]
+    return [replace(c, shift=sh) for sh in grid.shifts for c in nominal]
 
 
 def find_config(scenario: str, key: str) -> Config:

@@ -28,6 +28,11 @@ def call(*args):
         (["--push-profile", "ramp"], "unknown push profile 'ramp'; accepted: constant, half-sine"),
         (["--push-duration", "0"], "bad push duration 0 s; accepted: 0 < duration <= 2"),
         (["--push-duration", "3"], "bad push duration 3 s; accepted: 0 < duration <= 2"),
+        (["--friction", "0"], "bad friction 0.0; accepted: 0 < value <= 5"),
+        (["--motor-strength", "-1"], "bad motor-strength -1.0; accepted: 0 < value <= 5"),
+        (["--latency-ms", "nan"], "bad latency-ms nan; accepted: 0 <= value <= 200"),
+        (["--gain-scale", "x"], "bad gain-scale 'x'"),
+        (["--robustness", "--friction", "0.4"], "--robustness runs its own physics shifts"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, expected):
