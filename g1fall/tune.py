@@ -418,9 +418,48 @@ def best_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
         return []
 
 
+def write_figures(study: optuna.Study, out: Path) -> list[Path]:
+    """What a tuner looks at, beside best.yml: optimisation history, parameter importances (fANOVA) and,
+    for a multi-objective study, the Pareto front; each needs enough finished trials and is skipped before."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna.visualization.matplotlib as vis
+
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    multi = len(study.directions) > 1
+    plots = []
+    if len(done) >= 1:
+        plots.append(("history", lambda: vis.plot_optimization_history(
+            study, **({"target": lambda t: t.user_attrs.get("score", math.nan), "target_name": "score"} if multi else {}))))
+    if len(done) >= 2 and len({tuple(sorted(t.params.items())) for t in done}) >= 2:
+        plots.append(("importances", lambda: vis.plot_param_importances(
+            study, **({"target": lambda t: t.user_attrs.get("score", math.nan), "target_name": "score"} if multi else {}))))
+    if multi and done:
+        plots.append(("pareto", lambda: vis.plot_pareto_front(study, target_names=["CF/ref", "E/ref", "AI/ref"])))
+    written = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Optuna marks its matplotlib backend experimental
+        for name, draw in plots:
+            try:
+                ax = draw()
+            except (ValueError, RuntimeError, ZeroDivisionError):  # e.g. importances of constant scores
+                continue
+            fig = (ax.flat[0] if hasattr(ax, "flat") else ax).figure
+            fig.set_size_inches(9, 5)
+            fig.tight_layout()
+            path = out / f"{name}.png"
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
 def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
-    """best.yml (a hyperparams file for g1fall train), trials.csv."""
+    """best.yml (a hyperparams file for g1fall train), trials.csv and the figures of :func:`write_figures`."""
     s.study_dir.mkdir(parents=True, exist_ok=True)
+    write_figures(study, s.study_dir)
     best = best_trials(study)
     if best:
         pick = min(best, key=lambda t: t.user_attrs.get("score", math.inf))

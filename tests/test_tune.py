@@ -62,6 +62,7 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
     study = load_study(files, "s1")
     assert len(study.trials) == 3  # the same study, one trial more
     assert_distinct(study)  # a rerun does not replay the seeded sampler (trial 2 was trial 0's draw)
+    assert (study_dir / "history.png").is_file() and (study_dir / "importances.png").is_file()
     result = tune(files, "--trials", "4", "--study-name", "s1", "--timesteps-per-trial", "256")
     assert result.exit_code == 2 and "was run with other timesteps_per_trial" in " ".join(result.output.split())
     assert len(load_study(files, "s1").trials) == 3  # refused before any trial: nothing mixed
@@ -81,6 +82,7 @@ def test_two_workers_share_one_study(files):
     assert len({t.user_attrs["pid"] for t in done}) == 2  # both processes ran trials
     assert_distinct(study)  # each worker has its own sampler stream
     assert len(study.directions) == 3
+    assert (files / "logs" / "tune" / "s2" / "pareto.png").is_file()
     result = tune(files, "--trials", "3", "--study-name", "s2")  # a multi-objective study reopened as scalar
     assert result.exit_code == 2 and "is a --objective multi study" in " ".join(result.output.split())
 
