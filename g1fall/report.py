@@ -131,27 +131,37 @@ def fig_robustness(summary: dict, out: Path) -> Path:
 
 
 def robustness_markdown(summary: dict) -> str:
-    """Per scenario and shift: CF and E of every algorithm relative to itself at nominal, and whether ours stays
-    below DPC and the crouch on the shifted robot; empty for a run without shifts."""
+    """Per scenario: CF and E of every algorithm on the nominal robot, then on each shifted robot relative to
+    itself at nominal, and whether ours is below DPC and the crouch on that robot; empty without shifts."""
     changes = shifted_changes(summary)
     if not changes:
         return ""
     algs = _algs({a for sc in changes.values() for v in sc.values() for a in v})
-    lines = [f"| scenario | shift | CF vs nominal: {' / '.join(algs)} | E vs nominal: {' / '.join(algs)} "
+    lines = [f"| scenario | robot | CF: {' / '.join(algs)} | E: {' / '.join(algs)} "
              "| ours below DPC and crouch (CF, E) |", "|---|---|---|---|---|"]
+
+    def below(group: dict) -> str:
+        out = []
+        for m in ("contact_force", "motion_energy"):
+            rivals = [group[a][m] for a in ("dpc", "crouch") if a in group]
+            out.append("yes" if "ours" in group and rivals and group["ours"][m] < min(rivals) else "no")
+        return ", ".join(out)
+
     for scenario in [s for s in SCENARIOS if s in changes]:
+        nominal = summary[scenario]
+
+        def absolute(metric: str, fmt: str) -> str:
+            return " / ".join(format(nominal[a][metric], fmt) if a in nominal else "–" for a in algs)
+
+        lines.append(f"| {scenario} | nominal (N, J) | {absolute('contact_force', '.1f')} | "
+                     f"{absolute('motion_energy', '.2f')} | {below(nominal)} |")
         for shift, per in changes[scenario].items():
-            group = summary[f"{scenario}@{shift}"]
 
             def cells(metric: str) -> str:
                 return " / ".join(f"{100 * per[a][metric]:+.0f}%" if a in per else "–" for a in algs)
 
-            below = []
-            for m in ("contact_force", "motion_energy"):
-                rivals = [group[a][m] for a in ("dpc", "crouch") if a in group]
-                below.append("yes" if "ours" in group and rivals and group["ours"][m] < min(rivals) else "no")
             lines.append(f"| {scenario} | {shift} | {cells('contact_force')} | {cells('motion_energy')} | "
-                         f"{', '.join(below)} |")
+                         f"{below(summary[f'{scenario}@{shift}'])} |")
     return "\n".join(lines) + "\n"
 
 

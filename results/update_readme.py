@@ -1,6 +1,7 @@
 """Fill the README's shipped-policy section (between its ``shipped:start`` / ``shipped:end`` markers) from
 ``results/shipped/`` and ``results/generalisation/``, and its paper-size baselines (``paper-size:start`` /
-``paper-size:end``) from ``results/paper-size/``, so that no number there is typed by hand.
+``paper-size:end``) from ``results/paper-size/`` and its robustness table from ``results/robustness/``, so
+that no number there is typed by hand.
 
     python results/update_readme.py
 """
@@ -11,7 +12,7 @@ import json
 import re
 from pathlib import Path
 
-from g1fall.report import bracing, bracing_markdown, paired_markdown, summary_markdown
+from g1fall.report import bracing, bracing_markdown, paired_markdown, robustness_markdown, summary_markdown
 from g1fall.scenarios import SCENARIOS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -108,6 +109,14 @@ def paper_size_section() -> str:
 {claims_table(summary)}<!-- paper-size:end -->"""
 
 
+def robustness_section() -> str:
+    summary = json.loads((ROOT / "results" / "robustness" / "summary.json").read_text())
+    return f"""<!-- robustness:start (filled from results/robustness/) -->
+{robustness_markdown(summary)}
+![robustness](results/robustness/robustness.png)
+<!-- robustness:end -->"""
+
+
 def _fill(text: str, marker: str, body: str) -> str:
     if f"<!-- {marker}:start" not in text:
         raise SystemExit(f"README.md has no <!-- {marker}:start --> marker")
@@ -117,8 +126,11 @@ def _fill(text: str, marker: str, body: str) -> str:
 def main() -> None:
     readme = ROOT / "README.md"
     text = _fill(readme.read_text(), "shipped", section())
-    readme.write_text(_fill(text, "paper-size", paper_size_section()))
-    print("README.md: shipped-policy and paper-size sections updated")
+    text = _fill(text, "paper-size", paper_size_section())
+    if (ROOT / "results" / "robustness" / "summary.json").is_file():
+        text = _fill(text, "robustness", robustness_section())
+    readme.write_text(text)
+    print("README.md: shipped-policy, paper-size and robustness sections updated")
 
 
 if __name__ == "__main__":

@@ -104,6 +104,6 @@ def test_robustness_run_summarises_per_shift_and_reports(tmp_path):
     assert set(s) == {"stance-push", "stance-push@latency40ms"}
     assert s["stance-push"]["dpc"]["contact_force"] == s["stance-push@latency40ms"]["dpc"]["contact_force"]  # fixed target
     table = robustness_markdown(s)
-    assert "| stance-push | latency40ms | +0% / " in table
+    assert "| stance-push | latency40ms | +0% / " in table and "| stance-push | nominal (N, J) |" in table
     report(tmp_path, tmp_path / "r")
     assert (tmp_path / "r" / "robustness.png").is_file()
