@@ -1,0 +1,83 @@
+"""Choose a checkpoint honestly: candidates of one or more runs on seeds and grids the README does not report.
+
+The README's tables use seeds 0, 1 and 2 on the paper's grids; selection uses other seeds (default 3 and 4)
+on the paper's grids, plus the off-grid training selection subset that ``eval.csv`` already scores. Each
+candidate (a run's checkpoint, or an .onnx file such as the shipped policy) is exported to ONNX and run
+beside DPC and the crouch on the same rollouts; the table gives, per seed and scenario, ours / best of the
+two scripted controllers for contact force and motion energy (< 1: ours lower), and ``worst`` = the largest of
+those ratios (< 1: lowest on everything).
+
+    python benchmarks/select_checkpoints.py logs/ppo/G1Fall-v0_2 --steps 8000000,9000000 \\
+        --candidate shipped=g1fall/data/ours.onnx [--seeds 3,4] [--rollouts 1] [--workers 2] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+from g1fall import benchmark, scenarios
+from g1fall.export import export
+
+SCRIPTED = ("dpc", "crouch")
+HEADLINE = ("contact_force", "motion_energy")
+
+
+def ratios(summary: dict, name: str) -> dict[str, float]:
+    """{"<scenario> CF|E": ours / best scripted} and "worst"."""
+    out = {}
+    for sc in scenarios.SCENARIOS:
+        if sc not in summary:
+            continue
+        for m, short in zip(HEADLINE, ("CF", "E")):
+            best = min(summary[sc][a][m] for a in SCRIPTED)
+            out[f"{sc} {short}"] = summary[sc][name][m] / best
+    out["worst"] = max(out.values())
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, nargs="?", help="a g1fall train run folder")
+    ap.add_argument("--steps", default="", help="checkpoints of RUN, comma-separated (default: all)")
+    ap.add_argument("--candidate", action="append", default=[], help="NAME=FILE.onnx, e.g. the shipped policy")
+    ap.add_argument("--seeds", default="3,4")
+    ap.add_argument("--rollouts", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--every", type=int, default=1, help="every N-th config of each scenario (1: all; for quick checks)")
+    ap.add_argument("--out", type=Path, default=None, help="evaluation folders and selection.json (default: a temp dir)")
+    args = ap.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="g1fall-select-"))
+    out.mkdir(parents=True, exist_ok=True)
+    candidates = dict(c.split("=", 1) for c in args.candidate)
+    if args.run:
+        from g1fall.train import checkpoints
+
+        have = [n for _, _, n in checkpoints(args.run)]
+        wanted = [int(s) for s in args.steps.split(",") if s] or have
+        for n in wanted:
+            if n not in have:
+                raise SystemExit(f"no checkpoint at {n} steps in {args.run}; available: {have}")
+            candidates[f"{args.run.name}_{n}"] = str(export(args.run, out / "onnx" / f"{args.run.name}_{n}.onnx", n))
+    if not candidates:
+        raise SystemExit("nothing to select: give RUN and/or --candidate NAME=FILE.onnx")
+    cfgs = [c for s in scenarios.SCENARIOS for c in scenarios.configs(s)[:: args.every]]
+    specs = benchmark.parse_algorithms([*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())])
+    table = {}
+    for seed in (int(s) for s in args.seeds.split(",")):
+        summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers)
+        for name in candidates:
+            table.setdefault(name, {})[seed] = ratios(summary, name)
+    (out / "selection.json").write_text(json.dumps(table, indent=1))
+    cols = [k for k in next(iter(next(iter(table.values())).values()))]
+    print("| candidate | seed | " + " | ".join(cols) + " |\n|---|---|" + "---|" * len(cols))
+    for name, per_seed in sorted(table.items(), key=lambda kv: max(r["worst"] for r in kv[1].values())):
+        for seed, r in per_seed.items():
+            print(f"| {name} | {seed} | " + " | ".join(f"{r[c]:.3f}" for c in cols) + " |")
+    print(f"files: {out}")
+
+
+if __name__ == "__main__":
+    main()
