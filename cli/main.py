@@ -30,6 +30,11 @@ def fail(message: str) -> None:
     raise typer.Exit(2)
 
 
+def note(message: str) -> None:
+    """One line on stderr (never wrapped), e.g. what an interrupted command kept and how to go on."""
+    err.print(escape(message), highlight=False, soft_wrap=True)
+
+
 def _floats(values: list[str] | None, what: str) -> tuple[float, ...] | None:
     if not values:
         return None
@@ -128,7 +133,7 @@ def evaluate(
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     except KeyboardInterrupt:
-        err.print(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
+        note(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
         raise typer.Exit(130) from None
     console.print(summary_table(summary))
     if (paired := paired_table(summary)) is not None:
@@ -172,7 +177,7 @@ def train(
     except FileNotFoundError as exc:
         fail(str(exc))
     except KeyboardInterrupt as exc:
-        err.print(f"interrupted: a checkpoint was saved; continue with --resume {getattr(exc, 'run_dir', 'RUN_DIR')}")
+        note(f"interrupted: a checkpoint was saved; continue with --resume {getattr(exc, 'run_dir', 'RUN_DIR')}")
         raise typer.Exit(130) from None
     except WorkerDied as exc:
         fail(f"{exc}; a checkpoint was saved: continue with --resume {getattr(exc, 'run_dir', 'RUN_DIR')}")
@@ -304,7 +309,7 @@ def tune(
     except (config_mod.ConfigError, tune_mod.TuneError) as exc:
         fail(str(exc))
     except KeyboardInterrupt:
-        err.print("interrupted: finished trials are stored; rerun the same command to continue the study")
+        note("interrupted: finished trials are stored; rerun the same command to continue the study")
         raise typer.Exit(130) from None
     console.print(tune_table(study, tune_mod))
     console.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}")

@@ -18,11 +18,17 @@ Output folder::
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import multiprocessing as mp
 import os
 import re
-from collections.abc import Callable, Iterable, Sequence
+import signal
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -334,6 +340,7 @@ _WORKER_WORLD: World | None = None
 
 def _worker_init() -> None:
     global _WORKER_WORLD
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's: it terminates the workers
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import torch
@@ -369,6 +376,96 @@ def load_result(out: Path, cfg: Config, algorithm: str) -> dict[str, np.ndarray]
         return {k: f[k] for k in f.files}
 
 
+def policy_sha256(spec: AlgorithmSpec) -> str | None:
+    """sha256 of what a learned (or prior) ``spec`` runs: the .onnx file, or a run folder's model zip and its
+    VecNormalize statistics (the files :func:`g1fall.export.run_files` picks); None for an in-memory policy,
+    whose results a resume cannot check."""
+    if spec.role not in (*LEARNED, "prior"):
+        return ""
+    if not isinstance(spec.policy, (str, Path)):
+        return None
+    try:
+        path = Path(spec.policy) if spec.policy else shipped_policy()
+        if path.is_dir():
+            from g1fall.export import run_files
+
+            files = [f for f in run_files(path) if f is not None]
+        else:
+            files = [path]
+        digest = hashlib.sha256()
+        for f in files:
+            with open(f, "rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    digest.update(block)
+    except (OSError, PolicyError, AssetError) as exc:
+        raise BenchmarkError(f"cannot read policy '{spec.policy}' of algorithm '{spec.name}': "
+                             f"{getattr(exc, 'strerror', None) or exc}") from None
+    return digest.hexdigest()
+
+
+def run_settings(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], per_scenario: dict[str, int],
+                 seed: int) -> dict:
+    """What ``run.json`` records: everything a resume must match for the finished results to belong to this run
+    (rollouts, seed, push model, the grid's config ids, and per algorithm label its trigger, role and policy hash)."""
+    scen = sorted({c.scenario for c in configs})
+    settings: dict = {"n_rollouts": {s: per_scenario[s] for s in scen}, "seed": seed}
+    pushes = sorted({(c.push_duration, c.push_profile) for c in configs if c.is_push})
+    if len(pushes) == 1:
+        settings["push_duration"], settings["push_profile"] = pushes[0]
+    elif pushes:
+        settings["pushes"] = [list(p) for p in pushes]
+    settings["configs"] = [f"{c.scenario}/{c.id}" for c in configs]
+    settings["algorithms"] = {a.label: {"trigger": a.trigger, "role": a.role, "policy_sha256": policy_sha256(a)}
+                              for a in algorithms}
+    return settings
+
+
+RESUME_KEYS = ("n_rollouts", "seed", "push_duration", "push_profile", "pushes", "configs", "algorithms")
+
+
+def _describe(key: str, value) -> str:
+    """A short form of a run.json value for the one-line resume refusal."""
+    if value is None:
+        return "(none)"
+    if key == "configs":
+        return f"{len(value)} configs ({', '.join(value[:2])}{', …' if len(value) > 2 else ''})"
+    if key == "algorithms":
+        return ", ".join(f"{label}[{(v.get('policy_sha256') or '')[:8]}]" if v.get("policy_sha256") else label
+                         for label, v in value.items())
+    return json.dumps(value)
+
+
+def check_resume(out: Path, settings: dict) -> None:
+    """Refuse (:class:`BenchmarkError`, one line) a ``--resume`` whose settings differ from those ``out/run.json``
+    recorded: finished results are only kept when they are results of this very run."""
+    run_file = out / "run.json"
+    if not run_file.is_file():
+        if any((out / "raw").glob("*/*/*.npz")):
+            raise BenchmarkError(f"--resume: {out} holds results but no run.json to check them against; "
+                                 "accepted: a folder written by g1fall evaluate, or a new --out")
+        return
+    try:
+        previous = json.loads(run_file.read_text())
+    except (OSError, ValueError) as exc:
+        raise BenchmarkError(f"--resume: cannot read {run_file} ({exc}); accepted: a folder written by "
+                             "g1fall evaluate, or a new --out") from None
+    if not isinstance(previous, dict) or not {"configs", "algorithms"} <= set(previous):
+        raise BenchmarkError(f"--resume: {run_file} was written by an older g1fall and does not record the grid and "
+                             "algorithms; accepted: rerun without --resume into a new --out")
+    for key in RESUME_KEYS:
+        old, new = previous.get(key), settings.get(key)
+        if key == "configs" and old is not None and new is not None and sorted(old) == sorted(new):
+            continue
+        if key == "algorithms" and any(v.get("policy_sha256") is None for v in (new or {}).values()):
+            raise BenchmarkError("--resume cannot check an in-memory policy against the results in "
+                                 f"{out}; accepted: policies given as files, or no --resume")
+        if old != new:
+            what = {"configs": "grid", "algorithms": "algorithms (label[policy sha256])"}.get(key, key)
+            raise BenchmarkError(f"--resume with different settings: {out} holds {what} {_describe(key, old)}, "
+                                 f"this run asks {_describe(key, new)}; accepted: the same command as the run "
+                                 "in that folder, or a new --out")
+
+
 def evaluate(
     configs: Sequence[Config],
     algorithms: Sequence[AlgorithmSpec],
@@ -383,32 +480,13 @@ def evaluate(
 
     ``n_rollouts`` is one count for all configs or a count per scenario.
     """
-    out.mkdir(parents=True, exist_ok=True)
     scen = sorted({c.scenario for c in configs})
     per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
-    settings = {"n_rollouts": {s: per_scenario[s] for s in scen}, "seed": seed}
-    pushes = sorted({(c.push_duration, c.push_profile) for c in configs if c.is_push})
-    if len(pushes) == 1:
-        settings["push_duration"], settings["push_profile"] = pushes[0]
+    settings = run_settings(configs, algorithms, per_scenario, seed)
     run_file = out / "run.json"
-    if resume and run_file.is_file():
-        previous = json.loads(run_file.read_text())
-        old_n = previous.get("n_rollouts", {})
-        clash = previous.get("seed") != seed or any(old_n.get(s, n) != n for s, n in settings["n_rollouts"].items())
-        push_clash = any(k in previous and k in settings and previous[k] != settings[k]
-                         for k in ("push_duration", "push_profile"))
-        if clash or push_clash:
-            def push(d: dict) -> str:
-                return f" push={d['push_profile']} {d['push_duration']:g} s" if "push_duration" in d else ""
-
-            raise BenchmarkError(
-                f"--resume with different settings: {out} holds rollouts={old_n} seed={previous.get('seed')}"
-                f"{push(previous)}, this run asks rollouts={settings['n_rollouts']} seed={seed}{push(settings)}"
-            )
-        for k in ("push_duration", "push_profile"):
-            settings.setdefault(k, previous.get(k))
-        settings = {k: v for k, v in settings.items() if v is not None}
-        settings["n_rollouts"] = {**old_n, **settings["n_rollouts"]}
+    if resume:
+        check_resume(out, settings)
+    out.mkdir(parents=True, exist_ok=True)
     run_file.write_text(json.dumps(settings, indent=1))
     todo = []
     for cfg in configs:
@@ -427,18 +505,57 @@ def evaluate(
 
 
 def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]:
+    """Run the tasks (in this process, or over ``workers`` spawned processes) and yield results as they finish.
+
+    A worker that dies (kill -9, out of memory) breaks the pool: every pending task fails at once and this
+    raises a :class:`BenchmarkError` instead of waiting forever for the lost task. Workers ignore SIGINT, so a
+    Ctrl-C reaches this process only; it terminates them and re-raises.
+    """
     if workers <= 1 or len(todo) <= 1:
         world = World()
         for cfg, algs, n, seed in todo:
             yield cfg, run_config(cfg, algs, n, seed, world=world)
         return
     ctx = mp.get_context("spawn")  # no fork of onnxruntime / torch state
-    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init) as pool:
-        try:
-            yield from pool.imap_unordered(_worker_run, todo)
-        except BaseException:
-            pool.terminate()
-            raise
+    pool = ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_worker_init)
+    try:
+        with _sigint_ignored():  # the workers start during submit and inherit the ignored SIGINT
+            futures = [pool.submit(_worker_run, t) for t in todo]
+        for future in as_completed(futures):
+            yield future.result()
+    except BrokenProcessPool:
+        _terminate(pool)
+        raise BenchmarkError("a worker process died (killed or out of memory); finished configs are kept: "
+                             "rerun the same command with --resume") from None
+    except BaseException:  # Ctrl-C, a failed task, or the consumer stopped early
+        _terminate(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT in this block (main thread only): processes started here inherit the ignored signal, so a
+    Ctrl-C, sent to the whole process group, interrupts the main process but never a starting worker."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what has not started and terminate the workers (no tracebacks from them)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5)
 
 
 # ---------------------------------------------------------------------------- selection subsets

@@ -68,10 +68,26 @@ def test_same_seed_same_summary_whatever_the_workers(tmp_path):
     assert len(rows) == 1 + 3 * 3 * (30 * 4 + 29)  # configs × algorithms × (4 body metrics + joints)
 
 
+def _interrupted_run(cfgs, out, monkeypatch, ran=None):
+    """A run of ``cfgs`` stopped (Ctrl-C) once the first config is written."""
+    real = benchmark.run_config
+
+    def stop_after_first(cfg, *a, **k):
+        if cfg.id != cfgs[0].id:
+            raise KeyboardInterrupt
+        return real(cfg, *a, **k)
+
+    monkeypatch.setattr(benchmark, "run_config", stop_after_first)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(cfgs, ALGS, 1, seed=0, out=out, workers=1)
+    monkeypatch.setattr(benchmark, "run_config", real)
+
+
 def test_resume_keeps_finished_configs(tmp_path, monkeypatch):
     cfgs = _small()
-    evaluate(cfgs[:1], ALGS, 1, seed=0, out=tmp_path, workers=1)
+    _interrupted_run(cfgs, tmp_path, monkeypatch)
     first = load_result(tmp_path, cfgs[0], "dpc")
+    assert first is not None and load_result(tmp_path, cfgs[1], "dpc") is None
     ran = []
     real = benchmark.run_config
     monkeypatch.setattr(benchmark, "run_config", lambda cfg, *a, **k: ran.append(cfg.id) or real(cfg, *a, **k))
@@ -81,6 +97,80 @@ def test_resume_keeps_finished_configs(tmp_path, monkeypatch):
     assert summary["stance-push"]["dpc"]["n_configs"] == 2
     with pytest.raises(benchmark.BenchmarkError, match="different settings"):
         evaluate(cfgs, ALGS, 2, seed=0, out=tmp_path, workers=1, resume=True)
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["configs"] == [f"{c.scenario}/{c.id}" for c in cfgs]
+    assert set(run["algorithms"]) == {"baseline", "ztc", "dpc"}
+
+
+@pytest.fixture
+def one_finished_config(tmp_path):
+    """A folder holding one finished config of ZTC, DPC and a copy of the shipped policy (named 'mine')."""
+    from g1fall.assets import shipped_policy
+
+    policy = tmp_path / "mine.onnx"
+    policy.write_bytes(shipped_policy().read_bytes())
+    cfgs = configs("stance-push", Grid(forces=(550.0,), directions=(90.0,), bodies=("torso",)))
+    specs = [AlgorithmSpec("ztc"), AlgorithmSpec("mine", str(policy), kind="learned")]
+    evaluate(cfgs, specs, 1, seed=0, out=tmp_path / "ev", workers=1)
+    return tmp_path / "ev", cfgs, specs, policy
+
+
+def _resume_refused(out, cfgs, specs, match, **kw):
+    before = sorted(p.name for p in (out / "raw" / "stance-push").iterdir())
+    with pytest.raises(benchmark.BenchmarkError, match=match) as info:
+        evaluate(cfgs, specs, 1, seed=0, out=out, workers=1, resume=True, **kw)
+    assert "\n" not in str(info.value)
+    assert sorted(p.name for p in (out / "raw" / "stance-push").iterdir()) == before  # nothing run
+
+
+def test_resume_refuses_another_grid_push_trigger_algorithm_or_policy(one_finished_config, tmp_path):
+    from dataclasses import replace
+
+    out, cfgs, specs, policy = one_finished_config
+    run = json.loads((out / "run.json").read_text())
+    assert len(run["algorithms"]["mine"]["policy_sha256"]) == 64 and run["algorithms"]["ztc"]["trigger"] == "oracle"
+    # the same command resumes (nothing left to run)
+    evaluate(cfgs, specs, 1, seed=0, out=out, workers=1, resume=True)
+    other_grid = configs("stance-push", Grid(forces=(550.0,), directions=(90.0, 180.0), bodies=("torso",)))
+    _resume_refused(out, other_grid, specs, "different settings: .* holds grid 1 configs")
+    longer = [replace(c, push_duration=0.3) for c in cfgs]
+    _resume_refused(out, longer, specs, "holds push_duration 0.1, this run asks 0.3")
+    _resume_refused(out, cfgs, [replace(s, trigger="detector") for s in specs], "holds algorithms")
+    _resume_refused(out, cfgs, specs[:1], r"ztc, mine\[\w+\], this run asks ztc;")
+    other = tmp_path / "other.onnx"
+    other.write_bytes(policy.read_bytes() + b"\0")  # another policy file under the same name
+    _resume_refused(out, cfgs, [specs[0], AlgorithmSpec("mine", str(other), kind="learned")], "holds algorithms")
+    policy.write_bytes(policy.read_bytes()[:-1] + b"\1")  # the same path, other content
+    _resume_refused(out, cfgs, specs, "holds algorithms")
+    (out / "run.json").write_text('{"n_rollouts": {"stance-push": 1}, "seed": 0}')  # an older g1fall's run.json
+    _resume_refused(out, cfgs, specs, "older g1fall")
+    (out / "run.json").unlink()
+    _resume_refused(out, cfgs, specs, "no run.json")
+
+
+def test_a_killed_worker_ends_the_run_with_one_line_and_resume_finishes(tmp_path):
+    import multiprocessing as mp
+    import os
+    import signal
+    import time
+
+    cfgs = configs("stance-push", Grid(forces=(550.0,), directions=(0.0, 90.0, 180.0, 270.0), bodies=("torso",)))
+    ztc = [AlgorithmSpec("ztc")]
+    killed = []
+
+    def kill_a_worker(cfg):
+        if not killed:
+            victim = mp.active_children()[0]
+            os.kill(victim.pid, signal.SIGKILL)
+            killed.append(cfg.id)
+
+    start = time.monotonic()
+    with pytest.raises(benchmark.BenchmarkError, match="worker process died.*--resume") as info:
+        evaluate(cfgs, ztc, 1, seed=0, out=tmp_path, workers=2, progress=kill_a_worker)
+    assert time.monotonic() - start < 60 and "\n" not in str(info.value)
+    assert killed and not mp.active_children()  # no worker left behind
+    summary = evaluate(cfgs, ztc, 1, seed=0, out=tmp_path, workers=1, resume=True)
+    assert summary["stance-push"]["ztc"]["n_configs"] == 4
 
 
 def test_unperturbed_control_run_does_not_fall(tmp_path):

@@ -1,6 +1,7 @@
 """The command line: bad input is one line on stderr with exit code 2; a small run prints the table."""
 
 import json
+from pathlib import Path
 
 import pytest
 from g1fall_cli.main import app
@@ -60,3 +61,29 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
         assert entry["n_rollouts"] == 1
     assert (out / "metrics.csv").is_file()
     assert (out / "raw" / "stance-push" / "550N_90deg_head" / "dpc.npz").is_file()
+
+
+def test_ctrl_c_in_a_parallel_evaluation_prints_only_the_promised_line(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "ev"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from g1fall_cli.main import main; main()", "evaluate", "-a", "ztc", "--forces", "550",
+         "--directions", "0,45,90,135,180,225,270,315", "--bodies", "torso", "--rollouts", "1", "--workers", "2", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not (out / "run.json").is_file() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    while children.is_file() and len(children.read_text().split()) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(3.0)  # the workers are starting or running
+    os.killpg(proc.pid, signal.SIGINT)  # what a Ctrl-C in the terminal does: the whole process group
+    _, stderr = proc.communicate(timeout=60)
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert proc.returncode == 130, stderr
+    assert len(lines) == 1 and lines[0].startswith("interrupted: finished configs are kept"), stderr
