@@ -12,11 +12,47 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from typer.core import TyperGroup
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Train, tune and benchmark self-protective falling policies for the Unitree G1.")
 console = Console()
 err = Console(stderr=True)
+
+
+def _click_exceptions():
+    """click's exception module: typer >= 0.2x vendors click as ``typer._click``, older typer uses click."""
+    try:
+        from typer._click import exceptions
+    except ImportError:  # pragma: no cover
+        from click import exceptions
+    return exceptions
+
+
+class OneLineErrors(TyperGroup):
+    """The ``g1fall`` group with click's usage errors (unknown option, a value of the wrong type) as one line on
+    stderr, exit code 2, instead of typer's usage box; used by the console script and CliRunner alike."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode: bool = True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        exceptions = _click_exceptions()
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except exceptions.NoArgsIsHelpError as exc:  # the help is printed already
+            sys.exit(exc.exit_code)
+        except exceptions.ClickException as exc:
+            ctx = getattr(exc, "ctx", None)
+            hint = f"; see {ctx.command_path} --help" if ctx is not None else ""
+            message = " ".join(exc.format_message().split()).rstrip(".")
+            err.print(f"[bold red]error:[/] {escape(message + hint)}", highlight=False, soft_wrap=True)
+            sys.exit(exc.exit_code)
+        except exceptions.Abort:
+            err.print("aborted", highlight=False)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, cls=OneLineErrors,
+                  help="Train, tune and benchmark self-protective falling policies for the Unitree G1.")
 
 
 @app.callback()
@@ -54,14 +90,61 @@ def _strings(values: list[str] | None) -> tuple[str, ...] | None:
     return tuple(p for v in values for p in v.split(",") if p)
 
 
-def _check_out_dir(out: Path) -> None:
+MAX_ENVS = 1024  # train --n-envs
+MAX_SECONDS, MAX_BEFORE = 30.0, 1.0  # render: seconds after the event, before it (stance-push's pre-event phase)
+MIN_PIXELS, MAX_WIDTH, MAX_HEIGHT = 16, 1920, 1080  # render: per algorithm (the offscreen buffer is sized to it)
+MAX_MINUTES = 24 * 60.0  # detector --minutes
+
+# the scenarios each grid option changes; given for none of the chosen scenarios, it would be silently ignored
+APPLIES = {"--forces": ("stance-push", "walk-push"), "--directions": ("stance-push", "walk-push"),
+           "--bodies": ("stance-push", "walk-push"), "--push-duration": ("stance-push", "walk-push"),
+           "--push-profile": ("stance-push", "walk-push"), "--speeds": ("walk-push", "walk-break"),
+           "--broken": ("walk-break",)}
+
+
+def _check_applies(scenarios: tuple[str, ...], given: dict[str, object]) -> None:
+    """Refuse a grid option that none of ``scenarios`` uses (``--broken`` with stance-push, ...)."""
+    for option, value in given.items():
+        if value is not None and value != [] and not set(APPLIES[option]) & set(scenarios):
+            fail(f"{option} does not apply to {', '.join(scenarios)}; accepted: {option} with --scenario "
+                 f"{' or '.join(APPLIES[option])} (or all)")
+
+
+def _check_seed(seed: int) -> None:
+    if seed < 0:
+        fail(f"bad --seed {seed}; accepted: an integer >= 0")
+
+
+def _check_policy_path(policy: str) -> None:
+    """--policy: an existing .onnx file or a folder (a run folder is checked when it is loaded)."""
+    if not policy:
+        return
+    path = Path(policy)
+    if not path.exists():
+        fail(f"policy '{policy}' not found; accepted: an exported .onnx file or a g1fall train run folder")
+    if not path.is_dir() and path.suffix != ".onnx":
+        fail(f"bad --policy '{policy}': neither an .onnx file nor a folder; accepted: an exported .onnx file or a "
+             "g1fall train run folder")
+
+
+def _check_out_file(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
+    """An output file: the right suffix and a folder it can be written to, checked before any work."""
+    if path.suffix.lower() not in suffixes:
+        fail(f"bad {option} '{path}'; accepted: a path ending in {' or '.join(suffixes)}")
+    if path.is_dir():
+        fail(f"bad {option} '{path}': a folder; accepted: a file path ending in {' or '.join(suffixes)}")
+    _check_out_dir(path.parent, option)
+
+
+def _check_out_dir(out: Path, option: str = "output folder") -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write-test"
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        fail(f"cannot write to output folder '{out}': {exc.strerror or exc}")
+        what = option if option == "output folder" else f"the folder of {option}"
+        fail(f"cannot write to {what} '{out}': {exc.strerror or exc}")
 
 
 @app.command()
@@ -92,16 +175,17 @@ def evaluate(
 
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
-    if policy and not Path(policy).exists():
-        fail(f"policy '{policy}' not found; accepted: an exported .onnx file or a g1fall train run folder")
-    try:
-        base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
-        if not algorithm:
-            base_specs = benchmark.with_priors(base_specs)
-    except benchmark.BenchmarkError as exc:
-        fail(str(exc))
+    _check_seed(seed)
+    if workers < 0:
+        fail(f"bad --workers {workers}; accepted: an integer >= 1, or 0 for one per core")
+    if trigger not in ("oracle", "detector", "both"):
+        fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both")
+    _check_policy_path(policy)
     try:
         names = scenarios.expand(scenario)
+        _check_applies(names, {"--forces": forces, "--directions": directions, "--bodies": bodies,
+                               "--push-duration": push_duration, "--push-profile": push_profile, "--speeds": speeds,
+                               "--broken": broken})
         grid = scenarios.Grid(
             forces=_floats(forces, "forces"), directions=_floats(directions, "directions"),
             bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken),
@@ -112,10 +196,15 @@ def evaluate(
         walker_onnx(scenarios.WALKER)
     except (ValueError, AssetError) as exc:
         fail(str(exc))
+    try:
+        base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
+        if not algorithm:
+            base_specs = benchmark.with_priors(base_specs)
+        benchmark.check_policies(base_specs)
+    except benchmark.BenchmarkError as exc:
+        fail(str(exc))
     _check_out_dir(out)
     workers = workers or os.cpu_count() or 1
-    if trigger not in ("oracle", "detector", "both"):
-        fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both")
     triggers = ("oracle", "detector") if trigger == "both" else (trigger,)
     specs = [dataclasses.replace(a, trigger=t) for a in base_specs for t in triggers
              if t == "oracle" or a.name != "baseline"]
@@ -166,10 +255,12 @@ def train(
         fail(str(exc))
     if timesteps is not None and timesteps <= 0:
         fail(f"bad --timesteps {timesteps}; accepted: an integer >= 1")
-    if n_envs is not None and n_envs <= 0:
-        fail(f"bad --n-envs {n_envs}; accepted: an integer >= 1")
+    if n_envs is not None and not 1 <= n_envs <= MAX_ENVS:
+        fail(f"bad --n-envs {n_envs}; accepted: an integer 1..{MAX_ENVS}")
+    if seed is not None:
+        _check_seed(seed)
     if resume is None:
-        _check_out_dir(log_dir)
+        _check_out_dir(log_dir, "--log-dir")
     console.print(f"[bold]g1fall train[/] {cfg.get('n_timesteps') if timesteps is None else timesteps} steps, "
                   f"{n_envs or cfg.get('n_envs')} envs, seed {seed}")
     try:
@@ -195,7 +286,12 @@ def export(
     from g1fall.export import export as export_run
 
     if not run_dir.is_dir():
-        fail(f"run folder '{run_dir}' not found")
+        fail(f"run folder '{run_dir}' not found" if not run_dir.exists() else
+             f"bad run folder '{run_dir}': a file; accepted: a g1fall train run folder")
+    if onnx.suffix != ".onnx" or onnx.is_dir():
+        fail(f"bad --onnx '{onnx}'; accepted: a file path ending in .onnx")
+    if steps is not None and steps < 0:
+        fail(f"bad --steps {steps}; accepted: an integer >= 0, the env steps of a checkpoint")
     try:
         path = export_run(run_dir, onnx, steps)
     except PolicyError as exc:
@@ -247,13 +343,26 @@ def render(
     from g1fall import benchmark, scenarios
 
     algs = algorithm or ["ztc", "dpc"]
+    _check_seed(seed)
+    if rollout < 0:
+        fail(f"bad --rollout {rollout}; accepted: an integer >= 0 (the rollout index within the config)")
+    if not 0 < seconds <= MAX_SECONDS:  # NaN included
+        fail(f"bad --seconds {seconds:g}; accepted: 0 < seconds <= {MAX_SECONDS:g}")
+    if not 0 <= before <= MAX_BEFORE:
+        fail(f"bad --before {before:g}; accepted: 0 <= before <= {MAX_BEFORE:g} (the shortest pre-event phase)")
+    if not 0 < fps <= 50:
+        fail(f"bad --fps {fps}; accepted: 1..50 (the policy rate)")
+    for name, value, most in (("--width", width, MAX_WIDTH), ("--height", height, MAX_HEIGHT)):
+        if not MIN_PIXELS <= value <= most:
+            fail(f"bad {name} {value}; accepted: {MIN_PIXELS}..{most} pixels")
+    _check_policy_path(policy)
     try:
         specs = benchmark.parse_algorithms(algs, policy)
         cfg = scenarios.find_config(scenario, config)
+        benchmark.check_policies(specs)
     except ValueError as exc:  # BenchmarkError included
         fail(str(exc))
-    if seconds <= 0 or before < 0 or fps <= 0 or fps > 50:
-        fail("bad timing; accepted: --seconds > 0, --before >= 0, 0 < --fps <= 50")
+    _check_out_file(out, "--out", (".mp4", ".gif"))
     from g1fall.render import RenderError
     from g1fall.render import render as render_video
 
@@ -294,6 +403,7 @@ def tune(
         fail(f"bad --n-jobs {n_jobs}; accepted: an integer >= 1")
     if timesteps_per_trial is not None and timesteps_per_trial <= 0:
         fail(f"bad --timesteps-per-trial {timesteps_per_trial}; accepted: an integer >= 1")
+    _check_seed(seed)
     try:
         base = config_mod.load(hyperparams)
         settings = tune_mod.TuneSettings(
@@ -343,13 +453,16 @@ def detector_cmd(
 
     from g1fall import deploy, detector
 
-    if rollouts <= 0 or minutes <= 0:
-        fail("bad --rollouts or --minutes; accepted: values > 0")
+    if rollouts <= 0:
+        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
+    if not 0 < minutes <= MAX_MINUTES:  # NaN included
+        fail(f"bad --minutes {minutes:g}; accepted: 0 < minutes <= {MAX_MINUTES:g}")
+    _check_seed(seed)
     try:
         cfg = detector.load_config(config)
     except ValueError as exc:
         fail(str(exc))
-    _check_out_dir(out.parent)
+    _check_out_file(out, "--out", (".json",))
     res = deploy.measure_detector(cfg, rollouts, seed, minutes, progress=lambda s: console.print(f"  done: {s}"))
     out.write_text(json.dumps(res, indent=1))
     from rich.table import Table
@@ -374,7 +487,8 @@ def detector_cmd(
 def deploy_sim(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "walk-push",
     config: Annotated[str, typer.Option(help="config index or id in the scenario's grid")] = "0",
-    algorithm: Annotated[str, typer.Option(help="fall controller the detector switches to: ours, dpc, crouch, ztc")] = "dpc",
+    algorithm: Annotated[str, typer.Option("--algorithm", "-a",
+                         help="fall controller the detector switches to: ours, dpc, crouch, ztc")] = "dpc",
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
     seed: Annotated[int, typer.Option(help="seed")] = 0,
@@ -387,13 +501,18 @@ def deploy_sim(
         fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, crouch, ztc")
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
-    try:
-        cfg = scenarios.find_config(scenario, config)
-    except ValueError as exc:
-        fail(str(exc))
-    _check_out_dir(out)
+    _check_seed(seed)
+    if policy and algorithm != "ours":
+        fail(f"--policy does not apply to --algorithm {algorithm}; accepted: --policy with --algorithm ours")
+    _check_policy_path(policy)
     specs = [benchmark.AlgorithmSpec(algorithm, policy, "oracle"), benchmark.AlgorithmSpec(algorithm, policy, "detector"),
              benchmark.AlgorithmSpec("baseline")]
+    try:
+        cfg = scenarios.find_config(scenario, config)
+        benchmark.check_policies(specs)
+    except ValueError as exc:  # BenchmarkError included
+        fail(str(exc))
+    _check_out_dir(out)
     try:
         summary = benchmark.evaluate([cfg], specs, rollouts, seed, out, workers=1)
     except benchmark.BenchmarkError as exc:

@@ -124,6 +124,14 @@ def learned_policy(spec: AlgorithmSpec) -> LearnedPolicy:
         raise BenchmarkError(str(exc)) from None
 
 
+def check_policies(specs: Sequence[AlgorithmSpec]) -> None:
+    """Load every learned policy of ``specs`` once here, so that a bad file is one :class:`BenchmarkError` before
+    anything is written or simulated, not an error in a worker."""
+    for spec in specs:
+        if spec.role in (*LEARNED, "prior"):
+            learned_policy(spec)
+
+
 def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     role = spec.role
     if role == "baseline":

@@ -7,6 +7,7 @@ key path and the accepted keys or type.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -74,9 +75,14 @@ def _check(node: Any, schema: Any, path: str) -> None:
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in node)
         if not ok:
             raise ConfigError(f"{path}: expected a range [low, high], got {node!r}")
+        if not all(math.isfinite(v) for v in node) or node[0] > node[1]:
+            raise ConfigError(f"bad {path} {list(node)!r}; accepted: a range [low, high] of finite numbers, "
+                              "low <= high")
         return
     if schema is float:
         ok = isinstance(node, (int, float)) and not isinstance(node, bool)
+        if ok and not math.isfinite(node):
+            raise ConfigError(f"bad {path} {node!r}; accepted: a finite number")
     elif schema is int:
         ok = isinstance(node, int) and not isinstance(node, bool)
     else:
@@ -102,6 +108,46 @@ def load(path: Path | str | None = None, env_id: str = ENV_ID) -> dict:
     return validate(copy.deepcopy(cfg))
 
 
+# value ranges beyond the types: key path -> (low, high, whether low itself is allowed), None = unbounded
+_POSITIVE, _NON_NEGATIVE, _UNIT, _AT_LEAST_ONE = (0, None, False), (0, None, True), (0, 1, True), (1, None, True)
+RANGES: dict[str, tuple[float, float | None, bool]] = {
+    "n_workers": _AT_LEAST_ONE,
+    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": _AT_LEAST_ONE, "ppo.batch_size": _AT_LEAST_ONE,
+    "ppo.n_epochs": _AT_LEAST_ONE, "ppo.gamma": (0, 1, False), "ppo.gae_lambda": _UNIT, "ppo.clip_range": _POSITIVE,
+    "ppo.ent_coef": _NON_NEGATIVE, "ppo.vf_coef": _NON_NEGATIVE, "ppo.max_grad_norm": _POSITIVE,
+    "ppo.target_kl": _POSITIVE,
+    "roa.lambda_start": _NON_NEGATIVE, "roa.lambda_end": _NON_NEGATIVE, "roa.delay": _UNIT, "roa.ramp": _UNIT,
+    "roa.adaptation_lr": _POSITIVE, "roa.estimate_every": _AT_LEAST_ONE,
+    "lcp.coef": _NON_NEGATIVE,
+    "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
+    "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
+    "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE,
+    "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
+    "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,
+    "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
+    "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,
+    "train.torch_threads": _AT_LEAST_ONE,
+}
+
+
+def _accepted(low: float, high: float | None, low_ok: bool) -> str:
+    lower = f">= {low:g}" if low_ok else f"> {low:g}"
+    return f"a number {lower}" + (f" and <= {high:g}" if high is not None else "")
+
+
+def _check_ranges(cfg: dict) -> None:
+    """Every value inside its range (:data:`RANGES`); a range [low, high] must lie inside it at both ends."""
+    for key, (low, high, low_ok) in RANGES.items():
+        node: Any = cfg
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is None:
+            continue
+        for v in (node if isinstance(node, (list, tuple)) else [node]):
+            if (v < low if low_ok else v <= low) or (high is not None and v > high):
+                raise ConfigError(f"bad {ENV_ID}.{key} {node!r}; accepted: {_accepted(low, high, low_ok)}")
+
+
 def validate(cfg: dict) -> dict:
     """Value checks beyond types (ranges of numbers, names)."""
     pk = cfg.get("policy_kwargs", {})
@@ -118,6 +164,7 @@ def validate(cfg: dict) -> dict:
     threads = cfg.get("train", {}).get("learner_threads", 1)
     if threads < 0:
         raise ConfigError(f"train.learner_threads must be >= 0 (0: one per core), got {threads}")
+    _check_ranges(cfg)
     return cfg
 
 

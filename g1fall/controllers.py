@@ -252,21 +252,47 @@ class LearnedPolicy:
 
     @classmethod
     def from_onnx(cls, path: str | Path) -> LearnedPolicy:
+        """From an exported file; :class:`PolicyError` (one line) for a file that is not a readable ONNX model
+        with the g1fall interface: input ``history`` [batch, 10, 92], output [batch, 29], a finite
+        ``action_scale`` and the other :class:`Actuation` values in the metadata."""
         import onnxruntime as ort
+
+        from g1fall.env import HISTORY, N_OBS
 
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = 1
         opts.inter_op_num_threads = 1
-        sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        opts.log_severity_level = 4  # onnxruntime's own log lines would break the one-line error
+        try:
+            sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # truncated, text, not ONNX: onnxruntime raises its own exception types
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise PolicyError(f"cannot read '{path}' as an ONNX model ({first[:200]}); accepted: a file written "
+                              "by g1fall export") from None
         meta = sess.get_modelmeta().custom_metadata_map
         if "action_scale" not in meta:
             raise PolicyError(f"'{path}' is not a g1fall policy export (no action_scale metadata)")
-        from g1fall.env import HISTORY, N_OBS
-
-        shape = sess.get_inputs()[0].shape
+        try:
+            actuation = Actuation.from_mapping(meta)
+        except ValueError:
+            bad = {k: meta[k] for k in asdict(Actuation()) if k in meta}
+            raise PolicyError(f"'{path}' has bad actuation metadata {bad}; accepted: numbers, as g1fall export "
+                              "writes them") from None
+        values = asdict(actuation)
+        if not all(np.isfinite(v) for v in values.values()) or actuation.action_scale <= 0:
+            raise PolicyError(f"'{path}' has bad actuation metadata {values}; accepted: finite numbers, "
+                              "action_scale > 0")
+        inputs, outputs = sess.get_inputs(), sess.get_outputs()
+        if len(inputs) != 1 or inputs[0].name != "history":
+            raise PolicyError(f"'{path}' has inputs {[i.name for i in inputs]}; a g1fall policy takes one input "
+                              f"'history' [1, {HISTORY}, {N_OBS}]")
+        shape = inputs[0].shape
         if list(shape[1:]) != [HISTORY, N_OBS]:
             raise PolicyError(f"'{path}' expects input {shape}, the G1 observation history is [1, {HISTORY}, {N_OBS}]")
-        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), Actuation.from_mapping(meta))
+        if len(outputs) < 1 or list(outputs[0].shape[1:]) != [NJ]:
+            raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
+                              f"[1, {NJ}]")
+        return cls(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), actuation)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -278,6 +304,9 @@ class LearnedPolicy:
             from g1fall.export import load_run, run_actuation
 
             return cls.from_module(load_run(path), run_actuation(path))
+        if path.exists():
+            raise PolicyError(f"bad policy '{path}': neither an .onnx file nor a folder; accepted: an exported .onnx "
+                              "file or a g1fall train run folder")
         raise PolicyError(f"policy '{path}' not found; accepted: an exported .onnx file or a g1fall train run folder")
 
     # ------------------------------------------------------------------ control

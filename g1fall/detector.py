@@ -27,18 +27,41 @@ class DetectorConfig:
     consecutive: int = 2  # ticks the condition must hold
 
 
+# key -> (low, high): what each threshold may be (tilts in rad, rates in rad/s, ticks at 50 Hz)
+LIMITS = {"tilt_max": (0.0, np.pi), "tilt_min": (0.0, np.pi), "tilt_rate_min": (0.0, 100.0),
+          "gyro_min": (0.0, 100.0), "consecutive": (1, 50)}
+
+
 def load_config(path: Path | str | None = None) -> DetectorConfig:
+    """The thresholds of ``path`` (default: hyperparams/detector.yml); ValueError (one line) for a file that is
+    not a YAML mapping of known keys to numbers in their :data:`LIMITS` (``consecutive`` an integer)."""
     path = Path(path) if path else DEFAULT_FILE
     if not path.is_file():
         raise ValueError(f"detector config not found: {path}")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
     names = [f.name for f in fields(DetectorConfig)]
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of detector keys ({', '.join(names)}), got "
+                         f"{type(data).__name__}")
     for key, value in data.items():
         if key not in names:
             raise ValueError(f"unknown detector key '{key}' in {path}; accepted: {', '.join(names)}")
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             raise ValueError(f"detector key '{key}' in {path} must be a number, got {value!r}")
-    return DetectorConfig(**data)
+        low, high = LIMITS[key]
+        if key == "consecutive" and not isinstance(value, int):
+            raise ValueError(f"bad detector key 'consecutive' {value!r} in {path}; accepted: an integer "
+                             f"{low}..{high} (ticks at 50 Hz)")
+        if not low <= value <= high:  # NaN included
+            raise ValueError(f"bad detector key '{key}' {value!r} in {path}; accepted: {low:g} <= {key} <= {high:g}")
+    cfg = DetectorConfig(**data)
+    if cfg.tilt_min > cfg.tilt_max:
+        raise ValueError(f"bad detector keys in {path}: tilt_min {cfg.tilt_min:g} > tilt_max {cfg.tilt_max:g}; "
+                         "accepted: tilt_min <= tilt_max")
+    return cfg
 
 
 def tilt_of(projected_gravity: np.ndarray) -> float:

@@ -7,7 +7,9 @@ run's gains (:class:`g1fall.controllers.Actuation`). The metadata carries all of
 
 from __future__ import annotations
 
+import csv
 import json
+import os
 import pickle
 import zipfile
 from pathlib import Path
@@ -18,9 +20,32 @@ from g1fall.controllers import Actuation, PolicyError
 from g1fall.robot import DEFAULT_POSE, JOINT_NAMES
 
 
+def _num_timesteps(model_file: Path) -> int | None:
+    """The env steps a saved SB3 model was trained for (from the zip's ``data``), None if unreadable."""
+    try:
+        with zipfile.ZipFile(model_file) as z:
+            return int(json.loads(z.read("data")).get("num_timesteps"))
+    except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile):
+        return None
+
+
+def _evaluated_after_start(run_dir: Path) -> bool:
+    """Whether eval.csv holds an evaluation after step 0, i.e. whether the best model was chosen by comparison."""
+    try:
+        with open(run_dir / "eval.csv", newline="") as f:
+            return any(float(row.get("timesteps") or 0) > 0 for row in csv.DictReader(f))
+    except (OSError, ValueError, csv.Error):
+        return False
+
+
 def run_files(run_dir: Path, steps: int | None = None) -> tuple[Path, Path | None]:
     """(model zip, VecNormalize pkl or None): the checkpoint at ``steps`` env steps if given, else the best
-    model if present, else the final one, else the last checkpoint."""
+    model if present, else the final one, else the last checkpoint.
+
+    The best model is the best of the evaluations, the first of which is at step 0 (the untrained policy). When
+    no evaluation came after step 0 (a run shorter than ``eval_every``), that "best" won no comparison: the
+    final model, trained, is taken instead.
+    """
     from g1fall.train import checkpoints
 
     if steps is not None:
@@ -29,7 +54,11 @@ def run_files(run_dir: Path, steps: int | None = None) -> tuple[Path, Path | Non
             have = ", ".join(str(n) for n in found) or "none"
             raise PolicyError(f"no checkpoint at {steps} steps in '{run_dir / 'checkpoints'}'; available: {have}")
         return found[steps]
-    for model, stats in (("best_model.zip", "best_vecnormalize.pkl"), ("final_model.zip", "vecnormalize.pkl")):
+    pairs = [("best_model.zip", "best_vecnormalize.pkl"), ("final_model.zip", "vecnormalize.pkl")]
+    best, final = run_dir / pairs[0][0], run_dir / pairs[1][0]
+    if best.is_file() and final.is_file() and _num_timesteps(best) == 0 and not _evaluated_after_start(run_dir):
+        pairs.reverse()
+    for model, stats in pairs:
         if (run_dir / model).is_file():
             return run_dir / model, (run_dir / stats) if (run_dir / stats).is_file() else None
     found = checkpoints(run_dir)
@@ -38,13 +67,32 @@ def run_files(run_dir: Path, steps: int | None = None) -> tuple[Path, Path | Non
     raise PolicyError(f"no model in '{run_dir}'; expected best_model.zip, final_model.zip or checkpoints/")
 
 
-def run_actuation(run_dir: Path) -> Actuation:
-    """The run's action → PD mapping (its ``env:`` block), or the defaults without a config."""
+def run_config(run_dir: Path) -> dict:
+    """The run's resolved hyperparameters (its config.yml's one block), {} without the file; :class:`PolicyError`
+    (one line) for a file that is not such YAML."""
     cfg_file = run_dir / "config.yml"
     if not cfg_file.is_file():
-        return Actuation()
-    cfg = next(iter(yaml.safe_load(cfg_file.read_text()).values()))
-    return Actuation.from_mapping(cfg.get("env", {}))
+        return {}
+    try:
+        data = yaml.safe_load(cfg_file.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise PolicyError(f"cannot read '{cfg_file}' ({str(exc).splitlines()[0]}); accepted: the config.yml that "
+                          "g1fall train writes") from None
+    cfg = next(iter(data.values()), None) if isinstance(data, dict) and len(data) == 1 else None
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("env", {}), dict):
+        raise PolicyError(f"bad '{cfg_file}': expected one block of hyperparameters (G1Fall-v0: ...), as g1fall "
+                          "train writes it")
+    return cfg
+
+
+def run_actuation(run_dir: Path) -> Actuation:
+    """The run's action → PD mapping (its ``env:`` block), or the defaults without a config."""
+    try:
+        return Actuation.from_mapping(run_config(run_dir).get("env", {}))
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, PolicyError):
+            raise
+        raise PolicyError(f"bad env block in '{run_dir / 'config.yml'}' ({exc}); accepted: numbers") from None
 
 
 def load_run(run_dir: Path, steps: int | None = None):
@@ -65,9 +113,14 @@ def load_run(run_dir: Path, steps: int | None = None):
                           f"({HISTORY}, {N_OBS})")
     obs_rms, clip = None, 10.0
     if stats_file:
-        with open(stats_file, "rb") as f:
-            vecnorm = pickle.load(f)
-        obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
+        try:
+            with open(stats_file, "rb") as f:
+                vecnorm = pickle.load(f)
+            obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
+        except Exception as exc:  # truncated (a kill during the write) or not a VecNormalize pickle
+            raise PolicyError(f"cannot load '{stats_file}' as VecNormalize statistics ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}); export another "
+                              "checkpoint with --steps") from None
     return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip)
 
 
@@ -97,8 +150,7 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     if (run_dir / "command.txt").is_file():
         out["train_command"] = (run_dir / "command.txt").read_text().strip()
     if (run_dir / "config.yml").is_file():
-        cfg = next(iter(yaml.safe_load((run_dir / "config.yml").read_text()).values()))
-        out["reward_weights"] = json.dumps(cfg.get("reward_weights", {}))
+        out["reward_weights"] = json.dumps(run_config(run_dir).get("reward_weights", {}))
     return out
 
 
@@ -125,6 +177,11 @@ def export(run_dir: Path, onnx_path: Path, steps: int | None = None) -> Path:
         "pd_rate_hz": "200",
         **_provenance(run_dir, steps),
     }
-    onnx_path.parent.mkdir(parents=True, exist_ok=True)
-    export_onnx(module, onnx_path, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)
+    try:
+        onnx_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = onnx_path.with_name(onnx_path.name + ".tmp")
+        export_onnx(module, tmp, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)
+        os.replace(tmp, onnx_path)  # never a half-written policy under the final name
+    except OSError as exc:
+        raise PolicyError(f"cannot write '{onnx_path}': {exc.strerror or exc}") from None
     return onnx_path

@@ -29,6 +29,8 @@ class Camera:
 
     def __init__(self, world: World, width: int, height: int):
         world.model.vis.quality.offsamples = 0
+        vis = world.model.vis.global_  # the offscreen buffer must hold the frame (the model's is 640 x 480)
+        vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
         try:
             self.renderer = mujoco.Renderer(world.model, height, width)
         except Exception as exc:  # GL context creation failed

@@ -54,13 +54,32 @@ def load(eval_dir: Path) -> tuple[dict, list[dict]]:
     if missing:
         raise ReportError(f"'{eval_dir}' is not a finished evaluation: missing {', '.join(missing)} "
                           "(rerun g1fall evaluate with --resume to finish it)")
-    summary = json.loads((eval_dir / "summary.json").read_text())
+    try:
+        summary = json.loads((eval_dir / "summary.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ReportError(f"cannot read '{eval_dir}/summary.json' ({exc}); rerun g1fall evaluate with --resume "
+                          "to rewrite it") from None
+    if not isinstance(summary, dict) or not all(
+            isinstance(algs, dict) and all(isinstance(e, dict) and all(m in e for m in METRICS) for e in algs.values())
+            for algs in summary.values()):
+        raise ReportError(f"bad '{eval_dir}/summary.json': expected {{scenario: {{algorithm: {{metric: value}}}}}} "
+                          "as g1fall evaluate writes it")
     order = {name: i for i, name in enumerate(SCENARIOS)}
     summary = dict(sorted(summary.items(), key=lambda kv: order.get(kv[0], len(order))))  # the paper's order
-    if not summary:
+    if not summary or not any(summary.values()):
         raise ReportError(f"'{eval_dir}/summary.json' holds no results")
-    with open(eval_dir / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        with open(eval_dir / "metrics.csv", newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            header = reader.fieldnames or []
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ReportError(f"cannot read '{eval_dir}/metrics.csv' ({exc}); rerun g1fall evaluate with --resume "
+                          "to rewrite it") from None
+    needed = ("scenario", "config", "algorithm", "object", "metric", "upper_mean")
+    if not rows or not set(needed) <= set(header):
+        raise ReportError(f"'{eval_dir}/metrics.csv' holds no results (expected the columns {', '.join(needed)} "
+                          "and a row per value); rerun g1fall evaluate with --resume to rewrite it")
     return summary, rows
 
 
@@ -344,14 +363,17 @@ def bracing_markdown(table: dict) -> str:
 def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | None = None) -> Path:
     """Draw every figure into ``out`` (default ``EVAL_DIR/report``) and write ``report.html``."""
     summary, rows = load(eval_dir)
-    out = out or eval_dir / "report"
-    out.mkdir(parents=True, exist_ok=True)
     present = _algs({a for s in summary.values() for a in s})
     if compare is None:
         compare = ("ours", "dpc") if {"ours", "dpc"} <= set(present) else tuple(present[:2])  # type: ignore[assignment]
     elif not set(compare) <= set(present):
         bad = [c for c in compare if c not in present]
         raise ReportError(f"--compare names {', '.join(bad)}, not in this evaluation; present: {', '.join(present)}")
+    out = out or eval_dir / "report"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"cannot write to the report folder '{out}': {exc.strerror or exc}") from None
     figures: list[tuple[str, Path]] = [("Aggregated damage", fig_aggregate(summary, out))]
     breakdowns = {"stance-push": [("body", fig_radar), ("force", fig_radar)], "walk-push": [("speed", fig_radar)],
                   "walk-break": [("broken", fig_bars)]}

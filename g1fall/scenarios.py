@@ -12,7 +12,6 @@ scenarios, calibrated command) until the event, which comes at a random 50 Hz ti
 
 from __future__ import annotations
 
-import math
 import zlib
 from dataclasses import asdict, dataclass, replace
 
@@ -113,8 +112,19 @@ class Grid:
     push_profile: str = DEFAULT_PUSH_PROFILE
 
 
+MAX_FORCE = 5000.0  # N: about seven times the paper's strongest push; beyond it nothing is a fall-protection test
+
+
 def validate_grid(grid: Grid) -> None:
     """Raise ValueError (one line, naming the bad value and the accepted ones) for a bad override."""
+    for what, values in (("forces", grid.forces), ("directions", grid.directions), ("bodies", grid.bodies),
+                         ("speeds", grid.speeds), ("broken", grid.broken)):
+        seen = set()
+        for v in values or ():
+            if v in seen:  # a config counted twice would weigh twice in every mean
+                shown = f"{v:g}" if isinstance(v, float) else v
+                raise ValueError(f"bad --{what} '{shown}': given twice; accepted: each value once")
+            seen.add(v)
     for b in grid.bodies or ():
         if b not in PUSH_BODIES:
             raise ValueError(f"unknown body '{b}'; accepted: {', '.join(PUSH_BODIES)}")
@@ -122,8 +132,11 @@ def validate_grid(grid: Grid) -> None:
         if j not in BREAKABLE:
             raise ValueError(f"unknown actuator '{j}'; accepted: {', '.join(BREAKABLE)}")
     for f in grid.forces or ():
-        if f < 0 or not math.isfinite(f):
-            raise ValueError(f"bad force {f:g} N; accepted: a finite value >= 0 (0 = unperturbed run)")
+        if not 0 <= f <= MAX_FORCE:  # NaN included
+            raise ValueError(f"bad force {f:g} N; accepted: 0 <= force <= {MAX_FORCE:g} (0 = unperturbed run)")
+    for d in grid.directions or ():
+        if not -360 <= d <= 360:  # NaN included
+            raise ValueError(f"bad direction {d:g} deg; accepted: -360 <= direction <= 360 (0 = +x, the robot's front)")
     for s in grid.speeds or ():
         if not 0 < s <= 1.0:
             raise ValueError(f"bad speed {s:g} m/s; accepted: 0 < speed <= 1.0 (the walker reaches at most 0.73)")

@@ -62,19 +62,39 @@ class Space:
     max_configs: int = 0  # use only the first N configs of the tuning subset (0: all 15); for quick checks
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+# the integer settings of a space file: key -> smallest accepted value
+SPACE_INTS = {"timesteps_per_trial": 1, "n_envs": 1, "eval_rollouts": 1, "report_every": 1, "seed": 0,
+              "max_configs": 0}
+
+
 def load_space(path: Path | None = None) -> Space:
+    """The search space of ``path`` (default: hyperparams/tune.yml); :class:`TuneError` (one line) for a file
+    that is not valid YAML, not a mapping, or holds unknown keys or values of the wrong type or range."""
     path = Path(path) if path else DEFAULT_SPACE
     if not path.is_file():
         raise TuneError(f"search space file not found: {path}")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise TuneError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise TuneError(f"{path}: expected a mapping with keys {', '.join(sorted(SPACE_KEYS))}, got "
+                        f"{type(data).__name__}")
     for key in data:
         if key not in SPACE_KEYS:
             raise TuneError(f"unknown key '{key}' in {path}; accepted: {', '.join(sorted(SPACE_KEYS))}")
+    for key in ("reward_weights", "ppo"):
+        if not isinstance(data.get(key) or {}, dict):
+            raise TuneError(f"{key} in {path}: expected a mapping of name: [low, high], got {data[key]!r}")
     weights = {}
     for name, rng in (data.get("reward_weights") or {}).items():
         if name not in rewards.TERMS:
             raise TuneError(f"unknown reward term '{name}' in {path}; accepted: {', '.join(rewards.TERMS)}")
-        ok = isinstance(rng, list) and len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
+        ok = isinstance(rng, list) and len(rng) == 2 and all(_number(v) for v in rng)
         if not ok or rng[0] * rng[1] <= 0 or rng[0] == rng[1]:
             raise TuneError(f"reward_weights.{name}: expected [low, high] of one sign, nonzero, got {rng!r}")
         weights[name] = (float(min(rng)), float(max(rng)))
@@ -82,9 +102,12 @@ def load_space(path: Path | None = None) -> Space:
     for name, rng in (data.get("ppo") or {}).items():
         if name not in config_mod.SCHEMA["ppo"]:
             raise TuneError(f"unknown PPO parameter '{name}' in {path}; accepted: {', '.join(config_mod.SCHEMA['ppo'])}")
-        if not (isinstance(rng, list) and len(rng) == 2):
-            raise TuneError(f"ppo.{name}: expected [low, high], got {rng!r}")
+        if not (isinstance(rng, list) and len(rng) == 2 and all(_number(v) for v in rng) and rng[0] <= rng[1]):
+            raise TuneError(f"ppo.{name}: expected [low, high] of finite numbers, low <= high, got {rng!r}")
         ppo[name] = (float(rng[0]), float(rng[1]))
+    for key, least in SPACE_INTS.items():
+        if key in data and not (isinstance(data[key], int) and not isinstance(data[key], bool) and data[key] >= least):
+            raise TuneError(f"bad {key} {data[key]!r} in {path}; accepted: an integer >= {least}")
     rest = {k: data[k] for k in SPACE_KEYS - {"reward_weights", "ppo"} if k in data}
     return Space(reward_weights=weights, ppo=ppo, **rest)
 
