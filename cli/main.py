@@ -235,7 +235,8 @@ def train(
     hyperparams: Annotated[Path | None, typer.Option(help="YAML file (default: hyperparams/ppo.yml)")] = None,
     timesteps: Annotated[int | None, typer.Option(help="env steps (default: n_timesteps of the YAML)")] = None,
     n_envs: Annotated[int | None, typer.Option(help="parallel envs (default: n_envs of the YAML)")] = None,
-    seed: Annotated[int, typer.Option(help="seed of envs, networks and sampling")] = 0,
+    seed: Annotated[int | None, typer.Option(help="seed of envs, networks and sampling (default 0; with --resume: "
+                                                  "the run's own)")] = None,
     log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/")] = Path("logs"),
     resume: Annotated[Path | None, typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
 ) -> None:
@@ -259,19 +260,26 @@ def train(
         fail(f"bad --n-envs {n_envs}; accepted: an integer 1..{MAX_ENVS}")
     if seed is not None:
         _check_seed(seed)
+    try:
+        seed = train_mod.run_seed(resume, seed)
+    except train_mod.TrainError as exc:
+        fail(str(exc))
     if resume is None:
         _check_out_dir(log_dir, "--log-dir")
     console.print(f"[bold]g1fall train[/] {cfg.get('n_timesteps') if timesteps is None else timesteps} steps, "
                   f"{n_envs or cfg.get('n_envs')} envs, seed {seed}")
     try:
-        run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume)
-    except FileNotFoundError as exc:
+        run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume,
+                              warn=lambda line: note(f"warning: {line}"))
+    except train_mod.TrainError as exc:
         fail(str(exc))
     except KeyboardInterrupt as exc:
-        note(f"interrupted: a checkpoint was saved; continue with --resume {getattr(exc, 'run_dir', 'RUN_DIR')}")
+        run_dir = getattr(exc, "run_dir", None)
+        note(f"interrupted: a checkpoint was saved; continue with --resume {run_dir}" if run_dir else
+             "interrupted before training started; nothing was kept")
         raise typer.Exit(130) from None
     except WorkerDied as exc:
-        fail(f"{exc}; a checkpoint was saved: continue with --resume {getattr(exc, 'run_dir', 'RUN_DIR')}")
+        fail(f"{exc}; a checkpoint was saved: continue with --resume {getattr(exc, 'run_dir', None)}")
     console.print(f"run folder: {run}")
 
 

@@ -112,7 +112,7 @@ def load(path: Path | str | None = None, env_id: str = ENV_ID) -> dict:
 _POSITIVE, _NON_NEGATIVE, _UNIT, _AT_LEAST_ONE = (0, None, False), (0, None, True), (0, 1, True), (1, None, True)
 RANGES: dict[str, tuple[float, float | None, bool]] = {
     "n_workers": _AT_LEAST_ONE,
-    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": _AT_LEAST_ONE, "ppo.batch_size": _AT_LEAST_ONE,
+    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": (2, None, True), "ppo.batch_size": (2, None, True),  # SB3: > 1
     "ppo.n_epochs": _AT_LEAST_ONE, "ppo.gamma": (0, 1, False), "ppo.gae_lambda": _UNIT, "ppo.clip_range": _POSITIVE,
     "ppo.ent_coef": _NON_NEGATIVE, "ppo.vf_coef": _NON_NEGATIVE, "ppo.max_grad_norm": _POSITIVE,
     "ppo.target_kl": _POSITIVE,

@@ -3,9 +3,11 @@
 Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
 
     config.yml, command.txt         the resolved hyperparameters and the command line
+    run.json                        the run's seed (a resume goes on with it)
     events.out.tfevents.*, progress.csv   TensorBoard / CSV: PPO, rewards/<term>, curriculum/p, eval/*
                                     (a resumed run adds progress_<steps>.csv)
     checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl   every checkpoint_every
+                                    (written atomically: a kill mid-write leaves the previous one newest)
     best_model.zip, best_vecnormalize.pkl      best by the damage metrics on the evaluation subset
     final_model.zip, vecnormalize.pkl          at the end (or on Ctrl-C)
     eval.csv                        the evaluation subset's metrics at every evaluation
@@ -14,8 +16,11 @@ Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
 from __future__ import annotations
 
 import csv
+import json
+import os
 import re
 import shlex
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -131,6 +136,117 @@ def _logger(run_dir: Path, start_steps: int) -> Logger:
     return Logger(str(run_dir), [make_output_format("tensorboard", str(run_dir)), CSVOutputFormat(str(run_dir / name))])
 
 
+class TrainError(ValueError):
+    """A run that cannot be trained or resumed as asked; one-line message."""
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write`` to a temporary file beside ``path``, then rename it: ``path`` is complete or absent, never
+    truncated (what a kill during a checkpoint write would otherwise leave)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def save_model(model, venv: VecEnv | None, zip_path: Path, pkl_path: Path | None) -> None:
+    """The model (and its VecNormalize statistics), each written atomically; the statistics first, so that a
+    model file, which :func:`checkpoints` keys on, always has its statistics beside it."""
+    if pkl_path is not None and isinstance(venv, VecNormalize):
+        _atomic(pkl_path, lambda tmp: venv.save(str(tmp)))
+
+    def write_zip(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            model.save(f)
+
+    _atomic(zip_path, write_zip)
+
+
+def save_checkpoint(model, venv: VecEnv | None, run_dir: Path, steps: int) -> None:
+    folder = run_dir / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    save_model(model, venv, folder / f"model_{steps}_steps.zip", folder / f"model_vecnormalize_{steps}_steps.pkl")
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's CheckpointCallback (same files, same schedule) with atomic writes (:func:`save_checkpoint`)."""
+
+    def __init__(self, save_freq: int, run_dir: Path):
+        super().__init__(save_freq, str(run_dir / "checkpoints"), name_prefix="model", save_vecnormalize=True)
+        self.run_dir = run_dir
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            save_checkpoint(self.model, self.model.get_vec_normalize_env(), self.run_dir, self.num_timesteps)
+        return True
+
+
+RUN_FILE = "run.json"
+
+
+def recorded_seed(run_dir: Path) -> int:
+    """The seed a run was started with: run.json, else the first command line of command.txt (``--seed N``,
+    runs from before run.json), else 0 (the default)."""
+    try:
+        return int(json.loads((run_dir / RUN_FILE).read_text())["seed"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    try:
+        first = (run_dir / "command.txt").read_text().splitlines()[0]
+        words = shlex.split(first)
+    except (OSError, IndexError, ValueError):
+        return 0
+    for i, word in enumerate(words):
+        if word == "--seed" and i + 1 < len(words) and words[i + 1].lstrip("-").isdigit():
+            return int(words[i + 1])
+        if word.startswith("--seed="):
+            try:
+                return int(word.split("=", 1)[1])
+            except ValueError:
+                return 0
+    return 0
+
+
+def run_seed(resume: Path | None, seed: int | None) -> int:
+    """The seed to train with: ``seed`` (default 0) for a new run; a resume goes on with the run's own seed, and
+    a different ``seed`` is refused (it would mix two seeds in one run)."""
+    if resume is None:
+        return 0 if seed is None else seed
+    own = recorded_seed(resume)
+    if seed is not None and seed != own:
+        raise TrainError(f"bad --seed {seed} for --resume {resume}: the run was started with seed {own}; "
+                         f"accepted: --seed {own} or no --seed")
+    return own
+
+
+def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None]):
+    """(VecNormalize, model) from the newest checkpoint that loads; a truncated or unreadable newer one is
+    skipped with a one-line warning. :class:`TrainError` when none loads."""
+    from g1fall.algo import FallPPO
+
+    found = checkpoints(run_dir)
+    if not found:
+        raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
+                         f"{run_dir / 'checkpoints'}")
+    for zip_path, pkl_path, steps in reversed(found):
+        try:
+            norm = VecNormalize.load(str(pkl_path), venv)
+            model = FallPPO.load(zip_path, env=norm, device="cpu")
+            return norm, model
+        except Exception as exc:  # truncated zip or pickle: EOFError, BadZipFile, UnpicklingError, ...
+            warn(f"checkpoint at {steps} steps in {run_dir / 'checkpoints'} is unreadable "
+                 f"({type(exc).__name__}); trying the one before")
+    raise TrainError(f"cannot resume '{run_dir}': no checkpoint in {run_dir / 'checkpoints'} could be read")
+
+
+def _remove_if_unstarted(run_dir: Path) -> None:
+    """Remove a new run folder that holds nothing but what :func:`train` wrote before training started."""
+    try:
+        if {p.name for p in run_dir.iterdir()} <= {"config.yml", "command.txt", RUN_FILE}:
+            shutil.rmtree(run_dir)
+    except OSError:
+        pass
+
+
 # ---------------------------------------------------------------------------- callbacks
 class RewardTermsCallback(BaseCallback):
     """Logs the per-episode sum of every reward term and the count of unstable episodes.
@@ -220,10 +336,8 @@ class BenchmarkEvalCallback(BaseCallback):
             w.writerow(row)
         if score < self.best:
             self.best = score
-            self.model.save(self.run_dir / "best_model.zip")
-            if isinstance(venv, VecNormalize):
-                venv.save(str(self.run_dir / "best_vecnormalize.pkl"))
-            (self.run_dir / "best_score.txt").write_text(f"{score:.6f}")
+            save_model(self.model, venv, self.run_dir / "best_model.zip", self.run_dir / "best_vecnormalize.pkl")
+            _atomic(self.run_dir / "best_score.txt", lambda tmp: tmp.write_text(f"{score:.6f}"))
         return metrics
 
 
@@ -231,15 +345,23 @@ class BenchmarkEvalCallback(BaseCallback):
 def train(
     cfg: dict,
     log_dir: Path,
-    seed: int = 0,
+    seed: int | None = None,
     timesteps: int | None = None,
     n_envs: int | None = None,
     resume: Path | None = None,
     progress_bar: bool = True,
     command: str | None = None,
     extra_callbacks: list[BaseCallback] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> Path:
-    """Train (or resume) and return the run folder."""
+    """Train (or resume) and return the run folder.
+
+    ``seed`` defaults to 0 for a new run and to the run's own seed on resume (:func:`run_seed`). A resume starts
+    from the newest readable checkpoint; ``warn`` (default: stderr) gets one line per skipped one. Exceptions
+    carry ``run_dir`` (None when a new run stopped before training started: its folder is removed).
+    """
+    warn = warn or (lambda line: print(f"warning: {line}", file=sys.stderr))
+    seed = run_seed(resume, seed)
     tcfg = cfg.get("train", {})
     torch.set_num_threads(int(tcfg.get("torch_threads", 1)))
     set_random_seed(seed)
@@ -247,51 +369,54 @@ def train(
     total = timesteps or int(cfg.get("n_timesteps", 3_000_000))
     if resume:
         run_dir = resume
-        ckpt = latest_checkpoint(run_dir)
-        if ckpt is None:
-            raise FileNotFoundError(f"no checkpoint with VecNormalize statistics in {run_dir / 'checkpoints'}")
+        if not checkpoints(run_dir):
+            raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
+                             f"{run_dir / 'checkpoints'}")
     else:
         run_dir = next_run_dir(log_dir)
-        ckpt = None
     cfg = {**cfg, "n_envs": n_envs, "n_timesteps": total}
-    config_mod.dump(cfg, run_dir / "config.yml")
-    with open(run_dir / "command.txt", "a") as f:
-        f.write((command or shlex.join(sys.argv)) + "\n")
-
-    venv = make_vec_env(cfg, n_envs, seed)
-    norm = cfg.get("normalize", {})
-    if ckpt:
-        from g1fall.algo import FallPPO
-
-        venv = VecNormalize.load(str(ckpt[1]), venv)
-        model = FallPPO.load(ckpt[0], env=venv, device="cpu")
-    else:
-        venv = VecNormalize(venv, norm_obs=norm.get("norm_obs", True), norm_reward=norm.get("norm_reward", True),
-                            clip_obs=norm.get("clip_obs", 10.0), clip_reward=norm.get("clip_reward", 10.0),
-                            gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)
-        model = make_model(cfg, venv, seed)
+    venv = None
+    try:
+        config_mod.dump(cfg, run_dir / "config.yml")
+        with open(run_dir / "command.txt", "a") as f:
+            f.write((command or shlex.join(sys.argv)) + "\n")
+        if not (run_dir / RUN_FILE).is_file():
+            (run_dir / RUN_FILE).write_text(json.dumps({"seed": seed}))
+        venv = make_vec_env(cfg, n_envs, seed)
+        norm = cfg.get("normalize", {})
+        if resume:
+            venv, model = _load_checkpoint(run_dir, venv, warn)
+        else:
+            venv = VecNormalize(venv, norm_obs=norm.get("norm_obs", True), norm_reward=norm.get("norm_reward", True),
+                                clip_obs=norm.get("clip_obs", 10.0), clip_reward=norm.get("clip_reward", 10.0),
+                                gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)
+            model = make_model(cfg, venv, seed)
+    except BaseException as exc:  # nothing trained yet: a new run leaves no folder behind
+        if venv is not None:
+            venv.close()
+        if not resume:
+            _remove_if_unstarted(run_dir)
+        exc.run_dir = run_dir if resume else None
+        raise
     model._g1fall_cfg = cfg
-    model.set_logger(_logger(run_dir, model.num_timesteps if ckpt else 0))
+    model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
     every_env = max(1, int(tcfg.get("checkpoint_every", 200_000)) // n_envs)
     eval_every = int(tcfg.get("eval_every", 500_000))
     callbacks = CallbackList([
         CurriculumCallback(total, config_mod.curriculum_config(cfg)),
         RewardTermsCallback(),
-        CheckpointCallback(every_env, str(run_dir / "checkpoints"), name_prefix="model", save_vecnormalize=True),
+        AtomicCheckpointCallback(every_env, run_dir),
         *([BenchmarkEvalCallback(run_dir, eval_every, int(tcfg.get("eval_rollouts", 1)))] if eval_every > 0 else []),
         *(extra_callbacks or []),
     ])
     remaining = total - model.num_timesteps
     try:
         if remaining > 0:
-            model.learn(remaining, callback=callbacks, reset_num_timesteps=ckpt is None, progress_bar=progress_bar)
-        model.save(run_dir / "final_model.zip")
-        venv.save(str(run_dir / "vecnormalize.pkl"))
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, progress_bar=progress_bar)
+        save_model(model, venv, run_dir / "final_model.zip", run_dir / "vecnormalize.pkl")
     except (KeyboardInterrupt, WorkerDied) as exc:
         # the learner's state is intact when an env worker dies: keep it, so that --resume goes on from here
-        steps = model.num_timesteps
-        model.save(run_dir / "checkpoints" / f"model_{steps}_steps.zip")
-        venv.save(str(run_dir / "checkpoints" / f"model_vecnormalize_{steps}_steps.pkl"))
+        save_checkpoint(model, venv, run_dir, model.num_timesteps)
         exc.run_dir = run_dir  # for the command line's message
         raise
     finally:

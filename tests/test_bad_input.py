@@ -177,7 +177,7 @@ EVALUATE = [
 TRAIN = [
     (["--hyperparams", "{f}/episode0.yml"], "bad G1Fall-v0.env.episode_seconds 0; accepted: a number > 0 and <= 60"),
     (["--hyperparams", "{f}/break7.yml"], "bad G1Fall-v0.curriculum.break_prob 7; accepted: a number >= 0 and <= 1"),
-    (["--hyperparams", "{f}/nsteps0.yml"], "bad G1Fall-v0.ppo.n_steps 0; accepted: a number >= 1"),
+    (["--hyperparams", "{f}/nsteps0.yml"], "bad G1Fall-v0.ppo.n_steps 0; accepted: a number >= 2"),
     (["--hyperparams", "{f}/lr-1.yml"], "bad G1Fall-v0.ppo.learning_rate -1.0; accepted: a number > 0"),
     (["--hyperparams", "{f}/threads0.yml"], "bad G1Fall-v0.train.torch_threads 0; accepted: a number >= 1"),
     (["--hyperparams", "{f}/energy_nan.yml"], "bad G1Fall-v0.reward_weights.motion_energy nan; accepted: a finite"),

@@ -1,6 +1,7 @@
 """Training end to end on a tiny budget: run folder, resume, export, evaluate `ours`; config errors."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -56,14 +57,65 @@ def test_training_writes_the_run_folder(run_dir):
 
 
 def test_resume_continues_step_count(run_dir):
+    other = runner.invoke(app, ["train", "--resume", str(run_dir), "--timesteps", "768", "--seed", "2"])
+    assert other.exit_code == 2 and "bad --seed 2 for --resume" in other.output  # the run was started with seed 1
+    assert "the run was started with seed 1" in " ".join(other.output.split())
     result = runner.invoke(app, ["train", "--resume", str(run_dir), "--timesteps", "768"])
     assert result.exit_code == 0, result.output
+    assert "seed 1" in result.output  # the run's own seed, not 0
+    assert json.loads((run_dir / "run.json").read_text()) == {"seed": 1}
     rows = (run_dir / "progress_512.csv").read_text().splitlines()
     header = rows[0].split(",")
     steps = [int(float(r.split(",")[header.index("time/total_timesteps")])) for r in rows[1:] if r]
     assert steps == [768]  # continued from the 512-step checkpoint, not from 0
     assert (run_dir / "progress.csv").read_text().count("\n") == 3  # the first run's rows are kept
     assert len((run_dir / "command.txt").read_text().splitlines()) == 2
+
+
+def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_path):
+    from g1fall.train import checkpoints
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    *_, (prev_zip, _, prev), (newest_zip, newest_pkl, newest) = checkpoints(run)
+    newest_zip.write_bytes(newest_zip.read_bytes()[:1000])  # what a kill during the write used to leave
+    result = runner.invoke(app, ["train", "--resume", str(run), "--timesteps", str(prev + 128)])
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.output.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and f"checkpoint at {newest} steps" in warnings[0], result.output
+    assert (run / f"progress_{prev}.csv").is_file()  # went on from the previous checkpoint
+    assert not list((run / "checkpoints").glob(".*.tmp"))  # the atomic writes left no temp file
+    # a truncated statistics file is skipped the same way; none readable is one line
+    for _z, pkl, _ in checkpoints(run):
+        pkl.write_bytes(pkl.read_bytes()[:10])
+    result = runner.invoke(app, ["train", "--resume", str(run), "--timesteps", str(prev + 128)])
+    assert result.exit_code == 2 and "no checkpoint in" in result.output and "could be read" in result.output
+    assert "Traceback" not in result.output
+
+
+def test_corrupt_run_folder_files_are_one_line_errors(run_dir, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    (run / "final_model.zip").unlink()  # the best model is used
+    pkl = run / "best_vecnormalize.pkl"
+    pkl.write_bytes(pkl.read_bytes()[:50])
+    for args in (["export", str(run), "--onnx", str(tmp_path / "x.onnx")],
+                 ["evaluate", "-a", "ours", "--policy", str(run), "--out", str(tmp_path / "ev")]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 2, result.output
+        assert len(result.output.strip().splitlines()) == 1 and "cannot load" in result.output, result.output
+    assert not (tmp_path / "x.onnx").exists() and not (tmp_path / "ev").exists()
+    shutil.copy(run_dir / "best_vecnormalize.pkl", pkl)
+    (run / "config.yml").write_text("G1Fall-v0: [unclosed\n")
+    result = runner.invoke(app, ["export", str(run), "--onnx", str(tmp_path / "x.onnx")])
+    assert result.exit_code == 2 and "cannot read" in result.output and "config.yml" in result.output
+    (run / "config.yml").write_text("- a list\n")
+    result = runner.invoke(app, ["evaluate", "-a", "ours", "--policy", str(run), "--out", str(tmp_path / "ev")])
+    assert result.exit_code == 2 and "expected one block of hyperparameters" in result.output
+    shutil.copy(run_dir / "config.yml", run / "config.yml")
+    result = runner.invoke(app, ["export", str(run), "--onnx", "/proc/g1fall-x.onnx"])
+    assert result.exit_code == 2 and "cannot write '/proc/g1fall-x.onnx'" in result.output
+    assert "Traceback" not in result.output
 
 
 def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
@@ -79,6 +131,8 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
         expected = module(torch.as_tensor(history)).numpy()
     np.testing.assert_allclose(sess.run(None, {"history": history})[0], expected, atol=1e-5)
     meta = sess.get_modelmeta().custom_metadata_map
+    # shorter than eval_every, the run's only evaluation was at step 0: the trained final model ships, not that one
+    assert meta["model_file"] == "final_model.zip" and int(meta["num_timesteps"]) > 0
     # the action -> PD mapping travels with the policy: the run's env block, in the metadata and in both loaders
     from g1fall.controllers import Actuation, LearnedPolicy
 
@@ -152,3 +206,16 @@ def test_bad_hyperparameters_are_one_line_errors(tmp_path, mutate, message):
     assert "Traceback" not in result.output
     missing = runner.invoke(app, ["train", "--hyperparams", str(tmp_path / "none.yml")])
     assert missing.exit_code == 2 and "not found" in missing.output
+
+
+def test_a_run_stopped_before_training_leaves_no_folder(tmp_path, monkeypatch):
+    from g1fall import train as train_mod
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_mod, "make_vec_env", interrupted)
+    result = runner.invoke(app, ["train", "--hyperparams", str(tiny_yaml(tmp_path)), "--log-dir", str(tmp_path / "logs")])
+    assert result.exit_code == 130
+    assert "interrupted before training started" in result.output and "RUN_DIR" not in result.output
+    assert list((tmp_path / "logs" / "ppo").iterdir()) == []  # no empty run folder
