@@ -287,3 +287,15 @@ def test_motion_energy_term_is_the_robots_kinetic_energy(env):
     ke = motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1]).sum()
     assert ke > 0 and reward == pytest.approx(0.02 * -2.0 * ke) == info["reward_terms"]["motion_energy"]
     env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
+
+
+def test_import_g1fall_is_enough_for_gymnasium_make():
+    """As with other gymnasium packages: ``import g1fall`` registers G1Fall-v0, lazily (no MuJoCo at import)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, g1fall, gymnasium; assert 'mujoco' not in sys.modules and 'g1fall.env' not in sys.modules; "
+            "env = gymnasium.make('G1Fall-v0'); print(type(env.unwrapped).__name__)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "G1FallEnv"
