@@ -47,10 +47,31 @@ def short_name(name: str) -> str:
     return n.replace("_", "-")
 
 
+MEAN_OBJECT = ""  # the object of rows read from configs.csv: the mean over objects, no per-object values
+
+
+def per_object(rows: list[dict]) -> bool:
+    """Whether ``rows`` hold per-object values (metrics.csv), not only object means (configs.csv)."""
+    return any(r["object"] != MEAN_OBJECT for r in rows)
+
+
+def _rows_from_configs(path: Path) -> list[dict]:
+    """metrics.csv-like rows, one per (config, algorithm, metric) with the object mean, from configs.csv: what a
+    committed result folder keeps (.gitignore leaves out metrics.csv and raw/)."""
+    factors = ("force", "direction", "body", "speed", "broken")
+    with open(path, newline="") as f:
+        return [{"scenario": r["scenario"], "config": r["config"], "algorithm": r["algorithm"], "object": MEAN_OBJECT,
+                 "metric": m, "upper_mean": r[m], **{k: r.get(k, "") for k in factors}}
+                for r in csv.DictReader(f) for m in METRICS if r.get(m)]
+
+
 def load(eval_dir: Path) -> tuple[dict, list[dict]]:
+    """summary.json and the rows of metrics.csv (per object), or of configs.csv (object means) without it."""
     if not eval_dir.is_dir():
         raise ReportError(f"evaluation folder '{eval_dir}' not found; run g1fall evaluate --out {eval_dir} first")
-    missing = [f for f in ("summary.json", "metrics.csv") if not (eval_dir / f).is_file()]
+    table = "metrics.csv" if (eval_dir / "metrics.csv").is_file() or not (eval_dir / "configs.csv").is_file() \
+        else "configs.csv"
+    missing = [f for f in ("summary.json", table) if not (eval_dir / f).is_file()]
     if missing:
         raise ReportError(f"'{eval_dir}' is not a finished evaluation: missing {', '.join(missing)} "
                           "(rerun g1fall evaluate with --resume to finish it)")
@@ -69,16 +90,20 @@ def load(eval_dir: Path) -> tuple[dict, list[dict]]:
     if not summary or not any(summary.values()):
         raise ReportError(f"'{eval_dir}/summary.json' holds no results")
     try:
-        with open(eval_dir / "metrics.csv", newline="") as f:
-            reader = csv.DictReader(f)
-            rows = list(reader)
-            header = reader.fieldnames or []
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ReportError(f"cannot read '{eval_dir}/metrics.csv' ({exc}); rerun g1fall evaluate with --resume "
+        if table == "configs.csv":
+            rows, header = _rows_from_configs(eval_dir / table), ["scenario", "config", "algorithm", "object",
+                                                                  "metric", "upper_mean"]
+        else:
+            with open(eval_dir / table, newline="") as f:
+                reader = csv.DictReader(f)
+                rows = list(reader)
+                header = reader.fieldnames or []
+    except (OSError, UnicodeDecodeError, csv.Error, KeyError) as exc:
+        raise ReportError(f"cannot read '{eval_dir}/{table}' ({exc}); rerun g1fall evaluate with --resume "
                           "to rewrite it") from None
     needed = ("scenario", "config", "algorithm", "object", "metric", "upper_mean")
     if not rows or not set(needed) <= set(header):
-        raise ReportError(f"'{eval_dir}/metrics.csv' holds no results (expected the columns {', '.join(needed)} "
+        raise ReportError(f"'{eval_dir}/{table}' holds no results (expected the columns {', '.join(needed)} "
                           "and a row per value); rerun g1fall evaluate with --resume to rewrite it")
     return summary, rows
 
@@ -386,12 +411,12 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
                    and r["algorithm"] == rows[0]["algorithm"] and r["scenario"] == rows[0]["scenario"]]
                for m in METRICS}
     focus = compare[0] if compare else present[0]
-    for scenario in summary:
+    for scenario in summary if per_object(rows) else ():  # the heatmaps need per-object names and raw/
         for metric in METRICS:
             path = fig_heatmap(eval_dir, scenario, focus, metric, objects[metric], out)
             if path:
                 figures.append((f"Heatmap: {scenario}, {focus}, {metric}", path))
-    if len(compare) == 2:
+    if len(compare) == 2 and per_object(rows):  # shares of objects need per-object values
         for scenario in summary:
             figures.append((f"Distribution difference {compare[0]} − {compare[1]}: {scenario}",
                             fig_distribution(rows, scenario, compare[0], compare[1], out)))

@@ -2,6 +2,7 @@
 
 import json
 import re
+from pathlib import Path
 
 import pytest
 from g1fall_cli.main import app
@@ -87,3 +88,19 @@ def test_bracing_table_matches_configs_csv(eval_dir):
     assert e["configs"] == len(rows) == 4  # 2 forces × 2 bodies at 90°; 270° is not in this grid
     assert e["critical_cf"] == pytest.approx(sum(float(r["critical_contact_force"]) for r in rows) / 4)
     assert 0.0 <= e["hands_first"] <= 1.0
+
+
+def test_committed_result_folders_can_be_reported(tmp_path):
+    """.gitignore leaves metrics.csv and raw/ out of results/: report works from summary.json and configs.csv,
+    leaving out only the figures that need per-object values."""
+    import shutil
+
+    shipped = Path(__file__).resolve().parent.parent / "results" / "shipped"
+    folder = tmp_path / "shipped"
+    shutil.copytree(shipped, folder)
+    assert not (folder / "metrics.csv").exists()
+    result = CliRunner().invoke(app, ["report", str(folder)])
+    assert result.exit_code == 0, result.output
+    made = {p.name for p in (folder / "report").iterdir()}
+    assert {"report.html", "aggregate.png", "stance-push_by_body.png", "walk-push_by_speed.png",
+            "walk-break_by_broken.png"} <= made
