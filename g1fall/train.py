@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
-from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
+from stable_baselines3.common.logger import CSVOutputFormat, Logger, TensorBoardOutputFormat, make_output_format
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
@@ -129,11 +129,24 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
     return found[-1] if found else None
 
 
+class ResumedTensorBoard(TensorBoardOutputFormat):
+    """SB3's TensorBoard writer for a run resumed at ``purge_step``: TensorBoard hides the earlier events at or
+    after that step (logged after the checkpoint, before the stop), so that no step is shown twice."""
+
+    def __init__(self, folder: str, purge_step: int):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(log_dir=folder, purge_step=purge_step)
+        self._is_closed = False
+
+
 def _logger(run_dir: Path, start_steps: int) -> Logger:
     """TensorBoard events plus progress.csv; a resumed run writes progress_<steps>.csv beside it (SB3's CSV
-    writer truncates its file)."""
+    writer truncates its file) and purges the TensorBoard events from ``start_steps`` on."""
     name = "progress.csv" if start_steps == 0 else f"progress_{start_steps}.csv"
-    return Logger(str(run_dir), [make_output_format("tensorboard", str(run_dir)), CSVOutputFormat(str(run_dir / name))])
+    tensorboard = (make_output_format("tensorboard", str(run_dir)) if start_steps == 0 else
+                   ResumedTensorBoard(str(run_dir), start_steps))
+    return Logger(str(run_dir), [tensorboard, CSVOutputFormat(str(run_dir / name))])
 
 
 class TrainError(ValueError):

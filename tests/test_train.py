@@ -84,6 +84,13 @@ def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_
     warnings = [line for line in result.output.splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1 and f"checkpoint at {newest} steps" in warnings[0], result.output
     assert (run / f"progress_{prev}.csv").is_file()  # went on from the previous checkpoint
+    # TensorBoard shows each step once: the first run's events after the checkpoint it resumed from are purged
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(run))
+    events.Reload()
+    steps = [e.step for e in events.Scalars("curriculum/p")]
+    assert steps == sorted(set(steps)) and max(steps) > prev, steps
     assert not list((run / "checkpoints").glob(".*.tmp"))  # the atomic writes left no temp file
     # a truncated statistics file is skipped the same way; none readable is one line
     for _z, pkl, _ in checkpoints(run):
