@@ -32,6 +32,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from g1fall import config as config_mod
 from g1fall import rewards
+from g1fall.vec_env import pid_alive
 
 OBJECTIVES = ("scalar", "multi")
 DEFAULT_SPACE = Path(__file__).resolve().parent.parent / "hyperparams" / "tune.yml"
@@ -325,7 +326,7 @@ def recover_dead_trials(study: optuna.Study) -> list[int]:
     dead = []
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         pid = t.user_attrs.get("pid")
-        if t.user_attrs.get("host") != HOST or not pid or pid == os.getpid() or _alive(pid):
+        if t.user_attrs.get("host") != HOST or not pid or pid == os.getpid() or pid_alive(pid):
             continue
         # the storage API is the only way to end another process's trial (Optuna's heartbeat does the same)
         study._storage.set_trial_state_values(t._trial_id, state=optuna.trial.TrialState.FAIL)
@@ -333,16 +334,6 @@ def recover_dead_trials(study: optuna.Study) -> list[int]:
             study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
         dead.append(t.number)
     return dead
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def objective_fn(s: TuneSettings, reference: dict[str, float]):

@@ -122,7 +122,8 @@ def _write_obs(buf: _Buffers, i: int, ob: Any) -> None:
             dst[i] = ob[k]
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (a process of another user counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -180,7 +181,7 @@ def _worker(w: int, fns: CloudpickleWrapper, indices: list[int], raw: dict, layo
         remote.send(("error", traceback.format_exc()))
         return
     buf = _Buffers(raw, *layout)
-    parent_alive = lambda: _pid_alive(parent_pid)  # noqa: E731 — not getppid(): forkserver is the parent
+    parent_alive = lambda: pid_alive(parent_pid)  # noqa: E731 — not getppid(): forkserver is the parent
     while True:
         try:
             if not _acquire(go, SPIN_SECONDS, parent_alive):
