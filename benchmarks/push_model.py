@@ -20,7 +20,7 @@ import math
 import sys
 from pathlib import Path
 
-from g1fall.benchmark import AlgorithmSpec, evaluate
+from g1fall.benchmark import AlgorithmSpec, BenchmarkError, evaluate
 from g1fall.robot import PUSH_PROFILES
 from g1fall.scenarios import Grid, configs
 
@@ -88,8 +88,11 @@ def main() -> None:
         grid = Grid(push_duration=duration, push_profile=profile)
         cfgs = [c for sc in PUSH_SCENARIOS for c in configs(sc, grid)]
         out = args.out / f"{profile}_{duration:g}"
-        results[(profile, duration)] = evaluate(cfgs, specs, args.rollouts, args.seed, out, workers=args.workers,
-                                                resume=True)
+        try:  # resumes a killed run; a folder of other settings (or an older g1fall) is refused in one line
+            results[(profile, duration)] = evaluate(cfgs, specs, args.rollouts, args.seed, out,
+                                                    workers=args.workers, resume=True)
+        except BenchmarkError as exc:
+            ap.exit(2, f"error: {exc}\n")
         print(f"{profile} {duration:g} s done → {out}", file=sys.stderr, flush=True)
     text = table(results)
     print(text)
