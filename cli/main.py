@@ -435,6 +435,7 @@ def tune(
         )
         if storage is None:
             _check_out_dir(settings.study_dir)
+        tune_mod.check_storage(settings.storage_url)
         console.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) → {trials} trials, "
                       f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)
         study = tune_mod.run(settings)

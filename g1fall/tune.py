@@ -212,6 +212,13 @@ class TuneSettings:
         return self.storage or f"sqlite:///{(self.study_dir / 'study.db').resolve()}"
 
 
+def check_storage(url: str) -> None:
+    """TuneError (one line) for a storage that is neither a database URL nor ``journal:FILE``."""
+    if not url.startswith(("postgresql", "mysql", "sqlite", "journal:")):
+        raise TuneError(f"bad --storage '{mask_url(url)}'; accepted: postgresql://USER:PASSWORD@HOST/DB, "
+                        "sqlite:///FILE.db or journal:FILE")
+
+
 def make_storage(url: str):
     """RDB storage (heartbeats + retry of dead workers' trials) or a journal file; TuneError if unreachable."""
     try:
@@ -224,9 +231,7 @@ def make_storage(url: str):
                 # a worker that stops beating for 180 s is dead: its trial is failed and requeued once
                 return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=60, grace_period=180,
                                   heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))
-        if not url.startswith("journal:"):
-            raise TuneError(f"bad --storage '{mask_url(url)}'; accepted: postgresql://USER:PASSWORD@HOST/DB, "
-                            "sqlite:///FILE.db or journal:FILE")
+        check_storage(url)
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
 

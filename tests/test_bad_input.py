@@ -247,6 +247,7 @@ TUNE = [
     (["--n-jobs", "0"], "bad --n-jobs 0"),
     (["--timesteps-per-trial", "-1"], "bad --timesteps-per-trial -1"),
     (["--objective", "best"], "unknown objective 'best'"),
+    (["--storage", "studies/my.db"], "bad --storage 'studies/my.db'"),
     (["--seed", "-1"], "bad --seed -1"),
     (["--space", "{f}/missing.yml"], "search space file not found"),
     (["--space", "{f}/space_invalid.yml"], "space_invalid.yml: not valid YAML"),
