@@ -16,8 +16,8 @@ def test_shipped_policy_is_the_default_for_ours():
 
 
 def _mean_metrics(world, cfgs, seed: int = 123) -> dict[str, dict[str, float]]:
-    """{algorithm: {metric: mean over configs}} for DPC and ours, one rollout per config."""
-    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours")]
+    """{algorithm: {metric: mean over configs}} for DPC, the crouch and ours, one rollout per config."""
+    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("crouch"), AlgorithmSpec("ours")]
     values: dict[str, dict[str, list]] = {a.name: {"contact_force": [], "motion_energy": []} for a in specs}
     for cfg in cfgs:
         res = run_config(cfg, specs, n_rollouts=1, seed=seed, world=world)
@@ -37,6 +37,9 @@ def test_shipped_policy_beats_dpc_on_contact_force_and_motion_energy(world):
     m = _mean_metrics(world, cfgs)
     assert m["ours"]["contact_force"] < 0.90 * m["dpc"]["contact_force"], m
     assert m["ours"]["motion_energy"] < 0.98 * m["dpc"]["motion_energy"], m
+    # and below its own untrained prior, the crouch (measured 0.94 CF / 0.91 E at seed 123, 0.97 / 0.91 at seed 7)
+    assert m["ours"]["contact_force"] < 0.98 * m["crouch"]["contact_force"], m
+    assert m["ours"]["motion_energy"] < 0.95 * m["crouch"]["motion_energy"], m
 
 
 def test_shipped_policy_falls_softly_after_a_walking_failure(world):
