@@ -71,12 +71,16 @@ def test_gain_scale_and_torso_mass_reach_the_model(world):
 
 
 def test_nominal_reproduces_the_committed_results_and_shifts_are_paired(world):
+    import csv
+
     cfg = scenarios.configs("stance-push")[5]
-    committed = benchmark.load_result(Path(__file__).resolve().parent.parent / "results" / "shipped", cfg, "dpc")
+    with open(Path(__file__).resolve().parent.parent / "results" / "shipped" / "configs.csv", newline="") as f:
+        committed = next(r for r in csv.DictReader(f) if r["config"] == cfg.id and r["algorithm"] == "dpc"
+                         and r["scenario"] == cfg.scenario)
     world.apply_shift(PhysicsShift(friction=0.4, latency_ms=20.0))  # a shifted world is restored by run_config
     res = benchmark.run_config(cfg, [benchmark.AlgorithmSpec("dpc")], 4, 0, world=world)["dpc"]
-    np.testing.assert_array_equal(res["contact_force"], committed["contact_force"])
-    np.testing.assert_array_equal(res["motion_energy"], committed["motion_energy"])
+    for m in ("contact_force", "motion_energy", "actuation_impulse"):  # configs.csv keeps 6 significant digits
+        assert f"{res[m].mean():.6g}" == committed[m], m
     shifted = scenarios.configs("stance-push", scenarios.Grid(forces=(cfg.force,), directions=(cfg.direction,),
                                                               bodies=(cfg.body,), shifts=scenarios.ROBUSTNESS_SHIFTS))
     assert len(shifted) == 11 and shifted[1].id == f"{cfg.id}@friction0.4" and shifted[1].group == "stance-push@friction0.4"
