@@ -579,7 +579,8 @@ def paired_table(summary: dict):
     table = Table(title="Learned minus other, same rollouts: mean [95 % interval over configs] (configs won)",
                   title_justify="left")
     for col in ("scenario", "comparison", "CF (N)", "E (J)", "AI (rad/s)"):
-        table.add_column(col, justify="left" if col in ("scenario", "comparison") else "right", no_wrap=True)
+        name = col in ("scenario", "comparison")  # names stay whole; on a narrow terminal the numbers wrap
+        table.add_column(col, justify="left" if name else "right", no_wrap=name, min_width=11 if name else None)
 
     def cell(c: dict, fmt: str) -> str:
         ci = c["diff_ci95"]
