@@ -25,6 +25,7 @@ import os
 import re
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -533,6 +534,7 @@ def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]
             yield cfg, run_config(cfg, algs, n, seed, world=world)
         return
     ctx = mp.get_context("spawn")  # no fork of onnxruntime / torch state
+    before = set(mp.active_children())
     pool = ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_worker_init)
     try:
         with _sigint_ignored():  # the workers start during submit and inherit the ignored SIGINT
@@ -540,11 +542,11 @@ def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]
         for future in as_completed(futures):
             yield future.result()
     except BrokenProcessPool:
-        _terminate(pool)
+        _terminate(pool, before)
         raise BenchmarkError("a worker process died (killed or out of memory); finished configs are kept: "
                              "rerun the same command with --resume") from None
     except BaseException:  # Ctrl-C, a failed task, or the consumer stopped early
-        _terminate(pool)
+        _terminate(pool, before)
         raise
     pool.shutdown(wait=True)
 
@@ -563,15 +565,23 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _terminate(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool now: cancel what has not started and terminate the workers (no tracebacks from them)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+def _terminate(pool: ProcessPoolExecutor, before: set) -> None:
+    """Stop a pool now: cancel what has not started and terminate the workers (no tracebacks from them).
+
+    A broken pool may already have dropped its process table, and its manager thread may still be starting a
+    replacement, so every child process started since ``before`` (the children that existed when the pool was
+    made) counts as one of its workers, until none is left (at most ~5 s)."""
     pool.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in processes:
-        proc.join(timeout=5)
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        workers = [c for c in mp.active_children() if c not in before]  # also reaps the finished ones
+        if not workers:
+            return
+        for proc in workers:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in workers:
+            proc.join(timeout=max(0.0, deadline - time.monotonic()))
 
 
 # ---------------------------------------------------------------------------- selection subsets
