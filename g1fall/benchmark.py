@@ -446,15 +446,16 @@ def _describe(key: str, value) -> str:
     return json.dumps(value)
 
 
-def check_resume(out: Path, settings: dict) -> None:
+def check_resume(out: Path, settings: dict) -> dict:
     """Refuse (:class:`BenchmarkError`, one line) a ``--resume`` whose settings differ from those ``out/run.json``
-    recorded: finished results are only kept when they are results of this very run."""
+    recorded: finished results are only kept when they are results of this very run. Returns what run.json
+    recorded (``{}`` for a new folder)."""
     run_file = out / "run.json"
     if not run_file.is_file():
         if any((out / "raw").glob("*/*/*.npz")):
             raise BenchmarkError(f"--resume: {out} holds results but no run.json to check them against; "
                                  "accepted: a folder written by g1fall evaluate, or a new --out")
-        return
+        return {}
     try:
         previous = json.loads(run_file.read_text())
     except (OSError, ValueError) as exc:
@@ -479,6 +480,7 @@ def check_resume(out: Path, settings: dict) -> None:
             raise BenchmarkError(f"--resume with different settings: {out} holds {what} {_describe(key, old)}, "
                                  f"this run asks {_describe(key, new)}; accepted: the same command as the run "
                                  "in that folder, or a new --out")
+    return previous
 
 
 def evaluate(
@@ -499,10 +501,8 @@ def evaluate(
     per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
     settings = run_settings(configs, algorithms, per_scenario, seed)
     run_file = out / "run.json"
-    if resume:
-        check_resume(out, settings)
-        if run_file.is_file():  # keep the algorithms of the earlier run in run.json and in the summary
-            settings["algorithms"] = {**json.loads(run_file.read_text())["algorithms"], **settings["algorithms"]}
+    if resume:  # keep the algorithms of the earlier run in run.json and in the summary
+        settings["algorithms"] = {**check_resume(out, settings).get("algorithms", {}), **settings["algorithms"]}
     out.mkdir(parents=True, exist_ok=True)
     run_file.write_text(json.dumps(settings, indent=1))
     todo = []
@@ -649,7 +649,6 @@ def object_names(world: World) -> dict[str, tuple[str, ...]]:
             "motion_energy": bodies, "actuation_impulse": JOINT_NAMES}
 
 
-HEADLINE = ("contact_force", "motion_energy", "actuation_impulse")
 BOOTSTRAP_RESAMPLES = 2000
 
 
@@ -698,9 +697,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             res = load_result(out, cfg, alg)
             if res is None:
                 continue
-            entry = summary.setdefault(cfg.group, {}).setdefault(alg, {"_configs": [], "_ids": []})
-            entry["_configs"].append(res)
-            entry["_ids"].append(cfg.id)
+            summary.setdefault(cfg.group, {}).setdefault(alg, {"_configs": {}})["_configs"][cfg.id] = res
             factors = cfg.factors()
             config_rows.append({"scenario": cfg.scenario, "config": cfg.id, "algorithm": alg,
                                 **{m: f"{res[m].mean():.6g}" for m in METRICS + EXTRA_METRICS},
@@ -717,14 +714,13 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
                                  "metric": metric, "upper_mean": f"{value:.6g}",
                                  **{k: factors[k] for k in factor_keys}})
     for algs in summary.values():
-        per_config = {alg: {e["_ids"][i]: {m: r[m].mean() for m in HEADLINE} for i, r in enumerate(e["_configs"])}
+        per_config = {alg: {c: {m: r[m].mean() for m in METRICS} for c, r in e["_configs"].items()}
                       for alg, e in algs.items()}
         for alg, entry in algs.items():
-            results = entry.pop("_configs")
-            entry.pop("_ids")
+            results = list(entry.pop("_configs").values())
             for metric in METRICS + EXTRA_METRICS:
                 entry[metric] = float(np.mean([r[metric].mean() for r in results]))
-            for metric in HEADLINE:
+            for metric in METRICS:
                 entry[f"{metric}_ci95"] = bootstrap_ci([r[metric].mean() for r in results])
             if alg in learned:
                 entry["paired"] = {}
@@ -733,7 +729,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
                     if common:
                         entry["paired"][other] = {m: paired_comparison([per_config[alg][c][m] for c in common],
                                                                        [per_config[other][c][m] for c in common])
-                                                  for m in HEADLINE}
+                                                  for m in METRICS}
             fell = np.concatenate([r["fell"] for r in results])
             entry["fall_rate"] = float(fell.mean())
             if all("inverted" in r for r in results):  # results written before the flag existed lack it
