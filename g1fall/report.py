@@ -85,8 +85,7 @@ def load(eval_dir: Path) -> tuple[dict, list[dict]]:
             for algs in summary.values()):
         raise ReportError(f"bad '{eval_dir}/summary.json': expected {{scenario: {{algorithm: {{metric: value}}}}}} "
                           "as g1fall evaluate writes it")
-    order = {name: i for i, name in enumerate(SCENARIOS)}
-    summary = dict(sorted(summary.items(), key=lambda kv: order.get(kv[0], len(order))))  # the paper's order
+    summary = {k: summary[k] for k in _scenarios(summary)}  # the paper's order
     if not summary or not any(summary.values()):
         raise ReportError(f"'{eval_dir}/summary.json' holds no results")
     try:
@@ -110,6 +109,11 @@ def load(eval_dir: Path) -> tuple[dict, list[dict]]:
 
 def _algs(present) -> list[str]:
     return [a for a in ALG_ORDER if a in present] + sorted(a for a in present if a not in ALG_ORDER)
+
+
+def _scenarios(present) -> list[str]:
+    """The paper's scenarios in its order, then any other group (``scenario@shift``) in the order given."""
+    return [s for s in SCENARIOS if s in present] + [s for s in present if s not in SCENARIOS]
 
 
 # ---------------------------------------------------------------------------- figures
@@ -156,7 +160,7 @@ def shifted_changes(summary: dict) -> dict[str, dict[str, dict[str, dict[str, fl
 
 def fig_robustness(summary: dict, out: Path) -> Path:
     changes = shifted_changes(summary)
-    scenarios = [s for s in SCENARIOS if s in changes] + [s for s in changes if s not in SCENARIOS]
+    scenarios = _scenarios(changes)
     fig, axes = plt.subplots(len(scenarios), 2, figsize=(16, 3.6 * len(scenarios)), squeeze=False)
     for row, scenario in zip(axes, scenarios):
         shifts = list(changes[scenario])
@@ -191,7 +195,7 @@ def robustness_markdown(summary: dict) -> str:
             out.append("yes" if "ours" in group and rivals and group["ours"][m] < min(rivals) else "no")
         return ", ".join(out)
 
-    for scenario in [s for s in SCENARIOS if s in changes]:
+    for scenario in _scenarios(changes):
         nominal = summary[scenario]
 
         def absolute(metric: str, fmt: str) -> str:
@@ -343,8 +347,7 @@ def _pm(e: dict, metric: str, fmt: str) -> str:
 
 def paired_rows(summary: dict) -> list[tuple[str, str, dict]]:
     """(scenario, "learned − other", {metric: comparison}) for every learned policy's paired comparisons."""
-    order = sorted(summary, key=lambda sc: list(SCENARIOS).index(sc) if sc in SCENARIOS else len(SCENARIOS))
-    return [(scen, f"{alg} − {other}", summary[scen][alg]["paired"][other]) for scen in order
+    return [(scen, f"{alg} − {other}", summary[scen][alg]["paired"][other]) for scen in _scenarios(summary)
             for alg in _algs(summary[scen]) for other in _algs(summary[scen][alg].get("paired", {}))]
 
 
@@ -403,7 +406,7 @@ def summary_markdown(summary: dict) -> str:
     """The summary as a Markdown table (best of each metric per scenario in bold)."""
     lines = ["| scenario | algorithm | contact force (N) | floor / self | motion energy (J) | actuation impulse (rad/s) "
              "| fall rate | inverted | rollouts |", "|---|---|---|---|---|---|---|---|---|"]
-    for scenario in sorted(summary, key=lambda sc: list(SCENARIOS).index(sc) if sc in SCENARIOS else len(SCENARIOS)):
+    for scenario in _scenarios(summary):
         algs = summary[scenario]  # scenarios in the order g1fall evaluate prints them
         best = {m: min(e[m] for e in algs.values()) for m in METRICS}
         for alg in _algs(algs):
