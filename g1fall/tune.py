@@ -129,19 +129,20 @@ def sample(trial: optuna.Trial, space: Space, tune_ppo: bool) -> tuple[dict[str,
 
 
 # ---------------------------------------------------------------------------- evaluation
-def tune_subset():
-    """The tuning selection subset (off the README's grids; disjoint from training's checkpoint subset)."""
+def tune_subset(space: Space) -> list:
+    """The configs trials are scored on: the tuning selection subset (off the README's grids; disjoint from
+    training's checkpoint subset), its first ``space.max_configs`` with that set."""
     from g1fall.benchmark import selection_subset
 
-    return selection_subset("tune")
+    return selection_subset("tune")[: space.max_configs or None]
 
 
 def subset_metrics(policy, algorithm: str, space: Space) -> dict[str, float]:
     from g1fall.benchmark import AlgorithmSpec
     from g1fall.benchmark import subset_metrics as metrics_on
 
-    cfgs = tune_subset()[: space.max_configs or None]
-    return metrics_on(cfgs, [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts, space.seed)[algorithm]
+    return metrics_on(tune_subset(space), [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts,
+                      space.seed)[algorithm]
 
 
 # a DPC reference can be exactly 0 on a small subset (under the 0.1 s half-sine push DPC's joints never reach
@@ -264,7 +265,7 @@ def sampler_seed(seed: int, n_trials: int, worker: int) -> int:
     return int(np.random.SeedSequence([seed, n_trials, worker]).generate_state(1)[0])
 
 
-def make_sampler(s: TuneSettings, seed: int) -> optuna.samplers.BaseSampler:
+def make_sampler(seed: int) -> optuna.samplers.BaseSampler:
     return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=10)
 
 
@@ -274,7 +275,7 @@ def create_study(s: TuneSettings) -> optuna.Study:
     kwargs = {"directions": ["minimize"] * 3} if s.objective == "multi" else {"direction": "minimize"}
     pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1) if s.objective == "scalar" else None
     try:
-        study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=make_sampler(s, s.seed),
+        study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=make_sampler(s.seed),
                                     pruner=pruner, load_if_exists=True, **kwargs)
     except ValueError as exc:  # e.g. a scalar study reopened as multi-objective
         raise TuneError(f"study '{s.study_name}': {exc}") from None
@@ -294,7 +295,7 @@ def study_settings(s: TuneSettings) -> dict:
     """What a trial's score depends on; a study refuses to continue under other settings (no mixed trials)."""
     base = {k: v for k, v in s.base_cfg.items() if k not in ("n_timesteps", "train")}
     space = {"reward_weights": s.space.reward_weights, **({"ppo": s.space.ppo} if s.tune_ppo else {})}
-    out = {"selection": [c.id for c in tune_subset()[: s.space.max_configs or None]],
+    out = {"selection": [c.id for c in tune_subset(s.space)],
            "selection_seed": s.space.seed, "eval_rollouts": s.space.eval_rollouts, "n_envs": s.space.n_envs,
            "timesteps_per_trial": s.timesteps_per_trial or s.space.timesteps_per_trial, "space": space, "base": base}
     return json.loads(json.dumps(out))  # tuples -> lists, as the storage returns them
@@ -320,7 +321,7 @@ def scripted_reference(study: optuna.Study, space: Space) -> dict[str, float]:
 
     ref = study.user_attrs.get("scripted_reference")
     if ref is None:
-        ref = reference_on(tune_subset()[: space.max_configs or None], space.eval_rollouts, space.seed)
+        ref = reference_on(tune_subset(space), space.eval_rollouts, space.seed)
         study.set_user_attr("scripted_reference", ref)
     return ref
 
@@ -395,7 +396,7 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = create_study(s)
     reference = scripted_reference(study, s.space)
-    study.sampler = make_sampler(s, sampler_seed(s.seed, len(study.trials), worker))
+    study.sampler = make_sampler(sampler_seed(s.seed, len(study.trials), worker))
     objective = objective_fn(s, reference)
     while finished(study) < s.trials:
         recover_dead_trials(study)
@@ -448,13 +449,13 @@ def write_figures(study: optuna.Study, out: Path) -> list[Path]:
 
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     multi = len(study.directions) > 1
+    # a multi-objective study is drawn by its trials' scalar score, the one best.yml is picked by
+    score = {"target": lambda t: t.user_attrs.get("score", math.nan), "target_name": "score"} if multi else {}
     plots = []
     if len(done) >= 1:
-        plots.append(("history", lambda: vis.plot_optimization_history(
-            study, **({"target": lambda t: t.user_attrs.get("score", math.nan), "target_name": "score"} if multi else {}))))
+        plots.append(("history", lambda: vis.plot_optimization_history(study, **score)))
     if len(done) >= 2 and len({tuple(sorted(t.params.items())) for t in done}) >= 2:
-        plots.append(("importances", lambda: vis.plot_param_importances(
-            study, **({"target": lambda t: t.user_attrs.get("score", math.nan), "target_name": "score"} if multi else {}))))
+        plots.append(("importances", lambda: vis.plot_param_importances(study, **score)))
     if multi and done:
         plots.append(("pareto", lambda: vis.plot_pareto_front(study, target_names=["CF/ref", "E/ref", "AI/ref"])))
     written = []
