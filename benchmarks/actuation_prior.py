@@ -1,7 +1,7 @@
 """What the action → PD mapping alone does: DPC against the untrained policy (a = 0) of an ``Actuation``.
 
 A learned policy outputs a = 0 before it has learned anything, so with ``env.crouch`` and the gain scales of
-:class:`g1fall.controllers.Actuation` its starting point is a scripted controller: a soft crouch, or DPC
+:class:`g1fall.bench.controllers.Actuation` its starting point is a scripted controller: a soft crouch, or DPC
 with softer gains. This runs that controller and DPC on the same rollouts (all configs of the scenarios).
 
     python benchmarks/actuation_prior.py --crouch 1.2 --leg-gain-scale 0.1 [--rollouts 2] [--scenario all]
@@ -15,11 +15,11 @@ import multiprocessing as mp
 
 import numpy as np
 
-from g1fall.benchmark import AlgorithmSpec, run_config
-from g1fall.controllers import Actuation, LearnedPolicy
-from g1fall.metrics import METRICS
-from g1fall.robot import NJ, World
-from g1fall.scenarios import configs, expand
+from g1fall.bench.benchmark import AlgorithmSpec, run_config
+from g1fall.bench.controllers import Actuation, LearnedPolicy
+from g1fall.bench.metrics import METRICS
+from g1fall.bench.scenarios import configs, expand
+from g1fall.sim.robot import NJ, World
 
 _WORLD: World | None = None
 _PRIOR: LearnedPolicy | None = None

@@ -11,8 +11,9 @@ import argparse
 
 import numpy as np
 
-from g1fall.controllers import Walker
-from g1fall.robot import DECIMATION, DEFAULT_POSE, World
+from g1fall.bench.controllers import Walker
+from g1fall.bench.rollout import tick
+from g1fall.sim.robot import DEFAULT_POSE, World
 
 COMMANDS = (0.15, 0.2, 0.22, 0.25, 0.45, 0.5, 0.55, 0.6, 0.9, 1.0)
 
@@ -22,14 +23,12 @@ def achieved_speed(world: World, walker: Walker, cmd: float, seed: int, seconds:
     world.reset(joint_pos=DEFAULT_POSE + rng.uniform(-0.05, 0.05, DEFAULT_POSE.size))
     walker.reset(world)
     walker.set_command(cmd)
-    ticks = int(seconds / (DECIMATION * world.dt))
+    ticks = int(seconds / world.control_dt)
     start = None
     for k in range(ticks):
-        if k == int(2.0 / (DECIMATION * world.dt)):
+        if k == int(2.0 / world.control_dt):
             start = world.data.qpos[:2].copy()
-        target, kp, kd = walker.act(world)
-        for _ in range(DECIMATION):
-            world.step(target, kp, kd)
+        tick(world, walker)
     return float(np.linalg.norm(world.data.qpos[:2] - start) / (seconds - 2.0))
 
 

@@ -10,9 +10,9 @@ import argparse
 
 import numpy as np
 
-from g1fall import config as config_mod
-from g1fall.env import G1FallEnv
-from g1fall.train import env_config
+from g1fall.learn import config as config_mod
+from g1fall.learn.env import G1FallEnv
+from g1fall.learn.train import env_config
 
 
 def main() -> None:

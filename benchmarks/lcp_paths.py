@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import torch as th
 
-from g1fall import config as config_mod
-from g1fall.algo import FallPPO
-from g1fall.env import G1FallEnv
-from g1fall.export import run_files
-from g1fall.train import env_config
+from g1fall.learn import config as config_mod
+from g1fall.learn.algo import FallPPO
+from g1fall.learn.env import G1FallEnv
+from g1fall.learn.runs import run_files
+from g1fall.learn.train import env_config
 
 
 def collect(model: FallPPO, cfg: dict, stats, n: int, seed: int) -> dict[str, th.Tensor]:

@@ -20,9 +20,9 @@ import math
 import sys
 from pathlib import Path
 
-from g1fall.benchmark import AlgorithmSpec, BenchmarkError, evaluate
-from g1fall.robot import PUSH_PROFILES
-from g1fall.scenarios import Grid, configs
+from g1fall.bench.benchmark import AlgorithmSpec, BenchmarkError, evaluate
+from g1fall.bench.scenarios import Grid, configs
+from g1fall.sim.robot import PUSH_PROFILES
 
 ALGORITHMS = ("baseline", "ztc", "dpc")
 PUSH_SCENARIOS = ("stance-push", "walk-push")

@@ -18,8 +18,8 @@ import json
 import tempfile
 from pathlib import Path
 
-from g1fall import benchmark, scenarios
-from g1fall.export import export
+from g1fall.bench import benchmark, scenarios
+from g1fall.learn.export import export
 
 SCRIPTED = ("dpc", "crouch")
 HEADLINE = ("contact_force", "motion_energy")
@@ -53,7 +53,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     candidates = dict(c.split("=", 1) for c in args.candidate)
     if args.run:
-        from g1fall.train import checkpoints
+        from g1fall.learn.runs import checkpoints
 
         have = [n for _, _, n in checkpoints(args.run)]
         wanted = [int(s) for s in args.steps.split(",") if s] or have

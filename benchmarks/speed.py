@@ -17,40 +17,43 @@ import time
 import mujoco
 import numpy as np
 
-from g1fall.benchmark import ALGORITHMS, AlgorithmSpec, _event, _pre_event, make_controller, run_config
-from g1fall.controllers import Walker
-from g1fall.metrics import Recorder
-from g1fall.robot import DECIMATION, World
-from g1fall.scenarios import EVENT_JITTER, PAPER_ROLLOUTS, PRE_EVENT, WALKER, WINDOW, Config, configs
+from g1fall.bench.benchmark import ALGORITHMS, AlgorithmSpec, make_controller, run_config
+from g1fall.bench.controllers import Walker
+from g1fall.bench.metrics import Recorder
+from g1fall.bench.rollout import apply_event, pre_event, tick
+from g1fall.bench.scenarios import EVENT_JITTER, PAPER_ROLLOUTS, PRE_EVENT, WALKER, WINDOW, Config, configs
+from g1fall.sim.robot import DECIMATION, World
 
 
 def window_rates(world: World, name: str, repeats: int) -> tuple[float, float]:
     """(raw mj_step/s, evaluation steps/s) of one window, best of ``repeats``."""
     cfg = Config("stance-push", force=550.0, direction=90.0, body="torso")
-    n_ticks = int(round(WINDOW / (DECIMATION * world.dt)))
+    n_ticks = int(round(WINDOW / world.control_dt))
     steps = n_ticks * DECIMATION
     m, d = world.model, world.data
     best_eval, best_raw = 0.0, 0.0
     for r in range(repeats):
         walker = Walker(WALKER)
-        _pre_event(world, walker, cfg, np.random.default_rng(r))
+        pre_event(world, walker, cfg, np.random.default_rng(r))
         state = world.get_state()
         ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
         ctrl.reset(world) if name != "baseline" else None
-        _event(world, cfg)
+        apply_event(world, cfg)
         rec = Recorder(world, steps)
         ctrl_log = np.zeros((steps, m.nu))
         push_log = np.zeros((steps,) + d.xfrc_applied.shape)
         k = 0
+
+        def after_step() -> None:
+            nonlocal k
+            push_log[k] = d.xfrc_applied  # logging makes the evaluated rate slightly conservative
+            ctrl_log[k] = d.ctrl
+            rec.record()
+            k += 1
+
         t0 = time.perf_counter()
         for _ in range(n_ticks):
-            target, kp, kd = ctrl.act(world)
-            for _ in range(DECIMATION):
-                push_log[k] = d.xfrc_applied  # logging makes the evaluated rate slightly conservative
-                world.step(target, kp, kd)
-                ctrl_log[k] = d.ctrl
-                rec.record()
-                k += 1
+            tick(world, ctrl, after_step)
         rec.finish()
         best_eval = max(best_eval, steps / (time.perf_counter() - t0))
         world.set_state(state)

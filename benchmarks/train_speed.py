@@ -34,11 +34,11 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
-from g1fall import config as config_mod
-from g1fall.env import G1FallEnv
-from g1fall.robot import World
-from g1fall.train import NORM_KEYS, _make_env, env_config, make_model
-from g1fall.vec_env import SharedMemoryVecEnv
+from g1fall.learn import config as config_mod
+from g1fall.learn.env import G1FallEnv
+from g1fall.learn.train import NORM_KEYS, _make_env, env_config, make_model
+from g1fall.learn.vec_env import SharedMemoryVecEnv
+from g1fall.sim.robot import World
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES_PER_UPDATE = 4096
@@ -47,10 +47,10 @@ SAMPLES_PER_UPDATE = 4096
 _OLD_ENV_SNIPPET = """
 import sys, time, numpy as np
 sys.path.insert(0, {root!r})
-from g1fall import config as C
-from g1fall import robot
-from g1fall.env import G1FallEnv, WalkerBank
-from g1fall.train import env_config
+from g1fall.learn import config as C
+from g1fall.sim import robot
+from g1fall.learn.env import G1FallEnv, WalkerBank
+from g1fall.learn.train import env_config
 env = G1FallEnv(env_config(C.load({hyper!r})), seed=0)
 if getattr(env, "_bank", 0) is None:  # trees that record the walker bank at the first walking reset: not timed
     env._bank = WalkerBank(env.world, env.cfg.walker_bank_seconds, np.random.default_rng(0))
@@ -67,7 +67,7 @@ print({n} / (time.perf_counter() - t0), timer.seconds)
 
 
 class MjStepTimer:
-    """Wraps ``g1fall.robot``'s ``mujoco.mj_step`` to add up the seconds spent inside it."""
+    """Wraps ``g1fall.sim.robot``'s ``mujoco.mj_step`` to add up the seconds spent inside it."""
 
     def __init__(self, module) -> None:
         import types
@@ -117,7 +117,7 @@ def raw_mj_step_parallel(n_procs: int) -> float:
 
 def env_rate(cfg: dict, n_steps: int = 3000) -> tuple[float, float]:
     """(env steps/s, seconds inside mj_step) over ``n_steps`` random-action steps after a warm-up."""
-    from g1fall import robot
+    from g1fall.sim import robot
 
     env = G1FallEnv(env_config(cfg), seed=0)
     rng = np.random.default_rng(0)

@@ -127,6 +127,30 @@ def _check_policy_path(policy: str) -> None:
              "g1fall train run folder")
 
 
+def _exported(specs: list, folder: Path) -> list:
+    """``specs`` with every learned policy given as a training run folder exported once, to
+    ``folder/<name>.onnx``: the benchmark always evaluates the file that would ship (its sha256 is what a
+    ``--resume`` checks)."""
+    from g1fall.bench.benchmark import PRIOR_SUFFIX
+
+    files: dict[str, Path] = {}
+    for s in specs:
+        if isinstance(s.policy, (str, Path)) and s.policy and Path(s.policy).is_dir():
+            files.setdefault(str(s.policy), folder / f"{s.name.removesuffix(PRIOR_SUFFIX)}.onnx")
+    if not files:
+        return list(specs)
+    from g1fall.bench.controllers import PolicyError
+    from g1fall.learn.export import export
+
+    for run_dir, onnx in files.items():
+        try:
+            export(Path(run_dir), onnx)
+        except PolicyError as exc:
+            fail(str(exc))
+        note(f"exported run folder {run_dir} → {onnx}")
+    return [dataclasses.replace(s, policy=str(files[str(s.policy)])) if str(s.policy) in files else s for s in specs]
+
+
 def _check_out_file(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
     """An output file: the right suffix and a folder it can be written to, checked before any work."""
     if path.suffix.lower() not in suffixes:
@@ -177,8 +201,8 @@ def evaluate(
                                                   "the nominal robot, on a subset of the grid (README)")] = False,
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
-    from g1fall import benchmark, scenarios
-    from g1fall.assets import AssetError, walker_onnx
+    from g1fall.bench import benchmark, scenarios
+    from g1fall.sim.assets import AssetError, walker_onnx
 
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
@@ -212,6 +236,10 @@ def evaluate(
         fail(str(exc))
     try:
         base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
+    except benchmark.BenchmarkError as exc:
+        fail(str(exc))
+    base_specs = _exported(base_specs, out / "policies")
+    try:
         if not algorithm:
             base_specs = benchmark.with_priors(base_specs)
         benchmark.check_policies(base_specs)
@@ -221,7 +249,7 @@ def evaluate(
     workers = workers or os.cpu_count() or 1
     triggers = ("oracle", "detector") if trigger == "both" else (trigger,)
     specs = [dataclasses.replace(a, trigger=t) for a in base_specs for t in triggers
-             if t == "oracle" or a.name != "baseline"]
+             if t == "oracle" or not a.walks_through]
 
     console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(base_specs)} algorithms, "
                   f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")
@@ -255,9 +283,9 @@ def train(
     resume: Annotated[Path | None, typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
 ) -> None:
     """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p."""
-    from g1fall import config as config_mod
-    from g1fall import train as train_mod
-    from g1fall.vec_env import WorkerDied
+    from g1fall.learn import config as config_mod
+    from g1fall.learn import train as train_mod
+    from g1fall.learn.vec_env import WorkerDied
 
     try:
         if resume:
@@ -304,8 +332,8 @@ def export(
     steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
-    from g1fall.controllers import PolicyError
-    from g1fall.export import export as export_run
+    from g1fall.bench.controllers import PolicyError
+    from g1fall.learn.export import export as export_run
 
     if not run_dir.is_dir():
         fail(f"run folder '{run_dir}' not found" if not run_dir.exists() else
@@ -328,8 +356,8 @@ def report(
     compare: Annotated[str, typer.Option(help="A:B for the distribution difference (default ours:dpc)")] = "",
 ) -> None:
     """Draw the paper's figures (PNG) and one self-contained HTML report from an evaluation."""
-    from g1fall.report import ReportError
-    from g1fall.report import report as make_report
+    from g1fall.bench.report import ReportError
+    from g1fall.bench.report import report as make_report
 
     pair = None
     if compare:
@@ -362,7 +390,7 @@ def render(
 ) -> None:
     """Render rollouts offscreen to a video, several algorithms side by side, plus a snapshot strip."""
     os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; Mesa's software EGL needs no GPU
-    from g1fall import benchmark, scenarios
+    from g1fall.bench import benchmark, scenarios
 
     algs = algorithm or ["ztc", "dpc"]
     _check_seed(seed)
@@ -381,12 +409,16 @@ def render(
     try:
         specs = benchmark.parse_algorithms(algs, policy)
         cfg = scenarios.find_config(scenario, config)
-        benchmark.check_policies(specs)
     except ValueError as exc:  # BenchmarkError included
         fail(str(exc))
+    specs = _exported(specs, out.with_name(f"{out.stem}_policies"))
+    try:
+        benchmark.check_policies(specs)
+    except benchmark.BenchmarkError as exc:
+        fail(str(exc))
     _check_out_file(out, "--out", (".mp4", ".gif"))
-    from g1fall.render import RenderError
-    from g1fall.render import render as render_video
+    from g1fall.bench.render import RenderError
+    from g1fall.bench.render import render as render_video
 
     console.print(f"[bold]g1fall render[/] {scenario} {cfg.id}: {', '.join(algs)} → {out}")
     try:
@@ -414,8 +446,8 @@ def tune(
 ) -> None:
     """Search the reward weights with Optuna against the benchmark's damage metrics (relative to the best scripted
     controller on a selection subset off the README's grids)."""
-    from g1fall import config as config_mod
-    from g1fall import tune as tune_mod
+    from g1fall.learn import config as config_mod
+    from g1fall.learn import tune as tune_mod
 
     if trials <= 0:
         fail(f"bad --trials {trials}; accepted: an integer >= 1")
@@ -474,7 +506,7 @@ def detector_cmd(
     """Measure the fall detector: detection rate and latency on the grids, false alarms when unperturbed."""
     import json
 
-    from g1fall import deploy, detector
+    from g1fall.bench import deploy, detector
 
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
@@ -518,7 +550,7 @@ def deploy_sim(
     out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)")] = Path("eval/deploy"),
 ) -> None:
     """Walker runs, the perturbation comes, the detector switches to the fall controller; oracle beside it."""
-    from g1fall import benchmark, scenarios
+    from g1fall.bench import benchmark, scenarios
 
     if algorithm not in ("ours", "dpc", "crouch", "ztc"):
         fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, crouch, ztc")
@@ -532,8 +564,12 @@ def deploy_sim(
              benchmark.AlgorithmSpec("baseline")]
     try:
         cfg = scenarios.find_config(scenario, config)
+    except ValueError as exc:
+        fail(str(exc))
+    specs = _exported(specs, out / "policies")
+    try:
         benchmark.check_policies(specs)
-    except ValueError as exc:  # BenchmarkError included
+    except benchmark.BenchmarkError as exc:
         fail(str(exc))
     _check_out_dir(out)
     try:

@@ -1,18 +1,57 @@
 """g1fall: a MuJoCo fall-protection benchmark and training stack for the Unitree G1.
 
+The package has four floors; each imports only from those below it (``tests/test_architecture.py``):
+
+- ``g1fall.sim``: the simulated world (assets, the G1 model, the PD law, pushes, failures, physics shifts);
+- ``g1fall.contract``: the observation/action contract a robot-side runtime must reproduce;
+- ``g1fall.bench``: scenarios, metrics, the controllers under test, the rollout loop, the benchmark, the fall
+  detector, reports and videos (no torch, no SB3; learned policies are ONNX files);
+- ``g1fall.learn``: the training env, rewards, curriculum, policy, PPO, vec env, config, run folders, export and
+  tuning (it selects checkpoints and scores trials with the benchmark).
+
 ``import g1fall`` registers the training env with gymnasium (``gymnasium.make("G1Fall-v0")``), as users of
 gymnasium packages expect; the env module itself (MuJoCo, the walker) is imported only when an env is made.
 """
 
+import importlib
+import sys
+import types
+
+import gymnasium
+
 ENV_ID = "G1Fall-v0"
 
-
-def _register() -> None:
-    """Register ``G1Fall-v0`` by entry-point string: lazy, nothing heavy is imported here."""
-    import gymnasium
-
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="g1fall.env:G1FallEnv")
+if ENV_ID not in gymnasium.registry:  # by entry-point string: lazy, nothing heavy is imported here
+    gymnasium.register(id=ENV_ID, entry_point="g1fall.learn.env:G1FallEnv")
 
 
-_register()
+# Modules that lived at the top of the package before the floors existed. Run folders written then pickle
+# ``g1fall.policy.ROAPolicy`` (SB3 model zips) and old scripts import ``g1fall.benchmark``: these names stay
+# valid, each resolving on first use to the module's new home (nothing is imported before).
+MOVED = {
+    "assets": "sim.assets", "robot": "sim.robot",
+    **{m: f"bench.{m}" for m in ("scenarios", "metrics", "controllers", "benchmark", "detector", "deploy",
+                                  "report", "render")},
+    **{m: f"learn.{m}" for m in ("rewards", "curriculum", "env", "policy", "algo", "vec_env", "config", "train",
+                                  "export", "tune")},
+}
+
+
+class _Moved(types.ModuleType):
+    """``g1fall.<old>``: attribute access goes to ``g1fall.<new>`` (imported then)."""
+
+    def __init__(self, old: str, new: str):
+        super().__init__(f"{__name__}.{old}", f"moved to {__name__}.{new}")
+        self.__dict__["_target"] = f"{__name__}.{new}"
+
+    def __getattr__(self, attr: str):
+        if attr.startswith("__"):  # inspect, pickle and copy probe dunders of every module: no import for those
+            raise AttributeError(attr)
+        return getattr(importlib.import_module(self.__dict__["_target"]), attr)
+
+    def __dir__(self) -> list[str]:
+        return dir(importlib.import_module(self.__dict__["_target"]))
+
+
+for _old, _new in MOVED.items():
+    globals()[_old] = sys.modules.setdefault(f"{__name__}.{_old}", _Moved(_old, _new))

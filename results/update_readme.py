@@ -12,8 +12,8 @@ import json
 import re
 from pathlib import Path
 
-from g1fall.report import bracing, bracing_markdown, paired_markdown, robustness_markdown, summary_markdown
-from g1fall.scenarios import SCENARIOS
+from g1fall.bench.report import bracing, bracing_markdown, paired_markdown, robustness_markdown, summary_markdown
+from g1fall.bench.scenarios import SCENARIOS
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERALISATION = (

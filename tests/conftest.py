@@ -1,6 +1,6 @@
 import pytest
 
-from g1fall.robot import World
+from g1fall.sim.robot import World
 
 
 @pytest.fixture(scope="session")

@@ -17,7 +17,7 @@ import yaml
 from g1fall_cli.main import app
 from typer.testing import CliRunner
 
-from g1fall import config as config_mod
+from g1fall.learn import config as config_mod
 
 runner = CliRunner()
 
@@ -62,7 +62,7 @@ GOOD_METRICS = ("scenario,config,algorithm,object,metric,upper_mean,force,direct
 def files(tmp_path_factory) -> Path:
     import onnx
 
-    from g1fall.assets import shipped_policy, walker_onnx
+    from g1fall.sim.assets import shipped_policy, walker_onnx
 
     f = tmp_path_factory.mktemp("bad")
     shipped = shipped_policy().read_bytes()

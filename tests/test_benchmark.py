@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from g1fall import benchmark
-from g1fall.benchmark import AlgorithmSpec, evaluate, load_result
-from g1fall.scenarios import Grid, command_for_speed, configs
+from g1fall.bench import benchmark, rollout
+from g1fall.bench.benchmark import AlgorithmSpec, evaluate, load_result
+from g1fall.bench.scenarios import Grid, command_for_speed, configs
 
 ALGS = [AlgorithmSpec(a) for a in ("baseline", "ztc", "dpc")]
 
@@ -105,7 +105,7 @@ def test_resume_keeps_finished_configs(tmp_path, monkeypatch):
 @pytest.fixture
 def one_finished_config(tmp_path):
     """A folder holding one finished config of ZTC, DPC and a copy of the shipped policy (named 'mine')."""
-    from g1fall.assets import shipped_policy
+    from g1fall.sim.assets import shipped_policy
 
     policy = tmp_path / "mine.onnx"
     policy.write_bytes(shipped_policy().read_bytes())
@@ -186,17 +186,17 @@ def test_unperturbed_control_run_does_not_fall(tmp_path):
 
 
 def test_unstable_rollout_is_left_out_and_counted(monkeypatch):
-    real = benchmark._window
+    real = rollout.record_window
     calls = []
 
-    def flaky(world, ctrl, on_tick=None, window=benchmark.WINDOW):
-        arrays, unstable = real(world, ctrl, on_tick, window)
+    def flaky(world, ctrl, *args, **kwargs):
+        arrays, unstable = real(world, ctrl, *args, **kwargs)
         calls.append(1)
         if len(calls) == 1:  # the first rollout "diverges" after 50 steps
             return {k: (v[:50] if v.ndim == 2 else v) for k, v in arrays.items()}, True
         return arrays, unstable
 
-    monkeypatch.setattr(benchmark, "_window", flaky)
+    monkeypatch.setattr(rollout, "record_window", flaky)
     cfg = configs("stance-push", Grid(forces=(550.0,), directions=(0.0,), bodies=("torso",)))[0]
     res = benchmark.run_config(cfg, [AlgorithmSpec("ztc")], 3, seed=0)["ztc"]
     assert res["unstable"].tolist() == [True, False, False]
@@ -206,7 +206,8 @@ def test_unstable_rollout_is_left_out_and_counted(monkeypatch):
 def test_crouch_is_the_learned_mapping_at_zero_action(world):
     """The scripted crouch holds the shipped action mapping's a = 0 target with its gains; a policy whose
     network always outputs 0 gives exactly the crouch's rollout."""
-    from g1fall.controllers import SCRIPTED_CROUCH, Crouch, LearnedPolicy
+    from g1fall.bench.controllers import Crouch, LearnedPolicy
+    from g1fall.contract import SCRIPTED_CROUCH
 
     crouch = Crouch()
     target, kp, kd = crouch.act(world)
@@ -220,7 +221,7 @@ def test_crouch_is_the_learned_mapping_at_zero_action(world):
 
 
 def test_named_learned_policies_and_their_priors(tmp_path):
-    from g1fall.assets import shipped_policy
+    from g1fall.sim.assets import shipped_policy
 
     path = str(shipped_policy())
     specs = benchmark.parse_algorithms(["dpc", f"mine={path}", "mine-a0", "ours"])

@@ -7,7 +7,7 @@ import pytest
 from g1fall_cli.main import app
 from typer.testing import CliRunner
 
-from g1fall import assets
+from g1fall.sim import assets
 
 runner = CliRunner()
 

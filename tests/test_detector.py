@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from g1fall.benchmark import AlgorithmSpec, evaluate
-from g1fall.deploy import _watch, unperturbed_alarms
-from g1fall.detector import DetectorConfig, FallDetector, load_config, tilt_of
-from g1fall.robot import World
-from g1fall.scenarios import Grid, configs
+from g1fall.bench.benchmark import AlgorithmSpec, evaluate
+from g1fall.bench.deploy import _watch, unperturbed_alarms
+from g1fall.bench.detector import DetectorConfig, FallDetector, load_config, tilt_of
+from g1fall.bench.scenarios import Grid, configs
+from g1fall.sim.robot import World
 
 
 def gravity(tilt):

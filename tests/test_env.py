@@ -8,8 +8,10 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from g1fall import rewards
-from g1fall.curriculum import (
+from g1fall.bench.metrics import motion_energy
+from g1fall.contract import HISTORY, N_OBS
+from g1fall.learn import rewards
+from g1fall.learn.curriculum import (
     CurriculumCallback,
     CurriculumConfig,
     initial_dof,
@@ -18,9 +20,8 @@ from g1fall.curriculum import (
     sample_broken,
     sample_push,
 )
-from g1fall.env import HISTORY, N_OBS, N_PRIV, EnvConfig, G1FallEnv, privileged_names
-from g1fall.metrics import motion_energy
-from g1fall.robot import BREAKABLE, DEFAULT_POSE, JOINT_NAMES
+from g1fall.learn.env import N_PRIV, EnvConfig, G1FallEnv, privileged_names
+from g1fall.sim.robot import BREAKABLE, DEFAULT_POSE, JOINT_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -182,8 +183,8 @@ def test_curriculum_callback_reaches_the_base_envs():
 
 
 def test_shared_memory_vec_env_equals_dummy_vec_env():
-    from g1fall.train import _make_env
-    from g1fall.vec_env import SharedMemoryVecEnv
+    from g1fall.learn.train import _make_env
+    from g1fall.learn.vec_env import SharedMemoryVecEnv
 
     cfg = EnvConfig(walker_bank_seconds=1.0, episode_seconds=0.2)  # 10 steps: auto-reset is exercised
     fns = [_make_env(cfg, seed) for seed in (1, 2, 3, 4, 5)]
@@ -251,7 +252,7 @@ def test_shared_memory_vec_env_fails_fast_when_a_worker_dies_or_raises():
     import signal
     import time
 
-    from g1fall.vec_env import SharedMemoryVecEnv, WorkerDied
+    from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied
 
     zeros = np.zeros((2, 29), dtype=np.float32)
     venv = SharedMemoryVecEnv([_healthy_env, _healthy_env], n_workers=1)
@@ -294,7 +295,7 @@ def test_import_g1fall_is_enough_for_gymnasium_make():
     import subprocess
     import sys
 
-    code = ("import sys, g1fall, gymnasium; assert 'mujoco' not in sys.modules and 'g1fall.env' not in sys.modules; "
+    code = ("import sys, g1fall, gymnasium; assert 'mujoco' not in sys.modules and 'g1fall.learn.env' not in sys.modules; "
             "env = gymnasium.make('G1Fall-v0'); print(type(env.unwrapped).__name__)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr

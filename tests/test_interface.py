@@ -5,9 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from g1fall.controllers import fall_pd_gains
-from g1fall.env import HISTORY, N_OBS, actor_obs
-from g1fall.robot import DEFAULT_POSE, JOINT_NAMES, NJ, World
+from g1fall.contract import HISTORY, N_OBS, actor_obs, fall_pd_gains
+from g1fall.sim.robot import DEFAULT_POSE, JOINT_NAMES, NJ, World
 
 README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
 SECTION = README[README.index("### Robot-side interface") :]
@@ -49,7 +48,7 @@ def test_readme_results_table_is_the_committed_evaluation():
     output of the command printed above it."""
     import json
 
-    from g1fall.report import paired_markdown, summary_markdown
+    from g1fall.bench.report import paired_markdown, summary_markdown
 
     summary = json.loads((Path(__file__).resolve().parent.parent / "results/shipped/summary.json").read_text())
     assert summary_markdown(summary) in README

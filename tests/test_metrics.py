@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from g1fall.metrics import actuation_impulse, motion_energy, upper_mean
+from g1fall.bench.metrics import actuation_impulse, motion_energy, upper_mean
 
 
 def test_upper_mean_is_mean_of_top_five_percent():
@@ -50,7 +50,7 @@ def test_motion_energy_matches_mj_objectvelocity(world):
 
 
 def test_hands_first_rate_hand_computed():
-    from g1fall.benchmark import hands_first_rate
+    from g1fall.bench.benchmark import hands_first_rate
 
     nan = np.nan
     critical = np.array([0.5, 0.5, nan, 0.4, nan])

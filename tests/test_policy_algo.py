@@ -11,8 +11,9 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from g1fall.algo import FallPPO, evaluate_with_lcp, roa_lambda, roa_losses
-from g1fall.policy import DeploymentPolicy, ROAPolicy, deployment_module, export_onnx
+from g1fall.learn.algo import FallPPO, evaluate_with_lcp, roa_lambda, roa_losses
+from g1fall.learn.export import export_onnx
+from g1fall.learn.policy import DeploymentPolicy, ROAPolicy, deployment_module
 
 th.set_num_threads(1)
 
@@ -292,3 +293,19 @@ def test_ablations_train(policy_kwargs: dict, kwargs: dict, tmp_path: Path) -> N
 def test_rejects_other_policies() -> None:
     with pytest.raises(TypeError, match="ROAPolicy"):
         FallPPO("MultiInputPolicy", make_venv(), n_steps=64, batch_size=64, device="cpu")
+
+
+def test_fall_ppo_follows_the_installed_sb3_ppo_train():
+    """``FallPPO._train_update`` is SB3 2.9.2's ``PPO.train`` with the ROA and LCP terms added (pyproject pins
+    stable-baselines3 to 2.9.x). If the installed SB3's loop differs, this fails, so that the copy is brought in
+    line with it rather than silently optimising what an older SB3 did."""
+    import hashlib
+    import inspect
+
+    from stable_baselines3 import PPO
+
+    from g1fall.learn.algo import FallPPO
+
+    source = inspect.getsource(PPO.train)
+    assert hashlib.sha256(source.encode()).hexdigest() == FallPPO.SB3_PPO_TRAIN_SHA256, (
+        "stable-baselines3's PPO.train changed: update FallPPO._train_update to follow it and record its sha256")

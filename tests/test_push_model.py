@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from g1fall.benchmark import AlgorithmSpec, evaluate
-from g1fall.curriculum import CurriculumConfig
-from g1fall.env import EnvConfig, G1FallEnv
-from g1fall.scenarios import DEFAULT_PUSH_DURATION, DEFAULT_PUSH_PROFILE, Config, find_config
+from g1fall.bench.benchmark import AlgorithmSpec, evaluate
+from g1fall.bench.scenarios import DEFAULT_PUSH_DURATION, DEFAULT_PUSH_PROFILE, Config, find_config
+from g1fall.learn.curriculum import CurriculumConfig
+from g1fall.learn.env import EnvConfig, G1FallEnv
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -8,9 +8,9 @@ import pytest
 from g1fall_cli.main import app
 from typer.testing import CliRunner
 
-from g1fall.benchmark import AlgorithmSpec, evaluate
-from g1fall.report import ReportError, distribution_difference, load, short_name
-from g1fall.scenarios import Grid, configs
+from g1fall.bench.benchmark import AlgorithmSpec, evaluate
+from g1fall.bench.report import ReportError, distribution_difference, load, short_name
+from g1fall.bench.scenarios import Grid, configs
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def test_short_names_follow_the_paper():
 def test_bracing_table_matches_configs_csv(eval_dir):
     import csv
 
-    from g1fall.report import bracing
+    from g1fall.bench.report import bracing
 
     table = bracing(eval_dir)
     assert set(table) == {"forward", "sideways", "backward"}

@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from g1fall import benchmark, scenarios
-from g1fall.controllers import DPC
-from g1fall.robot import NJ, PhysicsShift, World
+from g1fall.bench import benchmark, scenarios
+from g1fall.bench.controllers import DPC
+from g1fall.sim.robot import NJ, PhysicsShift, World
 
 
 def _feet_slide(world: World, friction: float) -> float:
@@ -99,7 +99,7 @@ def test_unphysical_shifts_are_refused(kwargs, message):
 
 
 def test_robustness_run_summarises_per_shift_and_reports(tmp_path):
-    from g1fall.report import report, robustness_markdown
+    from g1fall.bench.report import report, robustness_markdown
 
     grid = scenarios.Grid(forces=(550.0,), directions=(0.0, 90.0), bodies=("torso",),
                           shifts=(PhysicsShift(), PhysicsShift(latency_ms=40.0)))

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from g1fall.assets import shipped_policy
-from g1fall.benchmark import AlgorithmSpec, make_controller, run_config
-from g1fall.controllers import LearnedPolicy, Walker
-from g1fall.scenarios import WALKER, Grid, configs
+from g1fall.bench.benchmark import AlgorithmSpec, make_controller, run_config
+from g1fall.bench.controllers import LearnedPolicy, Walker
+from g1fall.bench.scenarios import WALKER, Grid, configs
+from g1fall.sim.assets import shipped_policy
 
 
 def test_shipped_policy_is_the_default_for_ours():

@@ -10,9 +10,11 @@ import yaml
 from g1fall_cli.main import app
 from typer.testing import CliRunner
 
-from g1fall import config as config_mod
-from g1fall.controllers import PolicyError
-from g1fall.export import load_run
+from g1fall.bench.controllers import LearnedPolicy, PolicyError
+from g1fall.contract import Actuation
+from g1fall.learn import config as config_mod
+from g1fall.learn.export import controller_of_module, load_run
+from g1fall.learn.runs import run_actuation
 
 runner = CliRunner()
 
@@ -73,7 +75,7 @@ def test_resume_continues_step_count(run_dir):
 
 
 def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_path):
-    from g1fall.train import checkpoints
+    from g1fall.learn.runs import checkpoints
 
     run = tmp_path / "run"
     shutil.copytree(run_dir, run)
@@ -141,11 +143,9 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     # shorter than eval_every, the run's only evaluation was at step 0: the trained final model ships, not that one
     assert meta["model_file"] == "final_model.zip" and int(meta["num_timesteps"]) > 0
     # the action -> PD mapping travels with the policy: the run's env block, in the metadata and in both loaders
-    from g1fall.controllers import Actuation, LearnedPolicy
-
     actuation = Actuation.from_mapping(config_mod.load(run_dir / "config.yml").get("env", {}))
     assert Actuation.from_mapping(meta) == actuation
-    for policy in (LearnedPolicy.from_onnx(onnx_file), LearnedPolicy.load(run_dir)):
+    for policy in (LearnedPolicy.from_onnx(onnx_file), controller_of_module(load_run(run_dir), run_actuation(run_dir))):
         assert policy.actuation == actuation
         np.testing.assert_allclose(policy.kp, actuation.gains()[0])
         np.testing.assert_allclose(policy.kp, json.loads(meta["kp"]))
@@ -182,7 +182,7 @@ def test_wrong_checkpoint_and_missing_policy_are_one_line_errors(tmp_path):
     result = runner.invoke(app, ["evaluate", "-a", "ours", "--policy", str(tmp_path / "nope.onnx")])
     assert result.exit_code == 2 and "not found" in result.output
     not_ours = tmp_path / "walker.onnx"  # an ONNX file that is not a g1fall export
-    from g1fall.assets import walker_onnx
+    from g1fall.sim.assets import walker_onnx
 
     not_ours.write_bytes(walker_onnx().read_bytes())
     result = runner.invoke(app, ["evaluate", "-a", "ours", "--policy", str(not_ours), "--forces", "350",
@@ -216,7 +216,7 @@ def test_bad_hyperparameters_are_one_line_errors(tmp_path, mutate, message):
 
 
 def test_a_run_stopped_before_training_leaves_no_folder(tmp_path, monkeypatch):
-    from g1fall import train as train_mod
+    from g1fall.learn import train as train_mod
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

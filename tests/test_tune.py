@@ -14,8 +14,8 @@ import yaml
 from g1fall_cli.main import app
 from typer.testing import CliRunner
 
-from g1fall import config as config_mod
-from g1fall import tune as tune_mod
+from g1fall.learn import config as config_mod
+from g1fall.learn import tune as tune_mod
 
 runner = CliRunner()
 

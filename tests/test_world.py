@@ -4,20 +4,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from g1fall.benchmark import _window
-from g1fall.controllers import DPC, ZTC, Walker
-from g1fall.metrics import Recorder
-from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, World
-from g1fall.scenarios import command_for_speed
+from g1fall.bench.controllers import DPC, ZTC, Walker
+from g1fall.bench.metrics import Recorder
+from g1fall.bench.rollout import n_ticks, record_window, tick
+from g1fall.bench.scenarios import command_for_speed
+from g1fall.sim.robot import DEFAULT_POSE, JOINT_NAMES, World
 
 
 def run(world, ctrl, seconds, on_tick=None):
-    for k in range(int(round(seconds / (DECIMATION * world.dt)))):
+    for k in range(n_ticks(world, seconds)):
         if on_tick:
             on_tick(k)
-        target, kp, kd = ctrl.act(world)
-        for _ in range(DECIMATION):
-            world.step(target, kp, kd)
+        tick(world, ctrl)
 
 
 def pelvis_z(world):
@@ -31,7 +29,7 @@ def dpc_window(world, push=None):
     run(world, dpc, 0.5)
     if push:
         world.push(*push)
-    return _window(world, dpc)
+    return record_window(world, dpc)
 
 
 def test_unpushed_dpc_stands_three_seconds(world):
@@ -108,7 +106,7 @@ def test_walker_walks_at_0_4_mps_for_5_s(world):
     walker.reset(world)
     xy = []
     run(world, walker, 7.0, on_tick=lambda k: xy.append(world.data.qpos[:2].copy()))
-    speed = np.linalg.norm(xy[-1] - xy[100]) / (len(xy) - 101) / (DECIMATION * world.dt)
+    speed = np.linalg.norm(xy[-1] - xy[100]) / (len(xy) - 101) / world.control_dt
     assert pelvis_z(world) > 0.65  # still up after 7 s
     assert abs(speed - 0.4) < 0.06
 
@@ -159,10 +157,11 @@ def test_floor_priority_gives_floor_friction():
 
 def test_untrained_crouch_policy_is_a_soft_crouch_that_falls_with_less_energy(world):
     """a = 0 under env.crouch / leg_gain_scale is the policy's starting point: a soft crouch (Actuation)."""
-    from g1fall.benchmark import AlgorithmSpec, run_config
-    from g1fall.controllers import CROUCH_DIRECTION, Actuation, LearnedPolicy, fall_pd_gains
-    from g1fall.robot import NJ
-    from g1fall.scenarios import find_config
+    from g1fall.bench.benchmark import AlgorithmSpec, run_config
+    from g1fall.bench.controllers import LearnedPolicy
+    from g1fall.bench.scenarios import find_config
+    from g1fall.contract import CROUCH_DIRECTION, Actuation, fall_pd_gains
+    from g1fall.sim.robot import NJ
 
     actuation = Actuation(crouch=1.2, leg_gain_scale=0.1)
     prior = LearnedPolicy(lambda history: np.zeros(NJ), actuation)

@@ -25,10 +25,14 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from g1fall.assets import g1_scene_xml
+from g1fall.sim.assets import g1_scene_xml
 
 DT = 0.005
 DECIMATION = 4  # policy / controller at 50 Hz over the 200 Hz PD
+PD_HZ = 200  # = 1 / DT
+CONTROL_HZ = 50  # = PD_HZ / DECIMATION
+CONTROL_DT = DT * DECIMATION  # one control tick, 0.02 s
+SOFT_LIMIT = 0.95  # fraction of a joint's range / effort limit beyond which it counts as at its limit
 
 JOINT_NAMES: tuple[str, ...] = (
     "left_hip_pitch", "left_hip_roll", "left_hip_yaw", "left_knee", "left_ankle_pitch", "left_ankle_roll",
@@ -190,6 +194,7 @@ class World:
         self.data = mujoco.MjData(self.model)
         m, d = self.model, self.data
         self.dt = m.opt.timestep
+        self.control_dt = DECIMATION * self.dt  # one 50 Hz control tick
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n + "_joint") for n in JOINT_NAMES]
         assert jids == list(range(1, NJ + 1)), "unexpected joint order in the G1 model"
         self.body_names = tuple(m.body(i).name for i in range(1, m.nbody))

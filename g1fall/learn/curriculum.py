@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from g1fall.robot import BREAKABLE, JOINT_NAMES, PUSH_BODIES
-from g1fall.scenarios import DEFAULT_PUSH_DURATION, DEFAULT_PUSH_PROFILE
+from g1fall.bench.scenarios import DEFAULT_PUSH_DURATION, DEFAULT_PUSH_PROFILE
+from g1fall.sim.robot import BREAKABLE, JOINT_NAMES, PUSH_BODIES
 
 # training pushes last U(0.5, 1.5) × the benchmark's push duration, with the benchmark's force profile
 PUSH_DURATION_RANGE = (round(0.5 * DEFAULT_PUSH_DURATION, 6), round(1.5 * DEFAULT_PUSH_DURATION, 6))
@@ -26,7 +26,7 @@ class CurriculumConfig:
     progress_fraction: float = 0.8  # p reaches 1 after this fraction of the training steps
     break_prob: float = 0.2  # share of episodes whose event is an actuator failure instead of a push
     push_duration: tuple[float, float] = PUSH_DURATION_RANGE  # s, uniform, around the benchmark's duration
-    # the benchmark's push profile (g1fall.robot.PUSH_PROFILES); not a YAML key: it follows the benchmark
+    # the benchmark's push profile (g1fall.sim.robot.PUSH_PROFILES); not a YAML key: it follows the benchmark
     push_profile: str = DEFAULT_PUSH_PROFILE
     event_time: tuple[float, float] = (0.1, 0.4)  # s after the episode start, uniform
     walk_start_prob: float = 0.3  # share of episodes starting from recorded walker states

@@ -53,6 +53,8 @@ def walker_onnx(name: str = "fastsac") -> Path:
 
 
 SHIPPED_POLICY = "data/ours.onnx"
+# the YAML files of the project (hyperparams/: ppo.yml, paper.yml, tune.yml, detector.yml) beside the package
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
 
 
 def shipped_policy() -> Path:

@@ -5,7 +5,7 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    randomisation, root velocity), or, with ``walk_start_prob``, to a state recorded from the walker
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
-   target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.controllers.Actuation`:
+   target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.bench.controllers.Actuation`:
    nominal = default pose unless ``crouch`` is set);
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
@@ -24,21 +24,21 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from g1fall import rewards
-from g1fall.controllers import Actuation, Walker
-from g1fall.curriculum import (
+from g1fall.bench.controllers import Walker
+from g1fall.bench.metrics import motion_energy
+from g1fall.bench.rollout import tick
+from g1fall.bench.scenarios import WALKER, command_for_speed
+from g1fall.contract import HISTORY, N_OBS, Actuation, actor_obs
+from g1fall.learn import rewards
+from g1fall.learn.curriculum import (
     CurriculumConfig,
     initial_dof,
     root_velocity_range,
     sample_broken,
     sample_push,
 )
-from g1fall.metrics import motion_energy
-from g1fall.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, World
-from g1fall.scenarios import WALKER, command_for_speed
+from g1fall.sim.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, SOFT_LIMIT, World
 
-HISTORY = 10
-N_OBS = 3 + 2 + 3 * NJ  # 92
 ANKLE_WEIGHT = 0.1  # down-weight of ankle links in the all-bodies contact term (standing contact)
 CONTACT_BODIES = ("pelvis", "torso_link", "left_wrist_yaw_link", "right_wrist_yaw_link")
 
@@ -52,20 +52,6 @@ class EnvConfig:
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
-
-
-def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """The paper's actor observation; the same function feeds training and deployment."""
-    d = world.data
-    out = np.empty(N_OBS, dtype=np.float32) if out is None else out
-    tid = world.torso_id
-    # cvel[:, :3] is the world-frame angular velocity; rotate into the torso frame (its IMU)
-    out[0:3] = d.xmat[tid].reshape(3, 3).T @ d.cvel[tid, :3]
-    out[3:5] = world.roll_pitch()
-    out[5 : 5 + NJ] = world.q - DEFAULT_POSE
-    out[5 + NJ : 5 + 2 * NJ] = world.qd
-    out[5 + 2 * NJ :] = last_action
-    return out
 
 
 def privileged_names() -> list[str]:
@@ -101,20 +87,17 @@ class WalkerBank:
     def __init__(self, world: World, seconds: float, rng: np.random.Generator):
         self.states: list[tuple[np.ndarray, np.ndarray]] = []
         walker = Walker(WALKER)
-        tick = DECIMATION * world.dt
         no_action = np.zeros(NJ)
         for speed in (0.15, 0.4, 0.75):
             world.reset(joint_pos=DEFAULT_POSE + rng.uniform(-0.05, 0.05, NJ))
             walker.reset(world)
             walker.set_command(command_for_speed(speed))
             hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
-            for k in range(int((2.0 + seconds) / tick)):
-                target, kp, kd = walker.act(world)
-                for _ in range(DECIMATION):
-                    world.step(target, kp, kd)
+            for k in range(int((2.0 + seconds) / world.control_dt)):
+                tick(world, walker)
                 hist[:-1] = hist[1:]
                 actor_obs(world, no_action, hist[-1])
-                if k * tick >= 2.0 and k % 5 == 0:
+                if k * world.control_dt >= 2.0 and k % 5 == 0:
                     self.states.append((world.get_state(), hist.copy()))
 
 
@@ -130,15 +113,15 @@ class G1FallEnv(gym.Env):
         self.world = World()
         w = self.world
         self.progress = 0.0
-        self.tick = DECIMATION * w.dt
+        self.tick = w.control_dt
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
         self.nominal = self.cfg.actuation.nominal()
         self.kp0, self.kd0 = self.cfg.actuation.gains()
         self.kp, self.kd = self.kp0.copy(), self.kd0.copy()
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo
-        self.q_low = lo + (1 - rewards.SOFT_LIMIT) * span
-        self.q_high = lo + rewards.SOFT_LIMIT * span
+        self.q_low = lo + (1 - SOFT_LIMIT) * span
+        self.q_high = lo + SOFT_LIMIT * span
         self.body_weight = np.ones(w.model.nbody - 1)
         for i, name in enumerate(w.body_names):
             if "ankle" in name:
@@ -180,7 +163,7 @@ class G1FallEnv(gym.Env):
 
     # ------------------------------------------------------------------ curriculum
     def set_progress(self, p: float) -> None:
-        """Called by :class:`g1fall.curriculum.CurriculumCallback` through ``env_method``."""
+        """Called by :class:`g1fall.learn.curriculum.CurriculumCallback` through ``env_method``."""
         self.progress = float(np.clip(p, 0.0, 1.0))
 
     def set_reward_weights(self, weights: dict[str, float]) -> None:
@@ -321,7 +304,7 @@ class G1FallEnv(gym.Env):
 
 def register() -> None:
     if "G1Fall-v0" not in gym.registry:
-        gym.register(id="G1Fall-v0", entry_point="g1fall.env:G1FallEnv")
+        gym.register(id="G1Fall-v0", entry_point="g1fall.learn.env:G1FallEnv")
 
 
 register()

@@ -14,11 +14,12 @@ from typing import Any
 
 import yaml
 
-from g1fall import rewards
-from g1fall.curriculum import CurriculumConfig
+from g1fall.learn import rewards
+from g1fall.learn.curriculum import CurriculumConfig
+from g1fall.sim.assets import HYPERPARAMS_DIR
 
 ENV_ID = "G1Fall-v0"
-DEFAULT_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "ppo.yml"
+DEFAULT_FILE = HYPERPARAMS_DIR / "ppo.yml"
 
 
 class ConfigError(ValueError):
@@ -30,7 +31,7 @@ _RANGE = "range"
 SCHEMA: dict[str, Any] = {
     "n_envs": int,
     "n_timesteps": int,
-    "vec_env": str,  # shared | subproc | dummy (g1fall.train.make_vec_env)
+    "vec_env": str,  # shared | subproc | dummy (g1fall.learn.train.make_vec_env)
     "n_workers": int,  # worker processes of the shared vec env (default: one per core beside the main process)
     "policy_kwargs": {
         "net_arch": {"pi": list, "vf": list},

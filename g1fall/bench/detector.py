@@ -14,8 +14,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-DEFAULT_FILE = Path(__file__).resolve().parent.parent / "hyperparams" / "detector.yml"
-TICK = 0.02  # s, 50 Hz
+from g1fall.sim.assets import HYPERPARAMS_DIR
+from g1fall.sim.robot import CONTROL_DT
+
+DEFAULT_FILE = HYPERPARAMS_DIR / "detector.yml"
+
 
 
 @dataclass(frozen=True)
@@ -86,7 +89,7 @@ class FallDetector:
             return True
         c = self.cfg
         tilt = tilt_of(projected_gravity)
-        rate = 0.0 if self._prev_tilt is None else (tilt - self._prev_tilt) / TICK
+        rate = 0.0 if self._prev_tilt is None else (tilt - self._prev_tilt) / CONTROL_DT
         self._prev_tilt = tilt
         fast = tilt > c.tilt_min and rate > c.tilt_rate_min and float(np.linalg.norm(gyro)) >= c.gyro_min
         self._count = self._count + 1 if (tilt > c.tilt_max or fast) else 0
@@ -94,7 +97,7 @@ class FallDetector:
         return self.triggered
 
     def observe(self, world) -> bool:
-        """Update from a :class:`g1fall.robot.World` (pelvis IMU: projected gravity and body-frame gyro)."""
+        """Update from a :class:`g1fall.sim.robot.World` (pelvis IMU: projected gravity and body-frame gyro)."""
         return self.update(world.projected_gravity(), world.data.qvel[3:6])
 
 

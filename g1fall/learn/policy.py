@@ -7,15 +7,13 @@ estimable. The actor consumes ``[obs, z]`` (or ``[obs, ẑ]`` when :attr:`ROAPol
 the critic is asymmetric and sees ``[obs, privileged]``. At deployment only φ is used (:class:`DeploymentPolicy`).
 
 The observation space is a ``spaces.Dict`` with keys ``obs`` (n_obs,), ``history`` (H, n_obs) and
-``privileged`` (n_priv,). The losses that train μ and φ live in :mod:`g1fall.algo`.
+``privileged`` (n_priv,). The losses that train μ and φ live in :mod:`g1fall.learn.algo`.
 """
 
 from __future__ import annotations
 
 import copy
-import warnings
 from collections.abc import Iterator, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -278,34 +276,3 @@ def deployment_module(
         history_norm = Normalizer(obs_rms["history"].mean, obs_rms["history"].var, clip_obs, epsilon)
     module = DeploymentPolicy(policy, obs_norm, history_norm).to("cpu")
     return module.eval()
-
-
-def export_onnx(
-    module: nn.Module, path: str | Path, n_obs: int, history_len: int = 10, metadata: dict[str, str] | None = None
-) -> Path:
-    """Export a deployment network to ONNX (input ``history`` (B, H, n_obs), output ``action``), with metadata."""
-    import onnx  # local import: only export needs it
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    dummy = th.zeros(1, history_len, n_obs, dtype=th.float32)
-    # The legacy (TorchScript) exporter is deprecated but dependency-free and exact for this small MLP/conv net.
-    with th.no_grad(), warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        th.onnx.export(
-            module.eval(),
-            (dummy,),
-            str(path),
-            input_names=["history"],
-            output_names=["action"],
-            dynamic_axes={"history": {0: "batch"}, "action": {0: "batch"}},
-            opset_version=17,
-            dynamo=False,
-        )
-    if metadata:
-        model = onnx.load(str(path))
-        for key, value in metadata.items():
-            entry = model.metadata_props.add()
-            entry.key, entry.value = str(key), str(value)
-        onnx.save(model, str(path))
-    return path

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from g1fall.robot import BREAKABLE, PUSH_BODIES, PUSH_PROFILES, PhysicsShift
+from g1fall.sim.robot import BREAKABLE, PUSH_BODIES, PUSH_PROFILES, PhysicsShift
 
 SCENARIOS = ("stance-push", "walk-push", "walk-break")
 

@@ -23,7 +23,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from g1fall.policy import ROAPolicy
+from g1fall.learn.policy import ROAPolicy
 
 
 def roa_lambda(progress: float, start: float, end: float, delay: float, ramp: float) -> float:
@@ -83,7 +83,7 @@ def evaluate_with_lcp(
 
 
 class FallPPO(PPO):
-    """PPO for :class:`~g1fall.policy.ROAPolicy` with the ROA losses and the LCP penalty (see module docstring).
+    """PPO for :class:`~g1fall.learn.policy.ROAPolicy` with the ROA losses and the LCP penalty (see module docstring).
 
     :param roa_enabled: add the ROA regulariser, train φ and act with ẑ every ``estimate_every`` iterations.
     :param roa_lambda_start, roa_lambda_end, roa_delay, roa_ramp: λ schedule, see :func:`roa_lambda`
@@ -138,7 +138,7 @@ class FallPPO(PPO):
     def _setup_model(self) -> None:
         super()._setup_model()
         if not isinstance(self.policy, ROAPolicy):
-            raise TypeError(f"FallPPO needs g1fall.policy.ROAPolicy, got {type(self.policy).__name__}")
+            raise TypeError(f"FallPPO needs g1fall.learn.policy.ROAPolicy, got {type(self.policy).__name__}")
         # Built here (not in __init__) so that load(), which calls _setup_model(), recreates it before restoring it.
         params = self.policy.adaptation_parameters()
         self.adaptation_optimizer = th.optim.Adam(params, lr=self.adaptation_lr) if params else None
@@ -170,6 +170,9 @@ class FallPPO(PPO):
         finally:
             if threads != before:
                 th.set_num_threads(before)
+
+    # sha256 of the source of the PPO.train this loop follows (SB3 2.9.2); a test compares the installed SB3's
+    SB3_PPO_TRAIN_SHA256: ClassVar[str] = "7c8d09940123242f0ac401c5ec2cc858b8bf3339f571c222382f048ffd8306ae"
 
     def _train_update(self) -> None:
         """PPO.train of SB3 2.9.2 with the ROA regulariser, φ's separate step and the LCP penalty added."""

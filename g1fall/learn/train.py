@@ -33,12 +33,24 @@ from stable_baselines3.common.logger import CSVOutputFormat, Logger, TensorBoard
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+from torch.utils.tensorboard import SummaryWriter
 
-from g1fall import config as config_mod
-from g1fall.controllers import Actuation
-from g1fall.curriculum import CurriculumCallback
-from g1fall.env import EnvConfig, G1FallEnv
-from g1fall.vec_env import SharedMemoryVecEnv, WorkerDied
+from g1fall.bench.benchmark import (
+    TRAIN_SELECTION_SEED,
+    AlgorithmSpec,
+    scripted_reference,
+    selection_subset,
+    subset_metrics,
+)
+from g1fall.contract import Actuation
+from g1fall.learn import config as config_mod
+from g1fall.learn.algo import FallPPO
+from g1fall.learn.curriculum import CurriculumCallback
+from g1fall.learn.env import EnvConfig, G1FallEnv
+from g1fall.learn.export import policy_of_model
+from g1fall.learn.policy import ROAPolicy
+from g1fall.learn.runs import checkpoints
+from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied
 
 ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
@@ -80,9 +92,6 @@ def make_vec_env(cfg: dict, n_envs: int, seed: int) -> VecEnv:
 
 
 def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):
-    from g1fall.algo import FallPPO
-    from g1fall.policy import ROAPolicy
-
     pk = dict(cfg.get("policy_kwargs", {}))
     pk["activation_fn"] = {"elu": torch.nn.ELU, "relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[
         pk.get("activation_fn", "elu")]
@@ -112,30 +121,11 @@ def next_run_dir(log_dir: Path) -> Path:
             continue
 
 
-def checkpoints(run_dir: Path) -> list[tuple[Path, Path, int]]:
-    """(model zip, VecNormalize pkl, steps) of every checkpoint with both files present, oldest first."""
-    found = []
-    for z in (run_dir / "checkpoints").glob("model_*_steps.zip"):
-        m = re.fullmatch(r"model_(\d+)_steps\.zip", z.name)
-        pkl = z.with_name(f"model_vecnormalize_{m.group(1)}_steps.pkl") if m else None
-        if m and pkl.is_file():
-            found.append((z, pkl, int(m.group(1))))
-    return sorted(found, key=lambda t: t[2])
-
-
-def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
-    """The newest of :func:`checkpoints`, or None."""
-    found = checkpoints(run_dir)
-    return found[-1] if found else None
-
-
 class ResumedTensorBoard(TensorBoardOutputFormat):
     """SB3's TensorBoard writer for a run resumed at ``purge_step``: TensorBoard hides the earlier events at or
     after that step (logged after the checkpoint, before the stop), so that no step is shown twice."""
 
     def __init__(self, folder: str, purge_step: int):
-        from torch.utils.tensorboard import SummaryWriter
-
         self.writer = SummaryWriter(log_dir=folder, purge_step=purge_step)
         self._is_closed = False
 
@@ -234,8 +224,6 @@ def run_seed(resume: Path | None, seed: int | None) -> int:
 def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None]):
     """(VecNormalize, model) from the newest checkpoint that loads; a truncated or unreadable newer one is
     skipped with a one-line warning. :class:`TrainError` when none loads."""
-    from g1fall.algo import FallPPO
-
     found = checkpoints(run_dir)
     if not found:
         raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
@@ -301,8 +289,6 @@ class BenchmarkEvalCallback(BaseCallback):
     energy relative to the best scripted controller (the lower of DPC and the crouch, per metric)."""
 
     def __init__(self, run_dir: Path, every: int, n_rollouts: int, seed: int | None = None):
-        from g1fall.benchmark import TRAIN_SELECTION_SEED
-
         super().__init__()
         self.run_dir, self.every, self.n_rollouts = run_dir, every, n_rollouts
         self.seed = TRAIN_SELECTION_SEED if seed is None else seed
@@ -325,9 +311,6 @@ class BenchmarkEvalCallback(BaseCallback):
         return True
 
     def evaluate(self) -> dict[str, float]:
-        from g1fall.benchmark import AlgorithmSpec, scripted_reference, selection_subset, subset_metrics
-        from g1fall.export import policy_of_model
-
         venv = self.model.get_env()
         ctrl = policy_of_model(self.model)
         configs = selection_subset("train")

@@ -35,13 +35,15 @@ from pathlib import Path
 
 import numpy as np
 
-from g1fall.assets import AssetError, shipped_policy
-from g1fall.controllers import DPC, SCRIPTED_CROUCH, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
-from g1fall.detector import FallDetector
-from g1fall.detector import load_config as load_detector_config
-from g1fall.metrics import METRICS, Recorder, upper_mean
-from g1fall.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World
-from g1fall.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WALKER, WINDOW, Config
+from g1fall.bench.controllers import DPC, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
+from g1fall.bench.detector import FallDetector
+from g1fall.bench.detector import load_config as load_detector_config
+from g1fall.bench.metrics import METRICS, upper_mean
+from g1fall.bench.rollout import Tick, from_event, pre_event, pre_event_holder
+from g1fall.bench.scenarios import WALKER, WINDOW, Config, Grid, configs
+from g1fall.contract import SCRIPTED_CROUCH
+from g1fall.sim.assets import AssetError, shipped_policy
+from g1fall.sim.robot import JOINT_NAMES, World
 
 ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "ours")
 DEFAULT_ALGORITHMS = ALGORITHMS
@@ -70,9 +72,15 @@ class AlgorithmSpec:
         return self.kind or self.name
 
     @property
+    def walks_through(self) -> bool:
+        """Baseline: the walker stays in control through the event (it never takes over, nor waits for the
+        detector)."""
+        return self.role == "baseline"
+
+    @property
     def label(self) -> str:
         """The name results are stored under: ``dpc``, or ``dpc@det`` when triggered by the detector."""
-        return self.name if self.trigger == "oracle" or self.name == "baseline" else f"{self.name}@det"
+        return self.name if self.trigger == "oracle" or self.walks_through else f"{self.name}@det"
 
 
 def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSpec]:
@@ -150,122 +158,19 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
 
-# ---------------------------------------------------------------------------- one rollout
-def _pre_event(
-    world: World, holder: Controller, cfg: Config, rng: np.random.Generator,
-    on_tick: Callable[[int, int], None] | None = None,
-) -> tuple[float, np.ndarray]:
-    """Stand or walk under ``holder`` until the event.
-
-    Returns the achieved speed over the last second and the last 10 actor observations (with
-    a_{t−1} = 0), which a learned policy taking over at the event starts from. ``on_tick(k, ticks)``
-    is called before each 50 Hz tick (rendering).
-    """
-    from g1fall.env import HISTORY, actor_obs
-
-    q0 = DEFAULT_POSE + rng.uniform(-JOINT_NOISE, JOINT_NOISE, NJ)
-    world.reset(joint_pos=q0)
-    holder.reset(world)
-    if isinstance(holder, Walker):
-        holder.set_command(cfg.command)
-    ticks = int(round(PRE_EVENT[cfg.scenario] / (DECIMATION * world.dt)))
-    ticks += int(rng.integers(0, int(round(EVENT_JITTER / (DECIMATION * world.dt))) + 1))
-    last_second = int(round(1.0 / (DECIMATION * world.dt)))
-    start_xy = world.data.qpos[:2].copy()
-    no_action = np.zeros(NJ)
-    history = np.repeat(actor_obs(world, no_action)[None], HISTORY, axis=0)
-    for k in range(ticks):
-        if k == ticks - last_second:
-            start_xy = world.data.qpos[:2].copy()
-        if on_tick:
-            on_tick(k, ticks)
-        target, kp, kd = holder.act(world)
-        for _ in range(DECIMATION):
-            world.step(target, kp, kd)
-        if k >= ticks - HISTORY:
-            history[:-1] = history[1:]
-            actor_obs(world, no_action, history[-1])
-    speed = float(np.linalg.norm(world.data.qpos[:2] - start_xy) / min(1.0, ticks * DECIMATION * world.dt))
-    return speed, history
-
-
-def _event(world: World, cfg: Config) -> None:
-    if cfg.is_push:
-        if cfg.force > 0:
-            world.push(cfg.body, cfg.force, np.deg2rad(cfg.direction), cfg.push_duration, cfg.push_profile)
-    else:
-        world.break_actuator(cfg.broken)
-
-
-def _window(
-    world: World, controller: Controller, on_tick: Callable[[int, int], None] | None = None, window: float = WINDOW,
-    holder: Controller | None = None, detector: FallDetector | None = None, history: np.ndarray | None = None,
-) -> tuple[dict[str, np.ndarray], bool]:
-    """Run the recorded window from the event; returns the metric arrays and an instability flag.
-
-    With a ``detector`` the ``holder`` (walker or DPC) stays in control after the event until the
-    detector fires on the pelvis IMU; then ``controller`` takes over (a learned policy with the last 10
-    observations). ``trigger_time`` is the firing time after the event (NaN: never; 0: oracle).
-    """
-    from g1fall.env import actor_obs
-
-    n_ticks = int(round(window / (DECIMATION * world.dt)))
-    rec = Recorder(world, n_ticks * DECIMATION)
-    active, trigger_time = controller, 0.0
-    if detector is not None:
-        active, trigger_time = holder, np.nan
-        detector.reset()
-        hist = history.copy()
-        no_action = np.zeros(NJ)
-    for k in range(n_ticks):
-        if on_tick:
-            on_tick(k, n_ticks)
-        if active is holder and detector is not None:
-            hist[:-1] = hist[1:]
-            actor_obs(world, no_action, hist[-1])
-            if detector.observe(world):
-                trigger_time = k * DECIMATION * world.dt
-                controller.reset(world)
-                if hasattr(controller, "takeover"):
-                    controller.takeover(hist)
-                active = controller
-        target, kp, kd = active.act(world)
-        for _ in range(DECIMATION):
-            world.step(target, kp, kd)
-            rec.record()
-        if world.unstable():
-            break
-    arrays = rec.finish()
-    arrays["trigger_time"] = np.array(trigger_time)
-    return arrays, world.unstable()
-
-
-def pre_event_holder(cfg: Config, algorithm: str) -> str:
-    """Who controls the robot before the event: "walker" (walk scenarios, and Baseline) or "dpc"."""
-    return "walker" if algorithm == "baseline" or cfg.scenario.startswith("walk") else "dpc"
-
-
+# ---------------------------------------------------------------------------- one config
 def replay(
     cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, world: World,
-    on_pre_tick: Callable[[int, int], None] | None = None, on_tick: Callable[[int, int], None] | None = None,
-    window: float = WINDOW,
+    on_pre_tick: Tick | None = None, on_tick: Tick | None = None, window: float = WINDOW,
 ) -> dict[str, np.ndarray]:
     """One rollout of one algorithm, exactly as :func:`run_config` runs it (for rendering and checks)."""
     world.apply_shift(cfg.shift)
     walker = Walker(WALKER)
     ctrl = make_controller(spec, walker)
-    holder = walker if pre_event_holder(cfg, spec.name) == "walker" else DPC()
-    _, history = _pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, rollout)), on_pre_tick)
-    state = world.get_state()
-    world.set_state(state)  # the same restore run_config does before every algorithm
-    world.repair()
-    world.clear_push()
-    if spec.name != "baseline":
-        ctrl.reset(world)
-        if hasattr(ctrl, "takeover"):
-            ctrl.takeover(history)
-    _event(world, cfg)
-    arrays, _ = _window(world, ctrl, on_tick, window)
+    holder = walker if pre_event_holder(cfg, spec.walks_through) == "walker" else DPC()
+    _, history = pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, rollout)), on_pre_tick)
+    arrays, _ = from_event(world, cfg, ctrl, world.get_state(), history, takes_over=not spec.walks_through,
+                           on_tick=on_tick, window=window)
     return arrays
 
 
@@ -283,12 +188,10 @@ def run_config(
     world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
     walker = Walker(WALKER)
     specs = {a.label: a for a in algorithms}
-    # the walker object is Baseline's controller and the walking holder; others get their own instance
-    controllers = {a.label: make_controller(a, walker) if a.name == "baseline" else
-                   make_controller(a, Walker(WALKER)) for a in algorithms}
+    controllers = {a.label: make_controller(a, walker) for a in algorithms}  # Baseline's is the walking holder
 
     def holder_of(label: str) -> str:
-        return pre_event_holder(cfg, specs[label].name)
+        return pre_event_holder(cfg, specs[label].walks_through)
 
     holders = {"walker": walker, "dpc": DPC()}
     detector = FallDetector(load_detector_config()) if any(a.trigger == "detector" for a in algorithms) else None
@@ -298,28 +201,19 @@ def run_config(
         speed = None
         for holder in sorted({holder_of(n) for n in controllers}, reverse=True):  # walker first
             rng = np.random.default_rng(cfg.seed(seed, r))  # same noise and event time for every holder
-            achieved, history = _pre_event(world, holders[holder], cfg, rng)
+            achieved, history = pre_event(world, holders[holder], cfg, rng)
             speed = achieved if speed is None else speed
             state = world.get_state()
             walker_state = walker.snapshot()
             for name, ctrl in controllers.items():
                 if holder_of(name) != holder:
                     continue
-                world.set_state(state)
-                world.repair()
-                world.clear_push()
                 walker.restore(walker_state)
-                by_detector = specs[name].trigger == "detector" and specs[name].name != "baseline"
-                if name != "baseline" and not by_detector:
-                    ctrl.reset(world)
-                    if hasattr(ctrl, "takeover"):
-                        ctrl.takeover(history)
-                _event(world, cfg)
-                if by_detector:
-                    holders["dpc"].reset(world)
-                    arrays, unstable = _window(world, ctrl, holder=holders[holder], detector=detector, history=history)
-                else:
-                    arrays, unstable = _window(world, ctrl)
+                spec = specs[name]
+                by_detector = spec.trigger == "detector" and not spec.walks_through
+                arrays, unstable = from_event(world, cfg, ctrl, state, history, takes_over=not spec.walks_through,
+                                              holder=holders[holder] if by_detector else None,
+                                              detector=detector if by_detector else None)
                 arrays["unstable"] = np.array(unstable)
                 for key, value in arrays.items():
                     per_alg[name].setdefault(key, []).append(value)
@@ -352,13 +246,6 @@ _WORKER_WORLD: World | None = None
 def _worker_init() -> None:
     global _WORKER_WORLD
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's: it terminates the workers
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover
-        pass
     _WORKER_WORLD = World()
 
 
@@ -388,27 +275,19 @@ def load_result(out: Path, cfg: Config, algorithm: str) -> dict[str, np.ndarray]
 
 
 def policy_sha256(spec: AlgorithmSpec) -> str | None:
-    """sha256 of what a learned (or prior) ``spec`` runs: the .onnx file, or a run folder's model zip and its
-    VecNormalize statistics (the files :func:`g1fall.export.run_files` picks); None for an in-memory policy,
-    whose results a resume cannot check."""
+    """sha256 of the .onnx file a learned (or prior) ``spec`` runs ("" for a built-in); None for an in-memory
+    policy, whose results a resume cannot check."""
     if spec.role not in (*LEARNED, "prior"):
         return ""
     if not isinstance(spec.policy, (str, Path)):
         return None
     try:
         path = Path(spec.policy) if spec.policy else shipped_policy()
-        if path.is_dir():
-            from g1fall.export import run_files
-
-            files = [f for f in run_files(path) if f is not None]
-        else:
-            files = [path]
         digest = hashlib.sha256()
-        for f in files:
-            with open(f, "rb") as fh:
-                for block in iter(lambda: fh.read(1 << 20), b""):
-                    digest.update(block)
-    except (OSError, PolicyError, AssetError) as exc:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+    except (OSError, AssetError) as exc:
         raise BenchmarkError(f"cannot read policy '{spec.policy}' of algorithm '{spec.name}': "
                              f"{getattr(exc, 'strerror', None) or exc}") from None
     return digest.hexdigest()
@@ -594,8 +473,6 @@ TRAIN_SELECTION_SEED = 10_000
 
 def selection_subset(purpose: str) -> list[Config]:
     """The fixed configs that ``train`` evaluates checkpoints on, or ``tune`` scores trials on."""
-    from g1fall.scenarios import Grid, configs
-
     if purpose == "train":
         return (
             configs("stance-push", Grid(forces=(450.0, 650.0), directions=(22.5, 112.5, 202.5, 292.5), bodies=("torso",)))

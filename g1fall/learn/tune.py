@@ -25,17 +25,30 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-import optuna
-import yaml
+import matplotlib
+
+matplotlib.use("Agg")  # figures are files; no display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import optuna  # noqa: E402
+import optuna.visualization.matplotlib as vis  # noqa: E402
+import torch  # noqa: E402
+import yaml  # noqa: E402
+from optuna.storages import JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback  # noqa: E402
+from optuna.storages.journal import JournalFileBackend  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback
 
-from g1fall import config as config_mod
-from g1fall import rewards
-from g1fall.vec_env import pid_alive
+from g1fall.bench import benchmark
+from g1fall.bench.benchmark import AlgorithmSpec, selection_subset
+from g1fall.learn import config as config_mod
+from g1fall.learn import rewards
+from g1fall.learn.export import export, policy_of_model
+from g1fall.learn.train import train
+from g1fall.learn.vec_env import pid_alive
+from g1fall.sim.assets import HYPERPARAMS_DIR
 
 OBJECTIVES = ("scalar", "multi")
-DEFAULT_SPACE = Path(__file__).resolve().parent.parent / "hyperparams" / "tune.yml"
+DEFAULT_SPACE = HYPERPARAMS_DIR / "tune.yml"
 AI_WEIGHT = 0.1  # actuation impulse in the scalar objective: a stretch target, see the README
 SPACE_KEYS = {"reward_weights", "ppo", "timesteps_per_trial", "n_envs", "eval_rollouts", "report_every", "seed",
               "max_configs"}
@@ -132,16 +145,11 @@ def sample(trial: optuna.Trial, space: Space, tune_ppo: bool) -> tuple[dict[str,
 def tune_subset(space: Space) -> list:
     """The configs trials are scored on: the tuning selection subset (off the README's grids; disjoint from
     training's checkpoint subset), its first ``space.max_configs`` with that set."""
-    from g1fall.benchmark import selection_subset
-
     return selection_subset("tune")[: space.max_configs or None]
 
 
 def subset_metrics(policy, algorithm: str, space: Space) -> dict[str, float]:
-    from g1fall.benchmark import AlgorithmSpec
-    from g1fall.benchmark import subset_metrics as metrics_on
-
-    return metrics_on(tune_subset(space), [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts,
+    return benchmark.subset_metrics(tune_subset(space), [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts,
                       space.seed)[algorithm]
 
 
@@ -184,8 +192,6 @@ class TrialCallback(BaseCallback):
 
 
 def current_metrics(model, space: Space) -> dict[str, float]:
-    from g1fall.export import policy_of_model
-
     return subset_metrics(policy_of_model(model), "ours", space)
 
 
@@ -224,8 +230,6 @@ def make_storage(url: str):
     """RDB storage (heartbeats + retry of dead workers' trials) or a journal file; TuneError if unreachable."""
     try:
         if url.startswith(("postgresql", "mysql", "sqlite")):
-            from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
-
             kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {"pool_pre_ping": True}
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -233,9 +237,6 @@ def make_storage(url: str):
                 return RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=60, grace_period=180,
                                   heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1))
         check_storage(url)
-        from optuna.storages import JournalStorage
-        from optuna.storages.journal import JournalFileBackend
-
         path = url.removeprefix("journal:")
         return JournalStorage(JournalFileBackend(path))
     except TuneError:
@@ -317,11 +318,9 @@ def check_settings(study: optuna.Study, s: TuneSettings) -> None:
 
 def scripted_reference(study: optuna.Study, space: Space) -> dict[str, float]:
     """The best scripted controller (DPC or the crouch, per metric) on the tuning subset, once per study."""
-    from g1fall.benchmark import scripted_reference as reference_on
-
     ref = study.user_attrs.get("scripted_reference")
     if ref is None:
-        ref = reference_on(tune_subset(space), space.eval_rollouts, space.seed)
+        ref = benchmark.scripted_reference(tune_subset(space), space.eval_rollouts, space.seed)
         study.set_user_attr("scripted_reference", ref)
     return ref
 
@@ -343,8 +342,6 @@ def recover_dead_trials(study: optuna.Study) -> list[int]:
 
 
 def objective_fn(s: TuneSettings, reference: dict[str, float]):
-    from g1fall.train import train
-
     def objective(trial: optuna.Trial):
         ahead = [t for t in trial.study.get_trials(deepcopy=False, states=LIVE) if t.number < trial.number]
         if len(ahead) >= s.trials:
@@ -369,9 +366,7 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
         run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
                     progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])
         trial.set_user_attr("run_dir", str(run))
-        from g1fall.controllers import LearnedPolicy
-
-        final = subset_metrics(LearnedPolicy.load(run), "ours", s.space)
+        final = subset_metrics(export(run, run / "policy.onnx"), "ours", s.space)  # the file that would ship
         n = normalise(final, reference)
         if not all(math.isfinite(v) for v in n.values()):
             raise optuna.TrialPruned("non-finite metrics")
@@ -390,8 +385,6 @@ def finished(study: optuna.Study) -> int:
 
 
 def _worker(s: TuneSettings, worker: int = 0) -> None:
-    import torch
-
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = create_study(s)
@@ -441,12 +434,6 @@ def best_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
 def write_figures(study: optuna.Study, out: Path) -> list[Path]:
     """What a tuner looks at, beside best.yml: optimisation history, parameter importances (fANOVA) and,
     for a multi-objective study, the Pareto front; each needs enough finished trials and is skipped before."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import optuna.visualization.matplotlib as vis
-
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     multi = len(study.directions) > 1
     # a multi-objective study is drawn by its trials' scalar score, the one best.yml is picked by

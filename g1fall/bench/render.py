@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import imageio.v2 as imageio
 import mujoco
 import numpy as np
 
-from g1fall.benchmark import AlgorithmSpec, replay
-from g1fall.robot import DECIMATION, World
-from g1fall.scenarios import Config
+from g1fall.bench.benchmark import AlgorithmSpec, replay
+from g1fall.bench.scenarios import Config
+from g1fall.sim.robot import World
 
 GL_HINT = ("no OpenGL backend for offscreen rendering; install Debian's libegl1 libegl-mesa0 libgl1-mesa-dri "
            "(MUJOCO_GL=egl, the default here) or libosmesa6 (MUJOCO_GL=osmesa)")
@@ -53,7 +54,7 @@ def record(cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, seconds: f
     """Frames of one rollout: ``before`` s of the pre-event phase, then ``seconds`` s after the event."""
     world = World()
     cam = Camera(world, width, height)
-    ticks_per_s = round(1.0 / (DECIMATION * world.dt))
+    ticks_per_s = round(1.0 / world.control_dt)
     every = max(1, round(ticks_per_s / fps))
     frames: list[np.ndarray] = []
 
@@ -73,8 +74,6 @@ def render(cfg: Config, specs: list[AlgorithmSpec], out: Path, seed: int = 0, ro
            seconds: float = 3.0, before: float = 0.5, fps: int = 25, width: int = 480, height: int = 360,
            progress=None) -> tuple[Path, Path]:
     """Write the side-by-side video to ``out`` (.mp4 or .gif) and a 6-snapshot strip beside it (PNG)."""
-    import imageio.v2 as imageio
-
     if out.suffix.lower() not in (".mp4", ".gif"):
         raise RenderError(f"bad output file '{out}'; accepted: a .mp4 or .gif path")
     videos = []

@@ -11,11 +11,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from g1fall.benchmark import AlgorithmSpec, replay
-from g1fall.controllers import Walker
-from g1fall.detector import DetectorConfig, FallDetector
-from g1fall.robot import DECIMATION, DEFAULT_POSE, NJ, World
-from g1fall.scenarios import SCENARIOS, WALKER, Config, Grid, command_for_speed, configs
+from g1fall.bench.benchmark import AlgorithmSpec, replay
+from g1fall.bench.controllers import Walker
+from g1fall.bench.detector import DetectorConfig, FallDetector
+from g1fall.bench.rollout import tick
+from g1fall.bench.scenarios import SCENARIOS, WALKER, Config, Grid, command_for_speed, configs
+from g1fall.sim.robot import DEFAULT_POSE, NJ, World
 
 
 def _watch(world: World, cfg: Config, seed: int, rollout: int, det: FallDetector) -> dict:
@@ -31,7 +32,7 @@ def _watch(world: World, cfg: Config, seed: int, rollout: int, det: FallDetector
 
     det.reset()
     arrays = replay(cfg, AlgorithmSpec("baseline"), seed, rollout, world, on_pre_tick=pre, on_tick=win)
-    latency = np.nan if fired["tick"] is None else fired["tick"] * DECIMATION * world.dt
+    latency = np.nan if fired["tick"] is None else fired["tick"] * world.control_dt
     return {"fell": bool(arrays["fell"]), "pre_alarm": fired["pre"], "latency": latency,
             "touch": float(arrays["critical_touch_time"])}
 
@@ -45,13 +46,11 @@ def unperturbed_alarms(world: World, speed: float, seconds: float, det: FallDete
     walker.set_command(command_for_speed(speed) if speed > 0 else 0.0)
     det.reset()
     alarms, fell = 0, False
-    for _ in range(int(seconds / (DECIMATION * world.dt))):
+    for _ in range(int(seconds / world.control_dt)):
         if det.observe(world):
             alarms += 1
             det.reset()
-        target, kp, kd = walker.act(world)
-        for _ in range(DECIMATION):
-            world.step(target, kp, kd)
+        tick(world, walker)
         fell |= world.data.xipos[world.pelvis_id, 2] < 0.45
     if fell:
         raise RuntimeError(f"the walker fell during unperturbed {'walking' if speed else 'standing'} at {speed} m/s")

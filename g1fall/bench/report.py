@@ -21,8 +21,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from g1fall.metrics import METRICS  # noqa: E402
-from g1fall.scenarios import SCENARIOS  # noqa: E402
+from g1fall.bench.metrics import METRICS  # noqa: E402
+from g1fall.bench.scenarios import SCENARIOS  # noqa: E402
 
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
           "actuation_impulse": "Actuation impulse (rad/s)"}

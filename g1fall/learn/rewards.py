@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from g1fall.sim.robot import SOFT_LIMIT
+
 # Table I. Keys are the names used in hyperparams/ppo.yml.
 PAPER_WEIGHTS: dict[str, float] = {
     "root_velocity": -1.03125,
@@ -29,7 +31,6 @@ PAPER_WEIGHTS: dict[str, float] = {
     "dof_acc": -2e-4,
 }
 CRITICAL_FORCE_FLOOR = 10.0  # N: max(‖c_cb‖, 10) of the table
-SOFT_LIMIT = 0.95  # q_u / q_l and τ_u fractions, as in the benchmark's actuation-impulse metric
 
 
 @dataclass

@@ -24,7 +24,7 @@ import math
 import mujoco
 import numpy as np
 
-from g1fall.robot import World
+from g1fall.sim.robot import SOFT_LIMIT, World
 
 METRICS = ("contact_force", "motion_energy", "actuation_impulse")
 UPPER_FRACTION = 0.05
@@ -49,8 +49,8 @@ def actuation_impulse(q: np.ndarray, qd: np.ndarray, joint_range: np.ndarray) ->
     """The paper's actuation impulse per joint, as a magnitude (rad/s). ``q``, ``qd``: (…, J)."""
     lo, hi = joint_range[:, 0], joint_range[:, 1]
     frac = (q - lo) / (hi - lo)
-    upper = np.where(frac >= 0.95, np.maximum(qd, 0.0), 0.0)
-    lower = np.where(frac <= 0.05, np.minimum(qd, 0.0), 0.0)
+    upper = np.where(frac >= SOFT_LIMIT, np.maximum(qd, 0.0), 0.0)
+    lower = np.where(frac <= 1 - SOFT_LIMIT, np.minimum(qd, 0.0), 0.0)
     return np.abs(upper + lower)
 
 

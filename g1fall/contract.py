@@ -1,0 +1,133 @@
+"""The observation/action contract: what a robot-side runtime must reproduce to run a g1fall policy.
+
+A fall policy runs at 50 Hz (:data:`g1fall.sim.robot.CONTROL_DT`). Each tick it reads the last :data:`HISTORY`
+actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈ [−1, 1]²⁹, which
+:class:`Actuation` turns into a PD target with its gains; the 200 Hz PD law of :class:`g1fall.sim.robot.World`
+holds that command for four physics steps. An exported policy is an ONNX file with one input
+:data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29]; :func:`onnx_metadata` is what its metadata
+carries (README, "Robot-side interface").
+
+This floor sits on the simulated world (``g1fall.sim``) and below both the benchmark (``g1fall.bench``) and
+the learning stack (``g1fall.learn``): training, evaluation and deployment read the same functions.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from functools import cache
+
+import numpy as np
+import onnx
+
+from g1fall.sim.assets import walker_onnx
+from g1fall.sim.robot import BREAKABLE, CONTROL_HZ, DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, PD_HZ, World
+
+HISTORY = 10  # actor observations the adaptation module reads (the last is the current one)
+N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29), q̇ (29), a_{t−1} (29)
+ONNX_INPUT = "history"
+OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
+ONNX_VERSION = "1"  # the metadata layout's version (key g1fall_version)
+
+
+def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The paper's actor observation (proprioception only); the same function feeds training and deployment."""
+    d = world.data
+    out = np.empty(N_OBS, dtype=np.float32) if out is None else out
+    tid = world.torso_id
+    # cvel[:, :3] is the world-frame angular velocity; rotate into the torso frame (its IMU)
+    out[0:3] = d.xmat[tid].reshape(3, 3).T @ d.cvel[tid, :3]
+    out[3:5] = world.roll_pitch()
+    out[5 : 5 + NJ] = world.q - DEFAULT_POSE
+    out[5 + NJ : 5 + 2 * NJ] = world.qd
+    out[5 + 2 * NJ :] = last_action
+    return out
+
+
+@cache
+def walker_gains(name: str = "fastsac") -> tuple[np.ndarray, np.ndarray]:
+    """(Kp, Kd) per joint as the holosoma walker ships them in its ONNX metadata (read once, no session)."""
+    meta = {p.key: p.value for p in onnx.load(str(walker_onnx(name)), load_external_data=False).metadata_props}
+    dof = [n.removesuffix("_joint") for n in json.loads(meta["dof_names"])]
+    if tuple(dof) != JOINT_NAMES:
+        raise RuntimeError(f"walker '{name}' joint order differs from the G1 model")
+    kp, kd = np.array(json.loads(meta["kp"])), np.array(json.loads(meta["kd"]))
+    kp.flags.writeable = kd.flags.writeable = False  # cached: shared by every caller
+    return kp, kd
+
+
+def fall_pd_gains(scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The fall-protection PD: walker gains ×FALL_PD_SCALE, Kd ×√FALL_PD_SCALE (same damping ratio).
+
+    ``scale`` softens them further for a learned policy (``env.pd_gain_scale``): Kp ×scale, Kd ×√scale.
+    """
+    kp, kd = walker_gains("fastsac")
+    return kp * FALL_PD_SCALE * scale, kd * np.sqrt(FALL_PD_SCALE * scale)
+
+
+# A crouch of depth 1 bends each leg by hip pitch −0.5, knee +1, ankle pitch −0.5 rad: the foot keeps its pitch
+# relative to the pelvis. Depth 1.2 puts the ankle target (−0.96 rad) past its lower limit (−0.87 rad).
+CROUCH_DIRECTION = np.array([-0.5 if n.endswith("hip_pitch") else 1.0 if n.endswith("knee") else
+                             -0.5 if n.endswith("ankle_pitch") else 0.0 for n in JOINT_NAMES])
+LEGS = np.isin(JOINT_NAMES, BREAKABLE)  # the 12 leg joints
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """How a learned policy's action becomes a PD command (the ``env:`` block of a run, the ONNX metadata).
+
+    target = nominal + ``action_scale`` · a with nominal = default pose + ``crouch`` · CROUCH_DIRECTION;
+    gains = fall-protection PD × ``pd_gain_scale`` (× ``leg_gain_scale`` on leg joints), Kd × √scale.
+    A crouched nominal with soft legs makes the untrained policy a soft crouch, which falls with less
+    motion energy than DPC's stiff default pose (README, "Training experiments").
+    """
+
+    action_scale: float = 1.0
+    pd_gain_scale: float = 1.0
+    leg_gain_scale: float = 1.0
+    crouch: float = 0.0
+
+    @classmethod
+    def from_mapping(cls, values: Mapping) -> Actuation:
+        """From a run's ``env:`` block or ONNX metadata (strings); missing keys keep their defaults."""
+        return cls(**{k: float(values[k]) for k in asdict(cls()) if k in values})
+
+    def nominal(self) -> np.ndarray:
+        return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
+
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        kp, kd = fall_pd_gains(self.pd_gain_scale)
+        leg = np.where(LEGS, self.leg_gain_scale, 1.0)
+        return kp * leg, kd * np.sqrt(leg)
+
+    def command(self, action: np.ndarray) -> np.ndarray:
+        """The PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
+        return self.nominal() + self.action_scale * np.clip(action, -1.0, 1.0)
+
+    def metadata(self) -> dict[str, str]:
+        return {k: repr(v) for k, v in asdict(self).items()}
+
+
+# The soft crouch that the shipped action mapping gives at a = 0: the prior a learned policy starts from, and
+# the scripted controller it must beat (issue #13). Fixed here, whatever later policies' mappings become.
+SCRIPTED_CROUCH = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, crouch=1.2)
+
+
+def onnx_metadata(actuation: Actuation) -> dict[str, str]:
+    """The interface part of an exported policy's metadata: its action mapping spelled out per joint, the
+    observation layout and the rates (the exporter adds provenance)."""
+    kp, kd = actuation.gains()
+    return {
+        **actuation.metadata(),
+        "g1fall_version": ONNX_VERSION,
+        "default_pose": json.dumps(DEFAULT_POSE.tolist()),
+        "nominal_pose": json.dumps(actuation.nominal().tolist()),
+        "joint_names": json.dumps(list(JOINT_NAMES)),
+        "kp": json.dumps(kp.tolist()),
+        "kd": json.dumps(kd.tolist()),
+        "observation": OBSERVATION,
+        "history": str(HISTORY),
+        "policy_rate_hz": str(CONTROL_HZ),
+        "pd_rate_hz": str(PD_HZ),
+    }

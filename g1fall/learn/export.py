@@ -1,0 +1,132 @@
+"""From a trained model to the deployment policy: history → action, VecNormalize statistics folded in.
+
+The exported ONNX file takes ``history`` float32 [batch, 10, 92] (raw, unnormalised actor observations,
+oldest first) and returns ``action`` [batch, 29] in [−1, 1]; PD target = nominal pose + action_scale · a with the
+run's gains (:class:`g1fall.contract.Actuation`). The metadata carries all of that (:func:`g1fall.contract.onnx_metadata`;
+README, "Robot-side interface"). The benchmark evaluates such files only: a run folder is exported first.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import warnings
+import zipfile
+from pathlib import Path
+
+import onnx
+import torch
+from stable_baselines3.common.vec_env import VecNormalize
+
+from g1fall.bench.controllers import LearnedPolicy, PolicyError
+from g1fall.contract import HISTORY, N_OBS, ONNX_INPUT, Actuation, onnx_metadata
+from g1fall.learn.algo import FallPPO
+from g1fall.learn.policy import DeploymentPolicy, deployment_module
+from g1fall.learn.runs import run_actuation, run_config, run_files
+
+
+def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
+    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given)."""
+    model_file, stats_file = run_files(run_dir, steps)
+    try:
+        model = FallPPO.load(model_file, device="cpu")
+    except Exception as exc:  # a zip that is not ours, or of another SB3 algorithm
+        raise PolicyError(f"cannot load '{model_file}' as a g1fall policy: {str(exc).splitlines()[0]}") from None
+    space = model.observation_space
+    shape = getattr(space, "spaces", {}).get("history")
+    if shape is None or tuple(shape.shape) != (HISTORY, N_OBS):
+        raise PolicyError(f"checkpoint '{model_file}' has observation {space}, expected history of shape "
+                          f"({HISTORY}, {N_OBS})")
+    obs_rms, clip = None, 10.0
+    if stats_file:
+        try:
+            with open(stats_file, "rb") as f:
+                vecnorm = pickle.load(f)
+            obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
+        except Exception as exc:  # truncated (a kill during the write) or not a VecNormalize pickle
+            raise PolicyError(f"cannot load '{stats_file}' as VecNormalize statistics ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}); export another "
+                              "checkpoint with --steps") from None
+    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip)
+
+
+def controller_of_module(module: torch.nn.Module, actuation: Actuation = Actuation()) -> LearnedPolicy:
+    """An in-memory deployment module as a benchmark controller (training's selection and tuning's trials:
+    no file is written for every evaluation)."""
+    module.eval()
+
+    def run(history):
+        with torch.no_grad():
+            return module(torch.as_tensor(history)).numpy()[0].astype("float64")
+
+    return LearnedPolicy(run, actuation)
+
+
+def policy_of_model(model: FallPPO) -> LearnedPolicy:
+    """The deployment policy of a model in training (its VecNormalize statistics folded in), as a controller."""
+    venv = model.get_env()
+    rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
+    module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
+    return controller_of_module(module, Actuation.from_mapping(model._g1fall_cfg.get("env", {})))
+
+
+def export_onnx(
+    module: torch.nn.Module, path: str | Path, n_obs: int, history_len: int = 10, metadata: dict[str, str] | None = None
+) -> Path:
+    """Export a deployment network to ONNX (input ``history`` (B, H, n_obs), output ``action``), with metadata."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dummy = torch.zeros(1, history_len, n_obs, dtype=torch.float32)
+    # The legacy (TorchScript) exporter is deprecated but dependency-free and exact for this small MLP/conv net.
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(
+            module.eval(),
+            (dummy,),
+            str(path),
+            input_names=[ONNX_INPUT],
+            output_names=["action"],
+            dynamic_axes={ONNX_INPUT: {0: "batch"}, "action": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )
+    if metadata:
+        model = onnx.load(str(path))
+        for key, value in metadata.items():
+            entry = model.metadata_props.add()
+            entry.key, entry.value = str(key), str(value)
+        onnx.save(model, str(path))
+    return path
+
+
+def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
+    """Where the policy came from: the model file, its env steps, the training command and reward weights."""
+    out = {}
+    try:
+        model_file, _ = run_files(run_dir, steps)
+        out["model_file"] = model_file.name
+        with zipfile.ZipFile(model_file) as z:
+            out["num_timesteps"] = str(json.loads(z.read("data")).get("num_timesteps", ""))
+    except (PolicyError, OSError, KeyError, ValueError, zipfile.BadZipFile):
+        pass
+    if (run_dir / "command.txt").is_file():
+        out["train_command"] = (run_dir / "command.txt").read_text().strip()
+    if (run_dir / "config.yml").is_file():
+        out["reward_weights"] = json.dumps(run_config(run_dir).get("reward_weights", {}))
+    return out
+
+
+def export(run_dir: Path, onnx_path: Path, steps: int | None = None) -> Path:
+    """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``) as ONNX, with its
+    interface and provenance in the metadata."""
+    module = load_run(run_dir, steps)
+    metadata = {**onnx_metadata(run_actuation(run_dir)), **_provenance(run_dir, steps)}
+    try:
+        onnx_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = onnx_path.with_name(onnx_path.name + ".tmp")
+        export_onnx(module, tmp, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)
+        os.replace(tmp, onnx_path)  # never a half-written policy under the final name
+    except OSError as exc:
+        raise PolicyError(f"cannot write '{onnx_path}': {exc.strerror or exc}") from None
+    return onnx_path

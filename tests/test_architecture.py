@@ -1,0 +1,134 @@
+"""The package's floors: each module imports only from its own floor and those below it.
+
+sim (0) → contract (1) → bench (2) → learn (3); the command line (``cli/``) stands on all of them. ``bench``
+never loads torch or stable-baselines3, and no module imports a package module inside a function (an import
+there used to close the circles this layout removed).
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import g1fall
+
+PACKAGE = Path(g1fall.__file__).parent
+FLOORS = {"sim": 0, "contract": 1, "bench": 2, "learn": 3}
+
+
+def floor_of(module: str) -> int | None:
+    """The floor of ``g1fall.<part>...``; None for ``g1fall`` itself (the package's __init__)."""
+    parts = module.split(".")
+    if parts[0] != "g1fall" or len(parts) == 1:
+        return None
+    if parts[1] not in FLOORS:
+        raise AssertionError(f"{module}: not on any floor (sim, contract, bench, learn)")
+    return FLOORS[parts[1]]
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    return ".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
+
+
+def package_imports(tree: ast.AST, module: str) -> list[tuple[int, str, bool]]:
+    """(line, imported g1fall module, whether inside a function) of every import of the package."""
+    found = []
+    in_function: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            in_function |= {id(sub) for sub in ast.walk(node) if sub is not node}
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: resolve against this module's package
+                base = module.split(".")[: -node.level] if not module.endswith("__init__") else module.split(".")
+                names = [".".join(base + ([node.module] if node.module else []))]
+            elif node.module:
+                # ``from g1fall.bench import benchmark`` imports the module g1fall.bench.benchmark
+                names = [f"{node.module}.{a.name}" if node.module in ("g1fall", "g1fall.sim", "g1fall.bench",
+                                                                         "g1fall.learn") else node.module
+                         for a in node.names]
+        for name in names:
+            if name == "g1fall" or name.startswith("g1fall."):
+                found.append((node.lineno, name, id(node) in in_function))
+    return found
+
+
+def modules() -> list[tuple[str, str]]:
+    """(module name, source) of every module of the package but its __init__ (which imports nothing of it)."""
+    return [(module_name(p), p.read_text()) for p in sorted(PACKAGE.rglob("*.py")) if p != PACKAGE / "__init__.py"]
+
+
+def violations(sources: list[tuple[str, str]]) -> list[str]:
+    out = []
+    for module, source in sources:
+        mine = floor_of(module)
+        for line, name, local in package_imports(ast.parse(source), module):
+            theirs = floor_of(name) if name.split(".")[1] in FLOORS else None
+            where = f"{module}:{line}"
+            if local:
+                out.append(f"{where}: function-local import of {name}")
+            if theirs is None:
+                out.append(f"{where}: imports {name}, which is on no floor (old module path?)")
+            elif theirs > mine:
+                out.append(f"{where}: {module} (floor {mine}) imports {name} (floor {theirs}), above it")
+    return out
+
+
+def test_every_module_imports_only_its_floor_and_below():
+    assert violations(modules()) == []
+
+
+def test_the_check_fails_on_an_upward_import():
+    """The check is not vacuous: the old layout's loop (a controller reading the training env's observation,
+    bench → learn), a function-local import and an old top-level module path are all reported."""
+    probe = ("from g1fall.learn.env import G1FallEnv\nfrom g1fall import robot\n\n\n"
+             "def f():\n    from g1fall.sim import robot\n")
+    found = violations([("g1fall.bench.probe", probe)])
+    assert any("g1fall.robot, which is on no floor" in v for v in found)
+    assert any("floor 2) imports g1fall.learn.env (floor 3)" in v for v in found)
+    assert any("function-local import of g1fall.sim.robot" in v for v in found)
+
+
+def test_bench_loads_no_torch_and_no_sb3():
+    """The benchmark, its report, videos and detector run without the learning stack: learned policies are
+    ONNX files."""
+    code = ("import sys\nimport g1fall.bench.benchmark, g1fall.bench.report, g1fall.bench.render, g1fall.bench.deploy, "
+            "g1fall.bench.rollout, g1fall.contract\n"
+            "print(sorted(m for m in ('torch', 'stable_baselines3', 'sb3_contrib', 'optuna') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("old, new", [("g1fall.policy", "g1fall.learn.policy"), ("g1fall.benchmark", "g1fall.bench.benchmark"),
+                                      ("g1fall.robot", "g1fall.sim.robot"), ("g1fall.controllers", "g1fall.bench.controllers")])
+def test_old_module_paths_resolve_to_the_new_modules(old, new):
+    """Pickles of runs trained before the floors (``g1fall.policy.ROAPolicy`` in SB3 zips) and old scripts."""
+    import importlib
+
+    old_mod, new_mod = importlib.import_module(old), importlib.import_module(new)
+    name = next(n for n in vars(new_mod) if not n.startswith("_") and getattr(new_mod, n).__class__.__name__ != "module")
+    assert getattr(old_mod, name) is getattr(new_mod, name)
+
+
+def test_a_run_folder_written_before_the_floors_loads():
+    """results/training/run2 was trained when the policy class was ``g1fall.policy.ROAPolicy``: its pickled
+    model still loads and acts."""
+    import numpy as np
+    import torch
+
+    from g1fall.contract import HISTORY, N_OBS
+    from g1fall.learn.export import load_run
+
+    run = PACKAGE.parent / "results" / "training" / "run2"
+    module = load_run(run)
+    with torch.no_grad():
+        action = module(torch.zeros(1, HISTORY, N_OBS)).numpy()
+    assert action.shape == (1, 29) and np.isfinite(action).all() and (np.abs(action) <= 1).all()
