@@ -12,7 +12,6 @@ import numpy as np
 
 from g1fall.learn import config as config_mod
 from g1fall.learn.env import G1FallEnv
-from g1fall.learn.train import env_config
 
 
 def main() -> None:
@@ -24,7 +23,7 @@ def main() -> None:
     cfg = config_mod.load(args.hyperparams)
     print("| action noise std (rad) | episode return | largest terms |\n|---|---|---|")
     for std in (float(x) for x in args.stds.split(",")):
-        env = G1FallEnv(env_config(cfg), seed=0)
+        env = G1FallEnv(cfg.env_config(), seed=0)
         env.set_progress(1.0)
         rng = np.random.default_rng(0)
         sums: dict[str, list[float]] = {}

@@ -21,12 +21,11 @@ from g1fall.learn import config as config_mod
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.env import G1FallEnv
 from g1fall.learn.runs import run_files
-from g1fall.learn.train import env_config
 
 
-def collect(model: FallPPO, cfg: dict, stats, n: int, seed: int) -> dict[str, th.Tensor]:
+def collect(model: FallPPO, cfg: config_mod.TrainConfig, stats, n: int, seed: int) -> dict[str, th.Tensor]:
     """``n`` normalised observation dicts from the deployed policy's own episodes at p = 1."""
-    env = G1FallEnv(env_config(cfg), seed=seed)
+    env = G1FallEnv(cfg.env_config(), seed=seed)
     env.set_progress(1.0)
     keys = ("obs", "history", "privileged")
     out: dict[str, list] = {k: [] for k in keys}

@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -35,8 +36,9 @@ import torch
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 from g1fall.learn import config as config_mod
+from g1fall.learn.config import TrainConfig
 from g1fall.learn.env import G1FallEnv
-from g1fall.learn.train import NORM_KEYS, _make_env, env_config, make_model
+from g1fall.learn.train import NORM_KEYS, _make_env, make_model
 from g1fall.learn.vec_env import SharedMemoryVecEnv
 from g1fall.sim.robot import World
 
@@ -47,10 +49,10 @@ SAMPLES_PER_UPDATE = 4096
 _OLD_ENV_SNIPPET = """
 import sys, time, numpy as np
 sys.path.insert(0, {root!r})
-from g1fall.learn import config as C
-from g1fall.sim import robot
-from g1fall.learn.env import G1FallEnv, WalkerBank
-from g1fall.learn.train import env_config
+from g1fall import config as C  # an old tree's flat layout (before g1fall/sim, bench, learn)
+from g1fall import robot
+from g1fall.env import G1FallEnv, WalkerBank
+from g1fall.train import env_config
 env = G1FallEnv(env_config(C.load({hyper!r})), seed=0)
 if getattr(env, "_bank", 0) is None:  # trees that record the walker bank at the first walking reset: not timed
     env._bank = WalkerBank(env.world, env.cfg.walker_bank_seconds, np.random.default_rng(0))
@@ -115,11 +117,11 @@ def raw_mj_step_parallel(n_procs: int) -> float:
     return float(sum(rates))
 
 
-def env_rate(cfg: dict, n_steps: int = 3000) -> tuple[float, float]:
+def env_rate(cfg: TrainConfig, n_steps: int = 3000) -> tuple[float, float]:
     """(env steps/s, seconds inside mj_step) over ``n_steps`` random-action steps after a warm-up."""
     from g1fall.sim import robot
 
-    env = G1FallEnv(env_config(cfg), seed=0)
+    env = G1FallEnv(cfg.env_config(), seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (n_steps, 29)).astype(np.float32)
     for a in actions[:500]:
@@ -174,8 +176,8 @@ def old_ppo_rate(ref: str, n_steps: int) -> float:
 
 
 # ---------------------------------------------------------------------------- vec envs
-def make_venv(kind: str, cfg: dict, n_envs: int, main_share: float = 1.0):
-    fns = [_make_env(env_config(cfg), i) for i in range(n_envs)]
+def make_venv(kind: str, cfg: TrainConfig, n_envs: int, main_share: float = 1.0):
+    fns = [_make_env(cfg.env_config(), i) for i in range(n_envs)]
     if kind == "dummy":
         return DummyVecEnv(fns)
     if kind == "subproc":
@@ -183,7 +185,7 @@ def make_venv(kind: str, cfg: dict, n_envs: int, main_share: float = 1.0):
     return SharedMemoryVecEnv(fns, main_share=main_share)
 
 
-def vec_rate(kind: str, cfg: dict, n_envs: int, n_steps: int, main_share: float = 1.0) -> float:
+def vec_rate(kind: str, cfg: TrainConfig, n_envs: int, n_steps: int, main_share: float = 1.0) -> float:
     venv = make_venv(kind, cfg, n_envs, main_share)
     rng = np.random.default_rng(0)
     venv.reset()
@@ -199,11 +201,10 @@ def vec_rate(kind: str, cfg: dict, n_envs: int, n_steps: int, main_share: float 
 
 
 # ---------------------------------------------------------------------------- learner
-def learner_times(cfg: dict, variants: list[tuple[float, int]], repeats: int = 2) -> list[tuple[float, float]]:
+def learner_times(cfg: TrainConfig, variants: list[tuple[float, int]], repeats: int = 2) -> list[tuple[float, float]]:
     """(seconds per train() call, mean LCP penalty) per (lcp_subsample, threads), on one fixed rollout."""
-    c = copy.deepcopy(cfg)
-    c["ppo"] = {**c["ppo"], "n_steps": SAMPLES_PER_UPDATE // 4, "target_kl": None}  # no early stop: same work
-    venv = VecNormalize(DummyVecEnv([_make_env(env_config(c), i) for i in range(4)]), norm_obs_keys=NORM_KEYS)
+    c = replace(cfg, ppo=replace(cfg.ppo, n_steps=SAMPLES_PER_UPDATE // 4, target_kl=None))  # no early stop: same work
+    venv = VecNormalize(DummyVecEnv([_make_env(c.env_config(), i) for i in range(4)]), norm_obs_keys=NORM_KEYS)
     model = make_model(c, venv, seed=0)
     model.learn(SAMPLES_PER_UPDATE)  # fills the rollout buffer (and runs one update)
     state = copy.deepcopy(model.policy.state_dict())
@@ -224,8 +225,8 @@ def learner_times(cfg: dict, variants: list[tuple[float, int]], repeats: int = 2
     return results
 
 
-def ppo_rate(cfg: dict, n_steps: int, main_share: float = 1.0) -> float:
-    venv = VecNormalize(make_venv(cfg.get("vec_env", "shared"), cfg, cfg["n_envs"], main_share), norm_obs_keys=NORM_KEYS)
+def ppo_rate(cfg: TrainConfig, n_steps: int, main_share: float = 1.0) -> float:
+    venv = VecNormalize(make_venv(cfg.vec_env, cfg, cfg.n_envs, main_share), norm_obs_keys=NORM_KEYS)
     model = make_model(cfg, venv, seed=0)
     model.learn(SAMPLES_PER_UPDATE)  # warm-up: processes, walker banks, first update
     t0 = time.perf_counter()
@@ -235,13 +236,9 @@ def ppo_rate(cfg: dict, n_steps: int, main_share: float = 1.0) -> float:
     return rate
 
 
-def variant(cfg: dict, vec_env: str, n_envs: int, subsample: float, threads: int) -> dict:
-    c = copy.deepcopy(cfg)
-    c.update(vec_env=vec_env, n_envs=n_envs)
-    c["ppo"] = {**c["ppo"], "n_steps": SAMPLES_PER_UPDATE // n_envs}
-    c["lcp"] = {**c.get("lcp", {}), "subsample": subsample}
-    c["train"] = {**c.get("train", {}), "learner_threads": threads}
-    return c
+def variant(cfg: TrainConfig, vec_env: str, n_envs: int, subsample: float, threads: int) -> TrainConfig:
+    return replace(cfg, vec_env=vec_env, n_envs=n_envs, ppo=replace(cfg.ppo, n_steps=SAMPLES_PER_UPDATE // n_envs),
+                   lcp=replace(cfg.lcp, subsample=subsample), train=replace(cfg.train, learner_threads=threads))
 
 
 def main() -> None:
@@ -254,8 +251,8 @@ def main() -> None:
     torch.set_num_threads(1)
     cores = os.cpu_count() or 1
     cfg = config_mod.load()
-    new_sub = cfg.get("lcp", {}).get("subsample", 1.0)
-    new_threads = cfg.get("train", {}).get("learner_threads", 1) or cores
+    new_sub = cfg.lcp.subsample
+    new_threads = cfg.train.learner_threads or cores
 
     raw = raw_mj_step()
     print(f"raw mj_step/s, 1 process: {raw:,.0f} -> 50 Hz ceiling {raw / 4:,.0f} policy steps/s")
@@ -286,7 +283,7 @@ def main() -> None:
             print(f"learner, one update of {SAMPLES_PER_UPDATE} samples (5 epochs), LCP subsample {sub:g}, "
                   f"{threads} thread(s): {sec:.2f} s (x{times[0][0] / sec:.2f}); LCP penalty {gp:.4g}")
     if "ppo" not in skip:
-        n_new = cfg["n_envs"]
+        n_new = cfg.n_envs
         runs = [
             ("old default: DummyVecEnv(4), full LCP, 1 thread", variant(cfg, "dummy", 4, 1.0, 1)),
             ("DummyVecEnv(4), new learner", variant(cfg, "dummy", 4, new_sub, new_threads)),

@@ -308,8 +308,8 @@ def train(
         fail(str(exc))
     if resume is None:
         _check_out_dir(log_dir, "--log-dir")
-    console.print(f"[bold]g1fall train[/] {cfg.get('n_timesteps') if timesteps is None else timesteps} steps, "
-                  f"{n_envs or cfg.get('n_envs')} envs, seed {seed}")
+    console.print(f"[bold]g1fall train[/] {cfg.n_timesteps if timesteps is None else timesteps} steps, "
+                  f"{n_envs or cfg.n_envs} envs, seed {seed}")
     try:
         run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume,
                               warn=lambda line: note(f"warning: {line}"))

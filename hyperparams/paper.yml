@@ -52,7 +52,7 @@ G1Fall-v0:
     dof_pos_limits: -29.0
     torque_limits: -24.65
     torques: -0.0029
-    action_rate: -0.0066667
+    action_rate: -0.006666666666666666  # -(2/3)·10⁻², Table I
     dof_acc: -0.0002
   curriculum:                   # Table II ranges live in g1fall/curriculum.py; these shape the rest
     enabled: true

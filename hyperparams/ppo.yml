@@ -1,4 +1,5 @@
-# g1fall training hyperparameters, keyed by env id (rl-zoo3 style). Every key is validated on load.
+# g1fall training hyperparameters, keyed by env id (rl-zoo3 style). Every key is validated on load; a key left
+# out takes its default (g1fall/learn/config.py: the paper's recipe, hyperparams/paper.yml). This file sets them all.
 # The recipe of the shipped policy; hyperparams/paper.yml is the paper's (README "Training experiments").
 G1Fall-v0:
   n_envs: 16                    # x n_steps 256 = 4096 samples per update
@@ -36,6 +37,7 @@ G1Fall-v0:
   lcp:                          # Lipschitz-Constrained Policies gradient penalty (Chen et al. 2024)
     enabled: true
     coef: 0.002
+    subsample: 1.0              # share of each minibatch the penalty is estimated on
   normalize:
     norm_obs: true
     norm_reward: true
@@ -44,6 +46,7 @@ G1Fall-v0:
   env:
     episode_seconds: 3.5        # fixed length, 175 policy steps
     action_scale: 1.0           # PD target = nominal pose + action_scale * a, a in [-1, 1]
+    pd_gain_scale: 1.0          # x the fall-protection PD (walker gains x10)
     crouch: 1.2                 # nominal pose = default + a 1.2 crouch (knees +1.2 rad): a = 0 is a soft crouch,
     leg_gain_scale: 0.1         # with leg PD gains x0.1, which falls with less motion energy than DPC
     walker_bank_seconds: 4.0

@@ -55,7 +55,7 @@ def test_training_writes_the_run_folder(run_dir):
     evals = (run_dir / "eval.csv").read_text().splitlines()
     assert evals[0].startswith("timesteps,contact_force,motion_energy,actuation_impulse")
     resolved = config_mod.load(run_dir / "config.yml")
-    assert resolved["n_envs"] == 2 and resolved["n_timesteps"] == 512
+    assert resolved.n_envs == 2 and resolved.n_timesteps == 512
 
 
 def test_resume_continues_step_count(run_dir):
@@ -143,7 +143,7 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     # shorter than eval_every, the run's only evaluation was at step 0: the trained final model ships, not that one
     assert meta["model_file"] == "final_model.zip" and int(meta["num_timesteps"]) > 0
     # the action -> PD mapping travels with the policy: the run's env block, in the metadata and in both loaders
-    actuation = Actuation.from_mapping(config_mod.load(run_dir / "config.yml").get("env", {}))
+    actuation = config_mod.load(run_dir / "config.yml").env.actuation
     assert Actuation.from_mapping(meta) == actuation
     for policy in (LearnedPolicy.from_onnx(onnx_file), controller_of_module(load_run(run_dir), run_actuation(run_dir))):
         assert policy.actuation == actuation
@@ -197,8 +197,8 @@ def test_wrong_checkpoint_and_missing_policy_are_one_line_errors(tmp_path):
         (lambda b: b.update(n_envs="four"), "G1Fall-v0.n_envs: expected int, got 'four'"),
         (lambda b: b["reward_weights"].update(torque=-1.0), "unknown key 'G1Fall-v0.reward_weights.torque'"),
         (lambda b: b["curriculum"].update(friction=0.5), "G1Fall-v0.curriculum.friction: expected a range"),
-        (lambda b: b["lcp"].update(subsample=0.0), "lcp.subsample must be in (0, 1], got 0.0"),
-        (lambda b: b["train"].update(learner_threads=-2), "train.learner_threads must be >= 0 (0: one per core), got -2"),
+        (lambda b: b["lcp"].update(subsample=0.0), "bad G1Fall-v0.lcp.subsample 0.0; accepted: a number > 0 and <= 1"),
+        (lambda b: b["train"].update(learner_threads=-2), "bad G1Fall-v0.train.learner_threads -2; accepted: a number >= 0"),
         (lambda b: b.update(vec_env="grouped"), "unknown vec_env 'grouped'; accepted: shared, subproc, dummy"),
     ],
 )

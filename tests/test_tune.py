@@ -51,7 +51,7 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
     best = config_mod.load(study_dir / "best.yml")  # a hyperparams file g1fall train takes as it is
     study = load_study(files, "s1")
     assert len(study.trials) == 2
-    assert best["reward_weights"] == study.best_trial.user_attrs["reward_weights"]
+    assert best.reward_weights == study.best_trial.user_attrs["reward_weights"]
     assert (study_dir / "trials.csv").read_text().count("\n") == 3
     for t in study.trials:
         # the weights a trial samples are the weights its env uses

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -24,6 +25,28 @@ from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
 from g1fall.learn.policy import ROAPolicy
+
+
+@dataclass(frozen=True)
+class ROAParams:
+    """Regularized Online Adaptation (the YAML ``roa:`` block; FallPPO's ``roa_*`` arguments)."""
+
+    enabled: bool = True
+    lambda_start: float = 0.0
+    lambda_end: float = 0.1
+    delay: float = 0.1  # fraction of training before λ starts to ramp
+    ramp: float = 0.4  # fraction of training over which λ ramps to lambda_end
+    adaptation_lr: float = 1e-3  # φ's own Adam
+    estimate_every: int = 20  # every n-th rollout acts with the adaptation module's estimate ẑ
+
+
+@dataclass(frozen=True)
+class LCPParams:
+    """Lipschitz-Constrained Policies gradient penalty (the YAML ``lcp:`` block; FallPPO's ``lcp_*`` arguments)."""
+
+    enabled: bool = True
+    coef: float = 0.002
+    subsample: float = 1.0  # share of each minibatch the penalty is estimated on
 
 
 def roa_lambda(progress: float, start: float, end: float, delay: float, ramp: float) -> float:
@@ -104,16 +127,16 @@ class FallPPO(PPO):
         policy: str | type[ROAPolicy],
         env: Any,
         *args: Any,
-        roa_enabled: bool = True,
-        roa_lambda_start: float = 0.0,
-        roa_lambda_end: float = 0.1,
-        roa_delay: float = 0.1,
-        roa_ramp: float = 0.4,
-        adaptation_lr: float = 1e-3,
-        estimate_every: int = 20,
-        lcp_enabled: bool = True,
-        lcp_coef: float = 0.002,
-        lcp_subsample: float = 1.0,
+        roa_enabled: bool = ROAParams.enabled,
+        roa_lambda_start: float = ROAParams.lambda_start,
+        roa_lambda_end: float = ROAParams.lambda_end,
+        roa_delay: float = ROAParams.delay,
+        roa_ramp: float = ROAParams.ramp,
+        adaptation_lr: float = ROAParams.adaptation_lr,
+        estimate_every: int = ROAParams.estimate_every,
+        lcp_enabled: bool = LCPParams.enabled,
+        lcp_coef: float = LCPParams.coef,
+        lcp_subsample: float = LCPParams.subsample,
         train_threads: int = 1,
         _init_setup_model: bool = True,
         **kwargs: Any,

@@ -1,65 +1,173 @@
-"""Training hyperparameters from YAML (rl-zoo3 style: one block per env id), validated on load.
+"""Training hyperparameters: one typed config, its defaults, and YAML files that override them.
 
-An unknown key or a value of the wrong type is a :class:`ConfigError` whose one-line message names the
-key path and the accepted keys or type.
+:class:`TrainConfig` is the only place a training default is written: its sections are the dataclasses of the
+modules they configure (:class:`~g1fall.learn.policy.PolicyParams`, :class:`~g1fall.learn.algo.ROAParams`,
+:class:`~g1fall.learn.curriculum.CurriculumConfig`, ...), whose defaults those modules use themselves. The defaults are the paper's recipe; ``hyperparams/ppo.yml`` (the shipped
+recipe) and ``hyperparams/paper.yml`` set every key explicitly, rl-zoo3 style (one block per env id), and a key a
+file leaves out takes its default.
+
+An unknown key or a value of the wrong type is a :class:`ConfigError` whose one-line message names the key path and
+the accepted keys, type or range.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
-from dataclasses import fields
+import typing
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from g1fall.contract import Actuation
 from g1fall.learn import rewards
+from g1fall.learn.algo import LCPParams, ROAParams
 from g1fall.learn.curriculum import CurriculumConfig
+from g1fall.learn.env import EnvConfig
+from g1fall.learn.policy import PolicyParams
 from g1fall.sim.assets import HYPERPARAMS_DIR
 
 ENV_ID = "G1Fall-v0"
 DEFAULT_FILE = HYPERPARAMS_DIR / "ppo.yml"
+ACTIVATIONS = ("elu", "relu", "tanh")
+VEC_ENVS = ("shared", "subproc", "dummy")
 
 
 class ConfigError(ValueError):
     """A bad hyperparameters file; the message is one line."""
 
 
-# key -> type (or a nested schema). float accepts ints; lists of two numbers are ranges.
-_RANGE = "range"
-SCHEMA: dict[str, Any] = {
-    "n_envs": int,
-    "n_timesteps": int,
-    "vec_env": str,  # shared | subproc | dummy (g1fall.learn.train.make_vec_env)
-    "n_workers": int,  # worker processes of the shared vec env (default: one per core beside the main process)
-    "policy_kwargs": {
-        "net_arch": {"pi": list, "vf": list},
-        "activation_fn": str,
-        "log_std_init": float,
-        "use_roa": bool,
-        "latent_dim": int,
-        "encoder_arch": list,
-    },
-    "ppo": {
-        "learning_rate": float, "n_steps": int, "batch_size": int, "n_epochs": int, "gamma": float,
-        "gae_lambda": float, "clip_range": float, "ent_coef": float, "vf_coef": float, "max_grad_norm": float,
-        "target_kl": float,
-    },
-    "roa": {"enabled": bool, "lambda_start": float, "lambda_end": float, "delay": float, "ramp": float,
-            "adaptation_lr": float, "estimate_every": int},
-    "lcp": {"enabled": bool, "coef": float, "subsample": float},
-    "normalize": {"norm_obs": bool, "norm_reward": bool, "clip_obs": float, "clip_reward": float},
-    "env": {"episode_seconds": float, "action_scale": float, "pd_gain_scale": float, "leg_gain_scale": float,
-            "crouch": float, "walker_bank_seconds": float},
-    "reward_weights": {name: float for name in rewards.TERMS},
-    "curriculum": {f.name: (bool if f.type == "bool" else _RANGE if "tuple" in str(f.type) else float)
-                   for f in fields(CurriculumConfig)},
-    "train": {"checkpoint_every": int, "eval_every": int, "eval_rollouts": int, "torch_threads": int,
-              "learner_threads": int},
-}
-ACTIVATIONS = ("elu", "relu", "tanh")
-VEC_ENVS = ("shared", "subproc", "dummy")
+@dataclass
+class PPOParams:
+    """``ppo:``: SB3 PPO's arguments (our defaults, not SB3's)."""
+
+    learning_rate: float = 1e-4  # 3e-4 moved the policy too far per update in the pre-study (KL 0.1-0.17)
+    n_steps: int = 1024  # per env
+    batch_size: int = 1024
+    n_epochs: int = 5
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 1.0
+    target_kl: float = 0.03
+
+
+@dataclass
+class NormalizeParams:
+    """``normalize:``: SB3 VecNormalize over the observation keys, and the reward."""
+
+    norm_obs: bool = True
+    norm_reward: bool = True
+    clip_obs: float = 10.0
+    clip_reward: float = 10.0
+
+
+@dataclass
+class EnvParams:
+    """``env:``: the episode and the action → PD mapping (:class:`~g1fall.contract.Actuation`)."""
+
+    episode_seconds: float = EnvConfig.episode_seconds
+    action_scale: float = Actuation.action_scale
+    pd_gain_scale: float = Actuation.pd_gain_scale
+    leg_gain_scale: float = Actuation.leg_gain_scale
+    crouch: float = Actuation.crouch
+    walker_bank_seconds: float = EnvConfig.walker_bank_seconds
+
+    @property
+    def actuation(self) -> Actuation:
+        return Actuation(self.action_scale, self.pd_gain_scale, self.leg_gain_scale, self.crouch)
+
+
+@dataclass
+class RunParams:
+    """``train:``: checkpoints, the selection evaluation and threads."""
+
+    checkpoint_every: int = 200_000  # env steps
+    eval_every: int = 250_000  # env steps; damage metrics on the training selection subset (0: off)
+    eval_rollouts: int = 1
+    torch_threads: int = 1  # during collection (more threads only slow small batches)
+    learner_threads: int = 0  # during the update, when the envs idle: 0 = one per core
+
+
+@dataclass
+class TrainConfig:
+    """One ``G1Fall-v0:`` block, resolved: every key has its value."""
+
+    n_envs: int = 4
+    n_timesteps: int = 3_000_000
+    vec_env: str = "shared"  # shared | subproc | dummy (g1fall.learn.train.make_vec_env)
+    n_workers: int | None = None  # processes of the shared vec env (None: one per core beside the main process)
+    policy_kwargs: PolicyParams = field(default_factory=PolicyParams)
+    ppo: PPOParams = field(default_factory=PPOParams)
+    roa: ROAParams = field(default_factory=ROAParams)
+    lcp: LCPParams = field(default_factory=LCPParams)
+    normalize: NormalizeParams = field(default_factory=NormalizeParams)
+    env: EnvParams = field(default_factory=EnvParams)
+    reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS),
+                                             metadata={"schema": {name: float for name in rewards.TERMS}})
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    train: RunParams = field(default_factory=RunParams)
+
+    def to_dict(self) -> dict:
+        """The YAML form (what a run's config.yml holds): tuples as lists, every key a YAML key (an unset
+        optional one, ``n_workers: None``, left out)."""
+        out = {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+        for name in NOT_IN_YAML[CurriculumConfig]:
+            out["curriculum"].pop(name)
+        return _lists(out)
+
+    def env_config(self) -> EnvConfig:
+        """What every training env is built from."""
+        return EnvConfig(episode_seconds=self.env.episode_seconds, actuation=self.env.actuation,
+                         walker_bank_seconds=self.env.walker_bank_seconds, reward_weights=dict(self.reward_weights),
+                         curriculum=copy.deepcopy(self.curriculum))
+
+
+NOT_IN_YAML: dict[type, set[str]] = {CurriculumConfig: {"push_profile"}}  # follows the benchmark's push profile
+
+
+def _lists(node: Any) -> Any:
+    if isinstance(node, dict):
+        return {k: _lists(v) for k, v in node.items()}
+    if isinstance(node, (list, tuple)):
+        return [_lists(v) for v in node]
+    return node
+
+
+# ---------------------------------------------------------------------------- the schema, from the dataclasses
+_RANGE = "range"  # a list of two numbers [low, high]
+
+
+def _schema(cls: type) -> dict[str, Any]:
+    """key -> type (or a nested schema) of a config dataclass; float accepts ints."""
+    hints = typing.get_type_hints(cls)
+    out: dict[str, Any] = {}
+    for f in fields(cls):
+        if f.name in NOT_IN_YAML.get(cls, ()):
+            continue
+        hint = hints[f.name]
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+        if "schema" in f.metadata:
+            out[f.name] = f.metadata["schema"]
+        elif dataclasses.is_dataclass(hint):
+            out[f.name] = _schema(hint)
+        elif origin is tuple:
+            out[f.name] = _RANGE
+        elif origin in (list, dict):
+            out[f.name] = origin
+        elif type(None) in args:  # X | None: the YAML gives X
+            out[f.name] = next(a for a in args if a is not type(None))
+        else:
+            out[f.name] = hint
+    return out
+
+
+SCHEMA: dict[str, Any] = _schema(TrainConfig)
 
 
 def _check(node: Any, schema: Any, path: str) -> None:
@@ -92,8 +200,87 @@ def _check(node: Any, schema: Any, path: str) -> None:
         raise ConfigError(f"{path}: expected {schema.__name__}, got {node!r}")
 
 
-def load(path: Path | str | None = None, env_id: str = ENV_ID) -> dict:
-    """The validated config block of ``env_id`` from ``path`` (default: hyperparams/ppo.yml)."""
+# value ranges beyond the types: key path -> (low, high, whether low itself is allowed), None = unbounded
+_POSITIVE, _NON_NEGATIVE, _UNIT, _AT_LEAST_ONE = (0, None, False), (0, None, True), (0, 1, True), (1, None, True)
+RANGES: dict[str, tuple[float, float | None, bool]] = {
+    "n_envs": _AT_LEAST_ONE, "n_timesteps": _AT_LEAST_ONE, "n_workers": _AT_LEAST_ONE,
+    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": (2, None, True), "ppo.batch_size": (2, None, True),  # SB3: > 1
+    "ppo.n_epochs": _AT_LEAST_ONE, "ppo.gamma": (0, 1, False), "ppo.gae_lambda": _UNIT, "ppo.clip_range": _POSITIVE,
+    "ppo.ent_coef": _NON_NEGATIVE, "ppo.vf_coef": _NON_NEGATIVE, "ppo.max_grad_norm": _POSITIVE,
+    "ppo.target_kl": _POSITIVE,
+    "roa.lambda_start": _NON_NEGATIVE, "roa.lambda_end": _NON_NEGATIVE, "roa.delay": _UNIT, "roa.ramp": _UNIT,
+    "roa.adaptation_lr": _POSITIVE, "roa.estimate_every": _AT_LEAST_ONE,
+    "lcp.coef": _NON_NEGATIVE, "lcp.subsample": (0, 1, False),
+    "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
+    "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
+    "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE,
+    "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
+    "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,
+    "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
+    "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,
+    "train.torch_threads": _AT_LEAST_ONE, "train.learner_threads": _NON_NEGATIVE,
+}
+CHOICES: dict[str, tuple[str, ...]] = {"policy_kwargs.activation_fn": ACTIVATIONS, "vec_env": VEC_ENVS}
+
+
+def _accepted(low: float, high: float | None, low_ok: bool) -> str:
+    lower = f">= {low:g}" if low_ok else f"> {low:g}"
+    return f"a number {lower}" + (f" and <= {high:g}" if high is not None else "")
+
+
+def _lookup(cfg: dict, key: str) -> Any:
+    node: Any = cfg
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    return node
+
+
+def validate(cfg: dict) -> dict:
+    """Value checks beyond types: every number inside its range (:data:`RANGES`; a range [low, high] at both
+    ends), every name one of its choices (:data:`CHOICES`)."""
+    for key, accepted in CHOICES.items():
+        value = _lookup(cfg, key)
+        if value is not None and value not in accepted:
+            raise ConfigError(f"unknown {key.split('.')[-1]} '{value}'; accepted: {', '.join(accepted)}")
+    for key, (low, high, low_ok) in RANGES.items():
+        node = _lookup(cfg, key)
+        if node is None:
+            continue
+        for v in (node if isinstance(node, (list, tuple)) else [node]):
+            if (v < low if low_ok else v <= low) or (high is not None and v > high):
+                raise ConfigError(f"bad {ENV_ID}.{key} {node!r}; accepted: {_accepted(low, high, low_ok)}")
+    return cfg
+
+
+def _build(cls: type, node: dict) -> Any:
+    """A config dataclass from a checked mapping; keys it leaves out keep their defaults."""
+    hints = typing.get_type_hints(cls)
+    values = {}
+    for f in fields(cls):
+        if f.name not in node:
+            continue
+        value, hint = node[f.name], hints[f.name]
+        if dataclasses.is_dataclass(hint) and "schema" not in f.metadata:
+            value = _build(hint, value)
+        elif typing.get_origin(hint) is tuple:
+            value = tuple(value)
+        elif hint is float:
+            value = float(value)
+        elif typing.get_origin(hint) is dict and typing.get_args(hint)[1] is float:
+            value = {k: float(v) for k, v in value.items()}
+        values[f.name] = copy.deepcopy(value)
+    return cls(**values)
+
+
+def parse(block: dict, where: str = ENV_ID) -> TrainConfig:
+    """The :class:`TrainConfig` of one ``G1Fall-v0:`` mapping (checked: :class:`ConfigError`, one line)."""
+    _check(block, SCHEMA, where)
+    validate(block)
+    return _build(TrainConfig, block)
+
+
+def load(path: Path | str | None = None, env_id: str = ENV_ID) -> TrainConfig:
+    """The config of ``env_id`` in ``path`` (default: hyperparams/ppo.yml)."""
     path = Path(path) if path else DEFAULT_FILE
     if not path.is_file():
         raise ConfigError(f"hyperparameters file not found: {path}")
@@ -104,75 +291,8 @@ def load(path: Path | str | None = None, env_id: str = ENV_ID) -> dict:
     if not isinstance(data, dict) or env_id not in data:
         keys = ", ".join(data) if isinstance(data, dict) else "none"
         raise ConfigError(f"{path}: no block for env id '{env_id}'; found: {keys}")
-    cfg = data[env_id]
-    _check(cfg, SCHEMA, env_id)
-    return validate(copy.deepcopy(cfg))
+    return parse(data[env_id] or {}, env_id)
 
 
-# value ranges beyond the types: key path -> (low, high, whether low itself is allowed), None = unbounded
-_POSITIVE, _NON_NEGATIVE, _UNIT, _AT_LEAST_ONE = (0, None, False), (0, None, True), (0, 1, True), (1, None, True)
-RANGES: dict[str, tuple[float, float | None, bool]] = {
-    "n_workers": _AT_LEAST_ONE,
-    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": (2, None, True), "ppo.batch_size": (2, None, True),  # SB3: > 1
-    "ppo.n_epochs": _AT_LEAST_ONE, "ppo.gamma": (0, 1, False), "ppo.gae_lambda": _UNIT, "ppo.clip_range": _POSITIVE,
-    "ppo.ent_coef": _NON_NEGATIVE, "ppo.vf_coef": _NON_NEGATIVE, "ppo.max_grad_norm": _POSITIVE,
-    "ppo.target_kl": _POSITIVE,
-    "roa.lambda_start": _NON_NEGATIVE, "roa.lambda_end": _NON_NEGATIVE, "roa.delay": _UNIT, "roa.ramp": _UNIT,
-    "roa.adaptation_lr": _POSITIVE, "roa.estimate_every": _AT_LEAST_ONE,
-    "lcp.coef": _NON_NEGATIVE,
-    "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
-    "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
-    "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE,
-    "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
-    "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,
-    "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
-    "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,
-    "train.torch_threads": _AT_LEAST_ONE,
-}
-
-
-def _accepted(low: float, high: float | None, low_ok: bool) -> str:
-    lower = f">= {low:g}" if low_ok else f"> {low:g}"
-    return f"a number {lower}" + (f" and <= {high:g}" if high is not None else "")
-
-
-def _check_ranges(cfg: dict) -> None:
-    """Every value inside its range (:data:`RANGES`); a range [low, high] must lie inside it at both ends."""
-    for key, (low, high, low_ok) in RANGES.items():
-        node: Any = cfg
-        for part in key.split("."):
-            node = node.get(part) if isinstance(node, dict) else None
-        if node is None:
-            continue
-        for v in (node if isinstance(node, (list, tuple)) else [node]):
-            if (v < low if low_ok else v <= low) or (high is not None and v > high):
-                raise ConfigError(f"bad {ENV_ID}.{key} {node!r}; accepted: {_accepted(low, high, low_ok)}")
-
-
-def validate(cfg: dict) -> dict:
-    """Value checks beyond types (ranges of numbers, names)."""
-    pk = cfg.get("policy_kwargs", {})
-    if pk.get("activation_fn", "elu") not in ACTIVATIONS:
-        raise ConfigError(f"unknown activation_fn '{pk['activation_fn']}'; accepted: {', '.join(ACTIVATIONS)}")
-    if cfg.get("vec_env", "shared") not in VEC_ENVS:
-        raise ConfigError(f"unknown vec_env '{cfg['vec_env']}'; accepted: {', '.join(VEC_ENVS)}")
-    for key in ("n_envs", "n_timesteps"):
-        if key in cfg and cfg[key] <= 0:
-            raise ConfigError(f"{key} must be >= 1, got {cfg[key]}")
-    sub = cfg.get("lcp", {}).get("subsample", 1.0)
-    if not 0 < sub <= 1:
-        raise ConfigError(f"lcp.subsample must be in (0, 1], got {sub}")
-    threads = cfg.get("train", {}).get("learner_threads", 1)
-    if threads < 0:
-        raise ConfigError(f"train.learner_threads must be >= 0 (0: one per core), got {threads}")
-    _check_ranges(cfg)
-    return cfg
-
-
-def curriculum_config(cfg: dict) -> CurriculumConfig:
-    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in cfg.get("curriculum", {}).items()}
-    return CurriculumConfig(**values)
-
-
-def dump(cfg: dict, path: Path, env_id: str = ENV_ID) -> None:
-    path.write_text(yaml.safe_dump({env_id: cfg}, sort_keys=False))
+def dump(cfg: TrainConfig, path: Path, env_id: str = ENV_ID) -> None:
+    path.write_text(yaml.safe_dump({env_id: cfg.to_dict()}, sort_keys=False))

@@ -5,7 +5,7 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    randomisation, root velocity), or, with ``walk_start_prob``, to a state recorded from the walker
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
-   target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.bench.controllers.Actuation`:
+   target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
    nominal = default pose unless ``crouch`` is set);
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
@@ -45,7 +45,7 @@ CONTACT_BODIES = ("pelvis", "torso_link", "left_wrist_yaw_link", "right_wrist_ya
 
 @dataclass
 class EnvConfig:
-    """Everything that shapes the task; filled from hyperparams/ppo.yml (``env:`` block)."""
+    """Everything that shapes the task; a run builds it from its config (:meth:`g1fall.learn.config.TrainConfig.env_config`)."""
 
     episode_seconds: float = 3.5
     actuation: Actuation = Actuation()  # action → PD target and gains (action_scale, gain scales, crouch)

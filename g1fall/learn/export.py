@@ -63,12 +63,13 @@ def controller_of_module(module: torch.nn.Module, actuation: Actuation = Actuati
     return LearnedPolicy(run, actuation)
 
 
-def policy_of_model(model: FallPPO) -> LearnedPolicy:
-    """The deployment policy of a model in training (its VecNormalize statistics folded in), as a controller."""
+def policy_of_model(model: FallPPO, actuation: Actuation) -> LearnedPolicy:
+    """The deployment policy of a model in training (its VecNormalize statistics folded in), as a controller
+    with the run's action mapping."""
     venv = model.get_env()
     rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
     module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
-    return controller_of_module(module, Actuation.from_mapping(model._g1fall_cfg.get("env", {})))
+    return controller_of_module(module, actuation)
 
 
 def export_onnx(

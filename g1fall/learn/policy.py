@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -99,6 +100,19 @@ class ROAExtractor(nn.Module):
         return self.forward_actor(pi_x), self.forward_critic(vf_x)
 
 
+@dataclass
+class PolicyParams:
+    """``policy_kwargs:`` of a run (the YAML block); :class:`ROAPolicy`'s own defaults are these."""
+
+    net_arch: dict[str, list[int]] = field(default_factory=lambda: {"pi": [256, 256], "vf": [256, 256]},
+                                           metadata={"schema": {"pi": list, "vf": list}})
+    activation_fn: str = "elu"  # elu | relu | tanh
+    log_std_init: float = -1.0
+    use_roa: bool = True  # false: actor on [obs, flattened history], no encoder (ablation)
+    latent_dim: int = 20
+    encoder_arch: list[int] = field(default_factory=lambda: [64])
+
+
 class ROAPolicy(ActorCriticPolicy):
     """Actor-critic with a privileged encoder μ, an adaptation module φ and an asymmetric critic.
 
@@ -117,9 +131,9 @@ class ROAPolicy(ActorCriticPolicy):
         net_arch: list[int] | dict[str, list[int]] | None = None,
         activation_fn: type[nn.Module] = nn.ELU,
         *args: Any,
-        encoder_arch: Sequence[int] = (64,),
-        latent_dim: int = 20,
-        use_roa: bool = True,
+        encoder_arch: Sequence[int] | None = None,
+        latent_dim: int = PolicyParams.latent_dim,
+        use_roa: bool = PolicyParams.use_roa,
         **kwargs: Any,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict) or any(k not in observation_space.spaces for k in OBS_KEYS):
@@ -127,7 +141,7 @@ class ROAPolicy(ActorCriticPolicy):
         if kwargs.get("features_extractor_class", DictPassthrough) is not DictPassthrough:
             raise ValueError("ROAPolicy builds its own networks; features_extractor_class cannot be changed")
         kwargs["features_extractor_class"] = DictPassthrough
-        self.encoder_arch = list(encoder_arch)
+        self.encoder_arch = list(PolicyParams().encoder_arch if encoder_arch is None else encoder_arch)
         self.latent_dim = int(latent_dim)
         self.use_roa = bool(use_roa)
         self.use_estimate = False  # set by FallPPO between rollouts; not part of the saved state
@@ -138,7 +152,7 @@ class ROAPolicy(ActorCriticPolicy):
         if hist_shape != (self.history_len, self.n_obs):
             raise ValueError(f"history shape {hist_shape} must be (H, n_obs={self.n_obs})")
         if net_arch is None:
-            net_arch = {"pi": [256, 256], "vf": [256, 256]}
+            net_arch = PolicyParams().net_arch
         super().__init__(observation_space, action_space, lr_schedule, net_arch, activation_fn, *args, **kwargs)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:

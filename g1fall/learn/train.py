@@ -16,6 +16,7 @@ Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import re
@@ -45,6 +46,7 @@ from g1fall.bench.benchmark import (
 from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
 from g1fall.learn.algo import FallPPO
+from g1fall.learn.config import TrainConfig
 from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
@@ -54,20 +56,10 @@ from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied
 
 ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
+ACTIVATION_FNS = {"elu": torch.nn.ELU, "relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}  # config.ACTIVATIONS
 
 
 # ---------------------------------------------------------------------------- building blocks
-def env_config(cfg: dict) -> EnvConfig:
-    e = cfg.get("env", {})
-    return EnvConfig(
-        episode_seconds=float(e.get("episode_seconds", 3.5)),
-        actuation=Actuation.from_mapping(e),
-        walker_bank_seconds=float(e.get("walker_bank_seconds", 4.0)),
-        reward_weights={k: float(v) for k, v in cfg["reward_weights"].items()},
-        curriculum=config_mod.curriculum_config(cfg),
-    )
-
-
 def _make_env(env_cfg: EnvConfig, seed: int) -> Callable[[], G1FallEnv]:
     def init():
         torch.set_num_threads(1)
@@ -78,32 +70,28 @@ def _make_env(env_cfg: EnvConfig, seed: int) -> Callable[[], G1FallEnv]:
     return init
 
 
-def make_vec_env(cfg: dict, n_envs: int, seed: int) -> VecEnv:
+def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int) -> VecEnv:
     """``vec_env``: ``shared`` (default: shared-memory workers plus the main process, all cores),
     ``subproc`` (SB3's SubprocVecEnv, one env per process) or ``dummy`` (all envs in the main process)."""
-    env_cfg = env_config(cfg)
+    env_cfg = cfg.env_config()
     fns = [_make_env(env_cfg, seed + i) for i in range(n_envs)]
-    kind = cfg.get("vec_env", "shared")
-    if n_envs == 1 or kind == "dummy":
+    if n_envs == 1 or cfg.vec_env == "dummy":
         return DummyVecEnv(fns)
-    if kind == "subproc":
+    if cfg.vec_env == "subproc":
         return SubprocVecEnv(fns, start_method="forkserver")
-    return SharedMemoryVecEnv(fns, n_workers=cfg.get("n_workers"))
+    return SharedMemoryVecEnv(fns, n_workers=cfg.n_workers)
 
 
-def make_model(cfg: dict, venv: VecEnv, seed: int, device: str = "cpu"):
-    pk = dict(cfg.get("policy_kwargs", {}))
-    pk["activation_fn"] = {"elu": torch.nn.ELU, "relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[
-        pk.get("activation_fn", "elu")]
-    roa, lcp = cfg.get("roa", {}), cfg.get("lcp", {})
+def make_model(cfg: TrainConfig, venv: VecEnv, seed: int, device: str = "cpu") -> FallPPO:
+    pk = dataclasses.asdict(cfg.policy_kwargs)
+    pk["activation_fn"] = ACTIVATION_FNS[pk["activation_fn"]]
+    roa, lcp = cfg.roa, cfg.lcp
     return FallPPO(
         ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
-        roa_enabled=roa.get("enabled", True), roa_lambda_start=roa.get("lambda_start", 0.0),
-        roa_lambda_end=roa.get("lambda_end", 0.1), roa_delay=roa.get("delay", 0.1), roa_ramp=roa.get("ramp", 0.4),
-        adaptation_lr=roa.get("adaptation_lr", 1e-3), estimate_every=roa.get("estimate_every", 20),
-        lcp_enabled=lcp.get("enabled", True), lcp_coef=lcp.get("coef", 0.002), lcp_subsample=lcp.get("subsample", 1.0),
-        train_threads=cfg.get("train", {}).get("learner_threads", 1),
-        **cfg.get("ppo", {}),
+        roa_enabled=roa.enabled, roa_lambda_start=roa.lambda_start, roa_lambda_end=roa.lambda_end,
+        roa_delay=roa.delay, roa_ramp=roa.ramp, adaptation_lr=roa.adaptation_lr, estimate_every=roa.estimate_every,
+        lcp_enabled=lcp.enabled, lcp_coef=lcp.coef, lcp_subsample=lcp.subsample,
+        train_threads=cfg.train.learner_threads, **dataclasses.asdict(cfg.ppo),
     )
 
 
@@ -288,9 +276,9 @@ class BenchmarkEvalCallback(BaseCallback):
     subset (off the README's grids and seeds); logs eval/* and keeps the best model by contact force + motion
     energy relative to the best scripted controller (the lower of DPC and the crouch, per metric)."""
 
-    def __init__(self, run_dir: Path, every: int, n_rollouts: int, seed: int | None = None):
+    def __init__(self, run_dir: Path, every: int, n_rollouts: int, actuation: Actuation, seed: int | None = None):
         super().__init__()
-        self.run_dir, self.every, self.n_rollouts = run_dir, every, n_rollouts
+        self.run_dir, self.every, self.n_rollouts, self.actuation = run_dir, every, n_rollouts, actuation
         self.seed = TRAIN_SELECTION_SEED if seed is None else seed
         self._last = -1
         self.best = np.inf
@@ -312,7 +300,7 @@ class BenchmarkEvalCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         venv = self.model.get_env()
-        ctrl = policy_of_model(self.model)
+        ctrl = policy_of_model(self.model, self.actuation)
         configs = selection_subset("train")
         if self.reference is None:
             self.reference = scripted_reference(configs, self.n_rollouts, self.seed)
@@ -339,7 +327,7 @@ class BenchmarkEvalCallback(BaseCallback):
 
 # ---------------------------------------------------------------------------- train
 def train(
-    cfg: dict,
+    cfg: TrainConfig,
     log_dir: Path,
     seed: int | None = None,
     timesteps: int | None = None,
@@ -358,11 +346,10 @@ def train(
     """
     warn = warn or (lambda line: print(f"warning: {line}", file=sys.stderr))
     seed = run_seed(resume, seed)
-    tcfg = cfg.get("train", {})
-    torch.set_num_threads(int(tcfg.get("torch_threads", 1)))
+    torch.set_num_threads(cfg.train.torch_threads)
     set_random_seed(seed)
-    n_envs = n_envs or int(cfg.get("n_envs", 4))
-    total = timesteps or int(cfg.get("n_timesteps", 3_000_000))
+    n_envs = n_envs or cfg.n_envs
+    total = timesteps or cfg.n_timesteps
     if resume:
         run_dir = resume
         if not checkpoints(run_dir):
@@ -370,7 +357,7 @@ def train(
                              f"{run_dir / 'checkpoints'}")
     else:
         run_dir = next_run_dir(log_dir)
-    cfg = {**cfg, "n_envs": n_envs, "n_timesteps": total}
+    cfg = dataclasses.replace(cfg, n_envs=n_envs, n_timesteps=total)
     venv = None
     try:
         config_mod.dump(cfg, run_dir / "config.yml")
@@ -379,13 +366,12 @@ def train(
         if not (run_dir / RUN_FILE).is_file():
             (run_dir / RUN_FILE).write_text(json.dumps({"seed": seed}))
         venv = make_vec_env(cfg, n_envs, seed)
-        norm = cfg.get("normalize", {})
+        norm = cfg.normalize
         if resume:
             venv, model = _load_checkpoint(run_dir, venv, warn)
         else:
-            venv = VecNormalize(venv, norm_obs=norm.get("norm_obs", True), norm_reward=norm.get("norm_reward", True),
-                                clip_obs=norm.get("clip_obs", 10.0), clip_reward=norm.get("clip_reward", 10.0),
-                                gamma=cfg.get("ppo", {}).get("gamma", 0.99), norm_obs_keys=NORM_KEYS)
+            venv = VecNormalize(venv, norm_obs=norm.norm_obs, norm_reward=norm.norm_reward, clip_obs=norm.clip_obs,
+                                clip_reward=norm.clip_reward, gamma=cfg.ppo.gamma, norm_obs_keys=NORM_KEYS)
             model = make_model(cfg, venv, seed)
     except BaseException as exc:  # nothing trained yet: a new run leaves no folder behind
         if venv is not None:
@@ -394,15 +380,15 @@ def train(
             _remove_if_unstarted(run_dir)
         exc.run_dir = run_dir if resume else None
         raise
-    model._g1fall_cfg = cfg
     model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
-    every_env = max(1, int(tcfg.get("checkpoint_every", 200_000)) // n_envs)
-    eval_every = int(tcfg.get("eval_every", 500_000))
+    every_env = max(1, cfg.train.checkpoint_every // n_envs)
+    eval_every = cfg.train.eval_every
     callbacks = CallbackList([
-        CurriculumCallback(total, config_mod.curriculum_config(cfg)),
+        CurriculumCallback(total, cfg.curriculum),
         RewardTermsCallback(),
         AtomicCheckpointCallback(every_env, run_dir),
-        *([BenchmarkEvalCallback(run_dir, eval_every, int(tcfg.get("eval_rollouts", 1)))] if eval_every > 0 else []),
+        *([BenchmarkEvalCallback(run_dir, eval_every, cfg.train.eval_rollouts, cfg.env.actuation)]
+          if eval_every > 0 else []),
         *(extra_callbacks or []),
     ])
     remaining = total - model.num_timesteps

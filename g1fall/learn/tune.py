@@ -13,7 +13,6 @@ command is run again; ``--trials N`` runs until the study holds N finished (comp
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 import math
@@ -22,7 +21,7 @@ import os
 import re
 import socket
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import matplotlib
@@ -40,8 +39,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from g1fall.bench import benchmark
 from g1fall.bench.benchmark import AlgorithmSpec, selection_subset
+from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
 from g1fall.learn import rewards
+from g1fall.learn.config import TrainConfig
 from g1fall.learn.export import export, policy_of_model
 from g1fall.learn.train import train
 from g1fall.learn.vec_env import pid_alive
@@ -169,9 +170,10 @@ def scalar_score(n: dict[str, float]) -> float:
 class TrialCallback(BaseCallback):
     """Records the weights the envs really use, and reports intermediate scores for pruning."""
 
-    def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool):
+    def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool, actuation: Actuation):
         super().__init__()
         self.trial, self.reference, self.space, self.prune = trial, reference, space, prune
+        self.actuation = actuation
         self._last = 0
 
     def _on_training_start(self) -> None:
@@ -182,7 +184,7 @@ class TrialCallback(BaseCallback):
         if not self.prune or self.num_timesteps - self._last < self.space.report_every:
             return True
         self._last = self.num_timesteps
-        score = scalar_score(normalise(current_metrics(self.model, self.space), self.reference))
+        score = scalar_score(normalise(current_metrics(self.model, self.actuation, self.space), self.reference))
         if not math.isfinite(score):
             raise optuna.TrialPruned(f"non-finite score at {self.num_timesteps} steps")
         self.trial.report(score, self.num_timesteps)
@@ -191,8 +193,8 @@ class TrialCallback(BaseCallback):
         return True
 
 
-def current_metrics(model, space: Space) -> dict[str, float]:
-    return subset_metrics(policy_of_model(model), "ours", space)
+def current_metrics(model, actuation: Actuation, space: Space) -> dict[str, float]:
+    return subset_metrics(policy_of_model(model, actuation), "ours", space)
 
 
 # ---------------------------------------------------------------------------- the study
@@ -200,7 +202,7 @@ def current_metrics(model, space: Space) -> dict[str, float]:
 class TuneSettings:
     study_name: str
     log_dir: Path
-    base_cfg: dict
+    base_cfg: TrainConfig
     space: Space
     objective: str = "scalar"
     trials: int = 50
@@ -294,7 +296,7 @@ def create_study(s: TuneSettings) -> optuna.Study:
 
 def study_settings(s: TuneSettings) -> dict:
     """What a trial's score depends on; a study refuses to continue under other settings (no mixed trials)."""
-    base = {k: v for k, v in s.base_cfg.items() if k not in ("n_timesteps", "train")}
+    base = {k: v for k, v in s.base_cfg.to_dict().items() if k not in ("n_timesteps", "train")}
     space = {"reward_weights": s.space.reward_weights, **({"ppo": s.space.ppo} if s.tune_ppo else {})}
     out = {"selection": [c.id for c in tune_subset(s.space)],
            "selection_seed": s.space.seed, "eval_rollouts": s.space.eval_rollouts, "n_envs": s.space.n_envs,
@@ -356,13 +358,11 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
             trial.study.sampler.reseed_rng()  # this worker shared another's stream: leave it
             trial.set_user_attr("reason", f"not run: the parameters of trial {same[0]}")
             raise DuplicateTrial(f"trial {trial.number} drew the parameters of trial {same[0]}")
-        cfg = copy.deepcopy(s.base_cfg)
-        cfg["reward_weights"] = {**cfg["reward_weights"], **weights}
-        cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
-        cfg["train"] = {**cfg.get("train", {}), "eval_every": 0, "checkpoint_every": 10**12}
-        trial.set_user_attr("reward_weights", cfg["reward_weights"])
+        cfg = with_trial(s.base_cfg, {**s.base_cfg.reward_weights, **weights}, ppo)
+        cfg = replace(cfg, train=replace(cfg.train, eval_every=0, checkpoint_every=10**12))
+        trial.set_user_attr("reward_weights", cfg.reward_weights)
         steps = s.timesteps_per_trial or s.space.timesteps_per_trial
-        cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar")
+        cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar", actuation=cfg.env.actuation)
         run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
                     progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])
         trial.set_user_attr("run_dir", str(run))
@@ -378,6 +378,11 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
         return scalar_score(n)
 
     return objective
+
+
+def with_trial(base: TrainConfig, reward_weights: dict[str, float], ppo: dict[str, float]) -> TrainConfig:
+    """``base`` with a trial's reward weights and PPO parameters."""
+    return replace(base, reward_weights=dict(reward_weights), ppo=replace(base.ppo, **ppo))
 
 
 def finished(study: optuna.Study) -> int:
@@ -470,13 +475,12 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
     best = best_trials(study)
     if best:
         pick = min(best, key=lambda t: t.user_attrs.get("score", math.inf))
-        cfg = copy.deepcopy(s.base_cfg)
-        cfg["reward_weights"] = pick.user_attrs["reward_weights"]
         ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
-        cfg["ppo"] = {**cfg.get("ppo", {}), **ppo}
+        cfg = with_trial(s.base_cfg, pick.user_attrs["reward_weights"], ppo)
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
                   " (mean of CF and E + 0.1 AI, each relative to the best scripted controller)\n")
-        (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg}, sort_keys=False))
+        (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg.to_dict()},
+                                                                     sort_keys=False))
     rows = []
     for t in study.get_trials(deepcopy=False):
         row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score"),
