@@ -18,15 +18,37 @@ import mujoco
 import numpy as np
 
 from g1fall.bench.benchmark import ALGORITHMS, AlgorithmSpec, make_controller, run_config
-from g1fall.bench.controllers import Walker
+from g1fall.bench.controllers import BoundSession, LearnedPolicy, Walker, onnx_session
 from g1fall.bench.metrics import Recorder
 from g1fall.bench.rollout import apply_event, pre_event, tick
 from g1fall.bench.scenarios import EVENT_JITTER, PAPER_ROLLOUTS, PRE_EVENT, WALKER, WINDOW, Config, configs
+from g1fall.sim.assets import shipped_policy
 from g1fall.sim.robot import DECIMATION, World
 
 
-def window_rates(world: World, name: str, repeats: int) -> tuple[float, float]:
-    """(raw mj_step/s, evaluation steps/s) of one window, best of ``repeats``."""
+class _FeedDict:
+    """The per-call ``sess.run`` feed (the controllers' path before :class:`BoundSession`), for the side-by-side rows."""
+
+    def __init__(self, bound: BoundSession):
+        self.input, self._sess = bound.input, bound._sess
+        self._name = self._sess.get_inputs()[0].name
+
+    def run(self) -> np.ndarray:
+        return self._sess.run(None, {self._name: self.input})[0]
+
+
+def feed_dict_controller(name: str, walker: Walker):
+    """Baseline or ours running their ONNX network through ``sess.run`` per tick (the old path)."""
+    if name == "baseline":
+        walker.net = _FeedDict(walker.net)
+        return walker
+    sess = onnx_session(shipped_policy())
+    actuation = LearnedPolicy.from_onnx(shipped_policy()).actuation
+    return LearnedPolicy(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), actuation)
+
+
+def window_rates(world: World, name: str, repeats: int, feed_dict: bool = False) -> tuple[float, float]:
+    """(raw mj_step/s, evaluation steps/s) of one window, best of ``repeats``; ``feed_dict``: the old ONNX path."""
     cfg = Config("stance-push", force=550.0, direction=90.0, body="torso")
     n_ticks = int(round(WINDOW / world.control_dt))
     steps = n_ticks * DECIMATION
@@ -36,7 +58,10 @@ def window_rates(world: World, name: str, repeats: int) -> tuple[float, float]:
         walker = Walker(WALKER)
         pre_event(world, walker, cfg, np.random.default_rng(r))
         state = world.get_state()
-        ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
+        if feed_dict:
+            ctrl = feed_dict_controller(name, walker)
+        else:
+            ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
         ctrl.reset(world) if name != "baseline" else None
         apply_event(world, cfg)
         rec = Recorder(world, steps)
@@ -89,6 +114,9 @@ def main() -> None:
     for name in ALGORITHMS:
         raw, ev = window_rates(world, name, args.repeats)
         print(f"{name:10s} {raw:14.0f} {ev:13.0f} {ev / raw:6.0%}")
+        if name in ("baseline", "ours"):  # the same window with the network fed through sess.run per tick
+            raw, ev = window_rates(world, name, args.repeats, feed_dict=True)
+            print(f"{name + '*':10s} {raw:14.0f} {ev:13.0f} {ev / raw:6.0%}   (* sess.run feed, the old path)")
     print("\n== whole configs with run_config (pre-event walker + window), 4 configs × 2 rollouts, one core")
     print(f"{'scenario':12s} {'algorithm':10s} {'steps/s':>9s} {'s/rollout':>10s}")
     per_rollout = {}

@@ -68,7 +68,7 @@ class DPC:
         return DEFAULT_POSE, self.kp, self.kd
 
 
-def _session(path: str | Path) -> ort.InferenceSession:
+def onnx_session(path: str | Path) -> ort.InferenceSession:
     """A single-threaded CPU onnxruntime session (the benchmark parallelises over processes)."""
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
@@ -77,10 +77,29 @@ def _session(path: str | Path) -> ort.InferenceSession:
     return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
 
 
+class BoundSession:
+    """An ONNX session bound once to a fixed input and output buffer: :meth:`run` fills nothing new per call
+    (``sess.run`` builds its feed and output per call, about half of the walker's per-tick cost) and returns
+    the same numbers as ``sess.run``."""
+
+    def __init__(self, sess: ort.InferenceSession, input_shape: tuple[int, ...]):
+        self.input = np.zeros(input_shape, dtype=np.float32)  # fill this, then run()
+        self.output = np.zeros((input_shape[0], NJ), dtype=np.float32)
+        self._binding = sess.io_binding()
+        # CPU OrtValues over numpy arrays share their memory: writing self.input is writing the bound input
+        self._binding.bind_ortvalue_input(sess.get_inputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.input))
+        self._binding.bind_ortvalue_output(sess.get_outputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.output))
+        self._sess = sess
+
+    def run(self) -> np.ndarray:
+        self._sess.run_with_iobinding(self._binding)
+        return self.output
+
+
 @cache
 def _walker_session(name: str) -> ort.InferenceSession:
     """One session per walker and process (sessions are not picklable)."""
-    return _session(walker_onnx(name))
+    return onnx_session(walker_onnx(name))
 
 
 class Crouch:
@@ -113,10 +132,10 @@ class Walker:
 
     def __init__(self, walker: str = "fastsac", vx: float = 0.0, vy: float = 0.0, yaw_rate: float = 0.0):
         self.walker = walker
-        self.sess = _walker_session(walker)
+        self.net = BoundSession(_walker_session(walker), (1, 100))
         self.kp, self.kd = walker_gains(walker)
         self.command = np.array([vx, vy, yaw_rate], dtype=np.float64)
-        self.obs = np.zeros((1, 100), dtype=np.float32)
+        self.obs = self.net.input
         self.last_action = np.zeros(NJ)
         self.phase = np.array([0.0, np.pi])
         self._was_standing = True
@@ -151,7 +170,7 @@ class Walker:
         o[66:95] = world.qd * 0.05
         o[95:98] = world.projected_gravity()
         o[98:100] = np.sin(self.phase)
-        a = self.sess.run(None, {"actor_obs": self.obs})[0][0].astype(np.float64)
+        a = self.net.run()[0].astype(np.float64)
         np.clip(a, -100.0, 100.0, out=a)
         self.last_action[:] = a
         return DEFAULT_POSE + 0.25 * a, self.kp, self.kd
@@ -190,7 +209,7 @@ class LearnedPolicy:
         with the g1fall interface: input ``history`` [batch, 10, 92], output [batch, 29], a finite
         ``action_scale`` and the other :class:`Actuation` values in the metadata."""
         try:
-            sess = _session(path)
+            sess = onnx_session(path)
         except Exception as exc:  # truncated, text, not ONNX: onnxruntime raises its own exception types
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise PolicyError(f"cannot read '{path}' as an ONNX model ({first[:200]}); accepted: a file written "
@@ -218,7 +237,13 @@ class LearnedPolicy:
         if len(outputs) < 1 or list(outputs[0].shape[1:]) != [NJ]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
                               f"[1, {NJ}]")
-        return cls(lambda h: sess.run(None, {ONNX_INPUT: h})[0][0].astype(np.float64), actuation)
+        net = BoundSession(sess, (1, HISTORY, N_OBS))
+
+        def run(history: np.ndarray) -> np.ndarray:
+            net.input[:] = history
+            return net.run()[0].astype(np.float64)
+
+        return cls(run, actuation)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
