@@ -160,6 +160,24 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     assert summary["ours"]["n_rollouts"] == 1 and np.isfinite(summary["ours"]["contact_force"])
 
 
+def test_a_run_folder_is_evaluated_as_its_exported_file(run_dir, tmp_path):
+    """``-a NAME=RUN_DIR`` exports the run once into OUT/policies/ and the benchmark runs that file: the same
+    numbers as exporting by hand, and a --resume that finds the same sha256 (the export is deterministic)."""
+    out, by_hand = tmp_path / "ev", tmp_path / "hand.onnx"
+    args = ["evaluate", "-a", f"mine={run_dir}", "--rollouts", "1", "--forces", "550", "--directions", "0",
+            "--bodies", "torso", "--workers", "1", "--out", str(out)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert (out / "policies" / "mine.onnx").is_file()
+    assert runner.invoke(app, ["export", str(run_dir), "--onnx", str(by_hand)]).exit_code == 0
+    assert (out / "policies" / "mine.onnx").read_bytes() == by_hand.read_bytes()
+    run = json.loads((out / "run.json").read_text())["algorithms"]["mine"]
+    assert run["role"] == "learned" and len(run["policy_sha256"]) == 64
+    result = runner.invoke(app, [*args, "--resume", "-a", "dpc"])  # the same policy: DPC is added beside it
+    assert result.exit_code == 0, result.output
+    assert set(json.loads((out / "summary.json").read_text())["stance-push"]) == {"mine", "dpc"}
+
+
 def test_export_a_chosen_checkpoint(run_dir, tmp_path):
     onnx_file = tmp_path / "at512.onnx"
     result = runner.invoke(app, ["export", str(run_dir), "--steps", "512", "--onnx", str(onnx_file)])
