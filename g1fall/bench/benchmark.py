@@ -62,7 +62,9 @@ class AlgorithmSpec:
     """What a worker needs to build an algorithm's controller (picklable)."""
 
     name: str
-    policy: str | Path | Controller = ""  # for learned roles: a path (.onnx or run folder), a loaded policy, "" = shipped
+    # for learned roles: an .onnx file ("" = the shipped one) or a loaded policy (training's in-memory selection);
+    # a run folder is exported to a file first (the command line does it, through g1fall.learn.export)
+    policy: str | Path | Controller = ""
     trigger: str = "oracle"  # "oracle": take over at the event; "detector": when the fall detector fires
     kind: str = ""  # "" = the built-in algorithm ``name``; "learned": policy ``policy`` named ``name``;
     # "prior": the a = 0 controller of the learned policy ``policy``
