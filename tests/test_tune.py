@@ -186,3 +186,18 @@ def test_two_tune_processes_join_one_postgresql_study(files, postgres):
     assert len(done) == 4
     assert len({t.user_attrs["pid"] for t in done}) == 2
     assert_distinct(study)
+
+
+def test_the_scalar_objective_weighs_actuation_impulse_on_its_log():
+    """Halving the actuation impulse is worth about 7 % of contact force and motion energy, whatever its ratio to
+    the scripted controllers (which is ~6.5 for the shipped policy): it cannot outweigh them."""
+    import math
+
+    from g1fall.learn.tune import scalar_score
+
+    base = {"contact_force": 1.0, "motion_energy": 1.0, "actuation_impulse": 6.5}
+    halved = {**base, "actuation_impulse": 3.25}
+    assert scalar_score(base) == pytest.approx(1.0 + 0.1 * math.log(6.5))
+    assert scalar_score(base) - scalar_score(halved) == pytest.approx(0.1 * math.log(2))
+    better_cf = {**base, "contact_force": 0.85}  # 15 % less contact force beats halving the impulse
+    assert scalar_score(better_cf) < scalar_score(halved)

@@ -50,7 +50,8 @@ from g1fall.sim.assets import HYPERPARAMS_DIR
 
 OBJECTIVES = ("scalar", "multi")
 DEFAULT_SPACE = HYPERPARAMS_DIR / "tune.yml"
-AI_WEIGHT = 0.1  # actuation impulse in the scalar objective: a stretch target, see the README
+AI_WEIGHT = 0.1  # actuation impulse in the scalar objective, on its log ratio: a stretch target, see the README
+SCORE = f"mean(CF, E) + {AI_WEIGHT} ln(AI), each / the best scripted controller"  # recorded in every study
 SPACE_KEYS = {"reward_weights", "ppo", "timesteps_per_trial", "n_envs", "eval_rollouts", "report_every", "seed",
               "max_configs"}
 
@@ -164,7 +165,15 @@ def normalise(metrics: dict[str, float], reference: dict[str, float]) -> dict[st
 
 
 def scalar_score(n: dict[str, float]) -> float:
-    return (n["contact_force"] + n["motion_energy"]) / 2 + AI_WEIGHT * n["actuation_impulse"]
+    """mean(CF, E) + AI_WEIGHT · ln(AI), each relative to the best scripted controller.
+
+    The scripted controllers barely move a joint into its last 5 %, so a learned policy's actuation-impulse ratio
+    is large (6.0–7.0 for the shipped policy on the tuning subset at four subset seeds) and noisy: taken linearly
+    it was 0.65 of a score of 1.64 and most of its spread (sd 0.039 over the four seeds, against 0.011 for
+    mean(CF, E); ``benchmarks/tune_noise.py``). On the log (sd 0.006) it still rewards halving AI (−0.069, like 7 %
+    less CF and E) without outweighing them.
+    """
+    return (n["contact_force"] + n["motion_energy"]) / 2 + AI_WEIGHT * math.log(max(n["actuation_impulse"], 1e-9))
 
 
 class TrialCallback(BaseCallback):
@@ -300,7 +309,8 @@ def study_settings(s: TuneSettings) -> dict:
     space = {"reward_weights": s.space.reward_weights, **({"ppo": s.space.ppo} if s.tune_ppo else {})}
     out = {"selection": [c.id for c in tune_subset(s.space)],
            "selection_seed": s.space.seed, "eval_rollouts": s.space.eval_rollouts, "n_envs": s.space.n_envs,
-           "timesteps_per_trial": s.timesteps_per_trial or s.space.timesteps_per_trial, "space": space, "base": base}
+           "timesteps_per_trial": s.timesteps_per_trial or s.space.timesteps_per_trial, "space": space, "base": base,
+           "score": SCORE}
     return json.loads(json.dumps(out))  # tuples -> lists, as the storage returns them
 
 
@@ -478,7 +488,7 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
         cfg = with_trial(s.base_cfg, pick.user_attrs["reward_weights"], ppo)
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
-                  " (mean of CF and E + 0.1 AI, each relative to the best scripted controller)\n")
+                  f" ({SCORE})\n")
         (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg.to_dict()},
                                                                      sort_keys=False))
     rows = []
