@@ -608,8 +608,9 @@ def paired_table(summary: dict):
     over configs, and the share of configs won; None when no entry has comparisons."""
     from rich.table import Table
 
-    rows = [(scen, alg, other, cmp) for scen, algs in summary.items() for alg, e in algs.items()
-            for other, cmp in e.get("paired", {}).items()]
+    from g1fall.bench.report import paired_rows
+
+    rows = paired_rows(summary)
     if not rows:
         return None
     table = Table(title="Learned minus other, same rollouts: mean [95 % interval over configs] (configs won)",
@@ -624,8 +625,8 @@ def paired_table(summary: dict):
         text = f"{c['diff']:+{fmt}}{interval} ({c['won']:.0%})"
         return f"[bold green]{text}[/]" if ci and ci[1] < 0 else f"[red]{text}[/]" if ci and ci[0] > 0 else text
 
-    for scen, alg, other, cmp in rows:
-        table.add_row(scen, f"{alg} − {other}", cell(cmp["contact_force"], ".1f"), cell(cmp["motion_energy"], ".2f"),
+    for scen, name, cmp in rows:
+        table.add_row(scen, name, cell(cmp["contact_force"], ".1f"), cell(cmp["motion_energy"], ".2f"),
                       cell(cmp["actuation_impulse"], ".3f"))
     return table
 
