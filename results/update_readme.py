@@ -60,6 +60,83 @@ first" = the share of falls in which a wrist or hand link touches the floor befo
 {generalisation_table()}<!-- shipped:end -->"""
 
 
+SHORT = {"contact_force": "contact force", "motion_energy": "motion energy", "actuation_impulse": "actuation impulse"}
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:+.1f} %".replace("-", "−")
+
+
+def _span(values: list[float], fmt: str = ".0%") -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:{fmt}}" if f"{lo:{fmt}}" == f"{hi:{fmt}}" else f"{lo:{fmt}}–{hi:{fmt}}"
+
+
+def _best_other(algs: dict, metric: str) -> str:
+    return min((a for a in algs if a != "ours"), key=lambda a: algs[a][metric])
+
+
+def _against(entry: dict, other: str, metric: str) -> str:
+    """"−5.5 % vs crouch, 95 % interval excludes 0, won 67 % of configs"."""
+    c = entry["paired"][other][metric]
+    ci = c["diff_ci95"]
+    sure = "" if not ci else ", interval excludes 0" if ci[0] > 0 or ci[1] < 0 else ", interval includes 0"
+    return f"{_pct(c['rel'])} against {other}{sure}, less in {100 * c['won']:.0f} % of configs"
+
+
+def headline(summary: dict) -> str:
+    """The README's first-screen sentence about the shipped policy, from results/shipped/summary.json."""
+    scen = [s for s in SCENARIOS if s in summary and "ours" in summary[s]]
+    parts = []
+    for metric in ("contact_force", "motion_energy"):
+        best = [_best_other(summary[s], metric) for s in scen]
+        cmp = [summary[s]["ours"]["paired"][b][metric] for s, b in zip(scen, best)]
+        lowest = sum(c["rel"] < 0 for c in cmp)
+        sure = sum(bool(c["diff_ci95"]) and c["diff_ci95"][1] < 0 for c in cmp)
+        rels = " / ".join(_pct(c["rel"]).removesuffix(" %") for c in cmp)
+        parts.append(f"the lowest {SHORT[metric]} of all {len(summary[scen[0]])} algorithms in {lowest} of {len(scen)} "
+                     f"scenarios ({rels} % in {' / '.join(scen)} against the next best, {', '.join(best)}; the 95 % "
+                     f"interval of the paired difference lies below 0 in {sure} of {len(scen)})")
+    ai = [summary[s]["ours"]["actuation_impulse"] / summary[s]["dpc"]["actuation_impulse"] for s in scen]
+    inv = summary["walk-push"]["ours"].get("inverted_rate") if "walk-push" in scen else None
+    tail = f", and it turns its torso over in {100 * inv:.0f} % of the walking pushes" if inv is not None else ""
+    return (f"<!-- headline:start (filled from results/shipped/) -->Under the default push the shipped policy has "
+            f"{parts[0]}, and {parts[1]}. Its actuation impulse is {_span(ai, '.1f')}× DPC's{tail}"
+            " ([Results](#results)).<!-- headline:end -->")
+
+
+def findings(summary: dict) -> str:
+    """Where ours loses and how thin its margins are: every number from results/shipped/summary.json."""
+    scen = [s for s in SCENARIOS if s in summary and "ours" in summary[s]]
+    lines = ["<!-- findings:start (filled from results/shipped/) -->"]
+    prior = [s for s in scen if "crouch" in summary[s]["ours"].get("paired", {})]
+    if prior:
+        lines.append("- **What learning adds beyond the crouch** (the policy's own action mapping at a = 0): " + "; ".join(
+            f"{s}: contact force {_against(summary[s]['ours'], 'crouch', 'contact_force')}, motion energy "
+            f"{_against(summary[s]['ours'], 'crouch', 'motion_energy')}" for s in prior) + ".")
+    for metric in ("contact_force", "motion_energy"):
+        lines.append(f"- **{SHORT[metric].capitalize()} against the best other algorithm** per scenario: " + "; ".join(
+            f"{s}: {_against(summary[s]['ours'], _best_other(summary[s], metric), metric)}" for s in scen) + ".")
+    lines.append("- **Actuation impulse**: " + "; ".join(
+        f"{s} {summary[s]['ours']['actuation_impulse']:.3f} rad/s, {summary[s]['ours']['actuation_impulse'] / summary[s]['dpc']['actuation_impulse']:.1f}× DPC's"
+        for s in scen) + " (the stretch goal, not worse than DPC, is "
+        + ("met" if all(summary[s]["ours"]["actuation_impulse"] <= summary[s]["dpc"]["actuation_impulse"] for s in scen)
+           else "not met") + ").")
+    if all("inverted_rate" in summary[s]["ours"] for s in scen):
+        lines.append("- **Inversions** (torso up axis below −0.5): " + "; ".join(
+            f"{s} ours {100 * summary[s]['ours']['inverted_rate']:.1f} %, DPC {100 * summary[s]['dpc']['inverted_rate']:.1f} %"
+            for s in scen) + ".")
+    lines.append("- **Falls**: " + "; ".join(
+        f"{s} ours {100 * summary[s]['ours']['fall_rate']:.0f} %, DPC {100 * summary[s]['dpc']['fall_rate']:.0f} %"
+        for s in scen)
+        + " of the rollouts.")
+    lines.append("- **Against ZTC**: contact force " + ", ".join(
+        f"{_pct(summary[s]['ours']['paired']['ztc']['contact_force']['rel'])} ({s})" for s in scen)
+        + " (the stretch goal is −60 %).")
+    lines.append("<!-- findings:end -->")
+    return "\n".join(lines)
+
+
 def _claim(algs: dict, holds: bool, text: str, worst_of: str | None = None, metric: str = "") -> str:
     if holds:
         return f"holds ({text})"
@@ -125,12 +202,15 @@ def _fill(text: str, marker: str, body: str) -> str:
 
 def main() -> None:
     readme = ROOT / "README.md"
+    shipped = json.loads((ROOT / "results" / "shipped" / "summary.json").read_text())
     text = _fill(readme.read_text(), "shipped", section())
+    text = _fill(text, "headline", headline(shipped))
+    text = _fill(text, "findings", findings(shipped))
     text = _fill(text, "paper-size", paper_size_section())
     if (ROOT / "results" / "robustness" / "summary.json").is_file():
         text = _fill(text, "robustness", robustness_section())
     readme.write_text(text)
-    print("README.md: shipped-policy, paper-size and robustness sections updated")
+    print("README.md: headline, shipped-policy, findings, paper-size and robustness sections updated")
 
 
 if __name__ == "__main__":

@@ -55,3 +55,18 @@ def test_readme_results_table_is_the_committed_evaluation():
     assert set(summary) == {"stance-push", "walk-push", "walk-break"}
     assert all(set(algs) == {"baseline", "ztc", "dpc", "crouch", "ours"} for algs in summary.values())
     assert paired_markdown(summary) in README  # and its paired differences
+
+
+def test_readme_sentences_about_the_shipped_policy_are_generated():
+    """The first-screen sentence and the "where ours still loses" list are what ``results/update_readme.py``
+    writes from ``results/shipped/summary.json``: no number about the shipped policy there is typed by hand."""
+    import importlib.util
+    import json
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("update_readme", root / "results" / "update_readme.py")
+    update_readme = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(update_readme)
+    summary = json.loads((root / "results/shipped/summary.json").read_text())
+    assert update_readme.headline(summary) in README
+    assert update_readme.findings(summary) in README
