@@ -244,3 +244,17 @@ def test_a_run_stopped_before_training_leaves_no_folder(tmp_path, monkeypatch):
     assert result.exit_code == 130
     assert "interrupted before training started" in result.output and "RUN_DIR" not in result.output
     assert list((tmp_path / "logs" / "ppo").iterdir()) == []  # no empty run folder
+
+
+def test_progress_lines_for_logs(tmp_path):
+    """Without a terminal (nohup, CI) training prints a progress line a minute instead of an invisible bar."""
+    from types import SimpleNamespace
+
+    from g1fall.learn.train import ProgressLines
+
+    (tmp_path / "best_score.txt").write_text("0.9100")
+    cb = ProgressLines(20_000_000, SimpleNamespace(p=0.5), tmp_path)
+    cb.num_timesteps, cb._steps0 = 10_000_000, 9_000_000
+    line = cb.line(cb._t0 + 1000.0)  # 1M steps in 1000 s
+    assert line == ("10,000,000 / 20,000,000 steps (50.0%), 1,000 steps/s, p 0.50, best selection score 0.9100, "
+                    "2 h 46 min left")

@@ -271,6 +271,37 @@ class RewardTermsCallback(BaseCallback):
         self.logger.record("time/env_steps_per_s", (self.num_timesteps - self._steps0) / max(elapsed, 1e-9))
 
 
+class ProgressLines(BaseCallback):
+    """One line of progress every ``every`` seconds, for logs (``nohup``, CI) where a progress bar shows nothing:
+    steps done of the total, steps/s since the start, the curriculum's p, the best selection score, time left."""
+
+    def __init__(self, total: int, curriculum: CurriculumCallback, run_dir: Path, every: float = 60.0):
+        super().__init__()
+        self.total, self.curriculum, self.run_dir, self.every = total, curriculum, run_dir, every
+        self._t0 = self._last = time.monotonic()
+        self._steps0 = 0
+
+    def _on_training_start(self) -> None:
+        self._t0 = self._last = time.monotonic()
+        self._steps0 = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        now = time.monotonic()
+        if now - self._last >= self.every:
+            self._last = now
+            print(self.line(now), flush=True)
+        return True
+
+    def line(self, now: float) -> str:
+        rate = (self.num_timesteps - self._steps0) / max(now - self._t0, 1e-9)
+        left = (self.total - self.num_timesteps) / rate if rate > 0 else float("inf")
+        best = self.run_dir / "best_score.txt"
+        score = f", best selection score {best.read_text().strip()}" if best.is_file() else ""
+        eta = f"{int(left // 3600)} h {int(left % 3600 // 60):02d} min" if left != float("inf") else "?"
+        return (f"{self.num_timesteps:,} / {self.total:,} steps ({self.num_timesteps / self.total:.1%}), "
+                f"{rate:,.0f} steps/s, p {self.curriculum.p:.2f}{score}, {eta} left")
+
+
 class BenchmarkEvalCallback(BaseCallback):
     """Every ``every`` env steps: the deployment policy (adaptation module only) on the training selection
     subset (off the README's grids and seeds); logs eval/* and keeps the best model by contact force + motion
@@ -383,9 +414,12 @@ def train(
     model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
     every_env = max(1, cfg.train.checkpoint_every // n_envs)
     eval_every = cfg.train.eval_every
+    curriculum = CurriculumCallback(total, cfg.curriculum)
+    bar = progress_bar and sys.stdout.isatty()  # a log file gets lines instead (ProgressLines)
     callbacks = CallbackList([
-        CurriculumCallback(total, cfg.curriculum),
+        curriculum,
         RewardTermsCallback(),
+        *([ProgressLines(total, curriculum, run_dir)] if progress_bar and not bar else []),
         AtomicCheckpointCallback(every_env, run_dir),
         *([BenchmarkEvalCallback(run_dir, eval_every, cfg.train.eval_rollouts, cfg.env.actuation)]
           if eval_every > 0 else []),
@@ -394,7 +428,7 @@ def train(
     remaining = total - model.num_timesteps
     try:
         if remaining > 0:
-            model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, progress_bar=progress_bar)
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, progress_bar=bar)
         save_model(model, venv, run_dir / "final_model.zip", run_dir / "vecnormalize.pkl")
     except (KeyboardInterrupt, WorkerDied) as exc:
         # the learner's state is intact when an env worker dies: keep it, so that --resume goes on from here
