@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Ship a policy: export it into the package, then regenerate every committed result that depends on the shipped
+# policy and the README sections generated from them. About 25 min on 2 cores.
+#
+#   results/ship.sh RUN_DIR STEPS      e.g. results/ship.sh logs/ppo/G1Fall-v0_2 12606272
+#
+# Choose RUN_DIR/STEPS first with benchmarks/select_checkpoints.py (held-out seeds 3 and 4, never 0-2). The
+# README prose outside the generated sections (robustness findings, detector and deployment figures, the
+# run's story) still has to be reread against the new files.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+run=${1:?usage: results/ship.sh RUN_DIR STEPS}
+steps=${2:?usage: results/ship.sh RUN_DIR STEPS}
+g1fall=.venv/bin/g1fall
+
+$g1fall export "$run" --steps "$steps" --onnx g1fall/data/ours.onnx
+# the README's tables: seed 0; seeds 1 and 2 check that its claims hold at other seeds (summaries only)
+rm -rf results/shipped
+$g1fall evaluate --scenario all --rollouts 4 --seed 0 --out results/shipped
+$g1fall report results/shipped  # into results/shipped/report/ (ignored); the README shows three of its files
+cp results/shipped/report/{aggregate.png,summary.md,distribution_stance-push_ours_minus_dpc.png} results/shipped/
+for seed in 1 2; do
+    $g1fall evaluate --scenario all --rollouts 4 --seed "$seed" --out "eval/shipped_seed$seed"
+    cp "eval/shipped_seed$seed/summary.json" "results/shipped/summary_seed$seed.json"
+done
+# generalisation grids (results/generalisation/README.md)
+$g1fall evaluate --scenario stance-push --forces 450,650 --directions 22.5,112.5,202.5,292.5 --rollouts 4 --out eval/gen/stance
+$g1fall evaluate --scenario walk-push --forces 600 --speeds 0.3,0.6 --directions 22.5,112.5,202.5,292.5 --rollouts 4 --out eval/gen/walkpush
+$g1fall evaluate --scenario walk-break --broken right_hip_yaw,right_hip_roll,right_hip_pitch,right_knee,right_ankle_pitch,right_ankle_roll --rollouts 4 --out eval/gen/walkbreak
+for g in stance walkpush walkbreak; do cp "eval/gen/$g/summary.json" "results/generalisation/${g}_summary.json"; done
+# robustness to physics shifts, and standing where a hold stands (detector trigger)
+rm -rf results/robustness
+$g1fall evaluate --scenario all --robustness --rollouts 4 --seed 0 --out results/robustness
+$g1fall report results/robustness
+cp results/robustness/report/{robustness.png,summary.md} results/robustness/
+rm -rf eval/standing
+$g1fall evaluate --scenario walk-break --speeds 0.15 --trigger both -a baseline -a dpc -a crouch -a ours \
+    --rollouts 4 --seed 0 --out eval/standing --workers 1
+cp eval/standing/{configs.csv,run.json,summary.json} results/standing/  # its README.md table: reread by hand
+.venv/bin/python results/update_readme.py
+echo "shipped $run at $steps steps; now reread the README prose around the generated sections"
