@@ -2,9 +2,10 @@
 
 Each trial trains with its sampled weights for ``timesteps_per_trial`` steps, then evaluates the deployment
 policy on a fixed tuning subset of all three scenarios (seed distinct from evaluation seeds) and reports
-contact force, motion energy and actuation impulse divided by DPC's values on the same subset (1.0 = as
-good as DPC). ``--objective multi`` minimises the three with multi-objective TPE; ``--objective scalar``
-(the default) minimises mean(CF, E) + 0.1·AI with TPE and prunes on intermediate evaluations.
+contact force, motion energy and actuation impulse divided by the best scripted controller's (DPC or the
+crouch, per metric) on the same rollouts (1.0 = as good as the better of the two). ``--objective multi``
+minimises the three with multi-objective TPE; ``--objective scalar`` (the default) minimises
+mean(CF, E) + 0.1·ln(AI) (:func:`scalar_score`) with TPE and prunes on intermediate evaluations.
 
 Storage: SQLite in the log folder by default; a PostgreSQL URL (RDB with heartbeats, so a killed worker's
 trial is failed and retried) or a journal file for several machines. The study continues when the same
