@@ -18,10 +18,11 @@ import mujoco
 import numpy as np
 
 from g1fall.bench.benchmark import ALGORITHMS, AlgorithmSpec, make_controller, run_config
-from g1fall.bench.controllers import BoundSession, LearnedPolicy, Walker, onnx_session
+from g1fall.bench.controllers import BoundSession, LearnedPolicy, Walker
 from g1fall.bench.metrics import Recorder
 from g1fall.bench.rollout import apply_event, pre_event, tick
 from g1fall.bench.scenarios import EVENT_JITTER, PAPER_ROLLOUTS, PRE_EVENT, WALKER, WINDOW, Config, configs
+from g1fall.contract import onnx_session
 from g1fall.sim.assets import shipped_policy
 from g1fall.sim.robot import DECIMATION, World
 
@@ -30,7 +31,7 @@ class _FeedDict:
     """The per-call ``sess.run`` feed (the controllers' path before :class:`BoundSession`), for the side-by-side rows."""
 
     def __init__(self, bound: BoundSession):
-        self.input, self._sess = bound.input, bound._sess
+        self.input, self._sess = bound.input, bound.sess
         self._name = self._sess.get_inputs()[0].name
 
     def run(self) -> np.ndarray:

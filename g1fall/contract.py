@@ -17,9 +17,10 @@ import json
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from functools import cache
+from pathlib import Path
 
 import numpy as np
-import onnx
+import onnxruntime as ort
 
 from g1fall.sim.assets import walker_onnx
 from g1fall.sim.robot import BREAKABLE, CONTROL_HZ, DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, PD_HZ, World
@@ -45,10 +46,26 @@ def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = No
     return out
 
 
+def onnx_session(path: str | Path) -> ort.InferenceSession:
+    """A single-threaded CPU onnxruntime session (the benchmark parallelises over processes)."""
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    opts.log_severity_level = 4  # onnxruntime's own log lines would break a one-line error
+    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+
+@cache
+def walker_session(name: str = "fastsac") -> ort.InferenceSession:
+    """One session per walker and process (sessions are not picklable): the Baseline runs it, and its metadata
+    holds the PD gains. (Reading that metadata with the ``onnx`` package instead would cost ~1 s of import.)"""
+    return onnx_session(walker_onnx(name))
+
+
 @cache
 def walker_gains(name: str = "fastsac") -> tuple[np.ndarray, np.ndarray]:
-    """(Kp, Kd) per joint as the holosoma walker ships them in its ONNX metadata (read once, no session)."""
-    meta = {p.key: p.value for p in onnx.load(str(walker_onnx(name)), load_external_data=False).metadata_props}
+    """(Kp, Kd) per joint as the holosoma walker ships them in its ONNX metadata (read once per process)."""
+    meta = walker_session(name).get_modelmeta().custom_metadata_map
     dof = [n.removesuffix("_joint") for n in json.loads(meta["dof_names"])]
     if tuple(dof) != JOINT_NAMES:
         raise RuntimeError(f"walker '{name}' joint order differs from the G1 model")

@@ -78,7 +78,7 @@ def test_ctrl_c_in_a_parallel_evaluation_prints_only_the_promised_line(tmp_path)
     out = tmp_path / "ev"
     proc = subprocess.Popen(
         [sys.executable, "-c", "from g1fall_cli.main import main; main()", "evaluate", "-a", "ztc", "--forces", "550",
-         "--directions", "0,45,90,135,180,225,270,315", "--bodies", "torso", "--rollouts", "1", "--workers", "2", "--out", str(out)],
+         "--directions", "0,45,90,135,180,225,270,315", "--bodies", "torso", "--rollouts", "6", "--workers", "2", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 60
     while not (out / "run.json").is_file() and time.monotonic() < deadline and proc.poll() is None:

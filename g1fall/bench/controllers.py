@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict
-from functools import cache
 from pathlib import Path
 from typing import Protocol
 
@@ -24,9 +23,10 @@ from g1fall.contract import (
     Actuation,
     actor_obs,
     fall_pd_gains,
+    onnx_session,
     walker_gains,
+    walker_session,
 )
-from g1fall.sim.assets import walker_onnx
 from g1fall.sim.robot import CONTROL_DT, DEFAULT_POSE, NJ, World
 
 Command = tuple[np.ndarray, np.ndarray | float, np.ndarray | float]
@@ -68,15 +68,6 @@ class DPC:
         return DEFAULT_POSE, self.kp, self.kd
 
 
-def onnx_session(path: str | Path) -> ort.InferenceSession:
-    """A single-threaded CPU onnxruntime session (the benchmark parallelises over processes)."""
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    opts.inter_op_num_threads = 1
-    opts.log_severity_level = 4  # onnxruntime's own log lines would break a one-line error
-    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-
-
 class BoundSession:
     """An ONNX session bound once to a fixed input and output buffer: :meth:`run` fills nothing new per call
     (``sess.run`` builds its feed and output per call, about half of the walker's per-tick cost) and returns
@@ -89,17 +80,11 @@ class BoundSession:
         # CPU OrtValues over numpy arrays share their memory: writing self.input is writing the bound input
         self._binding.bind_ortvalue_input(sess.get_inputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.input))
         self._binding.bind_ortvalue_output(sess.get_outputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.output))
-        self._sess = sess
+        self.sess = sess
 
     def run(self) -> np.ndarray:
-        self._sess.run_with_iobinding(self._binding)
+        self.sess.run_with_iobinding(self._binding)
         return self.output
-
-
-@cache
-def _walker_session(name: str) -> ort.InferenceSession:
-    """One session per walker and process (sessions are not picklable)."""
-    return onnx_session(walker_onnx(name))
 
 
 class Crouch:
@@ -132,7 +117,7 @@ class Walker:
 
     def __init__(self, walker: str = "fastsac", vx: float = 0.0, vy: float = 0.0, yaw_rate: float = 0.0):
         self.walker = walker
-        self.net = BoundSession(_walker_session(walker), (1, 100))
+        self.net = BoundSession(walker_session(walker), (1, 100))
         self.kp, self.kd = walker_gains(walker)
         self.command = np.array([vx, vy, yaw_rate], dtype=np.float64)
         self.obs = self.net.input
