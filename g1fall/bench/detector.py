@@ -12,9 +12,8 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from g1fall.sim.assets import HYPERPARAMS_DIR
+from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 from g1fall.sim.robot import CONTROL_DT
 
 DEFAULT_FILE = HYPERPARAMS_DIR / "detector.yml"
@@ -39,12 +38,7 @@ def load_config(path: Path | str | None = None) -> DetectorConfig:
     """The thresholds of ``path`` (default: hyperparams/detector.yml); ValueError (one line) for a file that is
     not a YAML mapping of known keys to numbers in their :data:`LIMITS` (``consecutive`` an integer)."""
     path = Path(path) if path else DEFAULT_FILE
-    if not path.is_file():
-        raise ValueError(f"detector config not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path, "detector config", ValueError) or {}
     names = [f.name for f in fields(DetectorConfig)]
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of detector keys ({', '.join(names)}), got "

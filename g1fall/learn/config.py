@@ -27,12 +27,12 @@ from g1fall.learn import rewards
 from g1fall.learn.algo import LCPParams, ROAParams
 from g1fall.learn.curriculum import CurriculumConfig
 from g1fall.learn.env import EnvConfig
-from g1fall.learn.policy import PolicyParams
-from g1fall.sim.assets import HYPERPARAMS_DIR
+from g1fall.learn.policy import ACTIVATION_FNS, PolicyParams
+from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 
 ENV_ID = "G1Fall-v0"
 DEFAULT_FILE = HYPERPARAMS_DIR / "ppo.yml"
-ACTIVATIONS = ("elu", "relu", "tanh")
+ACTIVATIONS = tuple(ACTIVATION_FNS)
 VEC_ENVS = ("shared", "subproc", "dummy")
 
 
@@ -260,7 +260,7 @@ def _build(cls: type, node: dict) -> Any:
         if f.name not in node:
             continue
         value, hint = node[f.name], hints[f.name]
-        if dataclasses.is_dataclass(hint) and "schema" not in f.metadata:
+        if dataclasses.is_dataclass(hint):
             value = _build(hint, value)
         elif typing.get_origin(hint) is tuple:
             value = tuple(value)
@@ -282,17 +282,13 @@ def parse(block: dict, where: str = ENV_ID) -> TrainConfig:
 def load(path: Path | str | None = None, env_id: str = ENV_ID) -> TrainConfig:
     """The config of ``env_id`` in ``path`` (default: hyperparams/ppo.yml)."""
     path = Path(path) if path else DEFAULT_FILE
-    if not path.is_file():
-        raise ConfigError(f"hyperparameters file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path, "hyperparameters file", ConfigError)
     if not isinstance(data, dict) or env_id not in data:
         keys = ", ".join(data) if isinstance(data, dict) else "none"
         raise ConfigError(f"{path}: no block for env id '{env_id}'; found: {keys}")
     return parse(data[env_id] or {}, env_id)
 
 
-def dump(cfg: TrainConfig, path: Path, env_id: str = ENV_ID) -> None:
-    path.write_text(yaml.safe_dump({env_id: cfg.to_dict()}, sort_keys=False))
+def dump(cfg: TrainConfig, path: Path, env_id: str = ENV_ID, header: str = "") -> None:
+    """``cfg`` as a hyperparams file (``header``: comment lines put first)."""
+    path.write_text(header + yaml.safe_dump({env_id: cfg.to_dict()}, sort_keys=False))

@@ -100,13 +100,16 @@ class ROAExtractor(nn.Module):
         return self.forward_actor(pi_x), self.forward_critic(vf_x)
 
 
+ACTIVATION_FNS: dict[str, type[nn.Module]] = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}  # by YAML name
+
+
 @dataclass
 class PolicyParams:
     """``policy_kwargs:`` of a run (the YAML block); :class:`ROAPolicy`'s own defaults are these."""
 
     net_arch: dict[str, list[int]] = field(default_factory=lambda: {"pi": [256, 256], "vf": [256, 256]},
                                            metadata={"schema": {"pi": list, "vf": list}})
-    activation_fn: str = "elu"  # elu | relu | tanh
+    activation_fn: str = "elu"  # a key of ACTIVATION_FNS
     log_std_init: float = -1.0
     use_roa: bool = True  # false: actor on [obs, flattened history], no encoder (ablation)
     latent_dim: int = 20

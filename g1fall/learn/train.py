@@ -50,13 +50,12 @@ from g1fall.learn.config import TrainConfig
 from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
-from g1fall.learn.policy import ROAPolicy
+from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
 from g1fall.learn.runs import checkpoints
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied
 
 ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
-ACTIVATION_FNS = {"elu": torch.nn.ELU, "relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}  # config.ACTIVATIONS
 
 
 # ---------------------------------------------------------------------------- building blocks

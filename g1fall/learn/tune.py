@@ -33,7 +33,6 @@ import numpy as np  # noqa: E402
 import optuna  # noqa: E402
 import optuna.visualization.matplotlib as vis  # noqa: E402
 import torch  # noqa: E402
-import yaml  # noqa: E402
 from optuna.storages import JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback  # noqa: E402
 from optuna.storages.journal import JournalFileBackend  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback
@@ -47,7 +46,7 @@ from g1fall.learn.config import TrainConfig
 from g1fall.learn.export import export, policy_of_model
 from g1fall.learn.train import train
 from g1fall.learn.vec_env import pid_alive
-from g1fall.sim.assets import HYPERPARAMS_DIR
+from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 
 OBJECTIVES = ("scalar", "multi")
 DEFAULT_SPACE = HYPERPARAMS_DIR / "tune.yml"
@@ -92,12 +91,7 @@ def load_space(path: Path | None = None) -> Space:
     """The search space of ``path`` (default: hyperparams/tune.yml); :class:`TuneError` (one line) for a file
     that is not valid YAML, not a mapping, or holds unknown keys or values of the wrong type or range."""
     path = Path(path) if path else DEFAULT_SPACE
-    if not path.is_file():
-        raise TuneError(f"search space file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise TuneError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path, "search space file", TuneError) or {}
     if not isinstance(data, dict):
         raise TuneError(f"{path}: expected a mapping with keys {', '.join(sorted(SPACE_KEYS))}, got "
                         f"{type(data).__name__}")
@@ -490,8 +484,7 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         cfg = with_trial(s.base_cfg, pick.user_attrs["reward_weights"], ppo)
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
                   f" ({SCORE})\n")
-        (s.study_dir / "best.yml").write_text(header + yaml.safe_dump({config_mod.ENV_ID: cfg.to_dict()},
-                                                                     sort_keys=False))
+        config_mod.dump(cfg, s.study_dir / "best.yml", header=header)
     rows = []
     for t in study.get_trials(deepcopy=False):
         row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score"),
