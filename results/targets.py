@@ -1,0 +1,112 @@
+"""Issue #13's targets for the shipped policy, checked on the committed evaluations of results/shipped/.
+
+    python results/targets.py            # prints the table; results/ship.sh writes it to results/shipped/targets.md
+
+Reads ``summary.json`` + ``configs.csv`` (seed 0) and ``summary_seed<N>.json`` + ``configs_seed<N>.csv`` (the
+other seeds). Per seed and scenario: ours' margin below the best other algorithm (every algorithm in the file,
+the Baseline and the crouch included) for contact force (target ≥ 10 %) and motion energy (≥ 5 %); the share
+of configs in which ours is the lowest of all (≥ 80 % / ≥ 70 %); walk-break falls against DPC, overall and per
+broken actuator at 0.15 m/s; and the two stretch goals (actuation impulse ≤ DPC's, contact force ≥ 60 % below
+ZTC's).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+SHIPPED = Path(__file__).resolve().parent / "shipped"
+SCENARIOS = ("stance-push", "walk-push", "walk-break")
+TARGET = {"contact_force": (0.10, 0.80), "motion_energy": (0.05, 0.70)}  # (margin, share of configs)
+SHORT = {"contact_force": "CF", "motion_energy": "E"}
+
+
+def seeds(folder: Path) -> list[tuple[int, dict, list[dict]]]:
+    """[(seed, summary, config rows)] for every seed whose summary and configs.csv are both in ``folder``."""
+    found = []
+    for summary_file in sorted(folder.glob("summary*.json")):
+        m = re.fullmatch(r"summary(?:_seed(\d+))?\.json", summary_file.name)
+        if not m:
+            continue
+        csv_file = folder / ("configs.csv" if m[1] is None else f"configs_seed{m[1]}.csv")
+        if not csv_file.is_file():
+            continue
+        with csv_file.open() as f:
+            rows = list(csv.DictReader(f))
+        found.append((int(m[1] or 0), json.loads(summary_file.read_text()), rows))
+    return sorted(found, key=lambda s: s[0])
+
+
+def lowest_share(rows: list[dict], scenario: str, metric: str) -> float:
+    """Share of the scenario's configs in which ours has the strictly lowest value of all algorithms."""
+    by_config: dict[str, dict[str, float]] = defaultdict(dict)
+    for r in rows:
+        if r["scenario"] == scenario:
+            by_config[r["config"]][r["algorithm"]] = float(r[metric])
+    won = [vals["ours"] < min(v for a, v in vals.items() if a != "ours") for vals in by_config.values()]
+    return sum(won) / len(won)
+
+
+def falls_at_slow_walk(rows: list[dict]) -> dict[str, tuple[float, float]]:
+    """{broken actuator: (ours' fall rate, DPC's)} in the walk-break configs at 0.15 m/s."""
+    rates: dict[str, dict[str, float]] = defaultdict(dict)
+    for r in rows:
+        if r["scenario"] == "walk-break" and abs(float(r["speed"]) - 0.15) < 1e-6:
+            rates[r["broken"]][r["algorithm"]] = float(r["fall_rate"])
+    return {b: (v["ours"], v["dpc"]) for b, v in sorted(rates.items())}
+
+
+def mark(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
+def table(folder: Path = SHIPPED) -> str:
+    found = seeds(folder)
+    if not found:
+        raise SystemExit(f"no summary.json with its configs.csv in {folder}")
+    lines = [f"# Issue #13's targets for the shipped policy ({', '.join(f'seed {s}' for s, _, _ in found)})", "",
+             "Written by `python results/targets.py` from the files beside it (4 rollouts per config, all 162 "
+             "configs). Margin = 1 − ours / the lowest other algorithm's value (every algorithm of the file, "
+             "Baseline and crouch included); share = configs in which ours is the lowest of all.", "",
+             "| seed | scenario | CF margin (≥ 10 %) | E margin (≥ 5 %) | lowest CF in configs (≥ 80 %) "
+             "| lowest E in configs (≥ 70 %) | AI / DPC's (stretch ≤ 1) | CF below ZTC (stretch ≥ 60 %) |",
+             "|---|---|---|---|---|---|---|---|"]
+    falls = []
+    for seed, summary, rows in found:
+        for sc in SCENARIOS:
+            if sc not in summary or "ours" not in summary[sc]:
+                continue
+            algs = summary[sc]
+            cells = []
+            for metric in ("contact_force", "motion_energy"):
+                best_name = min((a for a in algs if a != "ours"), key=lambda a: algs[a][metric])
+                margin = 1 - algs["ours"][metric] / algs[best_name][metric]
+                cells.append(f"{100 * margin:+.1f} % vs {best_name} {mark(margin >= TARGET[metric][0])}")
+            for metric in ("contact_force", "motion_energy"):
+                share = lowest_share(rows, sc, metric)
+                cells.append(f"{100 * share:.0f} % {mark(share >= TARGET[metric][1])}")
+            ai = algs["ours"]["actuation_impulse"] / algs["dpc"]["actuation_impulse"]
+            below_ztc = 1 - algs["ours"]["contact_force"] / algs["ztc"]["contact_force"]
+            cells.append(f"{ai:.1f} {mark(ai <= 1)}")
+            cells.append(f"{100 * below_ztc:.1f} % {mark(below_ztc >= 0.6)}")
+            lines.append(f"| {seed} | {sc} | " + " | ".join(cells) + " |")
+        if "walk-break" in summary and "ours" in summary["walk-break"]:
+            wb = summary["walk-break"]
+            slow = falls_at_slow_walk(rows)
+            worse = [b for b, (o, d) in slow.items() if o > d]
+            falls.append(f"| {seed} | {100 * wb['ours']['fall_rate']:.0f} % | {100 * wb['dpc']['fall_rate']:.0f} % "
+                         f"| {mark(wb['ours']['fall_rate'] <= wb['dpc']['fall_rate'])} | "
+                         + ("none" if not worse else ", ".join(f"{b} ({100 * slow[b][0]:.0f} vs {100 * slow[b][1]:.0f} %)"
+                                                               for b in worse)) + " |")
+    lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
+              "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
+              "|---|---|---|---|---|", *falls]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.stdout.write(table(Path(sys.argv[1]) if len(sys.argv) > 1 else SHIPPED))
