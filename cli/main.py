@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -64,6 +65,37 @@ def fail(message: str) -> None:
     """One line on stderr, exit code 2, no traceback."""
     err.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     raise typer.Exit(2)
+
+
+class LineProgress:
+    """Where no terminal shows rich's bar (nohup logs, CI): one line a minute and one at the end, for each task.
+    Takes the calls of :class:`rich.progress.Progress` that the commands make."""
+
+    def __init__(self, every: float = 60.0):
+        self.every = every
+        self.tasks: list[dict] = []
+
+    def __enter__(self) -> LineProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def add_task(self, description: str, total: int) -> int:
+        now = time.monotonic()
+        self.tasks.append({"what": description, "total": total, "done": 0, "t0": now, "last": now})
+        return len(self.tasks) - 1
+
+    def advance(self, task: int, advance: int = 1) -> None:
+        t = self.tasks[task]
+        t["done"] += advance
+        now = time.monotonic()
+        if now - t["last"] >= self.every or t["done"] >= t["total"]:
+            t["last"] = now
+            elapsed = now - t["t0"]
+            left = elapsed / t["done"] * (t["total"] - t["done"])
+            print(f"{t['what']}: {t['done']:,} / {t['total']:,} ({t['done'] / t['total']:.0%}), "
+                  f"{elapsed / 60:.1f} min elapsed, ~{left / 60:.1f} min left", flush=True)
 
 
 def note(message: str) -> None:
@@ -256,8 +288,10 @@ def evaluate(
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
     n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
+    # a log file gets lines: rich draws its bar there only once, at the end
+    bar = Progress(*columns, console=console, transient=False) if console.is_terminal else LineProgress()
     try:
-        with Progress(*columns, console=console, transient=False) as bar:
+        with bar:
             task = bar.add_task("configs", total=len(cfgs))
             summary = benchmark.evaluate(cfgs, specs, n_rollouts, seed, out, workers=workers, resume=resume,
                                          progress=lambda _c: bar.advance(task))

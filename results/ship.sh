@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Ship a policy: export it into the package, then regenerate every committed result that depends on the shipped
-# policy and the README sections generated from them. About 30 min on 2 cores.
+# policy and the README sections generated from them. About 25 min on 2 cores.
 #
 #   results/ship.sh RUN_DIR STEPS      e.g. results/ship.sh logs/ppo/G1Fall-v0_2 12606272
 #   results/ship.sh RUN_DIR best       the run's best_model.zip
@@ -29,7 +29,6 @@ for seed in 1 2; do
     cp "eval/shipped_seed$seed/summary.json" "results/shipped/summary_seed$seed.json"
     cp "eval/shipped_seed$seed/configs.csv" "results/shipped/configs_seed$seed.csv"
 done
-.venv/bin/python results/targets.py > results/shipped/targets.md  # issue #13's targets at the three seeds
 # generalisation grids (results/generalisation/README.md)
 $g1fall evaluate --scenario stance-push --forces 450,650 --directions 22.5,112.5,202.5,292.5 --rollouts 4 --out eval/gen/stance
 $g1fall evaluate --scenario walk-push --forces 600 --speeds 0.3,0.6 --directions 22.5,112.5,202.5,292.5 --rollouts 4 --out eval/gen/walkpush
@@ -44,10 +43,14 @@ rm -rf eval/standing
 $g1fall evaluate --scenario walk-break --speeds 0.15 --trigger both -a baseline -a dpc -a crouch -a ours \
     --rollouts 4 --seed 0 --out eval/standing --workers 1
 cp eval/standing/{configs.csv,run.json,summary.json} results/standing/  # its README.md table: reread by hand
-# the shipped policy under the fall detector (README "Deployment"; its table and prose: reread by hand)
-rm -rf eval/ours_trigger
-$g1fall evaluate --scenario all --trigger both -a ours -a dpc -a baseline --rollouts 2 --seed 0 --out eval/ours_trigger
-$g1fall report eval/ours_trigger
-cp eval/ours_trigger/report/summary.md results/detector/ours_trigger_summary.md
+# every algorithm with the oracle trigger and under the fall detector (README "Deployment": its prose is reread by
+# hand; results/targets.py checks the deployed system, ours@det, on it)
+rm -rf eval/deployed results/shipped/deployed
+$g1fall evaluate --scenario all --trigger both --rollouts 4 --seed 0 --out eval/deployed
+$g1fall report eval/deployed
+mkdir -p results/shipped/deployed
+cp eval/deployed/{configs.csv,run.json,summary.json} results/shipped/deployed/
+cp eval/deployed/report/summary.md results/detector/trigger_summary.md
+.venv/bin/python results/targets.py > results/shipped/targets.md  # issue #13's targets at the three seeds
 .venv/bin/python results/update_readme.py
 echo "shipped $run at $steps steps; now reread the README prose around the generated sections"

@@ -8,6 +8,12 @@ the Baseline and the crouch included) for contact force (target ≥ 10 %) and mo
 of configs in which ours is the lowest of all (≥ 80 % / ≥ 70 %); walk-break falls against DPC, overall and per
 broken actuator at 0.15 m/s; and the two stretch goals (actuation impulse ≤ DPC's, contact force ≥ 60 % below
 ZTC's).
+
+With ``deployed/`` beside them (``g1fall evaluate --scenario all --trigger both --rollouts 4 --seed 0``: every
+algorithm with the oracle trigger and, for the fall controllers, with the fall detector), it also checks the
+deployed system, ours@det (the walker keeps control until the detector fires), against every other entry of
+that run, oracle and detector alike; there a config in which the detector never fires is a tie with Baseline
+(the same rollouts), so the share is given both as "not beaten" (≤) and as strictly lowest.
 """
 
 from __future__ import annotations
@@ -43,10 +49,7 @@ def seeds(folder: Path) -> list[tuple[int, dict, list[dict]]]:
 
 def lowest_share(rows: list[dict], scenario: str, metric: str) -> float:
     """Share of the scenario's configs in which ours has the strictly lowest value of all algorithms."""
-    by_config: dict[str, dict[str, float]] = defaultdict(dict)
-    for r in rows:
-        if r["scenario"] == scenario:
-            by_config[r["config"]][r["algorithm"]] = float(r[metric])
+    by_config = config_values(rows, scenario, metric)
     won = [vals["ours"] < min(v for a, v in vals.items() if a != "ours") for vals in by_config.values()]
     return sum(won) / len(won)
 
@@ -58,6 +61,47 @@ def falls_at_slow_walk(rows: list[dict]) -> dict[str, tuple[float, float]]:
         if r["scenario"] == "walk-break" and abs(float(r["speed"]) - 0.15) < 1e-6:
             rates[r["broken"]][r["algorithm"]] = float(r["fall_rate"])
     return {b: (v["ours"], v["dpc"]) for b, v in sorted(rates.items())}
+
+
+def config_values(rows: list[dict], scenario: str, metric: str) -> dict[str, dict[str, float]]:
+    by_config: dict[str, dict[str, float]] = defaultdict(dict)
+    for r in rows:
+        if r["scenario"] == scenario:
+            by_config[r["config"]][r["algorithm"]] = float(r[metric])
+    return by_config
+
+
+def deployed_table(folder: Path, name: str = "ours@det") -> list[str]:
+    """Ours with the detector trigger against every other entry of a ``--trigger both`` run."""
+    summary = json.loads((folder / "summary.json").read_text())
+    with (folder / "configs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    run = json.loads((folder / "run.json").read_text())
+    own = name.split("@")[0]  # ours with the oracle trigger is the same policy: not a rival
+    lines = ["", f"The deployed system, {name}, against every other algorithm's entries in `{folder.name}/` (seed "
+             f"{run['seed']}, {max(run['n_rollouts'].values())} rollouts per config; oracle and detector entries alike):", "",
+             "| scenario | CF margin | E margin | CF: configs not beaten / strictly lowest | "
+             "E: configs not beaten / strictly lowest | fall rate: ours@det / dpc / dpc@det / baseline |",
+             "|---|---|---|---|---|---|"]
+    for sc in SCENARIOS:
+        if sc not in summary or name not in summary[sc]:
+            continue
+        algs = summary[sc]
+        rivals = [a for a in algs if a.split("@")[0] != own]
+        cells = []
+        for metric in ("contact_force", "motion_energy"):
+            best = min(rivals, key=lambda a: algs[a][metric])
+            cells.append(f"{100 * (1 - algs[name][metric] / algs[best][metric]):+.1f} % vs {best}")
+        for metric in ("contact_force", "motion_energy"):
+            vals = config_values(rows, sc, metric).values()
+            others = [min(v for a, v in c.items() if a in rivals) for c in vals]
+            ours = [c[name] for c in vals]
+            le = sum(o <= b * (1 + 1e-9) for o, b in zip(ours, others)) / len(ours)
+            lt = sum(o < b * (1 - 1e-9) for o, b in zip(ours, others)) / len(ours)
+            cells.append(f"{100 * le:.0f} % / {100 * lt:.0f} %")
+        cells.append(" / ".join(f"{100 * algs[a]['fall_rate']:.0f} %" for a in (name, "dpc", "dpc@det", "baseline")))
+        lines.append(f"| {sc} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def mark(ok: bool) -> str:
@@ -105,6 +149,8 @@ def table(folder: Path = SHIPPED) -> str:
     lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
               "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
               "|---|---|---|---|---|", *falls]
+    if (folder / "deployed" / "summary.json").is_file():
+        lines += deployed_table(folder / "deployed")
     return "\n".join(lines) + "\n"
 
 

@@ -1,6 +1,7 @@
 """Fill the README's shipped-policy section (between its ``shipped:start`` / ``shipped:end`` markers) from
 ``results/shipped/`` and ``results/generalisation/``, and its paper-size baselines (``paper-size:start`` /
-``paper-size:end``) from ``results/paper-size/`` and its robustness table from ``results/robustness/``, so
+``paper-size:end``) from ``results/paper-size/``, its robustness table from ``results/robustness/`` and its
+oracle-against-detector table (``deployed:start`` / ``deployed:end``) from ``results/shipped/deployed/``, so
 that no number there is typed by hand.
 
     python results/update_readme.py
@@ -194,6 +195,32 @@ def robustness_section() -> str:
 <!-- robustness:end -->"""
 
 
+def deployed_section() -> str:
+    """Every algorithm with the oracle trigger against the same algorithm waiting for the fall detector."""
+    summary = json.loads((ROOT / "results" / "shipped" / "deployed" / "summary.json").read_text())
+    lines = ["<!-- deployed:start (filled from results/shipped/deployed/) -->",
+             "| scenario | algorithm | contact force (N), oracle → detector | motion energy (J), oracle → detector "
+             "| fall rate, oracle → detector | detector fired | median latency (s) |",
+             "|---|---|---|---|---|---|---|"]
+    for sc in SCENARIOS:
+        algs = summary.get(sc, {})
+        for name, entry in algs.items():
+            if "@" in name:
+                continue
+            det = algs.get(f"{name}@det")
+            if det is None:  # Baseline: its walker keeps control, there is nothing to hand over
+                lines.append(f"| {sc} | {name} | {entry['contact_force']:.1f} | {entry['motion_energy']:.2f} | "
+                             f"{100 * entry['fall_rate']:.0f} % | – | – |")
+                continue
+            latency = det.get("median_trigger_latency")
+            lines.append(
+                f"| {sc} | {name} | {entry['contact_force']:.1f} → {det['contact_force']:.1f} | "
+                f"{entry['motion_energy']:.2f} → {det['motion_energy']:.2f} | {100 * entry['fall_rate']:.0f} → "
+                f"{100 * det['fall_rate']:.0f} % | {100 * det['detected_rate']:.0f} % | "
+                + ("–" if latency is None else f"{latency:.2f}") + " |")
+    return "\n".join(lines) + "\n<!-- deployed:end -->"
+
+
 def _fill(text: str, marker: str, body: str) -> str:
     if f"<!-- {marker}:start" not in text:
         raise SystemExit(f"README.md has no <!-- {marker}:start --> marker")
@@ -209,8 +236,9 @@ def main() -> None:
     text = _fill(text, "paper-size", paper_size_section())
     if (ROOT / "results" / "robustness" / "summary.json").is_file():
         text = _fill(text, "robustness", robustness_section())
+    text = _fill(text, "deployed", deployed_section())
     readme.write_text(text)
-    print("README.md: headline, shipped-policy, findings, paper-size and robustness sections updated")
+    print("README.md: headline, shipped-policy, findings, paper-size, robustness and deployed sections updated")
 
 
 if __name__ == "__main__":

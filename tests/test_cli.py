@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 
 import pytest
-from g1fall_cli.main import app
+from g1fall_cli.main import LineProgress, app
 from typer.testing import CliRunner
 
 from g1fall.sim import assets
@@ -66,6 +66,22 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
         assert entry["n_rollouts"] == 1
     assert (out / "metrics.csv").is_file()
     assert (out / "raw" / "stance-push" / "550N_90deg_head" / "dpc.npz").is_file()
+    # no terminal here (as under nohup): progress comes as lines, not as a bar drawn once at the end
+    assert "configs: 1 / 1 (100%)" in result.output
+
+
+def test_line_progress_prints_a_line_per_interval_and_at_the_end(capsys):
+    lines = LineProgress(every=3600)
+    with lines:
+        task = lines.add_task("configs", total=3)
+        for _ in range(3):
+            lines.advance(task)
+    assert capsys.readouterr().out.splitlines() == ["configs: 3 / 3 (100%), 0.0 min elapsed, ~0.0 min left"]
+    lines = LineProgress(every=0)
+    task = lines.add_task("trials", total=4)
+    lines.advance(task)
+    first = capsys.readouterr().out.strip()
+    assert first.startswith("trials: 1 / 4 (25%), ") and first.endswith(" min left")
 
 
 def test_ctrl_c_in_a_parallel_evaluation_prints_only_the_promised_line(tmp_path):

@@ -55,3 +55,17 @@ def test_trigger_detector_in_evaluate(tmp_path):
     assert set(s) == {"dpc", "dpc@det"}
     assert s["dpc@det"]["detected_rate"] == 1.0 and 0 < s["dpc@det"]["median_trigger_latency"] <= 0.2
     assert "detected_rate" not in s["dpc"]
+
+
+def test_under_the_detector_a_push_the_walker_rides_out_drops_no_one(tmp_path):
+    """Standing, the fall controllers that wait for the detector stand under the walker, as Baseline does: a
+    350 N pulse on the torso that the walker rides out topples DPC taking over at the push (the oracle
+    trigger), and leaves dpc@det standing, with Baseline's very rollout (the detector never fired)."""
+    cfgs = configs("stance-push", Grid(forces=(350.0,), directions=(90.0,), bodies=("torso",)))
+    specs = [AlgorithmSpec("baseline"), AlgorithmSpec("dpc"), AlgorithmSpec("dpc", trigger="detector")]
+    s = evaluate(cfgs, specs, 2, seed=0, out=tmp_path, workers=1)["stance-push"]
+    assert s["dpc"]["fall_rate"] == 1.0
+    assert s["baseline"]["fall_rate"] == 0.0 and s["dpc@det"]["fall_rate"] == 0.0
+    assert s["dpc@det"]["detected_rate"] == 0.0
+    for metric in ("contact_force", "motion_energy", "actuation_impulse"):
+        assert s["dpc@det"][metric] == s["baseline"][metric]

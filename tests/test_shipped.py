@@ -1,7 +1,11 @@
 """The fall policy shipped with g1fall: it loads by default and beats DPC on contact force and motion energy."""
 
+import os
+import shutil
+
 import numpy as np
 
+from g1fall.bench import controllers
 from g1fall.bench.benchmark import AlgorithmSpec, make_controller, run_config
 from g1fall.bench.controllers import LearnedPolicy, Walker
 from g1fall.bench.scenarios import WALKER, Grid, configs
@@ -49,3 +53,23 @@ def test_shipped_policy_falls_softly_after_a_walking_failure(world):
     m = _mean_metrics(world, configs("walk-break", Grid(speeds=(0.4,))))
     assert m["ours"]["motion_energy"] < 0.6 * m["dpc"]["motion_energy"], m
     assert m["ours"]["contact_force"] < m["dpc"]["contact_force"], m
+
+
+def test_a_policy_file_is_opened_once_per_process_and_again_once_rewritten(tmp_path):
+    """run_config builds its controllers per config: the ONNX session is cached per file (and its mtime/size),
+    and two policies on one cached session keep their own input and output buffers."""
+    path = tmp_path / "policy.onnx"
+    shutil.copy(shipped_policy(), path)
+    before = controllers._policy_session.cache_info()
+    first, second = LearnedPolicy.from_onnx(path), LearnedPolicy.from_onnx(path)
+    after = controllers._policy_session.cache_info()
+    assert (after.misses - before.misses, after.hits - before.hits) == (1, 1)
+    rng = np.random.default_rng(0)
+    h1, h2 = (rng.normal(size=(1, 10, 92)).astype(np.float32) for _ in range(2))
+    a1, a2 = first._run(h1).copy(), second._run(h2).copy()
+    np.testing.assert_array_equal(first._run(h1), a1)  # the second policy's call did not overwrite the first's
+    assert not np.allclose(a1, a2)
+    stat = path.stat()
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # the file is rewritten in place
+    LearnedPolicy.from_onnx(path)
+    assert controllers._policy_session.cache_info().misses - after.misses == 1

@@ -183,8 +183,10 @@ def run_config(
 
     Before the event the walker walks (walk scenarios) or, in stance scenarios, DPC holds the robot
     for every algorithm but Baseline, which stands under the walker (the paper's stance policy): a
-    stiff PD snapping from the walker's stance to the default pose topples the robot unpushed.
-    Algorithms that share a pre-event holder start from the same snapshot.
+    stiff PD snapping from the walker's stance to the default pose topples the robot unpushed. An
+    algorithm that waits for the fall detector stands under the walker too, which keeps control until
+    the detector fires (what a deployed robot does). Algorithms that share a pre-event holder start
+    from the same snapshot.
     """
     world = world or World()
     world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
@@ -193,7 +195,7 @@ def run_config(
     controllers = {a.label: make_controller(a, walker) for a in algorithms}  # Baseline's is the walking holder
 
     def holder_of(label: str) -> str:
-        return pre_event_holder(cfg, specs[label].walks_through)
+        return pre_event_holder(cfg, specs[label].walks_through, specs[label].trigger == "detector")
 
     holders = {"walker": walker, "dpc": DPC()}
     detector = FallDetector(load_detector_config()) if any(a.trigger == "detector" for a in algorithms) else None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict
+from functools import lru_cache
 from pathlib import Path
 from typing import Protocol
 
@@ -169,6 +170,14 @@ class Walker:
         )
 
 
+@lru_cache(maxsize=8)
+def _policy_session(path: str, mtime_ns: int, size: int) -> ort.InferenceSession:
+    """One session per policy file and process: ``run_config`` builds its controllers for every config, and the
+    file is read and its session opened once instead (4 ms for the shipped network; more for a larger one).
+    Keyed on the file's mtime and size too, so that a file rewritten in place is read again."""
+    return onnx_session(path)
+
+
 class LearnedPolicy:
     """Our fall policy as deployed: last 10 actor observations → action → PD command (its :class:`Actuation`).
 
@@ -194,7 +203,8 @@ class LearnedPolicy:
         with the g1fall interface: input ``history`` [batch, 10, 92], output [batch, 29], a finite
         ``action_scale`` and the other :class:`Actuation` values in the metadata."""
         try:
-            sess = onnx_session(path)
+            stat = Path(path).stat()
+            sess = _policy_session(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
         except Exception as exc:  # truncated, text, not ONNX: onnxruntime raises its own exception types
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise PolicyError(f"cannot read '{path}' as an ONNX model ({first[:200]}); accepted: a file written "

@@ -36,10 +36,12 @@ def n_ticks(world: World, seconds: float) -> int:
     return int(round(seconds / world.control_dt))
 
 
-def pre_event_holder(cfg: Config, walks_through: bool) -> str:
-    """Who controls the robot before the event: "walker" (walk scenarios, and Baseline, whose walker stays in
-    control through the event) or "dpc"."""
-    return "walker" if walks_through or cfg.scenario.startswith("walk") else "dpc"
+def pre_event_holder(cfg: Config, walks_through: bool, by_detector: bool = False) -> str:
+    """Who controls the robot before the event: "walker" (walk scenarios; Baseline, whose walker stays in
+    control through the event; and every algorithm that waits for the fall detector, which takes over from
+    the walker standing as walking, as on a robot that stands with its locomotion policy) or "dpc" (stance
+    scenarios with the oracle trigger: the paper's stiff hold, from which the fall controller takes over)."""
+    return "walker" if walks_through or by_detector or cfg.scenario.startswith("walk") else "dpc"
 
 
 def pre_event(
