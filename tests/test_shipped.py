@@ -9,6 +9,7 @@ from g1fall.bench import controllers
 from g1fall.bench.benchmark import AlgorithmSpec, make_controller, run_config
 from g1fall.bench.controllers import LearnedPolicy, Walker
 from g1fall.bench.scenarios import WALKER, Grid, configs
+from g1fall.contract import ONNX_INPUT, onnx_session
 from g1fall.sim.assets import shipped_policy
 
 
@@ -57,18 +58,18 @@ def test_shipped_policy_falls_softly_after_a_walking_failure(world):
 
 def test_a_policy_file_is_opened_once_per_process_and_again_once_rewritten(tmp_path):
     """run_config builds its controllers per config: the ONNX session is cached per file (and its mtime/size),
-    and two policies on one cached session keep their own input and output buffers."""
+    and two policies on the one cached session act as a fresh session does."""
     path = tmp_path / "policy.onnx"
     shutil.copy(shipped_policy(), path)
     before = controllers._policy_session.cache_info()
     first, second = LearnedPolicy.from_onnx(path), LearnedPolicy.from_onnx(path)
     after = controllers._policy_session.cache_info()
     assert (after.misses - before.misses, after.hits - before.hits) == (1, 1)
+    fresh = onnx_session(path)
     rng = np.random.default_rng(0)
-    h1, h2 = (rng.normal(size=(1, 10, 92)).astype(np.float32) for _ in range(2))
-    a1, a2 = first._run(h1).copy(), second._run(h2).copy()
-    np.testing.assert_array_equal(first._run(h1), a1)  # the second policy's call did not overwrite the first's
-    assert not np.allclose(a1, a2)
+    for policy in (first, second, first):
+        history = rng.normal(size=(1, 10, 92)).astype(np.float32)
+        np.testing.assert_array_equal(policy._run(history), fresh.run(None, {ONNX_INPUT: history})[0][0])
     stat = path.stat()
     os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # the file is rewritten in place
     LearnedPolicy.from_onnx(path)
