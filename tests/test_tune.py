@@ -2,6 +2,7 @@
 share one storage, a real PostgreSQL server works (skipped with the reason where none can start)."""
 
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -57,6 +58,8 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
         # the weights a trial samples are the weights its env uses
         assert t.user_attrs["env_reward_weights"] == t.user_attrs["reward_weights"]
         assert t.user_attrs["reward_weights"]["body_contact"] == -t.params["w_body_contact"]
+    # a line per ended trial: the progress of a study that runs for hours
+    assert re.search(r"trial 1 (complete|pruned): score [0-9.]+.* in [0-9.]+ min; 2 of 2 finished", result.output)
     result = tune(files, "--trials", "3", "--study-name", "s1")
     assert result.exit_code == 0, result.output
     study = load_study(files, "s1")

@@ -394,6 +394,29 @@ def finished(study: optuna.Study) -> int:
     return len(study.get_trials(deepcopy=False, states=FINISHED))
 
 
+def trial_line(study: optuna.Study, trial: optuna.trial.FrozenTrial, total: int) -> str:
+    """One line per ended trial, the progress of a study that runs for hours in a log: its state and score
+    (a pruned trial: its last intermediate score and step), its minutes, the trials finished, the best."""
+    state = trial.state.name.lower()
+    if "score" in trial.user_attrs:
+        ratios = "/".join(f"{trial.user_attrs.get(f'{k}_vs_scripted', math.nan):.3f}"
+                          for k in ("contact_force", "motion_energy", "actuation_impulse"))
+        what = f"score {trial.user_attrs['score']:.4f} (CF/E/AI vs scripted {ratios})"
+    elif trial.intermediate_values:
+        step = max(trial.intermediate_values)
+        what = f"score {trial.intermediate_values[step]:.4f} at {step:,} steps"
+    else:
+        what = trial.user_attrs.get("reason", "no score")
+    took = ""
+    if trial.datetime_start and trial.datetime_complete:
+        took = f" in {(trial.datetime_complete - trial.datetime_start).total_seconds() / 60:.1f} min"
+    scored = [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+              if "score" in t.user_attrs]
+    best = min(scored, key=lambda t: t.user_attrs["score"], default=None)
+    tail = f", best: trial {best.number} ({best.user_attrs['score']:.4f})" if best else ""
+    return f"trial {trial.number} {state}: {what}{took}; {finished(study)} of {total} finished{tail}"
+
+
 def _worker(s: TuneSettings, worker: int = 0) -> None:
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -405,7 +428,8 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
         recover_dead_trials(study)
         try:  # one trial per call: the budget is checked before each (exact --trials with several workers)
             study.optimize(objective, n_trials=1,
-                           catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError))
+                           catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError),
+                           callbacks=[lambda st, t: print(trial_line(st, t, s.trials), flush=True)])
         except OverBudget:
             return
 
