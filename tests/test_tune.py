@@ -1,6 +1,7 @@
 """g1fall tune with tiny budgets: a study completes and writes best.yml, continues on rerun, two workers
 share one storage, a real PostgreSQL server works (skipped with the reason where none can start)."""
 
+import logging
 import os
 import re
 import shutil
@@ -204,3 +205,21 @@ def test_the_scalar_objective_weighs_actuation_impulse_on_its_log():
     assert scalar_score(base) - scalar_score(halved) == pytest.approx(0.1 * math.log(2))
     better_cf = {**base, "contact_force": 0.85}  # 15 % less contact force beats halving the impulse
     assert scalar_score(better_cf) < scalar_score(halved)
+
+
+def test_ctrl_c_fails_the_trial_without_a_traceback_and_other_failures_still_log():
+    """Ctrl-C in a trial: Optuna's two warnings (the second with the traceback of wherever training was) are
+    dropped, the command's one line says it; a trial failing otherwise is logged as Optuna logs it."""
+    quiet = tune_mod.QuietInterrupt()
+
+    def record(msg, exc=None):
+        exc_info = (type(exc), exc, None) if exc else None
+        return logging.LogRecord(tune_mod.OPTUNA_TRIAL_LOGGER, logging.WARNING, __file__, 1, msg, None, exc_info)
+
+    assert not quiet.filter(record("Trial 3 failed with parameters: {} because of the following error: "
+                                   "KeyboardInterrupt().", KeyboardInterrupt()))
+    assert not quiet.filter(record("Trial 3 failed with value None."))
+    assert quiet.filter(record("Trial 4 failed with parameters: {} because of the following error: "
+                               "ValueError('x').", ValueError("x")))
+    assert quiet.filter(record("Trial 4 failed with value None."))
+    assert quiet.filter(record("Trial 5 finished with value: 0.9"))

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import multiprocessing as mp
 import os
@@ -417,9 +418,33 @@ def trial_line(study: optuna.Study, trial: optuna.trial.FrozenTrial, total: int)
     return f"trial {trial.number} {state}: {what}{took}; {finished(study)} of {total} finished{tail}"
 
 
+class QuietInterrupt(logging.Filter):
+    """Ctrl-C fails the running trial, and Optuna logs that with the traceback of wherever training was; the
+    command's one line ("interrupted: ...") says what happened. Other failures are logged as Optuna does."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.interrupted: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        m = re.match(r"Trial (\d+) failed with", record.getMessage())
+        if not m:
+            return True
+        if record.exc_info and record.exc_info[0] is not None and issubclass(record.exc_info[0], KeyboardInterrupt):
+            self.interrupted.add(m[1])
+            return False
+        return m[1] not in self.interrupted  # its second line, "failed with value None"
+
+
+OPTUNA_TRIAL_LOGGER = "optuna.study._optimize"
+
+
 def _worker(s: TuneSettings, worker: int = 0) -> None:
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    trial_log = logging.getLogger(OPTUNA_TRIAL_LOGGER)
+    if not any(isinstance(f, QuietInterrupt) for f in trial_log.filters):
+        trial_log.addFilter(QuietInterrupt())
     study = create_study(s)
     reference = scripted_reference(study, s.space)
     study.sampler = make_sampler(sampler_seed(s.seed, len(study.trials), worker))
