@@ -223,3 +223,20 @@ def test_ctrl_c_fails_the_trial_without_a_traceback_and_other_failures_still_log
                                "ValueError('x').", ValueError("x")))
     assert quiet.filter(record("Trial 4 failed with value None."))
     assert quiet.filter(record("Trial 5 finished with value: 0.9"))
+
+
+def test_each_ended_trial_rewrites_trials_csv_and_best_yml(files, capsys):
+    """An interrupted study keeps its files up to date: they are written after every trial, not at the end."""
+    result = tune(files, "--trials", "1", "--study-name", "s_ended")
+    assert result.exit_code == 0, result.output
+    study_dir = files / "logs" / "tune" / "s_ended"
+    for name in ("trials.csv", "best.yml"):
+        (study_dir / name).unlink()
+    settings = tune_mod.TuneSettings(
+        study_name="s_ended", log_dir=files / "logs", base_cfg=config_mod.load(files / "base.yml"),
+        space=tune_mod.load_space(files / "space.yml"), objective="scalar", trials=1)
+    study = load_study(files, "s_ended")
+    tune_mod.ended(study, study.trials[0], settings)
+    assert capsys.readouterr().out.startswith("trial 0 ")
+    assert (study_dir / "trials.csv").read_text().count("\n") == 2 and (study_dir / "best.yml").is_file()
+    assert not list(study_dir.glob(".*.tmp"))  # written through temporary files, none left behind

@@ -439,6 +439,13 @@ class QuietInterrupt(logging.Filter):
 OPTUNA_TRIAL_LOGGER = "optuna.study._optimize"
 
 
+def ended(study: optuna.Study, trial: optuna.trial.FrozenTrial, s: TuneSettings) -> None:
+    """After each trial: its line, and trials.csv, best.yml and the figures as they now stand (an interrupted
+    study keeps them up to date)."""
+    print(trial_line(study, trial, s.trials), flush=True)
+    write_outputs(study, s)
+
+
 def _worker(s: TuneSettings, worker: int = 0) -> None:
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -454,7 +461,7 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
         try:  # one trial per call: the budget is checked before each (exact --trials with several workers)
             study.optimize(objective, n_trials=1,
                            catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError),
-                           callbacks=[lambda st, t: print(trial_line(st, t, s.trials), flush=True)])
+                           callbacks=[lambda st, t: ended(st, t, s)])
         except OverBudget:
             return
 
@@ -516,7 +523,9 @@ def write_figures(study: optuna.Study, out: Path) -> list[Path]:
             fig.set_size_inches(9, 5)
             fig.tight_layout()
             path = out / f"{name}.png"
-            fig.savefig(path, dpi=100)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            fig.savefig(tmp, dpi=100, format="png")
+            os.replace(tmp, path)  # atomic: several workers rewrite the study's files
             plt.close(fig)
             written.append(path)
     return written
@@ -533,7 +542,9 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         cfg = with_trial(s.base_cfg, pick.user_attrs["reward_weights"], ppo)
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
                   f" ({SCORE})\n")
-        config_mod.dump(cfg, s.study_dir / "best.yml", header=header)
+        tmp = s.study_dir / f".best.yml.{os.getpid()}.tmp"
+        config_mod.dump(cfg, tmp, header=header)
+        os.replace(tmp, s.study_dir / "best.yml")
     rows = []
     for t in study.get_trials(deepcopy=False):
         row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score"),
@@ -544,7 +555,9 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         rows.append(row)
     if rows:
         keys = list(dict.fromkeys(k for r in rows for k in r))
-        with open(s.study_dir / "trials.csv", "w", newline="") as f:
+        tmp = s.study_dir / f".trials.csv.{os.getpid()}.tmp"
+        with open(tmp, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=keys)
             w.writeheader()
             w.writerows(rows)
+        os.replace(tmp, s.study_dir / "trials.csv")
