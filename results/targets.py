@@ -129,7 +129,7 @@ def table(folder: Path = SHIPPED) -> str:
             for metric in ("contact_force", "motion_energy"):
                 best_name = min((a for a in algs if a != "ours"), key=lambda a: algs[a][metric])
                 margin = 1 - algs["ours"][metric] / algs[best_name][metric]
-                cells.append(f"{100 * margin:+.1f} % vs {best_name} {mark(margin >= TARGET[metric][0])}")
+                cells.append(f"{100 * margin:+.2f} % vs {best_name} {mark(margin >= TARGET[metric][0])}")
             for metric in ("contact_force", "motion_energy"):
                 share = lowest_share(rows, sc, metric)
                 cells.append(f"{100 * share:.0f} % {mark(share >= TARGET[metric][1])}")

@@ -70,3 +70,18 @@ def test_readme_sentences_about_the_shipped_policy_are_generated():
     summary = json.loads((root / "results/shipped/summary.json").read_text())
     assert update_readme.headline(summary) in README
     assert update_readme.findings(summary) in README
+    assert update_readme.deployed_section() in README  # the oracle-against-detector table
+
+
+def test_committed_targets_file_is_what_targets_py_writes():
+    """results/shipped/targets.md (issue #13's targets at three seeds, the deployed system) is the output of
+    ``python results/targets.py`` on the committed files beside it."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("targets", root / "results" / "targets.py")
+    targets = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(targets)
+    text = targets.table()
+    assert text == (root / "results/shipped/targets.md").read_text()
+    assert "seed 0, seed 1, seed 2" in text and "The deployed system, ours@det" in text
