@@ -1,6 +1,7 @@
 """g1fall tune with tiny budgets: a study completes and writes best.yml, continues on rerun, two workers
 share one storage, a real PostgreSQL server works (skipped with the reason where none can start)."""
 
+import json
 import logging
 import os
 import re
@@ -240,3 +241,23 @@ def test_each_ended_trial_rewrites_trials_csv_and_best_yml(files, capsys):
     assert capsys.readouterr().out.startswith("trial 0 ")
     assert (study_dir / "trials.csv").read_text().count("\n") == 2 and (study_dir / "best.yml").is_file()
     assert not list(study_dir.glob(".*.tmp"))  # written through temporary files, none left behind
+
+
+def test_a_setting_added_later_at_its_default_does_not_stop_a_study():
+    """A study spans sessions while g1fall grows: a key that the stored settings lack is accepted when the
+    hyperparams leave it at its default, and refused (one line) when they set it to something else."""
+    settings = tune_mod.TuneSettings(study_name="grow", log_dir=Path("unused"), base_cfg=config_mod.load(),
+                                     space=tune_mod.load_space(), trials=3)
+    mine = tune_mod.study_settings(settings)
+    assert mine["base"]["lcp"]["subsample"] == 1.0 == config_mod.TrainConfig().lcp.subsample  # at its default
+    assert mine["base"]["curriculum"]["walk_start_prob"] != config_mod.TrainConfig().curriculum.walk_start_prob
+    for path, accepted in ((("lcp", "subsample"), True), (("curriculum", "walk_start_prob"), False)):
+        stored = json.loads(json.dumps(mine))
+        del stored["base"][path[0]][path[1]]  # as written by a g1fall that did not have the key yet
+        study = optuna.create_study()
+        study.set_user_attr("settings", stored)
+        if accepted:
+            tune_mod.check_settings(study, settings)
+        else:
+            with pytest.raises(tune_mod.TuneError, match="was run with other base"):
+                tune_mod.check_settings(study, settings)

@@ -310,9 +310,28 @@ def study_settings(s: TuneSettings) -> dict:
     return json.loads(json.dumps(out))  # tuples -> lists, as the storage returns them
 
 
+def without_new_defaults(mine: dict, stored: dict, default: dict) -> dict:
+    """``mine`` without the keys that ``stored`` lacks and whose value is ``default``'s: a setting added to g1fall
+    after a study began, left at its default, does not change what a trial does (a study spans sessions)."""
+    out = {}
+    for key, value in mine.items():
+        if key not in stored:
+            if key in default and default[key] == value:
+                continue
+            out[key] = value
+        elif isinstance(value, dict) and isinstance(stored[key], dict):
+            out[key] = without_new_defaults(value, stored[key], default.get(key, {}))
+        else:
+            out[key] = value
+    return out
+
+
 def check_settings(study: optuna.Study, s: TuneSettings) -> None:
     mine = study_settings(s)
     stored = study.user_attrs.get("settings")
+    if stored is not None and stored != mine and isinstance(stored.get("base"), dict):
+        default = json.loads(json.dumps(TrainConfig().to_dict()))
+        mine = {**mine, "base": without_new_defaults(mine["base"], stored["base"], default)}
     if stored is None:
         if study.trials:
             raise TuneError(f"study '{s.study_name}' holds {len(study.trials)} trials run before g1fall recorded a "
