@@ -68,6 +68,8 @@ G1Fall-v0:
     push_duration: [0.05, 0.15]  # U(0.5, 1.5) x the benchmark push (half-sine, 0.1 s); the profile follows it
     event_time: [0.1, 0.4]
     walk_start_prob: 0.5
+    late_takeover_prob: 0.0     # episodes taken over as deployed: the walker keeps control until the detector fires
+    late_takeover_max: 1.0      # s; an event the walker rides out this long gives an ordinary episode
     friction: [0.5, 1.0]
     torso_mass_offset: [-1.0, 2.0]
     gain_scale: [0.9, 1.1]

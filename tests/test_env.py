@@ -8,8 +8,9 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+from g1fall.bench.detector import load_config, tilt_of
 from g1fall.bench.metrics import motion_energy
-from g1fall.contract import HISTORY, N_OBS
+from g1fall.contract import HISTORY, N_OBS, actor_obs
 from g1fall.learn import rewards
 from g1fall.learn.curriculum import (
     CurriculumCallback,
@@ -300,3 +301,29 @@ def test_import_g1fall_is_enough_for_gymnasium_make():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "G1FallEnv"
+
+
+def test_late_takeover_starts_the_policy_where_the_detector_fires():
+    """With late_takeover_prob 1 the walker keeps control through the event until the fall detector fires, as
+    in ``--trigger detector``: the policy's first observation is the tilted robot, the event began before its
+    first step, and the history is the walker's; an event the walker rides out gives an ordinary episode."""
+    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.0, late_takeover_prob=1.0, late_takeover_max=1.0)
+    env = G1FallEnv(EnvConfig(walker_bank_seconds=1.0, curriculum=cur))
+    names = privileged_names()
+    env.set_progress(1.0)  # pushes up to 850 N (0.05-0.15 s): the walker rides out about two in three
+    late = ordinary = 0
+    for seed in range(24):
+        obs, info = env.reset(seed=seed)
+        if info["takeover_delay"] == 0.0:  # the walker rode it out: an ordinary episode with its event ahead
+            ordinary += 1
+            assert env.event_tick >= 0
+            continue
+        late += 1
+        assert env.event_tick < 0 and info["takeover_delay"] == pytest.approx(-env.event_tick * env.tick)
+        assert obs["privileged"][names.index("time_since_event")] == pytest.approx(info["takeover_delay"], rel=1e-5)
+        assert tilt_of(env.world.projected_gravity()) > load_config().tilt_min  # the detector fired here
+        np.testing.assert_array_equal(obs["obs"], actor_obs(env.world, np.zeros(29)))  # a_{t-1} = 0
+        for _ in range(3):
+            *_, truncated, step_info = env.step(np.zeros(29, dtype=np.float32))
+            assert not step_info["unstable"]
+    assert late >= 4 and ordinary >= 4, (late, ordinary)

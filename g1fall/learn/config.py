@@ -215,6 +215,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
     "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE,
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
+    "curriculum.late_takeover_prob": _UNIT, "curriculum.late_takeover_max": _POSITIVE,
     "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,
     "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
     "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,

@@ -30,6 +30,11 @@ class CurriculumConfig:
     push_profile: str = DEFAULT_PUSH_PROFILE
     event_time: tuple[float, float] = (0.1, 0.4)  # s after the episode start, uniform
     walk_start_prob: float = 0.3  # share of episodes starting from recorded walker states
+    # share of episodes taken over as deployed: the walker (standing or walking) keeps control through the event
+    # until the fall detector fires, then the policy takes over with the walker's last 10 observations; an event
+    # the walker rides out for late_takeover_max s gives an ordinary episode instead
+    late_takeover_prob: float = 0.0
+    late_takeover_max: float = 1.0  # s after the event
     # the usual domain randomisation beside Table II
     friction: tuple[float, float] = (0.5, 1.0)
     torso_mass_offset: tuple[float, float] = (-1.0, 2.0)  # kg added to torso_link

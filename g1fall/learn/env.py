@@ -10,6 +10,11 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
+With ``late_takeover_prob`` an episode is taken over as deployed instead (``--trigger detector`` in the
+benchmark): from a recorded walker state, standing or walking, the event comes at once and the walker keeps
+control until the fall detector fires; the policy's episode starts there, from the walker's last 10
+observations (``info["takeover_delay"]`` of ``reset``: seconds after the event, 0 for ordinary episodes).
+
 Observations (a Dict): ``obs`` the actor's [ω torso (3), pelvis roll, pitch, q − q0 (29), q̇ (29),
 a_{t−1} (29)] = 92; ``history`` the last 10 of them (oldest first, the last is ``obs``);
 ``privileged`` for the ROA encoder and the critic (see :func:`privileged_names`).
@@ -25,6 +30,8 @@ import mujoco
 import numpy as np
 
 from g1fall.bench.controllers import Walker
+from g1fall.bench.detector import FallDetector
+from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import motion_energy
 from g1fall.bench.rollout import tick
 from g1fall.bench.scenarios import WALKER, command_for_speed
@@ -40,6 +47,8 @@ from g1fall.learn.curriculum import (
 from g1fall.sim.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, SOFT_LIMIT, World
 
 ANKLE_WEIGHT = 0.1  # down-weight of ankle links in the all-bodies contact term (standing contact)
+WALK_SPEEDS = (0.15, 0.4, 0.75)  # m/s: the benchmark's walking speeds
+LATE_SPEEDS = (0.0, *WALK_SPEEDS)  # late takeovers start standing under the walker, too
 CONTACT_BODIES = ("pelvis", "torso_link", "left_wrist_yaw_link", "right_wrist_yaw_link")
 
 
@@ -68,37 +77,40 @@ N_PRIV = len(privileged_names())
 
 
 class WalkerBank:
-    """States recorded from the walker walking at the benchmark's speeds, for walking starts.
+    """States recorded from the walker at the benchmark's speeds (0: standing), for walking starts and late
+    takeovers.
 
-    Each entry holds the MuJoCo state and the last 10 actor observations with a_{t−1} = 0, exactly
-    what the benchmark hands the policy when it takes over from the walker. :meth:`shared` records it
-    once per process on the nominal model (the envs randomise their physics after a walking start).
+    Each entry holds the MuJoCo state, the last 10 actor observations with a_{t−1} = 0 (exactly what the
+    benchmark hands the policy when it takes over from the walker) and the walker's own state, to run it on
+    from there. :meth:`shared` records it once per process on the nominal model (the envs randomise their
+    physics after a start from it).
     """
 
-    _cache: dict[float, WalkerBank] = {}
+    _cache: dict[tuple[float, tuple[float, ...]], WalkerBank] = {}
 
     @classmethod
-    def shared(cls, seconds: float) -> WalkerBank:
+    def shared(cls, seconds: float, speeds: tuple[float, ...] = WALK_SPEEDS) -> WalkerBank:
         """The bank of ``seconds`` per speed, recorded on a fresh nominal world at the first call in a process."""
-        if seconds not in cls._cache:
-            cls._cache[seconds] = cls(World(), seconds, np.random.default_rng(0))
-        return cls._cache[seconds]
+        if (seconds, speeds) not in cls._cache:
+            cls._cache[seconds, speeds] = cls(World(), seconds, np.random.default_rng(0), speeds)
+        return cls._cache[seconds, speeds]
 
-    def __init__(self, world: World, seconds: float, rng: np.random.Generator):
-        self.states: list[tuple[np.ndarray, np.ndarray]] = []
+    def __init__(self, world: World, seconds: float, rng: np.random.Generator,
+                 speeds: tuple[float, ...] = WALK_SPEEDS):
+        self.states: list[tuple[np.ndarray, np.ndarray, tuple]] = []
         walker = Walker(WALKER)
         no_action = np.zeros(NJ)
-        for speed in (0.15, 0.4, 0.75):
+        for speed in speeds:
             world.reset(joint_pos=DEFAULT_POSE + rng.uniform(-0.05, 0.05, NJ))
             walker.reset(world)
-            walker.set_command(command_for_speed(speed))
+            walker.set_command(command_for_speed(speed) if speed > 0 else 0.0)
             hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
             for k in range(int((2.0 + seconds) / world.control_dt)):
                 tick(world, walker)
                 hist[:-1] = hist[1:]
                 actor_obs(world, no_action, hist[-1])
                 if k * world.control_dt >= 2.0 and k % 5 == 0:
-                    self.states.append((world.get_state(), hist.copy()))
+                    self.states.append((world.get_state(), hist.copy(), walker.snapshot()))
 
 
 class G1FallEnv(gym.Env):
@@ -157,6 +169,10 @@ class G1FallEnv(gym.Env):
             action_prev=self._action_prev)
         # recorded here, not at the first walking reset: building it costs ~0.5 s, once per process
         self._bank = WalkerBank.shared(self.cfg.walker_bank_seconds) if self.cfg.curriculum.walk_start_prob > 0 else None
+        self._late_bank: WalkerBank | None = None  # built at the first late takeover
+        self._walker: Walker | None = None
+        self._detector: FallDetector | None = None
+        self.takeover_delay = 0.0
         self.n_unstable = 0
         if seed is not None:
             self.reset(seed=seed)
@@ -174,34 +190,72 @@ class G1FallEnv(gym.Env):
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        rng, w, c, p = self.np_random, self.world, self.cfg.curriculum, self.progress
+        rng, w, c = self.np_random, self.world, self.cfg.curriculum
         self._randomise_physics(rng)
-        walk = c.walk_start_prob > 0 and rng.random() < c.walk_start_prob
-        if walk:
-            self._bank = self._bank or WalkerBank.shared(self.cfg.walker_bank_seconds)
-            state, hist = self._bank.states[int(rng.integers(len(self._bank.states)))]
-            w.reset()
-            w.set_state(state)
-            self._action[:] = 0.0
-            self._hist[:] = hist
-        else:
-            vlo, vhi = root_velocity_range(p)
-            w.reset(joint_pos=initial_dof(rng, p, DEFAULT_POSE),
-                    base_lin_vel=np.array([rng.uniform(vlo, vhi), rng.uniform(vlo, vhi), 0.0]))
-            self._action[:] = 0.0
-            actor_obs(w, self._action, self._hist[-1])
-            self._hist[:] = self._hist[-1]
+        self._action[:] = 0.0
+        late = c.late_takeover_prob > 0 and rng.random() < c.late_takeover_prob
+        if not (late and self._late_start(rng)):
+            self._start(rng)
         self._action_prev[:] = self._action
         self._target[:] = self.nominal + self.cfg.actuation.action_scale * self._action
         self._qd_prev[:] = w.qd
         self._term_sums = {}
         self.t = 0
+        self._cf_peak[:] = 0.0
+        self._fill_privileged()
+        return self._obs(), {"takeover_delay": self.takeover_delay}
+
+    def _start(self, rng: np.random.Generator) -> None:
+        """An ordinary episode: standing (Table II) or walking start, the policy in control before the event."""
+        w, c, p = self.world, self.cfg.curriculum, self.progress
+        walk = c.walk_start_prob > 0 and rng.random() < c.walk_start_prob
+        if walk:
+            self._bank = self._bank or WalkerBank.shared(self.cfg.walker_bank_seconds)
+            state, hist, _ = self._bank.states[int(rng.integers(len(self._bank.states)))]
+            w.reset()
+            w.set_state(state)
+            self._hist[:] = hist
+        else:
+            vlo, vhi = root_velocity_range(p)
+            w.reset(joint_pos=initial_dof(rng, p, DEFAULT_POSE),
+                    base_lin_vel=np.array([rng.uniform(vlo, vhi), rng.uniform(vlo, vhi), 0.0]))
+            actor_obs(w, self._action, self._hist[-1])
+            self._hist[:] = self._hist[-1]
+        self.takeover_delay = 0.0
         self.event_tick = 0 if walk else int(round(rng.uniform(*c.event_time) / self.tick))
         self.event = None
         self._sample_event(rng)
-        self._cf_peak[:] = 0.0
-        self._fill_privileged()
-        return self._obs(), {}
+
+    def _late_start(self, rng: np.random.Generator) -> bool:
+        """A takeover as deployed: from a walker state, the event at once, the walker in control until the fall
+        detector fires (as :func:`g1fall.bench.rollout.record_window` hands over). False, and the world reset,
+        when the walker rides the event out for ``late_takeover_max`` s."""
+        w, c = self.world, self.cfg.curriculum
+        if self._late_bank is None:
+            self._late_bank = WalkerBank.shared(self.cfg.walker_bank_seconds, LATE_SPEEDS)
+            self._walker, self._detector = Walker(WALKER), FallDetector(load_detector_config())
+        walker, detector = self._walker, self._detector
+        state, hist, snap = self._late_bank.states[int(rng.integers(len(self._late_bank.states)))]
+        w.reset()
+        w.set_state(state)
+        walker.restore(snap)
+        self._hist[:] = hist
+        self.event = None
+        self._sample_event(rng)
+        self._start_event()
+        detector.reset()
+        for k in range(int(round(c.late_takeover_max / self.tick)) + 1):
+            self._hist[:-1] = self._hist[1:]
+            actor_obs(w, self._action, self._hist[-1])
+            if detector.observe(w) and k > 0:
+                self.event_tick = -k  # the event began k ticks before the policy's first step
+                self.takeover_delay = k * self.tick
+                return True
+            tick(w, walker)
+            if w.unstable():
+                break
+        w.reset()
+        return False
 
     def _randomise_physics(self, rng: np.random.Generator) -> None:
         c, m = self.cfg.curriculum, self.world.model
