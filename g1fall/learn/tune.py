@@ -388,8 +388,12 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
         trial.set_user_attr("reward_weights", cfg.reward_weights)
         steps = s.timesteps_per_trial or s.space.timesteps_per_trial
         cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar", actuation=cfg.env.actuation)
-        run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
-                    progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])
+        try:
+            run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
+                        progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])
+        except KeyboardInterrupt:
+            trial.set_user_attr("reason", "interrupted (Ctrl-C)")  # trials.csv says why it failed
+            raise
         trial.set_user_attr("run_dir", str(run))
         final = subset_metrics(export(run, run / "policy.onnx"), "ours", s.space)  # the file that would ship
         n = normalise(final, reference)
