@@ -493,20 +493,24 @@ def run(s: TuneSettings) -> optuna.Study:
     """Run (or continue) the study until it holds ``s.trials`` finished trials; write the outputs."""
     study = create_study(s)  # fails early (one line) on an unreachable storage or other settings
     scripted_reference(study, s.space)
-    if s.n_jobs <= 1:
-        _worker(s)
-    else:
-        ctx = mp.get_context("spawn")
-        procs = [ctx.Process(target=_worker, args=(s, i)) for i in range(s.n_jobs)]
-        for p in procs:
-            p.start()
-        try:
+    try:
+        if s.n_jobs <= 1:
+            _worker(s)
+        else:
+            ctx = mp.get_context("spawn")
+            procs = [ctx.Process(target=_worker, args=(s, i)) for i in range(s.n_jobs)]
             for p in procs:
-                p.join()
-        except KeyboardInterrupt:
-            for p in procs:
-                p.terminate()
-            raise
+                p.start()
+            try:
+                for p in procs:
+                    p.join()
+            except KeyboardInterrupt:
+                for p in procs:
+                    p.terminate()
+                raise
+    except KeyboardInterrupt:
+        write_outputs(create_study(s), s)  # the interrupted trial is a FAIL now: trials.csv says so
+        raise
     study = create_study(s)
     recover_dead_trials(study)
     write_outputs(study, s)

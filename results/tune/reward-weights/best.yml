@@ -1,4 +1,4 @@
-# g1fall tune: study 'reward-weights', trial 2, score 1.1886 (mean(CF, E) + 0.1 ln(AI), each / the best scripted controller)
+# g1fall tune: study 'reward-weights', trial 7, score 1.1794 (mean(CF, E) + 0.1 ln(AI), each / the best scripted controller)
 G1Fall-v0:
   n_envs: 16
   n_timesteps: 20000000
@@ -54,16 +54,16 @@ G1Fall-v0:
     crouch: 1.2
     walker_bank_seconds: 4.0
   reward_weights:
-    root_velocity: -1.380358936505246
-    critical_contact: -0.002837598075928873
-    body_contact: -0.009247396594617282
-    actuation_impulse: -39.2860156966735
-    dof_pos_limits: -85.17252222582982
-    torque_limits: -3.1313519844939175
-    torques: -0.0109670088160984
-    action_rate: -0.03209102001886873
-    dof_acc: -0.001395823453780696
-    motion_energy: -45.129557100727574
+    root_velocity: -1.5738958660227569
+    critical_contact: -0.054890349860693
+    body_contact: -0.000255472380256351
+    actuation_impulse: -8.726243611659196
+    dof_pos_limits: -130.4471810936414
+    torque_limits: -29.953680778783102
+    torques: -0.014876932148136247
+    action_rate: -0.022665161382686403
+    dof_acc: -0.0005162041409009238
+    motion_energy: -19.02215131331238
   curriculum:
     enabled: true
     progress_fraction: 0.5
@@ -75,6 +75,8 @@ G1Fall-v0:
     - 0.1
     - 0.4
     walk_start_prob: 0.5
+    late_takeover_prob: 0.0
+    late_takeover_max: 1.0
     friction:
     - 0.5
     - 1.0
