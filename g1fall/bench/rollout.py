@@ -101,14 +101,11 @@ def record_window(
         active, trigger_time = holder, np.nan
         detector.reset()
         hist = history.copy()
-        no_action = np.zeros(NJ)
     for k in range(ticks):
         if on_tick:
             on_tick(k, ticks)
         if active is holder and detector is not None:
-            hist[:-1] = hist[1:]
-            actor_obs(world, no_action, hist[-1])
-            if detector.observe(world):
+            if watch(world, detector, hist):
                 trigger_time = k * world.control_dt
                 take_over(world, controller, hist)
                 active = controller
@@ -118,6 +115,17 @@ def record_window(
     arrays = rec.finish()
     arrays["trigger_time"] = np.array(trigger_time)
     return arrays, world.unstable()
+
+
+_NO_ACTION = np.zeros(NJ)
+
+
+def watch(world: World, detector: FallDetector, history: np.ndarray) -> bool:
+    """One tick of the holder's watch: ``history`` (the observations a learned policy would take over with)
+    gets this tick's observation with a_{t−1} = 0, and the fall detector reads the pelvis IMU; True when it fires."""
+    history[:-1] = history[1:]
+    actor_obs(world, _NO_ACTION, history[-1])
+    return detector.observe(world)
 
 
 def take_over(world: World, controller: Controller, history: np.ndarray) -> None:

@@ -33,7 +33,7 @@ from g1fall.bench.controllers import Walker
 from g1fall.bench.detector import FallDetector
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import motion_energy
-from g1fall.bench.rollout import tick
+from g1fall.bench.rollout import tick, watch
 from g1fall.bench.scenarios import WALKER, command_for_speed
 from g1fall.contract import HISTORY, N_OBS, Actuation, actor_obs
 from g1fall.learn import rewards
@@ -103,7 +103,7 @@ class WalkerBank:
         for speed in speeds:
             world.reset(joint_pos=DEFAULT_POSE + rng.uniform(-0.05, 0.05, NJ))
             walker.reset(world)
-            walker.set_command(command_for_speed(speed) if speed > 0 else 0.0)
+            walker.set_command(command_for_speed(speed))
             hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
             for k in range(int((2.0 + seconds) / world.control_dt)):
                 tick(world, walker)
@@ -245,9 +245,7 @@ class G1FallEnv(gym.Env):
         self._start_event()
         detector.reset()
         for k in range(int(round(c.late_takeover_max / self.tick)) + 1):
-            self._hist[:-1] = self._hist[1:]
-            actor_obs(w, self._action, self._hist[-1])
-            if detector.observe(w) and k > 0:
+            if watch(w, detector, self._hist) and k > 0:
                 self.event_tick = -k  # the event began k ticks before the policy's first step
                 self.takeover_delay = k * self.tick
                 return True

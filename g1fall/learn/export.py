@@ -9,7 +9,6 @@ README, "Robot-side interface"). The benchmark evaluates such files only: a run 
 from __future__ import annotations
 
 import json
-import os
 import pickle
 import warnings
 import zipfile
@@ -23,7 +22,7 @@ from g1fall.bench.controllers import LearnedPolicy, PolicyError
 from g1fall.contract import HISTORY, N_OBS, ONNX_INPUT, Actuation, onnx_metadata
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.policy import DeploymentPolicy, deployment_module
-from g1fall.learn.runs import run_actuation, run_config, run_files
+from g1fall.learn.runs import run_actuation, run_config, run_files, write_atomic
 
 
 def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
@@ -125,9 +124,9 @@ def export(run_dir: Path, onnx_path: Path, steps: int | None = None) -> Path:
     metadata = {**onnx_metadata(run_actuation(run_dir)), **_provenance(run_dir, steps)}
     try:
         onnx_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = onnx_path.with_name(onnx_path.name + ".tmp")
-        export_onnx(module, tmp, n_obs=N_OBS, history_len=HISTORY, metadata=metadata)
-        os.replace(tmp, onnx_path)  # never a half-written policy under the final name
+        # never a half-written policy under the final name
+        write_atomic(onnx_path, lambda tmp: export_onnx(module, tmp, n_obs=N_OBS, history_len=HISTORY,
+                                                        metadata=metadata))
     except OSError as exc:
         raise PolicyError(f"cannot write '{onnx_path}': {exc.strerror or exc}") from None
     return onnx_path

@@ -10,14 +10,25 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
 
 from g1fall.bench.controllers import PolicyError
 from g1fall.contract import Actuation
+
+
+def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write`` to a temporary file beside ``path``, then rename it: ``path`` is complete or absent, never
+    truncated (what a kill during a write would otherwise leave). The temporary name holds the process id, so
+    that several processes may rewrite one file (a study's workers)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    write(tmp)
+    os.replace(tmp, path)
 
 
 def checkpoints(run_dir: Path) -> list[tuple[Path, Path, int]]:

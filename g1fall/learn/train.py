@@ -18,7 +18,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-import os
 import re
 import shlex
 import shutil
@@ -51,7 +50,7 @@ from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
 from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
-from g1fall.learn.runs import checkpoints
+from g1fall.learn.runs import checkpoints, write_atomic
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied
 
 ENV_ID = config_mod.ENV_ID
@@ -130,25 +129,17 @@ class TrainError(ValueError):
     """A run that cannot be trained or resumed as asked; one-line message."""
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """``write`` to a temporary file beside ``path``, then rename it: ``path`` is complete or absent, never
-    truncated (what a kill during a checkpoint write would otherwise leave)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def save_model(model, venv: VecEnv | None, zip_path: Path, pkl_path: Path | None) -> None:
     """The model (and its VecNormalize statistics), each written atomically; the statistics first, so that a
     model file, which :func:`checkpoints` keys on, always has its statistics beside it."""
     if pkl_path is not None and isinstance(venv, VecNormalize):
-        _atomic(pkl_path, lambda tmp: venv.save(str(tmp)))
+        write_atomic(pkl_path, lambda tmp: venv.save(str(tmp)))
 
     def write_zip(tmp: Path) -> None:
         with open(tmp, "wb") as f:
             model.save(f)
 
-    _atomic(zip_path, write_zip)
+    write_atomic(zip_path, write_zip)
 
 
 def save_checkpoint(model, venv: VecEnv | None, run_dir: Path, steps: int) -> None:
@@ -351,7 +342,7 @@ class BenchmarkEvalCallback(BaseCallback):
         if score < self.best:
             self.best = score
             save_model(self.model, venv, self.run_dir / "best_model.zip", self.run_dir / "best_vecnormalize.pkl")
-            _atomic(self.run_dir / "best_score.txt", lambda tmp: tmp.write_text(f"{score:.6f}"))
+            write_atomic(self.run_dir / "best_score.txt", lambda tmp: tmp.write_text(f"{score:.6f}"))
         return metrics
 
 

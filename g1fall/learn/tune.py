@@ -45,6 +45,7 @@ from g1fall.learn import config as config_mod
 from g1fall.learn import rewards
 from g1fall.learn.config import TrainConfig
 from g1fall.learn.export import export, policy_of_model
+from g1fall.learn.runs import write_atomic
 from g1fall.learn.train import train
 from g1fall.learn.vec_env import pid_alive
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
@@ -434,9 +435,7 @@ def trial_line(study: optuna.Study, trial: optuna.trial.FrozenTrial, total: int)
     took = ""
     if trial.datetime_start and trial.datetime_complete:
         took = f" in {(trial.datetime_complete - trial.datetime_start).total_seconds() / 60:.1f} min"
-    scored = [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-              if "score" in t.user_attrs]
-    best = min(scored, key=lambda t: t.user_attrs["score"], default=None)
+    best = best_by_score(study)
     tail = f", best: trial {best.number} ({best.user_attrs['score']:.4f})" if best else ""
     return f"trial {trial.number} {state}: {what}{took}; {finished(study)} of {total} finished{tail}"
 
@@ -524,6 +523,11 @@ def best_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
         return []
 
 
+def best_by_score(study: optuna.Study) -> optuna.trial.FrozenTrial | None:
+    """The best trial by the scalar score (for a multi-objective study: of its Pareto front), None before any."""
+    return min(best_trials(study), key=lambda t: t.user_attrs.get("score", math.inf), default=None)
+
+
 def write_figures(study: optuna.Study, out: Path) -> list[Path]:
     """What a tuner looks at, beside best.yml: optimisation history, parameter importances (fANOVA) and,
     for a multi-objective study, the Pareto front; each needs enough finished trials and is skipped before."""
@@ -550,9 +554,7 @@ def write_figures(study: optuna.Study, out: Path) -> list[Path]:
             fig.set_size_inches(9, 5)
             fig.tight_layout()
             path = out / f"{name}.png"
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-            fig.savefig(tmp, dpi=100, format="png")
-            os.replace(tmp, path)  # atomic: several workers rewrite the study's files
+            write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))  # workers share the files
             plt.close(fig)
             written.append(path)
     return written
@@ -562,16 +564,13 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
     """best.yml (a hyperparams file for g1fall train), trials.csv and the figures of :func:`write_figures`."""
     s.study_dir.mkdir(parents=True, exist_ok=True)
     write_figures(study, s.study_dir)
-    best = best_trials(study)
-    if best:
-        pick = min(best, key=lambda t: t.user_attrs.get("score", math.inf))
+    pick = best_by_score(study)
+    if pick is not None:
         ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
         cfg = with_trial(s.base_cfg, pick.user_attrs["reward_weights"], ppo)
         header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
                   f" ({SCORE})\n")
-        tmp = s.study_dir / f".best.yml.{os.getpid()}.tmp"
-        config_mod.dump(cfg, tmp, header=header)
-        os.replace(tmp, s.study_dir / "best.yml")
+        write_atomic(s.study_dir / "best.yml", lambda tmp: config_mod.dump(cfg, tmp, header=header))
     rows = []
     for t in study.get_trials(deepcopy=False):
         row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score"),
@@ -582,9 +581,10 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
         rows.append(row)
     if rows:
         keys = list(dict.fromkeys(k for r in rows for k in r))
-        tmp = s.study_dir / f".trials.csv.{os.getpid()}.tmp"
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=keys)
-            w.writeheader()
-            w.writerows(rows)
-        os.replace(tmp, s.study_dir / "trials.csv")
+        def write_csv(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=keys)
+                w.writeheader()
+                w.writerows(rows)
+
+        write_atomic(s.study_dir / "trials.csv", write_csv)

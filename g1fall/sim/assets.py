@@ -55,7 +55,10 @@ def walker_onnx(name: str = "fastsac") -> Path:
     return path
 
 
-SHIPPED_POLICY = "data/ours.onnx"
+# the YAML files of the project (hyperparams/: ppo.yml, paper.yml, tune.yml, detector.yml) beside the package
+HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
+
+
 def read_yaml(path: Path, what: str, error: type[Exception]) -> Any:
     """The YAML document in ``path`` (None for an empty file); ``error`` with a one-line message when the file is
     missing or is not YAML. The hyperparameters, the search space and the detector thresholds are read so."""
@@ -67,8 +70,7 @@ def read_yaml(path: Path, what: str, error: type[Exception]) -> Any:
         raise error(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
 
 
-# the YAML files of the project (hyperparams/: ppo.yml, paper.yml, tune.yml, detector.yml) beside the package
-HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
+SHIPPED_POLICY = "data/ours.onnx"
 
 
 def shipped_policy() -> Path:
