@@ -28,6 +28,15 @@ def _click_exceptions():
     return exceptions
 
 
+def _abort_error() -> type[Exception]:
+    """The exception typer raises to abort (EOF at a prompt): click's ``Abort`` where the click module has it,
+    else ``typer.exceptions.Abort`` (typer 0.2x moved it there out of its vendored click)."""
+    abort = getattr(_click_exceptions(), "Abort", None)
+    if abort is None:
+        from typer.exceptions import Abort as abort
+    return abort
+
+
 class OneLineErrors(TyperGroup):
     """The ``g1fall`` group with click's usage errors (unknown option, a value of the wrong type) as one line on
     stderr, exit code 2, instead of typer's usage box; used by the console script and CliRunner alike."""
@@ -35,7 +44,7 @@ class OneLineErrors(TyperGroup):
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode: bool = True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        exceptions = _click_exceptions()
+        exceptions, abort = _click_exceptions(), _abort_error()
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except exceptions.NoArgsIsHelpError as exc:  # the help is printed already
@@ -46,7 +55,7 @@ class OneLineErrors(TyperGroup):
             message = " ".join(exc.format_message().split()).rstrip(".")
             err.print(f"[bold red]error:[/] {escape(message + hint)}", highlight=False, soft_wrap=True)
             sys.exit(exc.exit_code)
-        except exceptions.Abort:
+        except abort:
             err.print("aborted", highlight=False)
             sys.exit(1)
         sys.exit(rv if isinstance(rv, int) else 0)
@@ -670,6 +679,10 @@ def main() -> None:
         app()
     except KeyboardInterrupt:
         sys.exit(130)
+    except BrokenPipeError:  # the reader went away (`g1fall ... | head`): stop quietly, as a shell tool does;
+        # stdout to /dev/null so that the interpreter's last flush of the closed pipe prints nothing either
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(1)
 
 
 if __name__ == "__main__":

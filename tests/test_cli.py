@@ -1,10 +1,14 @@
 """The command line: bad input is one line on stderr with exit code 2; a small run prints the table."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-from g1fall_cli.main import LineProgress, app
+import typer
+from g1fall_cli.main import LineProgress, OneLineErrors, app
 from typer.testing import CliRunner
 
 from g1fall.sim import assets
@@ -42,6 +46,35 @@ def test_bad_input_is_one_line_exit_2(args, expected):
     text = " ".join(result.output.split())
     assert expected in text
     assert "Traceback" not in result.output
+
+
+def test_an_abort_is_one_line_not_a_traceback():
+    """EOF at a prompt makes typer raise its Abort, which typer 0.2x no longer keeps in its click module."""
+    tool = typer.Typer(cls=OneLineErrors)
+
+    @tool.command()
+    def ask() -> None:
+        raise EOFError
+
+    @tool.command()
+    def other() -> None:
+        pass
+
+    result = runner.invoke(tool, ["ask"])
+    assert (result.exit_code, result.output.strip()) == (1, "aborted")
+
+
+def test_a_closed_pipe_ends_quietly():
+    """`g1fall --help | head -1`: the reader is gone before the help is written; no traceback."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run([sys.executable, "-c", "from g1fall_cli.main import main; main()", "--help"],
+                              stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 1
+    assert done.stderr == ""
 
 
 def test_missing_walker_package_says_how_to_install(monkeypatch):

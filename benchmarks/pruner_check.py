@@ -1,0 +1,124 @@
+"""Does the tuning study's median pruner cut the right trials? Measured on a study's own recorded curves.
+
+For the complete trials of a scalar study (every 100k-step evaluation on the tuning subset, then the score of
+the exported policy) this prints:
+
+- how well an early evaluation ranks the final scores (Spearman's rho of the value at each step against the
+  final score): a pruner that acts at 100k steps is only as good as this rank correlation;
+- the noise a score carries: the spread between consecutive evaluations of one trial from 200k steps on
+  (one PPO update apart, the same rollouts) and the gap between the last evaluation and the final score,
+  against the spread of the final scores between trials;
+- two median rules replayed on each complete trial against all the others (as if it had come last): the
+  median at every evaluation (``MedianPruner(n_startup_trials=5, n_warmup_steps=1)``, ``g1fall tune``'s
+  pruner) and the median at the first evaluation only: which complete trials each would have cut, and how
+  many of the three best;
+- the cost: minutes per complete and per pruned trial, and the trials six hours buy with and without pruning.
+
+It reads a copy of the study, so it can run beside the study it checks.
+
+    python benchmarks/pruner_check.py [--storage results/tune/reward-weights/study.db] [--study reward-weights]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import optuna
+
+STARTUP, WARMUP = 5, 1  # g1fall.learn.tune.create_study's MedianPruner
+
+
+def ranks(x: np.ndarray) -> np.ndarray:
+    return np.argsort(np.argsort(x)).astype(float)
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.corrcoef(ranks(a), ranks(b))[0, 1])
+
+
+def median_rule(curve: dict[int, float], others: list[dict[int, float]], first_only: bool) -> int | None:
+    """The step at which the median rule prunes ``curve`` given other complete trials' curves (None: it runs).
+
+    As Optuna's ``MedianPruner``: at a checked step, the trial's best value so far against the median of the
+    others' values at that step."""
+    if len(others) < STARTUP:
+        return None
+    checked = [step for step in sorted(curve) if step >= WARMUP]
+    for step in checked[:1] if first_only else checked:
+        values = [c[step] for c in others if step in c]
+        best = min(v for s, v in curve.items() if s <= step)
+        if values and best > float(np.median(values)):
+            return step
+    return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--storage", default="results/tune/reward-weights/study.db", help="an SQLite study file")
+    ap.add_argument("--study", default="reward-weights")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "study.db"
+        shutil.copyfile(args.storage, copy)
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        trials = optuna.load_study(study_name=args.study, storage=f"sqlite:///{copy}").get_trials(deepcopy=False)
+    state = optuna.trial.TrialState
+    complete = [t for t in trials if t.state == state.COMPLETE and t.intermediate_values]
+    pruned = [t for t in trials if t.state == state.PRUNED]
+    if len(complete) < 3:
+        raise SystemExit(f"{args.storage}: {len(complete)} complete trials with curves; need 3 or more")
+    final = np.array([t.value for t in complete])
+    print(f"{len(complete)} complete and {len(pruned)} pruned trials; final score {final.min():.4f}–{final.max():.4f}, "
+          f"sd {final.std(ddof=1):.4f} between trials")
+
+    steps = sorted({s for t in complete for s in t.intermediate_values})
+    print("\nrank correlation of the evaluation at a step with the final score (complete trials):")
+    for step in steps:
+        have = [t for t in complete if step in t.intermediate_values]
+        if len(have) >= 3:
+            rho = spearman(np.array([t.intermediate_values[step] for t in have]), np.array([t.value for t in have]))
+            print(f"  {step:>9,} steps: rho {rho:+.2f} over {len(have)} trials")
+
+    consecutive = [np.diff([t.intermediate_values[s] for s in sorted(t.intermediate_values) if s >= 200_000])
+                   for t in complete]
+    within = float(np.sqrt(np.mean(np.concatenate(consecutive) ** 2) / 2))
+    last_gap = np.array([t.value - t.intermediate_values[max(t.intermediate_values)] for t in complete])
+    print(f"\nnoise of one score: sd {within:.4f} between evaluations one PPO update apart (from 200k steps); "
+          f"final minus last evaluation {last_gap.mean():+.4f} ± {last_gap.std(ddof=1):.4f}")
+    print(f"  signal: the final scores' sd between trials is {final.std(ddof=1) / within:.1f}× that noise")
+
+    order = sorted(complete, key=lambda t: t.number)
+    best3 = {t.number for t in sorted(complete, key=lambda t: t.value)[:3]}
+    print("\nthe median rules replayed on each complete trial against every other complete trial:")
+    print(f"  {'trial':>5}  {'final':>6}         {'median at every evaluation':28}  median at the first only")
+    cut = {False: set(), True: set()}
+    for t in order:
+        others = [o.intermediate_values for o in order if o is not t]
+        cells = []
+        for first_only in (False, True):
+            at = median_rule(t.intermediate_values, others, first_only)
+            if at is not None:
+                cut[first_only].add(t.number)
+            cells.append(f"pruned at {at:,}" if at else "runs to the end")
+        print(f"  {t.number:>5}  {t.value:.4f}{' (top 3)' if t.number in best3 else '':8} {cells[0]:28}  {cells[1]}")
+    for first_only, name in ((False, "every evaluation"), (True, "the first only")):
+        print(f"  median at {name}: cuts {len(cut[first_only])} of {len(order)} complete trials, "
+              f"{len(best3 & cut[first_only])} of the top 3")
+
+    minutes = {k: [(t.datetime_complete - t.datetime_start).total_seconds() / 60 for t in v if t.datetime_complete]
+               for k, v in (("complete", complete), ("pruned", pruned))}
+    full = float(np.mean(minutes["complete"]))
+    if minutes["pruned"]:
+        short = float(np.mean(minutes["pruned"]))
+        share = len(pruned) / (len(pruned) + len(complete))
+        mean = share * short + (1 - share) * full
+        print(f"\ncost: {full:.1f} min per complete trial, {short:.1f} per pruned one; with {share:.0%} pruned, "
+              f"{mean:.1f} min per trial: {360 / mean:.0f} trials in six hours against {360 / full:.0f} unpruned")
+
+
+if __name__ == "__main__":
+    main()
