@@ -10,8 +10,10 @@ the exported policy) this prints:
   against the spread of the final scores between trials;
 - two median rules replayed on each complete trial against all the others (as if it had come last): the
   median at every evaluation (``MedianPruner(n_startup_trials=5, n_warmup_steps=1)``, ``g1fall tune``'s
-  pruner) and the median at the first evaluation only: which complete trials each would have cut, and how
-  many of the three best;
+  pruner) and the median at the first evaluation only; and successive halving (Optuna's
+  ``SuccessiveHalvingPruner``, rungs at 100k·η^k steps, the best 1/η of every trial that reached a rung,
+  pruned ones included, go on) for η = 2 and 3: which complete trials each would have cut, and how many of
+  the three best;
 - the cost: minutes per complete and per pruned trial, and the trials six hours buy with and without pruning.
 
 It reads a copy of the study, so it can run beside the study it checks.
@@ -56,6 +58,17 @@ def median_rule(curve: dict[int, float], others: list[dict[int, float]], first_o
     return None
 
 
+def halving_rule(curve: dict[int, float], others: list[dict[int, float]], eta: int, first: int) -> int | None:
+    """The rung at which successive halving prunes ``curve`` among ``others`` (None: it runs)."""
+    rung = first
+    while rung in curve:
+        values = sorted([c[rung] for c in others if rung in c] + [curve[rung]])
+        if curve[rung] > values[max(len(values) // eta - 1, 0)]:
+            return rung
+        rung *= eta
+    return None
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--storage", default="results/tune/reward-weights/study.db", help="an SQLite study file")
@@ -93,21 +106,29 @@ def main() -> None:
 
     order = sorted(complete, key=lambda t: t.number)
     best3 = {t.number for t in sorted(complete, key=lambda t: t.value)[:3]}
-    print("\nthe median rules replayed on each complete trial against every other complete trial:")
-    print(f"  {'trial':>5}  {'final':>6}         {'median at every evaluation':28}  median at the first only")
-    cut = {False: set(), True: set()}
+    first = steps[0]
+    rules = {  # name: (curve, the other complete curves, every other curve) -> step pruned at, or None
+        "median, every evaluation": lambda c, done, every: median_rule(c, done, first_only=False),
+        "median, first evaluation": lambda c, done, every: median_rule(c, done, first_only=True),
+        "halving, eta 2": lambda c, done, every: halving_rule(c, every, 2, first),
+        "halving, eta 3": lambda c, done, every: halving_rule(c, every, 3, first),
+    }
+    print("\neach complete trial replayed under each rule against all the other trials (the step it is cut at):")
+    print(f"  {'trial':>5}  {'final':>6}        " + "".join(f"{name:>26}" for name in rules))
+    cut: dict[str, set[int]] = {name: set() for name in rules}
     for t in order:
-        others = [o.intermediate_values for o in order if o is not t]
+        done = [o.intermediate_values for o in order if o is not t]
+        every = done + [o.intermediate_values for o in pruned]
         cells = []
-        for first_only in (False, True):
-            at = median_rule(t.intermediate_values, others, first_only)
+        for name, rule in rules.items():
+            at = rule(t.intermediate_values, done, every)
             if at is not None:
-                cut[first_only].add(t.number)
-            cells.append(f"pruned at {at:,}" if at else "runs to the end")
-        print(f"  {t.number:>5}  {t.value:.4f}{' (top 3)' if t.number in best3 else '':8} {cells[0]:28}  {cells[1]}")
-    for first_only, name in ((False, "every evaluation"), (True, "the first only")):
-        print(f"  median at {name}: cuts {len(cut[first_only])} of {len(order)} complete trials, "
-              f"{len(best3 & cut[first_only])} of the top 3")
+                cut[name].add(t.number)
+            cells.append(f"{at:,}" if at else "-")
+        print(f"  {t.number:>5}  {t.value:.4f}{' (top 3)' if t.number in best3 else '':8}"
+              + "".join(f"{c:>26}" for c in cells))
+    for name in rules:
+        print(f"  {name}: cuts {len(cut[name])} of {len(order)} complete trials, {len(best3 & cut[name])} of the top 3")
 
     minutes = {k: [(t.datetime_complete - t.datetime_start).total_seconds() / 60 for t in v if t.datetime_complete]
                for k, v in (("complete", complete), ("pruned", pruned))}
