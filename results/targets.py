@@ -7,7 +7,9 @@ other seeds). Per seed and scenario: ours' margin below the best other algorithm
 the Baseline and the crouch included) for contact force (target ≥ 10 %) and motion energy (≥ 5 %); the share
 of configs in which ours is the lowest of all (≥ 80 % / ≥ 70 %); walk-break falls against DPC, overall and per
 broken actuator at 0.15 m/s; and the two stretch goals (actuation impulse ≤ DPC's, contact force ≥ 60 % below
-ZTC's).
+ZTC's). Then, per factor of each scenario (force, direction, body, speed, broken actuator) and per level of
+it, ours' mean over that level's configs against the lowest other algorithm's mean there, at every seed: a
+grand mean can hide a level that ours loses.
 
 With ``deployed/`` beside them (``g1fall evaluate --scenario all --trigger both --rollouts 4 --seed 0``: every
 algorithm with the oracle trigger and, for the fall controllers, with the fall detector), it also checks the
@@ -104,6 +106,60 @@ def deployed_table(folder: Path, name: str = "ours@det") -> list[str]:
     return lines
 
 
+FACTORS = ("force", "direction", "body", "speed", "broken")
+
+
+def _level_order(level: str):
+    try:
+        return (0, float(level), "")
+    except ValueError:
+        return (1, 0.0, level)
+
+
+def level_ratios(rows: list[dict], scenario: str, factor: str, metric: str) -> dict[str, tuple[float, str]]:
+    """{level: (ours' mean / the lowest other algorithm's mean over the level's configs, that algorithm)}."""
+    sums: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        if r["scenario"] == scenario:
+            sums[r[factor]][r["algorithm"]].append(float(r[metric]))
+    out = {}
+    for level, algs in sums.items():
+        means = {a: sum(v) / len(v) for a, v in algs.items()}
+        best = min((a for a in means if a != "ours"), key=means.get)
+        out[level] = (means["ours"] / means[best], best)
+    return out
+
+
+def factor_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
+    """Per scenario, factor and level: ours / the lowest other, the range over seeds; bold where ours is not
+    the lowest at some seed."""
+    names = ", ".join(str(s) for s, _, _ in found)
+    lines = ["", f"Per factor (ours' mean over a level's configs / the lowest other algorithm's mean there; range over "
+             f"seeds {names}; **bold**: ours is not the lowest at some seed; the rival is the one lowest most often):", "",
+             "| scenario | factor | level | CF: ours / lowest other | E: ours / lowest other | rival (CF, E) |",
+             "|---|---|---|---|---|---|"]
+    for sc in SCENARIOS:
+        if not any(r["scenario"] == sc for _, _, rows in found for r in rows):
+            continue
+        first = [r for r in found[0][2] if r["scenario"] == sc]
+        for factor in FACTORS:
+            levels = sorted({r[factor] for r in first}, key=_level_order)
+            if len(levels) < 2:
+                continue
+            per_seed = {m: [level_ratios(rows, sc, factor, m) for _, _, rows in found]
+                        for m in ("contact_force", "motion_energy")}
+            for level in levels:
+                cells, rivals = [], []
+                for m in ("contact_force", "motion_energy"):
+                    ratios = [seed[level][0] for seed in per_seed[m]]
+                    names_ = [seed[level][1] for seed in per_seed[m]]
+                    text = f"{min(ratios):.3f}–{max(ratios):.3f}"
+                    cells.append(f"**{text}**" if max(ratios) >= 1 else text)
+                    rivals.append(max(set(names_), key=names_.count))
+                lines.append(f"| {sc} | {factor} | {level} | {cells[0]} | {cells[1]} | {rivals[0]}, {rivals[1]} |")
+    return lines
+
+
 def mark(ok: bool) -> str:
     return "yes" if ok else "**no**"
 
@@ -149,6 +205,7 @@ def table(folder: Path = SHIPPED) -> str:
     lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
               "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
               "|---|---|---|---|---|", *falls]
+    lines += factor_table(found)
     if (folder / "deployed" / "summary.json").is_file():
         lines += deployed_table(folder / "deployed")
     return "\n".join(lines) + "\n"
