@@ -519,22 +519,34 @@ def tune(
     except KeyboardInterrupt:
         note("interrupted: finished trials are stored; rerun the same command to continue the study")
         raise typer.Exit(130) from None
-    console.print(tune_table(study, tune_mod))
+    console.print(tune_table(study, tune_mod, settings.space))
     console.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}")
 
 
-def tune_table(study, tune_mod):
+def tune_table(study, tune_mod, space):
+    """The best trial(s); for a finished scalar study, the rescored trials by their mean over the subset seeds
+    (the first row is best.yml's)."""
     from rich.table import Table
 
+    done = study.user_attrs.get("confirm", {})
+    means = {t.number: tune_mod.confirmed_mean(t, done, space) for t in study.get_trials(deepcopy=False)
+             if str(t.number) in done}
+    means = {n: m for n, m in means.items() if m is not None}
+    trials = tune_mod.best_trials(study)
+    if means:
+        trials = sorted((t for t in study.get_trials(deepcopy=False) if t.number in means), key=lambda t: means[t.number])
+    seeds = ", ".join(str(x) for x in (space.seed, *space.confirm_seeds))
     table = Table(title=f"best trial(s) of '{study.study_name}' (1.0 = as good as the best scripted controller, "
-                        "DPC or the crouch, per metric)", title_justify="left")
-    for col in ("trial", "score", "CF/ref", "E/ref", "AI/ref"):
+                        "DPC or the crouch, per metric)" + (f"; rescored at subset seeds {seeds}" if means else ""),
+                  title_justify="left")
+    for col in ("trial", "score", *(("mean score",) if means else ()), "CF/ref", "E/ref", "AI/ref"):
         table.add_column(col, justify="right")
-    for t in tune_mod.best_trials(study):
+    for t in trials:
         a = t.user_attrs
-        table.add_row(str(t.number), *(f"{a.get(k, float('nan')):.3f}" for k in
-                      ("score", "contact_force_vs_scripted", "motion_energy_vs_scripted",
-                       "actuation_impulse_vs_scripted")))
+        table.add_row(str(t.number), f"{a.get('score', float('nan')):.3f}",
+                      *((f"{means[t.number]:.3f}",) if means else ()),
+                      *(f"{a.get(k, float('nan')):.3f}" for k in
+                        ("contact_force_vs_scripted", "motion_energy_vs_scripted", "actuation_impulse_vs_scripted")))
     return table
 
 

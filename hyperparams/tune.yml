@@ -20,3 +20,5 @@ n_envs: 16                    # x ppo.yml's n_steps 256: the 4096 samples per up
 eval_rollouts: 2              # rollouts per config of the tuning subset
 report_every: 100000          # intermediate evaluation (pruning) every this many steps
 seed: 777                     # the tuning subset's seed, distinct from evaluation and training seeds
+confirm_top: 5                # a finished study rescores its 5 best complete trials ...
+confirm_seeds: [778, 779, 780]  # ... at these subset seeds; best.yml is the best mean over 777-780

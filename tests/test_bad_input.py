@@ -106,6 +106,7 @@ def files(tmp_path_factory) -> Path:
     (f / "space_weights.yml").write_text("reward_weights: 5\n")
     (f / "space_range.yml").write_text("reward_weights: {torques: [low, high]}\n")
     (f / "space_ppo.yml").write_text("ppo: {learning_rate: [.nan, 1]}\n")
+    (f / "space_confirm.yml").write_text("seed: 5\nconfirm_seeds: [6, 5]\n")
     # evaluation folders for report
     _eval_folder(f / "ev_empty_csv", GOOD_SUMMARY, "")
     _eval_folder(f / "ev_header_only", GOOD_SUMMARY, GOOD_METRICS.splitlines()[0] + "\n")
@@ -256,6 +257,8 @@ TUNE = [
     (["--space", "{f}/space_weights.yml"], "reward_weights in {f}/space_weights.yml: expected a mapping"),
     (["--space", "{f}/space_range.yml"], "reward_weights.torques: expected [low, high] of one sign"),
     (["--space", "{f}/space_ppo.yml"], "ppo.learning_rate: expected [low, high] of finite numbers"),
+    (["--space", "{f}/space_confirm.yml"], "bad confirm_seeds [6, 5] in {f}/space_confirm.yml; accepted: a list of "
+     "distinct integers >= 0, without the subset's seed"),
     (["--hyperparams", "{f}/episode0.yml"], "bad G1Fall-v0.env.episode_seconds 0"),
     (["--log-dir", "/proc/g1fall-t"], "cannot write to output folder '/proc/g1fall-t"),
 ]

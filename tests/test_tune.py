@@ -1,6 +1,7 @@
 """g1fall tune with tiny budgets: a study completes and writes best.yml, continues on rerun, two workers
 share one storage, a real PostgreSQL server works (skipped with the reason where none can start)."""
 
+import csv
 import json
 import logging
 import os
@@ -33,7 +34,7 @@ def files(tmp_path_factory):
     (tmp / "base.yml").write_text(yaml.safe_dump(cfg))
     space = {"reward_weights": {"body_contact": [-0.01, -0.0001], "torques": [-0.029, -0.00029]},
              "timesteps_per_trial": 128, "n_envs": 1, "eval_rollouts": 1, "report_every": 64, "seed": 777,
-             "max_configs": 2}
+             "max_configs": 2, "confirm_top": 5, "confirm_seeds": [778]}
     (tmp / "space.yml").write_text(yaml.safe_dump(space))
     return tmp
 
@@ -51,10 +52,8 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
     result = tune(files, "--trials", "2", "--study-name", "s1")
     assert result.exit_code == 0, result.output
     study_dir = files / "logs" / "tune" / "s1"
-    best = config_mod.load(study_dir / "best.yml")  # a hyperparams file g1fall train takes as it is
     study = load_study(files, "s1")
     assert len(study.trials) == 2
-    assert best.reward_weights == study.best_trial.user_attrs["reward_weights"]
     assert (study_dir / "trials.csv").read_text().count("\n") == 3
     for t in study.trials:
         # the weights a trial samples are the weights its env uses
@@ -62,6 +61,9 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
         assert t.user_attrs["reward_weights"]["body_contact"] == -t.params["w_body_contact"]
     # a line per ended trial: the progress of a study that runs for hours
     assert re.search(r"trial 1 (complete|pruned): score [0-9.]+.* in [0-9.]+ min; 2 of 2 finished", result.output)
+    assert_confirmed(files, study, study_dir, result.output)
+    again = tune(files, "--trials", "2", "--study-name", "s1")  # finished and confirmed: nothing runs
+    assert again.exit_code == 0 and "confirm:" not in again.output and len(load_study(files, "s1").trials) == 2
     result = tune(files, "--trials", "3", "--study-name", "s1")
     assert result.exit_code == 0, result.output
     study = load_study(files, "s1")
@@ -71,6 +73,33 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
     result = tune(files, "--trials", "4", "--study-name", "s1", "--timesteps-per-trial", "256")
     assert result.exit_code == 2 and "was run with other timesteps_per_trial" in " ".join(result.output.split())
     assert len(load_study(files, "s1").trials) == 3  # refused before any trial: nothing mixed
+
+
+def assert_confirmed(files, study, study_dir, output):
+    """A finished study rescores its complete trials at the confirm seed; best.yml is the best mean."""
+    space = tune_mod.load_space(files / "space.yml")
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    done = study.user_attrs["confirm"]
+    assert complete and set(done) == {str(t.number) for t in complete}
+    assert all(set(v) == {"778"} for v in done.values())
+    assert output.count("confirm: trial") == len(complete)
+    means = {t.number: (t.value + done[str(t.number)]["778"]) / 2 for t in complete}
+    pick = min(means, key=means.get)
+    header = (study_dir / "best.yml").read_text().splitlines()[0]  # a hyperparams file g1fall train takes as it is
+    assert f"trial {pick}, mean score {means[pick]:.4f} over subset seeds 777, 778" in header
+    assert config_mod.load(study_dir / "best.yml").reward_weights == study.trials[pick].user_attrs["reward_weights"]
+    rows = {r["number"]: r for r in csv.DictReader((study_dir / "trials.csv").open())}
+    assert float(rows[str(pick)]["confirmed_score"]) == pytest.approx(means[pick])
+    # the rescoring is the objective's own scoring: at the study's seed it gives the trial's value again
+    t = study.trials[pick]
+    n = tune_mod.normalise(tune_mod.subset_metrics(str(tune_mod.trial_policy(t, settings(files, "s1"))), "ours", space),
+                           study.user_attrs["scripted_reference"])
+    assert tune_mod.scalar_score(n) == t.value
+
+
+def settings(files, name):
+    return tune_mod.TuneSettings(study_name=name, log_dir=files / "logs", base_cfg=config_mod.load(files / "base.yml"),
+                                 space=tune_mod.load_space(files / "space.yml"))
 
 
 def assert_distinct(study):

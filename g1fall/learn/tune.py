@@ -55,7 +55,7 @@ DEFAULT_SPACE = HYPERPARAMS_DIR / "tune.yml"
 AI_WEIGHT = 0.1  # actuation impulse in the scalar objective, on its log ratio: a stretch target, see the README
 SCORE = f"mean(CF, E) + {AI_WEIGHT} ln(AI), each / the best scripted controller"  # recorded in every study
 SPACE_KEYS = {"reward_weights", "ppo", "timesteps_per_trial", "n_envs", "eval_rollouts", "report_every", "seed",
-              "max_configs"}
+              "max_configs", "confirm_top", "confirm_seeds"}
 
 
 class TuneError(ValueError):
@@ -78,6 +78,10 @@ class Space:
     report_every: int = 100_000
     seed: int = 777  # the tuning subset's seed: not the evaluation default (0) nor training's eval (10000)
     max_configs: int = 0  # use only the first N configs of the tuning subset (0: all 15); for quick checks
+    # a finished study rescores its best complete trials at other subset seeds (:func:`confirm`): one seed's
+    # score is as noisy as the spread between trials, and the best at one seed is partly its luck
+    confirm_top: int = 5
+    confirm_seeds: tuple[int, ...] = (778, 779, 780)
 
 
 def _number(v) -> bool:
@@ -86,7 +90,7 @@ def _number(v) -> bool:
 
 # the integer settings of a space file: key -> smallest accepted value
 SPACE_INTS = {"timesteps_per_trial": 1, "n_envs": 1, "eval_rollouts": 1, "report_every": 1, "seed": 0,
-              "max_configs": 0}
+              "max_configs": 0, "confirm_top": 0}
 
 
 def load_space(path: Path | None = None) -> Space:
@@ -121,7 +125,14 @@ def load_space(path: Path | None = None) -> Space:
     for key, least in SPACE_INTS.items():
         if key in data and not (isinstance(data[key], int) and not isinstance(data[key], bool) and data[key] >= least):
             raise TuneError(f"bad {key} {data[key]!r} in {path}; accepted: an integer >= {least}")
-    rest = {k: data[k] for k in SPACE_KEYS - {"reward_weights", "ppo"} if k in data}
+    rest = {k: data[k] for k in SPACE_KEYS - {"reward_weights", "ppo", "confirm_seeds"} if k in data}
+    if "confirm_seeds" in data:
+        seeds = data["confirm_seeds"]
+        ok = isinstance(seeds, list) and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in seeds)
+        if not ok or len(set(seeds)) != len(seeds) or data.get("seed", Space.seed) in seeds:
+            raise TuneError(f"bad confirm_seeds {seeds!r} in {path}; accepted: a list of distinct integers >= 0, "
+                            "without the subset's seed")
+        rest["confirm_seeds"] = tuple(seeds)
     return Space(reward_weights=weights, ppo=ppo, **rest)
 
 
@@ -512,6 +523,12 @@ def run(s: TuneSettings) -> optuna.Study:
         raise
     study = create_study(s)
     recover_dead_trials(study)
+    if finished(study) >= s.trials:
+        try:
+            confirm(study, s)
+        except KeyboardInterrupt:
+            write_outputs(study, s)  # the seeds scored so far are in the study: a rerun goes on from them
+            raise
     write_outputs(study, s)
     return study
 
@@ -526,6 +543,68 @@ def best_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
 def best_by_score(study: optuna.Study) -> optuna.trial.FrozenTrial | None:
     """The best trial by the scalar score (for a multi-objective study: of its Pareto front), None before any."""
     return min(best_trials(study), key=lambda t: t.user_attrs.get("score", math.inf), default=None)
+
+
+# ---------------------------------------------------------------------------- confirmation
+def trial_policy(trial: optuna.trial.FrozenTrial, s: TuneSettings) -> Path:
+    """A trial's exported policy: in its run folder as recorded, or under this study's runs/ (a moved study)."""
+    run = Path(trial.user_attrs.get("run_dir", ""))
+    here = s.study_dir / "runs" / run.parent.name / run.name
+    return next((p for p in (run / "policy.onnx", here / "policy.onnx") if p.is_file()), run / "policy.onnx")
+
+
+def confirm(study: optuna.Study, s: TuneSettings) -> dict[str, dict[str, float]]:
+    """Rescore the ``confirm_top`` best complete trials at the ``confirm_seeds`` subset seeds (other rollouts of
+    the same configs, the scripted reference recomputed on them), each trial's exported policy as it is.
+
+    Scores go into the study as they come (user attribute ``confirm``: {trial: {seed: score}}), so an
+    interrupted or repeated confirmation reruns nothing. A trial whose run folder is not on this machine is
+    skipped with a line. Scalar studies only. Returns the ``confirm`` attribute."""
+    done: dict[str, dict[str, float]] = dict(study.user_attrs.get("confirm", {}))
+    if len(study.directions) > 1 or not s.space.confirm_top or not s.space.confirm_seeds:
+        return done
+    refs: dict[str, dict[str, float]] = dict(study.user_attrs.get("confirm_reference", {}))
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    for t in sorted(complete, key=lambda t: t.value)[: s.space.confirm_top]:
+        scores = dict(done.get(str(t.number), {}))
+        todo = [seed for seed in s.space.confirm_seeds if str(seed) not in scores]
+        if not todo:
+            continue
+        policy = trial_policy(t, s)
+        if not policy.is_file():
+            print(f"confirm: trial {t.number}'s policy {policy} is not on this machine; not rescored", flush=True)
+            continue
+        for seed in todo:
+            space = replace(s.space, seed=seed)
+            if str(seed) not in refs:
+                refs[str(seed)] = benchmark.scripted_reference(tune_subset(space), space.eval_rollouts, seed)
+                study.set_user_attr("confirm_reference", refs)
+            n = normalise(subset_metrics(str(policy), "ours", space), refs[str(seed)])
+            scores[str(seed)] = scalar_score(n)
+            done[str(t.number)] = scores
+            study.set_user_attr("confirm", done)
+        mean = confirmed_mean(t, done, s.space)
+        print(f"confirm: trial {t.number}: score {t.value:.4f} at seed {s.space.seed}, "
+              + ", ".join(f"{scores[str(seed)]:.4f} at {seed}" for seed in s.space.confirm_seeds)
+              + f"; mean {mean:.4f}", flush=True)
+    return done
+
+
+def confirmed_mean(trial: optuna.trial.FrozenTrial, done: dict, space: Space) -> float | None:
+    """A trial's mean score over the subset's seed and every confirm seed; None until all are scored."""
+    scores = done.get(str(trial.number))  # first: a multi-objective trial has no .value (it is never confirmed)
+    if not scores or trial.value is None or any(str(seed) not in scores for seed in space.confirm_seeds):
+        return None
+    return float(np.mean([trial.value, *(scores[str(seed)] for seed in space.confirm_seeds)]))
+
+
+def best_confirmed(study: optuna.Study, space: Space) -> tuple[optuna.trial.FrozenTrial, float] | None:
+    """(trial, mean) with the lowest confirmed mean score, None before any trial is confirmed."""
+    done = study.user_attrs.get("confirm", {})
+    means = [(t, confirmed_mean(t, done, space)) for t in study.get_trials(
+        deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)) if str(t.number) in done]
+    means = [(t, m) for t, m in means if m is not None]
+    return min(means, key=lambda tm: tm[1]) if means else None
 
 
 def write_figures(study: optuna.Study, out: Path) -> list[Path]:
@@ -565,16 +644,25 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
     s.study_dir.mkdir(parents=True, exist_ok=True)
     write_figures(study, s.study_dir)
     pick = best_by_score(study)
+    confirmed = best_confirmed(study, s.space)
+    if confirmed is not None:  # a finished study's pick: the best mean over the subset's seeds
+        pick = confirmed[0]
+        seeds = ", ".join(str(x) for x in (s.space.seed, *s.space.confirm_seeds))
+        header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, mean score {confirmed[1]:.4f} over "
+                  f"subset seeds {seeds} (the best of its {s.space.confirm_top} best trials rescored; "
+                  f"{pick.value:.4f} at seed {s.space.seed}) ({SCORE})\n")
+    elif pick is not None:
+        header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
+                  f" ({SCORE})\n")
     if pick is not None:
         ppo = {k.removeprefix("ppo_"): v for k, v in pick.params.items() if k.startswith("ppo_")}
         cfg = with_trial(s.base_cfg, pick.user_attrs["reward_weights"], ppo)
-        header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, score {pick.user_attrs.get('score'):.4f}"
-                  f" ({SCORE})\n")
         write_atomic(s.study_dir / "best.yml", lambda tmp: config_mod.dump(cfg, tmp, header=header))
+    done = study.user_attrs.get("confirm", {})
     rows = []
     for t in study.get_trials(deepcopy=False):
         row = {"number": t.number, "state": t.state.name, "score": t.user_attrs.get("score"),
-               "reason": t.user_attrs.get("reason", "")}
+               "confirmed_score": confirmed_mean(t, done, s.space), "reason": t.user_attrs.get("reason", "")}
         for k in ("contact_force_vs_scripted", "motion_energy_vs_scripted", "actuation_impulse_vs_scripted"):
             row[k] = t.user_attrs.get(k)
         row.update(t.params)
