@@ -8,12 +8,13 @@ the exported policy) this prints:
 - the noise a score carries: the spread between consecutive evaluations of one trial from 200k steps on
   (one PPO update apart, the same rollouts) and the gap between the last evaluation and the final score,
   against the spread of the final scores between trials;
-- two median rules replayed on each complete trial against all the others (as if it had come last): the
-  median at every evaluation (``MedianPruner(n_startup_trials=5, n_warmup_steps=1)``, ``g1fall tune``'s
-  pruner) and the median at the first evaluation only; and successive halving (Optuna's
-  ``SuccessiveHalvingPruner``, rungs at 100k·η^k steps, the best 1/η of every trial that reached a rung,
-  pruned ones included, go on) for η = 2 and 3: which complete trials each would have cut, and how many of
-  the three best;
+- pruning rules replayed on each complete trial against all the others (as if it had come last): Optuna's
+  median rule (``MedianPruner(n_startup_trials=5, n_warmup_steps=1)``, the trial's best value so far
+  against the median at each evaluation; ``g1fall tune``'s pruner until session 8), the same at the first
+  evaluation only, the current value against the median at one step (300k or 400k: ``tune.MedianAt``, what
+  ``prune_at`` sets), and successive halving (Optuna's ``SuccessiveHalvingPruner``, rungs at 100k·η^k
+  steps, the best 1/η of every trial that reached a rung, pruned ones included, go on) for η = 2 and 3:
+  which complete trials each would have cut, and how many of the three best;
 - the cost: minutes per complete and per pruned trial, and the trials six hours buy with and without pruning.
 
 It reads a copy of the study, so it can run beside the study it checks.
@@ -56,6 +57,14 @@ def median_rule(curve: dict[int, float], others: list[dict[int, float]], first_o
         if values and best > float(np.median(values)):
             return step
     return None
+
+
+def current_median_rule(curve: dict[int, float], others: list[dict[int, float]], at: int) -> int | None:
+    """One check at step ``at``: the trial's current value against the median of the others' there (None: runs)."""
+    values = [c[at] for c in others if at in c]
+    if len(others) < STARTUP or at not in curve or not values:
+        return None
+    return at if curve[at] > float(np.median(values)) else None
 
 
 def halving_rule(curve: dict[int, float], others: list[dict[int, float]], eta: int, first: int) -> int | None:
@@ -110,6 +119,8 @@ def main() -> None:
     rules = {  # name: (curve, the other complete curves, every other curve) -> step pruned at, or None
         "median, every evaluation": lambda c, done, every: median_rule(c, done, first_only=False),
         "median, first evaluation": lambda c, done, every: median_rule(c, done, first_only=True),
+        "current value, 300k": lambda c, done, every: current_median_rule(c, done, 300_000),
+        "current value, 400k": lambda c, done, every: current_median_rule(c, done, 400_000),
         "halving, eta 2": lambda c, done, every: halving_rule(c, every, 2, first),
         "halving, eta 3": lambda c, done, every: halving_rule(c, every, 3, first),
     }

@@ -18,7 +18,8 @@ ppo:                     # only with --tune-ppo
 timesteps_per_trial: 500000   # ~4-6.5 min a trial at the measured 1,300-2,000 steps/s: 50 trials in ~4-6 h on 2 cores
 n_envs: 16                    # x ppo.yml's n_steps 256: the 4096 samples per update of the base recipe
 eval_rollouts: 2              # rollouts per config of the tuning subset
-report_every: 100000          # intermediate evaluation (pruning) every this many steps
+report_every: 100000          # intermediate evaluation (the trial's curve) every this many steps
+prune_at: 0                   # no pruning: no evaluation before 400k ranked the final scores (README, Tuning)
 seed: 777                     # the tuning subset's seed, distinct from evaluation and training seeds
 confirm_top: 5                # a finished study rescores its 5 best complete trials ...
 confirm_seeds: [778, 779, 780]  # ... at these subset seeds; best.yml is the best mean over 777-780

@@ -121,6 +121,38 @@ def test_two_workers_share_one_study(files):
     assert result.exit_code == 2 and "is a --objective multi study" in " ".join(result.output.split())
 
 
+def test_median_at_checks_the_current_value_once():
+    """MedianAt prunes at its one step on the trial's value there (not its best so far), against the complete
+    trials' median; never before or after that step, nor before five trials are complete."""
+    study = optuna.create_study()
+    dist = {"x": optuna.distributions.FloatDistribution(0, 1)}
+    for k in range(5):
+        study.add_trial(optuna.trial.create_trial(params={"x": 0.5}, distributions=dist, value=1.0,
+                                                  intermediate_values={100: 1.0, 200: 1.0 + k / 10, 300: 1.2}))
+    pruner = tune_mod.MedianAt(200)
+
+    def decide(curve, on=study):
+        trial = optuna.trial.create_trial(params={"x": 0.5}, distributions=dist, value=None, intermediate_values=curve,
+                                          state=optuna.trial.TrialState.RUNNING)
+        return pruner.prune(on, trial)
+
+    assert decide({100: 0.1, 200: 1.25})  # worse than the median 1.2 at 200 although its best (0.1) is not
+    assert not decide({100: 5.0, 200: 1.15})
+    assert not decide({100: 5.0})  # before its step
+    assert not decide({100: 1.0, 200: 1.0, 300: 9.0})  # after it
+    assert decide({100: 1.0, 200: float("nan")})
+    few = optuna.create_study()
+    few.add_trials(study.trials[:4])
+    assert not decide({100: 1.0, 200: 9.0}, few)  # fewer than five complete trials
+    assert isinstance(tune_mod.make_pruner(settings_with(prune_at=0)), optuna.pruners.NopPruner)
+    assert tune_mod.make_pruner(settings_with(prune_at=300_000)).at == 300_000
+
+
+def settings_with(**space):
+    return tune_mod.TuneSettings(study_name="x", log_dir=Path("."), base_cfg=config_mod.TrainConfig(),
+                                 space=tune_mod.Space(reward_weights={}, **space))
+
+
 def test_killed_trial_is_failed_and_requeued(files):
     study = optuna.create_study(storage=f"sqlite:///{files / 'dead.db'}", study_name="dead")
     trial = study.ask({"w_x": optuna.distributions.FloatDistribution(0.1, 1.0)})

@@ -5,7 +5,8 @@ policy on a fixed tuning subset of all three scenarios (seed distinct from evalu
 contact force, motion energy and actuation impulse divided by the best scripted controller's (DPC or the
 crouch, per metric) on the same rollouts (1.0 = as good as the better of the two). ``--objective multi``
 minimises the three with multi-objective TPE; ``--objective scalar`` (the default) minimises
-mean(CF, E) + 0.1·ln(AI) (:func:`scalar_score`) with TPE and prunes on intermediate evaluations.
+mean(CF, E) + 0.1·ln(AI) (:func:`scalar_score`) with TPE, evaluating every ``report_every`` steps, and
+prunes on one of those evaluations where the space file sets ``prune_at``.
 
 Storage: SQLite in the log folder by default; a PostgreSQL URL (RDB with heartbeats, so a killed worker's
 trial is failed and retried) or a journal file for several machines. The study continues when the same
@@ -55,7 +56,7 @@ DEFAULT_SPACE = HYPERPARAMS_DIR / "tune.yml"
 AI_WEIGHT = 0.1  # actuation impulse in the scalar objective, on its log ratio: a stretch target, see the README
 SCORE = f"mean(CF, E) + {AI_WEIGHT} ln(AI), each / the best scripted controller"  # recorded in every study
 SPACE_KEYS = {"reward_weights", "ppo", "timesteps_per_trial", "n_envs", "eval_rollouts", "report_every", "seed",
-              "max_configs", "confirm_top", "confirm_seeds"}
+              "max_configs", "confirm_top", "confirm_seeds", "prune_at"}
 
 
 class TuneError(ValueError):
@@ -78,6 +79,9 @@ class Space:
     report_every: int = 100_000
     seed: int = 777  # the tuning subset's seed: not the evaluation default (0) nor training's eval (10000)
     max_configs: int = 0  # use only the first N configs of the tuning subset (0: all 15); for quick checks
+    # the step of the one pruning check (:class:`MedianAt`); 0: no pruning. Off by default: in the project's
+    # study no evaluation before 400k steps ranked the final scores (README, "Tuning")
+    prune_at: int = 0
     # a finished study rescores its best complete trials at other subset seeds (:func:`confirm`): one seed's
     # score is as noisy as the spread between trials, and the best at one seed is partly its luck
     confirm_top: int = 5
@@ -90,7 +94,7 @@ def _number(v) -> bool:
 
 # the integer settings of a space file: key -> smallest accepted value
 SPACE_INTS = {"timesteps_per_trial": 1, "n_envs": 1, "eval_rollouts": 1, "report_every": 1, "seed": 0,
-              "max_configs": 0, "confirm_top": 0}
+              "max_configs": 0, "confirm_top": 0, "prune_at": 0}
 
 
 def load_space(path: Path | None = None) -> Space:
@@ -185,7 +189,8 @@ def scalar_score(n: dict[str, float]) -> float:
 
 
 class TrialCallback(BaseCallback):
-    """Records the weights the envs really use, and reports intermediate scores for pruning."""
+    """Records the weights the envs really use, and reports an intermediate score every ``report_every`` steps
+    (the trial's curve, which ``benchmarks/pruner_check.py`` reads, and the pruner's input where one is set)."""
 
     def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool, actuation: Actuation):
         super().__init__()
@@ -289,11 +294,38 @@ def make_sampler(seed: int) -> optuna.samplers.BaseSampler:
     return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=10)
 
 
+class MedianAt(optuna.pruners.BasePruner):
+    """One check, at the first evaluation at or after step ``at``: prune when the trial's value there is worse
+    than the median of the complete trials' values at that step (with at least ``n_startup_trials`` of them).
+
+    Unlike Optuna's ``MedianPruner`` it compares the current value, not the trial's best so far: scores on the
+    tuning subset get worse from 100k to 500k steps as the policy leaves its crouch prior, so a best-so-far
+    rule would judge every trial by its first evaluation, which does not rank the final scores."""
+
+    def __init__(self, at: int, n_startup_trials: int = 5):
+        self.at, self.n_startup_trials = at, n_startup_trials
+
+    def prune(self, study: optuna.Study, trial: optuna.trial.FrozenTrial) -> bool:
+        step = trial.last_step
+        if step is None or step < self.at or any(self.at <= s < step for s in trial.intermediate_values):
+            return False  # before the check, or after it
+        done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+        values = [t.intermediate_values[step] for t in done if step in t.intermediate_values]
+        if len(values) < self.n_startup_trials:
+            return False
+        value = trial.intermediate_values[step]
+        return not math.isfinite(value) or value > float(np.median(values))
+
+
+def make_pruner(s: TuneSettings) -> optuna.pruners.BasePruner:
+    return MedianAt(s.space.prune_at) if s.objective == "scalar" and s.space.prune_at else optuna.pruners.NopPruner()
+
+
 def create_study(s: TuneSettings) -> optuna.Study:
     s.study_dir.mkdir(parents=True, exist_ok=True)
     storage = make_storage(s.storage_url)
     kwargs = {"directions": ["minimize"] * 3} if s.objective == "multi" else {"direction": "minimize"}
-    pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1) if s.objective == "scalar" else None
+    pruner = make_pruner(s)
     try:
         study = optuna.create_study(study_name=s.study_name, storage=storage, sampler=make_sampler(s.seed),
                                     pruner=pruner, load_if_exists=True, **kwargs)
