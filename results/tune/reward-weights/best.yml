@@ -1,4 +1,4 @@
-# g1fall tune: study 'reward-weights', trial 7, score 1.1794 (mean(CF, E) + 0.1 ln(AI), each / the best scripted controller)
+# g1fall tune: study 'reward-weights', trial 30, score 1.1546 (mean(CF, E) + 0.1 ln(AI), each / the best scripted controller)
 G1Fall-v0:
   n_envs: 16
   n_timesteps: 20000000
@@ -54,16 +54,16 @@ G1Fall-v0:
     crouch: 1.2
     walker_bank_seconds: 4.0
   reward_weights:
-    root_velocity: -1.5738958660227569
-    critical_contact: -0.054890349860693
-    body_contact: -0.000255472380256351
-    actuation_impulse: -8.726243611659196
-    dof_pos_limits: -130.4471810936414
-    torque_limits: -29.953680778783102
-    torques: -0.014876932148136247
-    action_rate: -0.022665161382686403
-    dof_acc: -0.0005162041409009238
-    motion_energy: -19.02215131331238
+    root_velocity: -2.3538722770975213
+    critical_contact: -0.00820631406468329
+    body_contact: -0.0029764051234242653
+    actuation_impulse: -35.632921209492366
+    dof_pos_limits: -59.09882457198237
+    torque_limits: -2.9694402133508166
+    torques: -0.025877019657198748
+    action_rate: -0.03628988231179216
+    dof_acc: -0.0018885340671111275
+    motion_energy: -23.164911254226215
   curriculum:
     enabled: true
     progress_fraction: 0.5
