@@ -64,6 +64,16 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
     assert_confirmed(files, study, study_dir, result.output)
     again = tune(files, "--trials", "2", "--study-name", "s1")  # finished and confirmed: nothing runs
     assert again.exit_code == 0 and "confirm:" not in again.output and len(load_study(files, "s1").trials) == 2
+    complete = [t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    kept = sorted(p.name for p in (study_dir / "policies").glob("*"))
+    assert kept == sorted(f"trial_{n}.onnx" for n in complete)  # the candidates, small enough to commit
+    # another machine: the committed study and its kept policies, no run folders; the confirmation still runs
+    shutil.rmtree(study_dir / "runs")
+    load_study(files, "s1").set_user_attr("confirm", {})
+    again = tune(files, "--trials", "2", "--study-name", "s1")
+    assert again.exit_code == 0, again.output
+    assert again.output.count("confirm: trial") == len(complete) and "not on this machine" not in again.output
+    assert load_study(files, "s1").user_attrs["confirm"] == study.user_attrs["confirm"]  # the same scores
     result = tune(files, "--trials", "3", "--study-name", "s1")
     assert result.exit_code == 0, result.output
     study = load_study(files, "s1")

@@ -22,6 +22,7 @@ import math
 import multiprocessing as mp
 import os
 import re
+import shutil
 import socket
 import warnings
 from dataclasses import dataclass, field, replace
@@ -578,11 +579,39 @@ def best_by_score(study: optuna.Study) -> optuna.trial.FrozenTrial | None:
 
 
 # ---------------------------------------------------------------------------- confirmation
+POLICIES = "policies"  # <study>/policies/trial_<N>.onnx: the candidates a confirmation rescores
+
+
 def trial_policy(trial: optuna.trial.FrozenTrial, s: TuneSettings) -> Path:
-    """A trial's exported policy: in its run folder as recorded, or under this study's runs/ (a moved study)."""
+    """A trial's exported policy: in its run folder as recorded, under this study's runs/ (a moved study), or
+    the copy in <study>/policies/ (a study committed without its run folders, confirmed on another machine)."""
     run = Path(trial.user_attrs.get("run_dir", ""))
-    here = s.study_dir / "runs" / run.parent.name / run.name
-    return next((p for p in (run / "policy.onnx", here / "policy.onnx") if p.is_file()), run / "policy.onnx")
+    places = (run / "policy.onnx", s.study_dir / "runs" / run.parent.name / run.name / "policy.onnx",
+              s.study_dir / POLICIES / f"trial_{trial.number}.onnx")
+    return next((p for p in places if p.is_file()), places[0])
+
+
+def keep_top_policies(study: optuna.Study, s: TuneSettings) -> list[Path]:
+    """Copy the policies of the ``confirm_top`` best complete trials into <study>/policies/ and remove the rest:
+    the run folders are too large to keep (~3 MB a trial), these ~0.45 MB files are what a confirmation needs,
+    so a study committed with them can be finished and confirmed on a fresh machine. Scalar studies only."""
+    if len(study.directions) > 1 or not s.space.confirm_top:
+        return []
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    top = sorted(complete, key=lambda t: t.value)[: s.space.confirm_top]
+    folder = s.study_dir / POLICIES
+    folder.mkdir(parents=True, exist_ok=True)
+    kept = []
+    for t in top:
+        dst, src = folder / f"trial_{t.number}.onnx", trial_policy(t, s)
+        if not dst.is_file() and src.is_file():
+            write_atomic(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))  # workers share the folder
+        if dst.is_file():
+            kept.append(dst)
+    for old in folder.glob("trial_*.onnx"):
+        if old not in kept:
+            old.unlink(missing_ok=True)
+    return kept
 
 
 def confirm(study: optuna.Study, s: TuneSettings) -> dict[str, dict[str, float]]:
@@ -672,9 +701,11 @@ def write_figures(study: optuna.Study, out: Path) -> list[Path]:
 
 
 def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
-    """best.yml (a hyperparams file for g1fall train), trials.csv and the figures of :func:`write_figures`."""
+    """best.yml (a hyperparams file for g1fall train), trials.csv, the figures of :func:`write_figures` and the
+    best trials' policies (:func:`keep_top_policies`)."""
     s.study_dir.mkdir(parents=True, exist_ok=True)
     write_figures(study, s.study_dir)
+    keep_top_policies(study, s)
     pick = best_by_score(study)
     confirmed = best_confirmed(study, s.space)
     if confirmed is not None:  # a finished study's pick: the best mean over the subset's seeds
