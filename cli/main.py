@@ -476,7 +476,7 @@ def render(
 @app.command()
 def tune(
     trials: Annotated[int, typer.Option(help="run until the study holds this many finished trials")] = 50,
-    objective: Annotated[str, typer.Option(help="scalar (default, prunes) or multi (CF, E, AI Pareto front)")] = "scalar",
+    objective: Annotated[str, typer.Option(help="scalar (default: one score; rescores its best trials once finished) or multi (CF, E, AI Pareto front)")] = "scalar",
     study_name: Annotated[str, typer.Option(help="study name; rerun the same command to continue it")] = "reward-weights",
     storage: Annotated[str | None, typer.Option(help="postgresql://… or journal:FILE (default: SQLite in the log dir)")] = None,
     n_jobs: Annotated[int, typer.Option(help="worker processes on this machine")] = 1,
