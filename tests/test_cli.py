@@ -127,7 +127,7 @@ def test_ctrl_c_in_a_parallel_evaluation_prints_only_the_promised_line(tmp_path)
     out = tmp_path / "ev"
     proc = subprocess.Popen(
         [sys.executable, "-c", "from g1fall_cli.main import main; main()", "evaluate", "-a", "ztc", "--forces", "550",
-         "--directions", "0,45,90,135,180,225,270,315", "--bodies", "torso", "--rollouts", "6", "--workers", "2", "--out", str(out)],
+         "--directions", "0,45,90,135,180,225,270,315", "--bodies", "torso", "--rollouts", "40", "--workers", "2", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 60
     while not (out / "run.json").is_file() and time.monotonic() < deadline and proc.poll() is None:
@@ -135,7 +135,8 @@ def test_ctrl_c_in_a_parallel_evaluation_prints_only_the_promised_line(tmp_path)
     children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
     while children.is_file() and len(children.read_text().split()) < 2 and time.monotonic() < deadline:
         time.sleep(0.1)
-    time.sleep(3.0)  # the workers are starting or running
+    time.sleep(3.0)  # the workers are starting or running (320 rollouts: ~1 min of work, far from done)
+    assert proc.poll() is None, "the evaluation ended before the Ctrl-C"
     os.killpg(proc.pid, signal.SIGINT)  # what a Ctrl-C in the terminal does: the whole process group
     _, stderr = proc.communicate(timeout=60)
     lines = [line for line in stderr.splitlines() if line.strip()]
