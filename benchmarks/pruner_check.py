@@ -25,14 +25,14 @@ It reads a copy of the study, so it can run beside the study it checks.
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import optuna
 
-STARTUP, WARMUP = 5, 1  # g1fall.learn.tune.create_study's MedianPruner
+from g1fall.learn import tune
+
+STARTUP, WARMUP = 5, 1  # the MedianPruner g1fall tune ran until session 8 (and MedianAt's n_startup_trials)
 
 
 def ranks(x: np.ndarray) -> np.ndarray:
@@ -83,11 +83,7 @@ def main() -> None:
     ap.add_argument("--storage", default="results/tune/reward-weights/study.db", help="an SQLite study file")
     ap.add_argument("--study", default="reward-weights")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        copy = Path(tmp) / "study.db"
-        shutil.copyfile(args.storage, copy)
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
-        trials = optuna.load_study(study_name=args.study, storage=f"sqlite:///{copy}").get_trials(deepcopy=False)
+    trials = tune.read_trials(Path(args.storage), args.study)
     state = optuna.trial.TrialState
     complete = [t for t in trials if t.state == state.COMPLETE and t.intermediate_values]
     pruned = [t for t in trials if t.state == state.PRUNED]

@@ -13,40 +13,17 @@ study's order hold at seeds it did not use?
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
-import optuna
 
-from g1fall.bench import benchmark
 from g1fall.learn import tune
 
 
-def scores(policy: str, space: tune.Space, seeds: list[int], references: dict[int, dict]) -> list[tuple[int, dict, float]]:
+def scores(policy: str, space: tune.Space, seeds: list[int], references: dict[str, dict]) -> list[tuple[int, dict, float]]:
     """[(seed, metrics relative to the best scripted controller, scalar score)] of one policy."""
-    rows = []
-    for seed in seeds:
-        s = dataclasses.replace(space, seed=seed)
-        if seed not in references:
-            references[seed] = benchmark.scripted_reference(tune.tune_subset(s), s.eval_rollouts, seed)
-        n = tune.normalise(tune.subset_metrics(policy, "ours", s), references[seed])
-        rows.append((seed, n, tune.scalar_score(n)))
-    return rows
-
-
-def top_trials(storage: str, name: str, k: int) -> list[optuna.trial.FrozenTrial]:
-    """The ``k`` best complete trials of an SQLite study (read from a copy: the study may be running)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        copy = Path(tmp) / "study.db"
-        shutil.copyfile(storage, copy)
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
-        trials = optuna.load_study(study_name=name, storage=f"sqlite:///{copy}").get_trials(
-            deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    return sorted(trials, key=lambda t: t.value)[:k]
+    return [(seed, *tune.score_at(policy, space, seed, references)) for seed in seeds]
 
 
 def main() -> None:
@@ -59,11 +36,11 @@ def main() -> None:
     args = ap.parse_args()
     space = tune.load_space()
     seeds = [int(s) for s in args.seeds.split(",")]
-    references: dict[int, dict] = {}
+    references: dict[str, dict] = {}
     if args.study:
         print(f"{'trial':>5} {'study score':>11} " + " ".join(f"{'seed ' + str(s):>9}" for s in seeds)
               + f" {'mean':>7} {'sd':>7}")
-        for t in top_trials(args.study, args.study_name, args.top):
+        for t in tune.top_complete(tune.read_trials(Path(args.study), args.study_name), args.top):
             policy = Path(t.user_attrs["run_dir"]) / "policy.onnx"
             if not policy.is_file():
                 print(f"{t.number:>5} {t.value:11.4f} (no {policy})")

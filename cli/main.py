@@ -528,13 +528,9 @@ def tune_table(study, tune_mod, space):
     (the first row is best.yml's)."""
     from rich.table import Table
 
-    done = study.user_attrs.get("confirm", {})
-    means = {t.number: tune_mod.confirmed_mean(t, done, space) for t in study.get_trials(deepcopy=False)
-             if str(t.number) in done}
-    means = {n: m for n, m in means.items() if m is not None}
-    trials = tune_mod.best_trials(study)
-    if means:
-        trials = sorted((t for t in study.get_trials(deepcopy=False) if t.number in means), key=lambda t: means[t.number])
+    rescored = tune_mod.confirmed(study, space)
+    means = {t.number: m for t, m in rescored}
+    trials = [t for t, _ in rescored] or tune_mod.best_trials(study)
     seeds = ", ".join(str(x) for x in (space.seed, *space.confirm_seeds))
     table = Table(title=f"best trial(s) of '{study.study_name}' (1.0 = as good as the best scripted controller, "
                         "DPC or the crouch, per metric)" + (f"; rescored at subset seeds {seeds}" if means else ""),

@@ -24,6 +24,7 @@ import os
 import re
 import shutil
 import socket
+import tempfile
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -582,6 +583,31 @@ def best_by_score(study: optuna.Study) -> optuna.trial.FrozenTrial | None:
 POLICIES = "policies"  # <study>/policies/trial_<N>.onnx: the candidates a confirmation rescores
 
 
+def top_complete(trials: list[optuna.trial.FrozenTrial], k: int) -> list[optuna.trial.FrozenTrial]:
+    """The ``k`` complete trials with the lowest score (a scalar study's), best first."""
+    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    return sorted(complete, key=lambda t: t.value)[:k]
+
+
+def read_trials(sqlite_file: Path, study_name: str) -> list[optuna.trial.FrozenTrial]:
+    """A study's trials from a copy of its SQLite file: the study may be running (the benchmarks' reader)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "study.db"
+        shutil.copyfile(sqlite_file, copy)
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        return optuna.load_study(study_name=study_name, storage=f"sqlite:///{copy}").get_trials(deepcopy=False)
+
+
+def score_at(policy: str, space: Space, seed: int, references: dict[str, dict[str, float]]) -> tuple[dict, float]:
+    """(metrics relative to the best scripted controller, scalar score) of ``policy`` on the tuning subset at
+    subset seed ``seed``; the scripted reference of that seed is computed once into ``references``."""
+    space = replace(space, seed=seed)
+    if str(seed) not in references:
+        references[str(seed)] = benchmark.scripted_reference(tune_subset(space), space.eval_rollouts, seed)
+    n = normalise(subset_metrics(policy, "ours", space), references[str(seed)])
+    return n, scalar_score(n)
+
+
 def trial_policy(trial: optuna.trial.FrozenTrial, s: TuneSettings) -> Path:
     """A trial's exported policy: in its run folder as recorded, under this study's runs/ (a moved study), or
     the copy in <study>/policies/ (a study committed without its run folders, confirmed on another machine)."""
@@ -597,8 +623,7 @@ def keep_top_policies(study: optuna.Study, s: TuneSettings) -> list[Path]:
     so a study committed with them can be finished and confirmed on a fresh machine. Scalar studies only."""
     if len(study.directions) > 1 or not s.space.confirm_top:
         return []
-    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    top = sorted(complete, key=lambda t: t.value)[: s.space.confirm_top]
+    top = top_complete(study.get_trials(deepcopy=False), s.space.confirm_top)
     folder = s.study_dir / POLICIES
     folder.mkdir(parents=True, exist_ok=True)
     kept = []
@@ -625,8 +650,7 @@ def confirm(study: optuna.Study, s: TuneSettings) -> dict[str, dict[str, float]]
     if len(study.directions) > 1 or not s.space.confirm_top or not s.space.confirm_seeds:
         return done
     refs: dict[str, dict[str, float]] = dict(study.user_attrs.get("confirm_reference", {}))
-    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    for t in sorted(complete, key=lambda t: t.value)[: s.space.confirm_top]:
+    for t in top_complete(study.get_trials(deepcopy=False), s.space.confirm_top):
         scores = dict(done.get(str(t.number), {}))
         todo = [seed for seed in s.space.confirm_seeds if str(seed) not in scores]
         if not todo:
@@ -636,12 +660,10 @@ def confirm(study: optuna.Study, s: TuneSettings) -> dict[str, dict[str, float]]
             print(f"confirm: trial {t.number}'s policy {policy} is not on this machine; not rescored", flush=True)
             continue
         for seed in todo:
-            space = replace(s.space, seed=seed)
-            if str(seed) not in refs:
-                refs[str(seed)] = benchmark.scripted_reference(tune_subset(space), space.eval_rollouts, seed)
+            known = len(refs)
+            scores[str(seed)] = score_at(str(policy), s.space, seed, refs)[1]
+            if len(refs) > known:
                 study.set_user_attr("confirm_reference", refs)
-            n = normalise(subset_metrics(str(policy), "ours", space), refs[str(seed)])
-            scores[str(seed)] = scalar_score(n)
             done[str(t.number)] = scores
             study.set_user_attr("confirm", done)
         mean = confirmed_mean(t, done, s.space)
@@ -659,13 +681,12 @@ def confirmed_mean(trial: optuna.trial.FrozenTrial, done: dict, space: Space) ->
     return float(np.mean([trial.value, *(scores[str(seed)] for seed in space.confirm_seeds)]))
 
 
-def best_confirmed(study: optuna.Study, space: Space) -> tuple[optuna.trial.FrozenTrial, float] | None:
-    """(trial, mean) with the lowest confirmed mean score, None before any trial is confirmed."""
+def confirmed(study: optuna.Study, space: Space) -> list[tuple[optuna.trial.FrozenTrial, float]]:
+    """(trial, mean) of every confirmed trial, the lowest confirmed mean score first; [] before any."""
     done = study.user_attrs.get("confirm", {})
     means = [(t, confirmed_mean(t, done, space)) for t in study.get_trials(
         deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)) if str(t.number) in done]
-    means = [(t, m) for t, m in means if m is not None]
-    return min(means, key=lambda tm: tm[1]) if means else None
+    return sorted(((t, m) for t, m in means if m is not None), key=lambda tm: tm[1])
 
 
 def write_figures(study: optuna.Study, out: Path) -> list[Path]:
@@ -707,11 +728,11 @@ def write_outputs(study: optuna.Study, s: TuneSettings) -> None:
     write_figures(study, s.study_dir)
     keep_top_policies(study, s)
     pick = best_by_score(study)
-    confirmed = best_confirmed(study, s.space)
-    if confirmed is not None:  # a finished study's pick: the best mean over the subset's seeds
-        pick = confirmed[0]
+    rescored = confirmed(study, s.space)
+    if rescored:  # a finished study's pick: the best mean over the subset's seeds
+        pick, mean = rescored[0]
         seeds = ", ".join(str(x) for x in (s.space.seed, *s.space.confirm_seeds))
-        header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, mean score {confirmed[1]:.4f} over "
+        header = (f"# g1fall tune: study '{s.study_name}', trial {pick.number}, mean score {mean:.4f} over "
                   f"subset seeds {seeds} (the best of its {s.space.confirm_top} best trials rescored; "
                   f"{pick.value:.4f} at seed {s.space.seed}) ({SCORE})\n")
     elif pick is not None:
