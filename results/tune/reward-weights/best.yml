@@ -1,4 +1,4 @@
-# g1fall tune: study 'reward-weights', trial 30, score 1.1546 (mean(CF, E) + 0.1 ln(AI), each / the best scripted controller)
+# g1fall tune: study 'reward-weights', trial 37, mean score 1.1631 over subset seeds 777, 778, 779, 780 (the best of its 5 best trials rescored; 1.1567 at seed 777) (mean(CF, E) + 0.1 ln(AI), each / the best scripted controller)
 G1Fall-v0:
   n_envs: 16
   n_timesteps: 20000000
@@ -54,16 +54,16 @@ G1Fall-v0:
     crouch: 1.2
     walker_bank_seconds: 4.0
   reward_weights:
-    root_velocity: -2.3538722770975213
-    critical_contact: -0.00820631406468329
-    body_contact: -0.0029764051234242653
-    actuation_impulse: -35.632921209492366
-    dof_pos_limits: -59.09882457198237
-    torque_limits: -2.9694402133508166
-    torques: -0.025877019657198748
-    action_rate: -0.03628988231179216
-    dof_acc: -0.0018885340671111275
-    motion_energy: -23.164911254226215
+    root_velocity: -2.746434607423857
+    critical_contact: -0.006591814004904836
+    body_contact: -0.0037880700022810336
+    actuation_impulse: -34.58416677344572
+    dof_pos_limits: -28.73683146655312
+    torque_limits: -3.6981778772595195
+    torques: -0.02662617557426229
+    action_rate: -0.02482258208567289
+    dof_acc: -0.0016029890262695878
+    motion_energy: -14.340104915695193
   curriculum:
     enabled: true
     progress_fraction: 0.5
