@@ -6,16 +6,22 @@ same initial state with bare ``mj_step`` calls: the "raw" rate is the model's ow
 trajectory, so the ratio is the overhead of our PD law, controller and metric recording.
 Then whole configs (pre-event + window, all rollouts) are timed end to end with ``run_config``.
 
-    python benchmarks/speed.py [--repeats 5]
+With ``--old-ref REV`` the windows and the paper-size estimate are also timed at git commit REV (its own code,
+from a temporary worktree), before and after this tree's, in the same run: the machine is noisy, so compare the
+ratios within one run.
+
+    python benchmarks/speed.py [--repeats 5] [--old-ref 4b77cc9]
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import time
 
 import mujoco
 import numpy as np
+from git_ref import run_at_ref
 
 from g1fall.bench.benchmark import ALGORITHMS, AlgorithmSpec, make_controller, run_config
 from g1fall.bench.controllers import BoundSession, LearnedPolicy, Walker
@@ -105,15 +111,62 @@ def config_rate(world: World, scenario: str, name: str, n_rollouts: int) -> tupl
     return steps / wall, wall / (len(cfgs) * n_rollouts)
 
 
+def scenario_rollout_seconds(world: World, scenario: str) -> float:
+    """Seconds per rollout of all algorithms sharing its pre-event (4 configs of ``scenario`` × 2 rollouts)."""
+    algs = [AlgorithmSpec(a) for a in ALGORITHMS]
+    cfgs = configs(scenario)[:: max(1, len(configs(scenario)) // 4)][:4]
+    t0 = time.perf_counter()
+    for cfg in cfgs:
+        run_config(cfg, algs, 2, seed=0, world=world)
+    return (time.perf_counter() - t0) / (len(cfgs) * 2)
+
+
+SCENARIOS = ("stance-push", "walk-push", "walk-break")
+
+# what an old tree runs: its own window_rates (benchmarks/speed.py there) and this file's rollout timing on its code
+_OLD_SNIPPET = """
+import sys, time; sys.path.insert(0, '{{root}}/benchmarks')
+from speed import *
+{timing}
+world = World()
+words = [f"{{n}}={{raw:.1f}}/{{ev:.1f}}" for n in ALGORITHMS for raw, ev in [window_rates(world, n, {repeats})]]
+words += [f"{{sc}}={{scenario_rollout_seconds(world, sc):.4f}}" for sc in {scenarios!r}]
+print(" ".join(words))
+"""
+
+
+def old_rates(ref: str, repeats: int) -> tuple[dict[str, tuple[float, float]], dict[str, float]]:
+    """Window rates per algorithm and seconds per rollout per scenario of the tree at git ``ref``."""
+    code = _OLD_SNIPPET.format(timing=inspect.getsource(scenario_rollout_seconds), repeats=repeats,
+                               scenarios=SCENARIOS)
+    windows, rollouts = {}, {}
+    for word in run_at_ref(ref, code):
+        key, value = word.split("=")
+        if "/" in value:
+            raw, ev = value.split("/")
+            windows[key] = (float(raw), float(ev))
+        else:
+            rollouts[key] = float(value)
+    return windows, rollouts
+
+
+def paper_hours(per_rollout: dict[str, float]) -> float:
+    """Hours on one core of the paper-size benchmark at these seconds per rollout."""
+    return sum(len(configs(sc)) * PAPER_ROLLOUTS[sc] * spr for sc, spr in per_rollout.items()) / 3600
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--old-ref", default=None, help="git commit timed beside this tree (windows, paper size)")
     args = parser.parse_args()
     world = World()
+    old = [old_rates(args.old_ref, args.repeats)] if args.old_ref else []
     print("== one evaluation window (3 s, 600 physics steps), best of", args.repeats)
     print(f"{'algorithm':10s} {'raw mj_step/s':>14s} {'eval steps/s':>13s} {'ratio':>6s}")
+    windows = {}
     for name in ALGORITHMS:
-        raw, ev = window_rates(world, name, args.repeats)
+        raw, ev = windows[name] = window_rates(world, name, args.repeats)
         print(f"{name:10s} {raw:14.0f} {ev:13.0f} {ev / raw:6.0%}")
         if name in ("baseline", "ours"):  # the same window with the network fed through sess.run per tick
             raw, ev = window_rates(world, name, args.repeats, feed_dict=True)
@@ -121,23 +174,32 @@ def main() -> None:
     print("\n== whole configs with run_config (pre-event walker + window), 4 configs × 2 rollouts, one core")
     print(f"{'scenario':12s} {'algorithm':10s} {'steps/s':>9s} {'s/rollout':>10s}")
     per_rollout = {}
-    for scenario in ("stance-push", "walk-push", "walk-break"):
-        algs = [AlgorithmSpec(a) for a in ALGORITHMS]
-        cfgs = configs(scenario)[:: max(1, len(configs(scenario)) // 4)][:4]
-        t0 = time.perf_counter()
-        for cfg in cfgs:
-            run_config(cfg, algs, 2, seed=0, world=world)
-        per_rollout[scenario] = (time.perf_counter() - t0) / (len(cfgs) * 2)
+    for scenario in SCENARIOS:
+        per_rollout[scenario] = scenario_rollout_seconds(world, scenario)
         for name in ALGORITHMS:
             rate, spr = config_rate(world, scenario, name, 2)
             print(f"{scenario:12s} {name:10s} {rate:9.0f} {spr:10.3f}")
     print(f"\n== paper-size estimate (98 / 98 / 112 rollouts per config; {'+'.join(ALGORITHMS)} sharing the pre-event)")
-    total = 0.0
     for scenario, spr in per_rollout.items():
         n = len(configs(scenario)) * PAPER_ROLLOUTS[scenario]
-        total += n * spr
         print(f"{scenario:12s} {n:6d} rollouts × {spr:.3f} s ({len(ALGORITHMS)} algorithms) = {n * spr / 60:6.1f} min on one core")
-    print(f"total: {total / 3600:.2f} h on one core, {total / 7200:.2f} h on 2 workers")
+    hours = paper_hours(per_rollout)
+    print(f"total: {hours:.2f} h on one core, {hours / 2:.2f} h on 2 workers")
+    if args.old_ref:
+        old.append(old_rates(args.old_ref, args.repeats))  # before and after this tree's: the best of the two
+        print(f"\n== this tree against {args.old_ref} (its best of two runs, one before and one after this tree's)")
+        print(f"{'algorithm':10s} {'ratio ' + args.old_ref:>16s} {'ratio now':>10s}")
+        for name in ALGORITHMS:
+            runs = [w[name] for w, _ in old if name in w]
+            if runs:
+                raw, ev = max(runs, key=lambda r: r[1] / r[0])
+                print(f"{name:10s} {ev / raw:16.0%} {windows[name][1] / windows[name][0]:10.0%}")
+        old_spr = {sc: min(r[sc] for _, r in old) for sc in SCENARIOS}
+        print(f"{'scenario':12s} {'s/rollout ' + args.old_ref:>20s} {'now':>7s}")
+        for sc in SCENARIOS:
+            print(f"{sc:12s} {old_spr[sc]:20.3f} {per_rollout[sc]:7.3f}")
+        print(f"paper size on 2 workers, estimated: {paper_hours(old_spr) / 2 * 60:.1f} min at {args.old_ref}, "
+              f"{hours / 2 * 60:.1f} min now (×{paper_hours(old_spr) / hours:.2f})")
 
 
 if __name__ == "__main__":

@@ -23,16 +23,13 @@ import copy
 import inspect
 import multiprocessing as mp
 import os
-import subprocess
-import sys
-import tempfile
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import torch
+from git_ref import run_at_ref
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
 from g1fall.learn import config as config_mod
@@ -42,7 +39,6 @@ from g1fall.learn.train import NORM_KEYS, _make_env, make_model
 from g1fall.learn.vec_env import SharedMemoryVecEnv
 from g1fall.sim.robot import World
 
-ROOT = Path(__file__).resolve().parent.parent
 SAMPLES_PER_UPDATE = 4096
 
 # what an old tree runs to measure its env (the same loop as env_rate below, on that tree's code)
@@ -138,23 +134,6 @@ def env_rate(cfg: TrainConfig, n_steps: int = 3000) -> tuple[float, float]:
     finally:
         robot.mujoco = saved
     return n_steps / wall, timer.seconds
-
-
-def run_at_ref(ref: str, code: str) -> list[str]:
-    """Run ``code`` (a format string with ``{root}``) with the tree of git ``ref`` first on the path; returns
-    the words of its last printed line."""
-    with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "old"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), ref], check=True,
-                       capture_output=True)
-        try:
-            out = subprocess.run([sys.executable, "-c", code.replace("{root}", str(tree))], capture_output=True,
-                                 text=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
-            if out.returncode:
-                raise RuntimeError(f"benchmark at {ref} failed: {out.stderr.strip().splitlines()[-1]}")
-            return out.stdout.strip().splitlines()[-1].split()
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
 
 
 def old_env_rate(ref: str, n_steps: int = 3000) -> tuple[float, float]:

@@ -265,3 +265,26 @@ def test_summary_carries_intervals_and_paired_differences(tmp_path):
     lo, hi = s["dpc"]["contact_force_ci95"]
     assert min(per["dpc"]) <= lo <= s["dpc"]["contact_force"] <= hi <= max(per["dpc"])
     json.loads((tmp_path / "summary.json").read_text())  # strict JSON: no NaN
+
+
+def test_learned_policy_acts_as_the_plain_onnx_feed():
+    # LearnedPolicy.from_onnx writes its history straight into the bound ONNX input and clips in place; it must
+    # act exactly as the plain sess.run feed with np.clip does
+    from g1fall.bench.controllers import LearnedPolicy
+    from g1fall.contract import onnx_session
+    from g1fall.sim.assets import shipped_policy
+    from g1fall.sim.robot import World
+
+    world = World()
+    world.reset()
+    fast = LearnedPolicy.from_onnx(shipped_policy())
+    sess = onnx_session(shipped_policy())
+    plain = LearnedPolicy(lambda h: np.clip(sess.run(None, {"history": h})[0][0].astype(np.float64), -1, 1),
+                          fast.actuation)
+    fast.reset(world)
+    plain.reset(world)
+    for _ in range(30):
+        (t1, kp1, kd1), (t2, _, _) = fast.act(world), plain.act(world)
+        assert np.array_equal(t1, t2) and np.array_equal(fast.history, plain.history)
+        world.step(t1, kp1, kd1)
+    assert np.abs(fast.last_action).max() > 0.01  # the network acted

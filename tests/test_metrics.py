@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from g1fall.bench.metrics import actuation_impulse, motion_energy, upper_mean
+from g1fall.bench.metrics import BodyEnergy, actuation_impulse, motion_energy, norm3, upper_mean
 
 
 def test_upper_mean_is_mean_of_top_five_percent():
@@ -58,3 +58,23 @@ def test_hands_first_rate_hand_computed():
     # 4th: torso only; 5th: nothing touched (left out)
     assert hands_first_rate(critical, hands) == pytest.approx(2 / 4)
     assert np.isnan(hands_first_rate(np.array([nan]), np.array([nan])))
+
+
+def test_norm3_is_numpys_norm_bit_for_bit():
+    # Recorder.finish uses norm3 for speed; the committed results were computed with np.linalg.norm
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 30, 3)) * rng.lognormal(size=(200, 30, 1)) * 100
+    x[0, 0] = 0.0
+    assert np.array_equal(norm3(x), np.linalg.norm(x, axis=-1))
+    assert norm3(np.array([3.0, 4.0, 12.0])) == 13.0
+
+
+def test_body_energy_is_motion_energy_bit_for_bit():
+    # the training env's in-place twin of the benchmark metric: the reward must penalise exactly the metric
+    rng = np.random.default_rng(1)
+    mass, cvel = rng.lognormal(size=30), rng.normal(size=(30, 6)) * 3
+    xipos, com = rng.normal(size=(30, 3)), rng.normal(size=3)
+    energy = BodyEnergy(mass, cvel, xipos, com)
+    assert np.array_equal(energy(), motion_energy(mass, cvel, xipos, com))
+    cvel[:] = rng.normal(size=(30, 6))  # views: the next call reads the new velocities
+    assert np.array_equal(energy(), motion_energy(mass, cvel, xipos, com))

@@ -209,3 +209,22 @@ def test_half_sine_push_delivers_its_impulse(world):
         assert max(applied) <= 550.0 + 1e-9 and not world.pushing
     with pytest.raises(ValueError, match="unknown push profile 'ramp'; accepted: constant, half-sine"):
         world.push("torso", 100.0, 0.0, 0.1, profile="ramp")
+
+
+def test_sensors_off_leave_the_trajectory_bit_identical():
+    # World switches the model's unread IMUs off for speed; the dynamics must not see it
+    from g1fall.contract import fall_pd_gains
+
+    off = World()
+    assert off.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR
+    on = World()
+    on.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    kp, kd = fall_pd_gains()
+    for w in (off, on):
+        w.reset()
+        w.push("torso", 500.0, 0.5, 0.1, "half-sine")
+        for _ in range(300):
+            w.step(DEFAULT_POSE, kp * 0.2, kd)
+    assert np.array_equal(off.data.qpos, on.data.qpos) and np.array_equal(off.data.qvel, on.data.qvel)
+    assert on.data.sensordata.any() and not off.data.sensordata.any()
+    assert off.data.xipos[off.pelvis_id, 2] < 0.5  # it fell: contacts and the push were exercised

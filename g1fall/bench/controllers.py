@@ -156,9 +156,10 @@ class Walker:
         o[66:95] = world.qd * 0.05
         o[95:98] = world.projected_gravity()
         o[98:100] = np.sin(self.phase)
-        a = self.net.run()[0].astype(np.float64)
-        np.clip(a, -100.0, 100.0, out=a)
-        self.last_action[:] = a
+        a = self.last_action
+        a[:] = self.net.run()[0]
+        np.minimum(a, 100.0, out=a)  # np.clip(a, -100, 100) without its Python wrapper
+        np.maximum(a, -100.0, out=a)
         return DEFAULT_POSE + 0.25 * a, self.kp, self.kd
 
     def snapshot(self) -> tuple:
@@ -188,12 +189,17 @@ class LearnedPolicy:
 
     name = "ours"
 
-    def __init__(self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation()):
+    def __init__(
+        self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation(),
+        history: np.ndarray | None = None,
+    ):
         self._run = run
         self.actuation = actuation
         self.nominal = actuation.nominal()
+        self._scale = actuation.action_scale
         self.kp, self.kd = actuation.gains()
-        self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32)
+        # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
+        self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.last_action = np.zeros(NJ)
 
     # ------------------------------------------------------------------ construction
@@ -235,10 +241,11 @@ class LearnedPolicy:
         net = BoundSession(sess, (1, HISTORY, N_OBS))
 
         def run(history: np.ndarray) -> np.ndarray:
-            net.input[:] = history
-            return net.run()[0].astype(np.float64)
+            if history is not net.input:  # the policy's own history is the bound input itself
+                net.input[:] = history
+            return net.run()[0]
 
-        return cls(run, actuation)
+        return cls(run, actuation, history=net.input)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -265,11 +272,15 @@ class LearnedPolicy:
         self.history[0] = history
 
     def act(self, world: World) -> Command:
-        self.history[0, :-1] = self.history[0, 1:]
-        actor_obs(world, self.last_action, self.history[0, -1])
-        a = np.clip(self._run(self.history), -1.0, 1.0)
-        self.last_action[:] = a
-        return self.nominal + self.actuation.action_scale * a, self.kp, self.kd
+        h = self.history[0]
+        h[:-1] = h[1:]
+        actor_obs(world, self.last_action, h[-1])
+        a = self.last_action
+        a[:] = self._run(self.history)
+        # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
+        np.minimum(a, 1.0, out=a)
+        np.maximum(a, -1.0, out=a)
+        return self.nominal + self._scale * a, self.kp, self.kd
 
 
 class PolicyError(ValueError):

@@ -45,6 +45,39 @@ def motion_energy(mass: np.ndarray, cvel: np.ndarray, xipos: np.ndarray, subtree
     return 0.5 * mass * np.einsum("...i,...i->...", v, v)
 
 
+class BodyEnergy:
+    """:func:`motion_energy` of one MjData's bodies, bit for bit, into preallocated buffers: the training env's
+    reward takes it every policy step, where ``np.stack`` and the temporaries cost half of the function.
+
+    ``cvel``, ``xipos`` and ``subtree_com`` are views into MjData (bound once); calling returns the (B,) energies
+    in a buffer that the next call overwrites.
+    """
+
+    def __init__(self, mass: np.ndarray, cvel: np.ndarray, xipos: np.ndarray, subtree_com: np.ndarray):
+        self._half_mass = 0.5 * mass  # motion_energy's 0.5 * mass * (v·v), evaluated left to right
+        self._cvel, self._xipos, self._com = cvel, xipos, subtree_com
+        n = mass.size
+        self._r, self._v, self._a, self._b = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.zeros(n)
+        self.energy = np.zeros(n)
+
+    def __call__(self) -> np.ndarray:
+        r, v, a, b, w = self._r, self._v, self._a, self._b, self._cvel[:, :3]
+        np.subtract(self._xipos, self._com, out=r)
+        for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):  # (ω × r)_i = ω_j r_k − ω_k r_j
+            np.multiply(w[:, j], r[:, k], out=a)
+            np.multiply(w[:, k], r[:, j], out=b)
+            np.subtract(a, b, out=v[:, i])
+        np.add(self._cvel[:, 3:], v, out=v)
+        np.einsum("...i,...i->...", v, v, out=self.energy)
+        return np.multiply(self._half_mass, self.energy, out=self.energy)
+
+
+def norm3(x: np.ndarray) -> np.ndarray:
+    """‖x‖ over a last axis of 3: the same sums as ``np.linalg.norm(x, axis=-1)`` (bit for bit), at a fifth of its
+    cost (``Recorder.finish`` takes three per rollout)."""
+    return np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1] + x[..., 2] * x[..., 2])
+
+
 def actuation_impulse(q: np.ndarray, qd: np.ndarray, joint_range: np.ndarray) -> np.ndarray:
     """The paper's actuation impulse per joint, as a magnitude (rad/s). ``q``, ``qd``: (…, J)."""
     lo, hi = joint_range[:, 0], joint_range[:, 1]
@@ -182,7 +215,7 @@ class Recorder:
         w, T = self.world, self.t
         cf, floor = self.cf[:T], self.floor_forces()
         crit = w.critical_ids
-        floor_mag = np.linalg.norm(floor, axis=-1)
+        floor_mag = norm3(floor)
         touched = (floor_mag[:, crit] > 1.0).any(axis=1)
         first = int(np.argmax(touched)) if touched.any() else -1
         hands = (floor_mag[:, w.wrist_ids - 1] > 1.0).any(axis=1)  # bracing: a wrist/hand link on the floor
@@ -191,9 +224,9 @@ class Recorder:
         upside_down = self.torso_up[:T] < INVERTED_UP_Z
         first_inverted = int(np.argmax(upside_down)) if upside_down.any() else -1
         return {
-            "contact_force": np.linalg.norm(cf, axis=-1),
+            "contact_force": norm3(cf),
             "contact_force_floor": floor_mag,
-            "contact_force_self": np.linalg.norm(cf - floor, axis=-1),
+            "contact_force_self": norm3(cf - floor),
             "motion_energy": motion_energy(w.body_mass, self.cvel[:T], self.xipos[:T], self.com[:T]),
             "actuation_impulse": actuation_impulse(self.q[:T], self.qd[:T], w.joint_range),
             "fell": np.array(bool(touched.any() or pelvis_z[-1] < 0.45)),

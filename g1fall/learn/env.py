@@ -32,7 +32,7 @@ import numpy as np
 from g1fall.bench.controllers import Walker
 from g1fall.bench.detector import FallDetector
 from g1fall.bench.detector import load_config as load_detector_config
-from g1fall.bench.metrics import motion_energy
+from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
 from g1fall.bench.scenarios import WALKER, command_for_speed
 from g1fall.contract import HISTORY, N_OBS, Actuation, actor_obs
@@ -156,7 +156,10 @@ class G1FallEnv(gym.Env):
         nb = w.model.nbody - 1
         self._cf_peak = np.zeros(nb)
         # the hot loop's buffers and views into MjData (its arrays never move): nothing is allocated per step
-        self._cf_sq, self._cf_peak_sq, self._cf_vec = np.zeros(nb), np.zeros(nb), np.zeros((nb, 3))
+        # contact force per body at each of a policy step's physics steps (squared norms, then their peak)
+        self._cf_sq, self._cf_vec = np.zeros((DECIMATION, nb)), np.zeros((DECIMATION, nb, 3))
+        self._cf_peak_sq = np.zeros(nb)
+        self._body_energy = BodyEnergy(w.body_mass, w.data.cvel[1:], w.data.xipos[1:], w.data.subtree_com[1])
         self._cfrc, self._xfrc = w.data.cfrc_ext[1:, 3:], w.data.xfrc_applied[1:, :3]
         self._new_target = np.zeros(NJ)
         self._qd_prev = np.zeros(NJ)
@@ -296,18 +299,17 @@ class G1FallEnv(gym.Env):
         np.multiply(self._action, self.cfg.actuation.action_scale, out=self._new_target)
         self._new_target += self.nominal
         self._qd_prev[:] = w.qd
-        peak_sq, sq, vec = self._cf_peak_sq, self._cf_sq, self._cf_vec
-        peak_sq[:] = 0.0
+        vec, sq = self._cf_vec, self._cf_sq
         for k in range(DECIMATION):
             if k == self.latency:
                 self._target[:] = self._new_target
             w.step(self._target, self.kp, self.kd)
-            # peak contact force per body over the 4 physics steps, the push excluded (squared: one sqrt after)
             mujoco.mj_rnePostConstraint(m, d)
-            np.subtract(self._cfrc, self._xfrc, out=vec)
-            np.einsum("ij,ij->i", vec, vec, out=sq)
-            np.maximum(peak_sq, sq, out=peak_sq)
-        np.sqrt(peak_sq, out=self._cf_peak)
+            np.subtract(self._cfrc, self._xfrc, out=vec[k])  # contact force per body, the push excluded
+        # peak over the 4 physics steps, taken squared (one sqrt after): two calls for the four steps
+        np.einsum("kij,kij->ki", vec, vec, out=sq)
+        np.max(sq, axis=0, out=self._cf_peak_sq)
+        np.sqrt(self._cf_peak_sq, out=self._cf_peak)
         self._target[:] = self._new_target
         self.t += 1
         if w.unstable():
@@ -316,7 +318,7 @@ class G1FallEnv(gym.Env):
             return self._obs(), 0.0, False, True, info
         state = self._reward_state
         if self.cfg.reward_weights.get("motion_energy"):  # the body energies only when the term is on
-            state.body_energy = motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1])
+            state.body_energy = self._body_energy()
         reward, terms = rewards.compute(state, self._terms, self.tick)
         sums = self._term_sums
         for name, value in terms.items():

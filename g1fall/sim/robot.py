@@ -13,7 +13,9 @@ Model edits against Menagerie's ``unitree_g1/scene.xml`` (all documented in the 
 - a floor with an explicit friction, solref and a geom priority above the feet (otherwise the
   feet's priority-1 friction of 0.6 wins for every foot contact);
 - self-collision on, minus pairs of bodies of the same limb whose convex-hull meshes overlap in
-  poses the real links never collide in (see :data:`EXCLUDED_PAIRS`).
+  poses the real links never collide in (see :data:`EXCLUDED_PAIRS`);
+- sensors off (``mjDSBL_SENSOR``): nothing reads the model's two IMUs (observations come from the state),
+  and their accelerometers made every ``mj_step`` run ``mj_rnePostConstraint``; the trajectory is bit-identical.
 """
 
 from __future__ import annotations
@@ -155,6 +157,7 @@ def build_model(cfg: WorldConfig = WorldConfig()) -> mujoco.MjModel:
     """Compile Menagerie's G1 scene with the edits listed in the module docstring."""
     spec = mujoco.MjSpec.from_file(str(g1_scene_xml()))
     spec.option.timestep = cfg.dt
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR  # unread IMUs (module docstring)
     for act in spec.actuators:
         joint = spec.joint(act.target)
         limit = float(joint.actfrcrange[1])
@@ -380,7 +383,7 @@ class World:
     # ------------------------------------------------------------------ read-outs
     def projected_gravity(self) -> np.ndarray:
         """Gravity direction in the pelvis frame, Rᵀ·[0, 0, −1]."""
-        w, x, y, z = self.data.qpos[3:7]
+        w, x, y, z = self.data.qpos[3:7].tolist()  # Python floats: the same products, cheaper than numpy scalars
         return -np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
 
     def roll_pitch(self) -> tuple[float, float]:
