@@ -7,10 +7,11 @@ trajectory, so the ratio is the overhead of our PD law, controller and metric re
 Then whole configs (pre-event + window, all rollouts) are timed end to end with ``run_config``.
 
 With ``--old-ref REV`` the windows and the paper-size estimate are also timed at git commit REV (its own code,
-from a temporary worktree), before and after this tree's, in the same run: the machine is noisy, so compare the
-ratios within one run.
+from a temporary worktree), alternating ``--rounds`` times with this tree's, each figure the best over the
+rounds: the machine is noisy (the same measurement varies by up to 2x from one minute to the next), so compare
+within one run.
 
-    python benchmarks/speed.py [--repeats 5] [--old-ref 4b77cc9]
+    python benchmarks/speed.py [--repeats 5] [--old-ref 4b77cc9 --rounds 3]
 """
 
 from __future__ import annotations
@@ -155,18 +156,50 @@ def paper_hours(per_rollout: dict[str, float]) -> float:
     return sum(len(configs(sc)) * PAPER_ROLLOUTS[sc] * spr for sc, spr in per_rollout.items()) / 3600
 
 
+def this_rates(world: World, repeats: int) -> tuple[dict[str, tuple[float, float]], dict[str, float]]:
+    """:func:`old_rates`' measurements on this tree."""
+    return ({n: window_rates(world, n, repeats) for n in ALGORITHMS},
+            {sc: scenario_rollout_seconds(world, sc) for sc in SCENARIOS})
+
+
+def compare(ref: str, world: World, repeats: int, rounds: int) -> None:
+    """This tree against git ``ref``, alternating ``rounds`` times (ref first); each figure is the best over the
+    rounds (noise only ever adds time)."""
+    runs: dict[str, list] = {"old": [], "new": []}
+    for r in range(rounds):
+        runs["old"].append(old_rates(ref, repeats))
+        runs["new"].append(this_rates(world, repeats))
+        print(f"  round {r + 1} of {rounds} done", flush=True)
+    best = {}
+    for side, measured in runs.items():
+        windows = {n: (max(m[0][n][0] for m in measured if n in m[0]), max(m[0][n][1] for m in measured if n in m[0]))
+                   for n in ALGORITHMS if all(n in m[0] for m in measured)}
+        best[side] = windows, {sc: min(m[1][sc] for m in measured) for sc in SCENARIOS}
+    (old_w, old_spr), (new_w, new_spr) = best["old"], best["new"]
+    print(f"{'algorithm':10s} {'raw/s ' + ref:>16s} {'eval/s':>8s} {'ratio':>6s} {'raw/s now':>10s} {'eval/s':>8s} {'ratio':>6s}")
+    for n in ALGORITHMS:
+        o = old_w.get(n)
+        old_txt = f"{o[0]:16.0f} {o[1]:8.0f} {o[1] / o[0]:6.0%}" if o else f"{'–':>16s} {'–':>8s} {'–':>6s}"
+        w = new_w[n]
+        print(f"{n:10s} {old_txt} {w[0]:10.0f} {w[1]:8.0f} {w[1] / w[0]:6.0%}")
+    print(f"{'scenario':12s} {'s/rollout ' + ref:>20s} {'now':>7s} {'speed-up':>9s}")
+    for sc in SCENARIOS:
+        print(f"{sc:12s} {old_spr[sc]:20.3f} {new_spr[sc]:7.3f} {old_spr[sc] / new_spr[sc]:8.2f}x")
+    print(f"paper size on 2 workers, estimated: {paper_hours(old_spr) / 2 * 60:.1f} min at {ref}, "
+          f"{paper_hours(new_spr) / 2 * 60:.1f} min now (x{paper_hours(old_spr) / paper_hours(new_spr):.2f})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--old-ref", default=None, help="git commit timed beside this tree (windows, paper size)")
+    parser.add_argument("--rounds", type=int, default=3, help="alternations of --old-ref and this tree")
     args = parser.parse_args()
     world = World()
-    old = [old_rates(args.old_ref, args.repeats)] if args.old_ref else []
     print("== one evaluation window (3 s, 600 physics steps), best of", args.repeats)
     print(f"{'algorithm':10s} {'raw mj_step/s':>14s} {'eval steps/s':>13s} {'ratio':>6s}")
-    windows = {}
     for name in ALGORITHMS:
-        raw, ev = windows[name] = window_rates(world, name, args.repeats)
+        raw, ev = window_rates(world, name, args.repeats)
         print(f"{name:10s} {raw:14.0f} {ev:13.0f} {ev / raw:6.0%}")
         if name in ("baseline", "ours"):  # the same window with the network fed through sess.run per tick
             raw, ev = window_rates(world, name, args.repeats, feed_dict=True)
@@ -186,20 +219,8 @@ def main() -> None:
     hours = paper_hours(per_rollout)
     print(f"total: {hours:.2f} h on one core, {hours / 2:.2f} h on 2 workers")
     if args.old_ref:
-        old.append(old_rates(args.old_ref, args.repeats))  # before and after this tree's: the best of the two
-        print(f"\n== this tree against {args.old_ref} (its best of two runs, one before and one after this tree's)")
-        print(f"{'algorithm':10s} {'ratio ' + args.old_ref:>16s} {'ratio now':>10s}")
-        for name in ALGORITHMS:
-            runs = [w[name] for w, _ in old if name in w]
-            if runs:
-                raw, ev = max(runs, key=lambda r: r[1] / r[0])
-                print(f"{name:10s} {ev / raw:16.0%} {windows[name][1] / windows[name][0]:10.0%}")
-        old_spr = {sc: min(r[sc] for _, r in old) for sc in SCENARIOS}
-        print(f"{'scenario':12s} {'s/rollout ' + args.old_ref:>20s} {'now':>7s}")
-        for sc in SCENARIOS:
-            print(f"{sc:12s} {old_spr[sc]:20.3f} {per_rollout[sc]:7.3f}")
-        print(f"paper size on 2 workers, estimated: {paper_hours(old_spr) / 2 * 60:.1f} min at {args.old_ref}, "
-              f"{hours / 2 * 60:.1f} min now (×{paper_hours(old_spr) / hours:.2f})")
+        print(f"\n== this tree against {args.old_ref}, {args.rounds} alternations (each figure the best of them)")
+        compare(args.old_ref, world, args.repeats, args.rounds)
 
 
 if __name__ == "__main__":

@@ -45,10 +45,16 @@ SAMPLES_PER_UPDATE = 4096
 _OLD_ENV_SNIPPET = """
 import sys, time, numpy as np
 sys.path.insert(0, {root!r})
-from g1fall import config as C  # an old tree's flat layout (before g1fall/sim, bench, learn)
-from g1fall import robot
-from g1fall.env import G1FallEnv, WalkerBank
-from g1fall.train import env_config
+try:  # the layered layout (g1fall/sim, bench, learn)
+    from g1fall.learn import config as C
+    from g1fall.learn.env import G1FallEnv, WalkerBank
+    from g1fall.sim import robot
+    env_config = lambda cfg: cfg.env_config()
+except ImportError:  # an old tree's flat layout
+    from g1fall import config as C
+    from g1fall import robot
+    from g1fall.env import G1FallEnv, WalkerBank
+    from g1fall.train import env_config
 env = G1FallEnv(env_config(C.load({hyper!r})), seed=0)
 if getattr(env, "_bank", 0) is None:  # trees that record the walker bank at the first walking reset: not timed
     env._bank = WalkerBank(env.world, env.cfg.walker_bank_seconds, np.random.default_rng(0))
