@@ -1,7 +1,8 @@
 """Fill the README's shipped-policy section (between its ``shipped:start`` / ``shipped:end`` markers) from
 ``results/shipped/`` and ``results/generalisation/``, and its paper-size baselines (``paper-size:start`` /
 ``paper-size:end``) from ``results/paper-size/``, its robustness table from ``results/robustness/`` and its
-oracle-against-detector table (``deployed:start`` / ``deployed:end``) from ``results/shipped/deployed/``, so
+oracle-against-detector table (``deployed:start`` / ``deployed:end``) from ``results/shipped/deployed/`` and the
+tuning study's state and confirmation (``tune:start`` / ``tune:end``) from ``results/tune/reward-weights/``, so
 that no number there is typed by hand.
 
     python results/update_readme.py
@@ -221,6 +222,83 @@ def deployed_section() -> str:
     return "\n".join(lines) + "\n<!-- deployed:end -->"
 
 
+TUNE_STUDY = ROOT / "results" / "tune" / "reward-weights" / "study.db"
+
+
+def _load_study(sqlite_file: Path, name: str):
+    """The study from a copy of its SQLite file (loading may write to the file it opens)."""
+    import shutil
+    import tempfile
+
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "study.db"
+        shutil.copyfile(sqlite_file, copy)
+        study = optuna.load_study(study_name=name, storage=f"sqlite:///{copy}")
+        return study.get_trials(deepcopy=False), study.user_attrs
+
+
+def tune_section(sqlite_file: Path = TUNE_STUDY, name: str = "reward-weights") -> str:
+    """The project's study: trial counts, the spread of the complete trials' scores, the confirmation table and
+    how the confirmed best's reward weights differ from the hand-made recipe the study started from."""
+    import statistics
+
+    import numpy as np
+    from optuna.trial import TrialState
+
+    trials, attrs = _load_study(sqlite_file, name)
+    settings, done = attrs["settings"], attrs.get("confirm", {})
+    n = {state: sum(t.state == state for t in trials) for state in (TrialState.COMPLETE, TrialState.PRUNED,
+                                                                     TrialState.FAIL)}
+    complete = sorted((t for t in trials if t.state == TrialState.COMPLETE), key=lambda t: t.value)
+    scores = [t.value for t in complete]
+    seed = settings["selection_seed"]
+    confirm_seeds = sorted({int(s) for scored in done.values() for s in scored})
+    rows = []
+    for t in complete:
+        if str(t.number) in done and all(str(s) in done[str(t.number)] for s in confirm_seeds):
+            per_seed = [t.value, *(done[str(t.number)][str(s)] for s in confirm_seeds)]
+            rows.append((t, per_seed, float(np.mean(per_seed)), float(np.std(per_seed, ddof=1))))
+    rows.sort(key=lambda r: r[2])
+    lines = [f"<!-- tune:start (filled from {sqlite_file.relative_to(ROOT)}) -->",
+             f"It holds {n[TrialState.COMPLETE] + n[TrialState.PRUNED]} finished trials: {n[TrialState.COMPLETE]} "
+             f"complete and {n[TrialState.PRUNED]} pruned ({n[TrialState.FAIL]} FAIL, which do not count). The complete "
+             f"trials score {min(scores):.3f}–{max(scores):.3f} at subset seed {seed} (median "
+             f"{statistics.median(scores):.3f}, sd {statistics.stdev(scores):.3f}; 1.0 = as good as the best scripted "
+             "controller on every metric)."]
+    if rows:
+        lines += ["", f"The confirmation rescored the {len(rows)} best at subset seeds "
+                  f"{', '.join(map(str, confirm_seeds))}:", "",
+                  "| trial | " + " | ".join(f"seed {s}" for s in [seed, *confirm_seeds]) + " | mean | sd |",
+                  "|---" * (len(confirm_seeds) + 4) + "|"]
+        for i, (t, per_seed, mean, sd) in enumerate(rows):
+            label = f"**{t.number}** (`best.yml`)" if i == 0 else str(t.number)
+            mean_txt = f"**{mean:.3f}**" if i == 0 else f"{mean:.3f}"
+            lines.append(f"| {label} | " + " | ".join(f"{x:.3f}" for x in per_seed) + f" | {mean_txt} | {sd:.3f} |")
+        best, runner_up = rows[0], rows[1] if len(rows) > 1 else None
+        if runner_up:
+            gap = runner_up[2] - best[2]
+            sds = [r[3] for r in rows]
+            # the standard error of a 4-seed mean: sd / √4
+            verdict = "a tie" if gap < 2 * max(sds) / np.sqrt(len(best[1])) else "ahead"
+            lines += ["", f"Trial {best[0].number} and trial {runner_up[0].number} are {verdict}: {gap:.3f} apart, "
+                      f"against an sd of {min(sds):.3f}–{max(sds):.3f} for each trial's {len(best[1])} scores."]
+        ua = best[0].user_attrs
+        lines += ["", f"At seed {seed} trial {best[0].number}'s policy (500k steps) has contact force "
+                  f"{ua['contact_force_vs_scripted']:.3f}, motion energy {ua['motion_energy_vs_scripted']:.3f} and "
+                  f"actuation impulse {ua['actuation_impulse_vs_scripted']:.2f} × the best scripted controller's."]
+        base = settings["base"]["reward_weights"]
+        weights = {k.removeprefix("w_"): v for k, v in best[0].params.items() if k.startswith("w_")}
+        # the study samples magnitudes (the sign is the paper's); compare magnitudes
+        ratios = sorted(((k, abs(v / base[k])) for k, v in weights.items() if base.get(k)),
+                        key=lambda kv: -abs(np.log(kv[1])))
+        lines += ["", f"Trial {best[0].number}'s reward weights against the hand-made recipe the study started from "
+                  "(`hyperparams/ppo.yml`): " + ", ".join(f"{k} ×{r:.2g}" for k, r in ratios) + "."]
+    return "\n".join(lines) + "\n<!-- tune:end -->"
+
+
 def _fill(text: str, marker: str, body: str) -> str:
     if f"<!-- {marker}:start" not in text:
         raise SystemExit(f"README.md has no <!-- {marker}:start --> marker")
@@ -237,8 +315,10 @@ def main() -> None:
     if (ROOT / "results" / "robustness" / "summary.json").is_file():
         text = _fill(text, "robustness", robustness_section())
     text = _fill(text, "deployed", deployed_section())
+    if TUNE_STUDY.is_file():
+        text = _fill(text, "tune", tune_section())
     readme.write_text(text)
-    print("README.md: headline, shipped-policy, findings, paper-size, robustness and deployed sections updated")
+    print("README.md: headline, shipped-policy, findings, paper-size, robustness, deployed and tune sections updated")
 
 
 if __name__ == "__main__":

@@ -71,6 +71,7 @@ def test_readme_sentences_about_the_shipped_policy_are_generated():
     assert update_readme.headline(summary) in README
     assert update_readme.findings(summary) in README
     assert update_readme.deployed_section() in README  # the oracle-against-detector table
+    assert update_readme.tune_section() in README  # the tuning study's state and confirmation, from its study.db
 
 
 def test_committed_targets_file_is_what_targets_py_writes():
