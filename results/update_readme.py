@@ -225,21 +225,6 @@ def deployed_section() -> str:
 TUNE_STUDY = ROOT / "results" / "tune" / "reward-weights" / "study.db"
 
 
-def _load_study(sqlite_file: Path, name: str):
-    """The study from a copy of its SQLite file (loading may write to the file it opens)."""
-    import shutil
-    import tempfile
-
-    import optuna
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    with tempfile.TemporaryDirectory() as tmp:
-        copy = Path(tmp) / "study.db"
-        shutil.copyfile(sqlite_file, copy)
-        study = optuna.load_study(study_name=name, storage=f"sqlite:///{copy}")
-        return study.get_trials(deepcopy=False), study.user_attrs
-
-
 def tune_section(sqlite_file: Path = TUNE_STUDY, name: str = "reward-weights") -> str:
     """The project's study: trial counts, the spread of the complete trials' scores, the confirmation table and
     how the confirmed best's reward weights differ from the hand-made recipe the study started from."""
@@ -248,7 +233,9 @@ def tune_section(sqlite_file: Path = TUNE_STUDY, name: str = "reward-weights") -
     import numpy as np
     from optuna.trial import TrialState
 
-    trials, attrs = _load_study(sqlite_file, name)
+    from g1fall.learn.tune import read_study
+
+    trials, attrs = read_study(sqlite_file, name)
     settings, done = attrs["settings"], attrs.get("confirm", {})
     n = {state: sum(t.state == state for t in trials) for state in (TrialState.COMPLETE, TrialState.PRUNED,
                                                                      TrialState.FAIL)}

@@ -196,7 +196,6 @@ class LearnedPolicy:
         self._run = run
         self.actuation = actuation
         self.nominal = actuation.nominal()
-        self._scale = actuation.action_scale
         self.kp, self.kd = actuation.gains()
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
@@ -280,7 +279,7 @@ class LearnedPolicy:
         # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)
-        return self.nominal + self._scale * a, self.kp, self.kd
+        return self.nominal + self.actuation.action_scale * a, self.kp, self.kd
 
 
 class PolicyError(ValueError):

@@ -55,19 +55,19 @@ class BodyEnergy:
 
     def __init__(self, mass: np.ndarray, cvel: np.ndarray, xipos: np.ndarray, subtree_com: np.ndarray):
         self._half_mass = 0.5 * mass  # motion_energy's 0.5 * mass * (v·v), evaluated left to right
-        self._cvel, self._xipos, self._com = cvel, xipos, subtree_com
+        self._w, self._v_com, self._xipos, self._com = cvel[:, :3], cvel[:, 3:], xipos, subtree_com
         n = mass.size
         self._r, self._v, self._a, self._b = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.zeros(n)
         self.energy = np.zeros(n)
 
     def __call__(self) -> np.ndarray:
-        r, v, a, b, w = self._r, self._v, self._a, self._b, self._cvel[:, :3]
+        r, v, a, b, w = self._r, self._v, self._a, self._b, self._w
         np.subtract(self._xipos, self._com, out=r)
         for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):  # (ω × r)_i = ω_j r_k − ω_k r_j
             np.multiply(w[:, j], r[:, k], out=a)
             np.multiply(w[:, k], r[:, j], out=b)
             np.subtract(a, b, out=v[:, i])
-        np.add(self._cvel[:, 3:], v, out=v)
+        np.add(self._v_com, v, out=v)
         np.einsum("...i,...i->...", v, v, out=self.energy)
         return np.multiply(self._half_mass, self.energy, out=self.energy)
 

@@ -589,13 +589,20 @@ def top_complete(trials: list[optuna.trial.FrozenTrial], k: int) -> list[optuna.
     return sorted(complete, key=lambda t: t.value)[:k]
 
 
-def read_trials(sqlite_file: Path, study_name: str) -> list[optuna.trial.FrozenTrial]:
-    """A study's trials from a copy of its SQLite file: the study may be running (the benchmarks' reader)."""
+def read_study(sqlite_file: Path, study_name: str) -> tuple[list[optuna.trial.FrozenTrial], dict]:
+    """A study's trials and user attributes from a copy of its SQLite file: the study may be running, and loading
+    may write to the file it opens (the benchmarks' and the README generator's reader)."""
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / "study.db"
         shutil.copyfile(sqlite_file, copy)
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        return optuna.load_study(study_name=study_name, storage=f"sqlite:///{copy}").get_trials(deepcopy=False)
+        study = optuna.load_study(study_name=study_name, storage=f"sqlite:///{copy}")
+        return study.get_trials(deepcopy=False), study.user_attrs
+
+
+def read_trials(sqlite_file: Path, study_name: str) -> list[optuna.trial.FrozenTrial]:
+    """A study's trials, read as :func:`read_study` does."""
+    return read_study(sqlite_file, study_name)[0]
 
 
 def score_at(policy: str, space: Space, seed: int, references: dict[str, dict[str, float]]) -> tuple[dict, float]:
