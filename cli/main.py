@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -308,7 +309,7 @@ def evaluate(
         fail(str(exc))
     except KeyboardInterrupt:
         note(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
-        raise typer.Exit(130) from None
+        raise typer.Exit(interrupt_code()) from None
     console.print(summary_table(summary))
     if (paired := paired_table(summary)) is not None:
         console.print(paired)
@@ -362,7 +363,7 @@ def train(
         run_dir = getattr(exc, "run_dir", None)
         note(f"interrupted: a checkpoint was saved; continue with --resume {run_dir}" if run_dir else
              "interrupted before training started; nothing was kept")
-        raise typer.Exit(130) from None
+        raise typer.Exit(interrupt_code()) from None
     except WorkerDied as exc:
         fail(f"{exc}; a checkpoint was saved: continue with --resume {getattr(exc, 'run_dir', None)}")
     console.print(f"run folder: {run}")
@@ -518,7 +519,7 @@ def tune(
         fail(str(exc))
     except KeyboardInterrupt:
         note("interrupted: finished trials are stored; rerun the same command to continue the study")
-        raise typer.Exit(130) from None
+        raise typer.Exit(interrupt_code()) from None
     console.print(tune_table(study, tune_mod, settings.space))
     console.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}")
 
@@ -682,11 +683,37 @@ def paired_table(summary: dict):
     return table
 
 
+_stopped_by = signal.SIGINT
+
+
+def interrupt_code() -> int:
+    """The exit code of an interrupted command: 128 + the signal that stopped it (130 Ctrl-C, 143 SIGTERM)."""
+    return 128 + int(_stopped_by)
+
+
+def _on_sigterm(signum: int, _frame) -> None:
+    global _stopped_by
+    _stopped_by = signal.Signals(signum)
+    raise KeyboardInterrupt  # the same way out as Ctrl-C: a run saves its checkpoint, a study keeps its trials
+
+
+def stop_gracefully_on_signals() -> None:
+    """Ctrl-C and SIGTERM both stop a long job the way Ctrl-C does (checkpoint saved, finished work kept).
+
+    SIGINT gets Python's default handler back even where it was inherited as ignored: bash starts a background
+    job of a non-interactive shell (``nohup g1fall train ... &`` in a script) with SIGINT ignored, and Python then
+    never raises KeyboardInterrupt, so ``kill -INT`` did nothing. SIGTERM is what schedulers, ``docker stop``
+    and a plain ``kill`` send; by default it would end the process without a checkpoint."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+
+
 def main() -> None:
+    stop_gracefully_on_signals()
     try:
         app()
     except KeyboardInterrupt:
-        sys.exit(130)
+        sys.exit(interrupt_code())
     except BrokenPipeError:  # the reader went away (`g1fall ... | head`): stop quietly, as a shell tool does;
         # stdout to /dev/null so that the interpreter's last flush of the closed pipe prints nothing either
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

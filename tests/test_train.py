@@ -2,6 +2,10 @@
 
 import json
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -258,3 +262,30 @@ def test_progress_lines_for_logs(tmp_path):
     line = cb.line(cb._t0 + 1000.0)  # 1M steps in 1000 s
     assert line == ("10,000,000 / 20,000,000 steps (50.0%), 1,000 steps/s, p 0.50, best selection score 0.9100, "
                     "2 h 46 min left")
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_background_run_stops_on_sigint_or_sigterm_with_a_checkpoint(tmp_path, signum, code):
+    """`nohup g1fall train ... &` from a script starts with SIGINT ignored (bash does that to background jobs)
+    and schedulers stop jobs with SIGTERM: both must save a checkpoint and exit 128 + signal, not be ignored
+    or kill the run without one."""
+    hp = tiny_yaml(tmp_path, n_timesteps=10_000_000)
+    logs = tmp_path / "logs"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from g1fall_cli.main import main; main()", "train", "--hyperparams", str(hp),
+         "--log-dir", str(logs), "--seed", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    run = logs / "ppo" / "G1Fall-v0_1"
+    deadline = time.monotonic() + 120
+    while not list((run / "checkpoints").glob("*.zip")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.communicate()
+    sent = time.time()
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == code, stderr
+    assert "interrupted: a checkpoint was saved; continue with --resume" in stderr
+    assert "Traceback" not in stderr
+    newest = max(p.stat().st_mtime for p in (run / "checkpoints").glob("model_*_steps.zip"))
+    assert newest >= sent - 0.01  # written on the signal, not only the periodic one before it
