@@ -8,12 +8,14 @@ two scripted controllers for contact force and motion energy (< 1: ours lower), 
 those ratios (< 1: lowest on everything).
 
     python benchmarks/select_checkpoints.py logs/ppo/G1Fall-v0_2 --steps 8000000,9000000 \\
-        --candidate shipped=g1fall/data/ours.onnx [--seeds 3,4] [--rollouts 1] [--workers 2] [--out DIR]
+        --candidate shipped=g1fall/data/ours.onnx [--seeds 3,4] [--rollouts 1] [--workers 2] [--out DIR] \\
+        [--trigger detector]   # every algorithm takes over when the fall detector fires, as deployed
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import tempfile
 from pathlib import Path
@@ -25,15 +27,15 @@ SCRIPTED = ("dpc", "crouch")
 HEADLINE = ("contact_force", "motion_energy")
 
 
-def ratios(summary: dict, name: str) -> dict[str, float]:
-    """{"<scenario> CF|E": ours / best scripted} and "worst"."""
+def ratios(summary: dict, name: str, suffix: str = "") -> dict[str, float]:
+    """{"<scenario> CF|E": ours / best scripted} and "worst"; ``suffix`` "@det": the detector-triggered entries."""
     out = {}
     for sc in scenarios.SCENARIOS:
         if sc not in summary:
             continue
         for m, short in zip(HEADLINE, ("CF", "E")):
-            best = min(summary[sc][a][m] for a in SCRIPTED)
-            out[f"{sc} {short}"] = summary[sc][name][m] / best
+            best = min(summary[sc][a + suffix][m] for a in SCRIPTED)
+            out[f"{sc} {short}"] = summary[sc][name + suffix][m] / best
     out["worst"] = max(out.values())
     return out
 
@@ -46,6 +48,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="3,4")
     ap.add_argument("--rollouts", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--trigger", choices=("oracle", "detector"), default="oracle",
+                    help="every algorithm takes over at the event (oracle) or when the fall detector fires (as deployed)")
     ap.add_argument("--every", type=int, default=1, help="every N-th config of each scenario (1: all; for quick checks)")
     ap.add_argument("--out", type=Path, default=None, help="evaluation folders and selection.json (default: a temp dir)")
     args = ap.parse_args()
@@ -64,12 +68,14 @@ def main() -> None:
     if not candidates:
         raise SystemExit("nothing to select: give RUN and/or --candidate NAME=FILE.onnx")
     cfgs = [c for s in scenarios.SCENARIOS for c in scenarios.configs(s)[:: args.every]]
-    specs = benchmark.parse_algorithms([*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())])
+    specs = [dataclasses.replace(spec, trigger=args.trigger)
+             for spec in benchmark.parse_algorithms([*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())])]
+    suffix = "@det" if args.trigger == "detector" else ""
     table = {}
     for seed in (int(s) for s in args.seeds.split(",")):
         summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers)
         for name in candidates:
-            table.setdefault(name, {})[seed] = ratios(summary, name)
+            table.setdefault(name, {})[seed] = ratios(summary, name, suffix)
     (out / "selection.json").write_text(json.dumps(table, indent=1))
     cols = [k for k in next(iter(next(iter(table.values())).values()))]
     print("| candidate | seed | " + " | ".join(cols) + " |\n|---|---|" + "---|" * len(cols))
