@@ -42,7 +42,8 @@ def snapshot(run: Path, dest: Path) -> int:
         if (run / name).is_file():
             shutil.copy2(run / name, dest / name)
     for csv in run.glob("progress*.csv"):
-        with open(csv, "rb") as src, gzip.open(dest / f"{csv.name}.gz", "wb", mtime=0) as out:
+        with open(csv, "rb") as src, open(dest / f"{csv.name}.gz", "wb") as raw, \
+                gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as out:  # mtime 0: the same file gives the same bytes
             shutil.copyfileobj(src, out)
     return steps
 
