@@ -318,7 +318,9 @@ def evaluate(
 
 @app.command()
 def train(
-    hyperparams: Annotated[Path | None, typer.Option(help="YAML file (default: hyperparams/ppo.yml)")] = None,
+    hyperparams: Annotated[Path | None, typer.Option(
+        help="YAML file (default: hyperparams/ppo.yml; with --resume the run's config.yml, and another file "
+             "fine-tunes the run: its env, reward and curriculum settings apply from the checkpoint on)")] = None,
     timesteps: Annotated[int | None, typer.Option(help="env steps (default: n_timesteps of the YAML)")] = None,
     n_envs: Annotated[int | None, typer.Option(help="parallel envs (default: n_envs of the YAML)")] = None,
     seed: Annotated[int | None, typer.Option(help="seed of envs, networks and sampling (default 0; with --resume: "

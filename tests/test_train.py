@@ -78,6 +78,38 @@ def test_resume_continues_step_count(run_dir):
     assert len((run_dir / "command.txt").read_text().splitlines()) == 2
 
 
+def test_resume_with_another_hyperparams_file_fine_tunes_env_settings_and_refuses_checkpoint_ones(run_dir, tmp_path):
+    """--resume --hyperparams F: F's env, reward and curriculum settings apply from the checkpoint on (a fine-tune,
+    recorded in config.yml); a change to what the checkpoint keeps (network, PPO, ROA, LCP, normalisation), which
+    the loaded model would silently ignore, is one line and exit 2."""
+    from g1fall.learn.runs import checkpoints
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    *_, (_, _, prev) = checkpoints(run)
+    own = yaml.safe_load((run / "config.yml").read_text())
+    bad = json.loads(json.dumps(own))
+    bad["G1Fall-v0"]["ppo"]["learning_rate"] = 3e-4
+    bad["G1Fall-v0"]["policy_kwargs"]["latent_dim"] = 7
+    (tmp_path / "bad.yml").write_text(yaml.safe_dump(bad, sort_keys=False))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "bad.yml"),
+                                 "--timesteps", str(prev + 128)])
+    assert result.exit_code == 2, result.output
+    line = " ".join(result.output.split())
+    assert "with other policy_kwargs.latent_dim, ppo.learning_rate:" in line and "Traceback" not in result.output
+    assert yaml.safe_load((run / "config.yml").read_text()) == own  # nothing was written
+    fine = json.loads(json.dumps(own))
+    fine["G1Fall-v0"]["curriculum"]["late_takeover_prob"] = 0.5
+    fine["G1Fall-v0"]["reward_weights"]["torques"] = -0.01
+    (tmp_path / "fine.yml").write_text(yaml.safe_dump(fine, sort_keys=False))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "fine.yml"),
+                                 "--timesteps", str(prev + 128)])
+    assert result.exit_code == 0, result.output
+    resolved = config_mod.load(run / "config.yml")
+    assert resolved.curriculum.late_takeover_prob == 0.5 and resolved.reward_weights["torques"] == -0.01
+    assert (run / f"progress_{prev}.csv").is_file()  # went on from the checkpoint
+
+
 def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_path):
     from g1fall.learn.runs import checkpoints
 

@@ -217,6 +217,26 @@ def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None]):
     raise TrainError(f"cannot resume '{run_dir}': no checkpoint in {run_dir / 'checkpoints'} could be read")
 
 
+# what a checkpoint keeps: another hyperparams file on --resume may change everything else (the env, reward
+# weights, curriculum, train settings: a fine-tune), but these would be silently ignored or mixed
+CHECKPOINT_SECTIONS = ("policy_kwargs", "ppo", "roa", "lcp", "normalize")
+
+
+def _check_fine_tune(run_dir: Path, cfg: TrainConfig) -> None:
+    """Refuse a resume whose hyperparams differ from the run's own in what the checkpoint keeps."""
+    try:
+        own = config_mod.load(run_dir / "config.yml")
+    except config_mod.ConfigError as exc:
+        raise TrainError(f"cannot resume '{run_dir}': its config.yml is unreadable ({exc})") from None
+    changed = [f"{section}.{key}" for section in CHECKPOINT_SECTIONS
+               for key, value in dataclasses.asdict(getattr(cfg, section)).items()
+               if dataclasses.asdict(getattr(own, section))[key] != value]
+    if changed:
+        raise TrainError(f"cannot resume '{run_dir}' with other {', '.join(changed)}: its checkpoint keeps "
+                         f"{', '.join(CHECKPOINT_SECTIONS)}; a hyperparams file on --resume may change the env, "
+                         "reward_weights, curriculum and train settings")
+
+
 def _remove_if_unstarted(run_dir: Path) -> None:
     """Remove a new run folder that holds nothing but what :func:`train` wrote before training started."""
     try:
@@ -376,6 +396,7 @@ def train(
         if not checkpoints(run_dir):
             raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
                              f"{run_dir / 'checkpoints'}")
+        _check_fine_tune(run_dir, cfg)
     else:
         run_dir = next_run_dir(log_dir)
     cfg = dataclasses.replace(cfg, n_envs=n_envs, n_timesteps=total)
