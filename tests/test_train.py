@@ -294,6 +294,8 @@ def test_progress_lines_for_logs(tmp_path):
     line = cb.line(cb._t0 + 1000.0)  # 1M steps in 1000 s
     assert line == ("10,000,000 / 20,000,000 steps (50.0%), 1,000 steps/s, p 0.50, best selection score 0.9100, "
                     "2 h 46 min left")
+    cb.num_timesteps = 20_000_016  # the last rollout overshoots the total by a few steps: nothing is left, not -1 h
+    assert cb.line(cb._t0 + 1000.0).endswith(", 0 h 00 min left")
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

@@ -304,7 +304,7 @@ class ProgressLines(BaseCallback):
 
     def line(self, now: float) -> str:
         rate = (self.num_timesteps - self._steps0) / max(now - self._t0, 1e-9)
-        left = (self.total - self.num_timesteps) / rate if rate > 0 else float("inf")
+        left = max(0, self.total - self.num_timesteps) / rate if rate > 0 else float("inf")
         best = self.run_dir / "best_score.txt"
         score = f", best selection score {best.read_text().strip()}" if best.is_file() else ""
         eta = f"{int(left // 3600)} h {int(left % 3600 // 60):02d} min" if left != float("inf") else "?"

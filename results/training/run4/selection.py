@@ -1,0 +1,50 @@
+"""Run 4 (the shipped policy fine-tuned with late takeovers) against the shipped policy, as deployed.
+
+Every checkpoint was scored by ``benchmarks/select_checkpoints.py RUN --steps N --seeds 3,4 --workers 2
+--trigger detector`` (all 162 configs, 1 rollout; the shipped policy once, beside the 15.1M checkpoint): each
+algorithm takes over when the fall detector fires, and the ratio is ours@det / the better of dpc@det and
+crouch@det on the same rollouts (< 1: ours lower). Rollouts in which the detector never fires are the walker's
+for every algorithm, so they pull every ratio towards 1. Writes ``selection.md`` here.
+
+    python results/training/run4/selection.py
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+COLUMNS = ("stance-push CF", "stance-push E", "walk-push CF", "walk-push E", "walk-break CF", "walk-break E", "worst")
+
+
+def candidates() -> dict[str, dict[str, dict[str, float]]]:
+    """{label: {seed: ratios}}: the shipped policy first, then run 4's checkpoints by step."""
+    found: dict[str, dict] = {}
+    steps: dict[str, int] = {}
+    for path in sorted(HERE.glob("selection_det_*.json")):
+        for key, per_seed in json.loads(path.read_text()).items():
+            if m := re.fullmatch(r"G1Fall-v0_\d+_(\d+)", key):
+                label = f"run 4, {int(m.group(1)) / 1e6:.1f}M"
+                steps[label] = int(m.group(1))
+            else:
+                label, steps[label] = f"{key} (run 2, 14.1M)", 0
+            found[label] = per_seed
+    return {k: found[k] for k in sorted(found, key=steps.get)}
+
+
+def main() -> None:
+    lines = ["| candidate | seed | " + " | ".join(COLUMNS) + " |", "|---|---|" + "---|" * len(COLUMNS)]
+    for label, per_seed in candidates().items():
+        for seed, r in per_seed.items():
+            lines.append(f"| {label} | {seed} | " + " | ".join(f"{r[c]:.3f}" for c in COLUMNS) + " |")
+    text = ("# Run 4 against the shipped policy under the fall detector (seeds 3 and 4)\n\n"
+            "Written by `python results/training/run4/selection.py` from the committed selection files; "
+            "ratio = ours@det / the better of dpc@det and crouch@det.\n\n" + "\n".join(lines) + "\n")
+    (HERE / "selection.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
