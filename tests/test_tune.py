@@ -64,6 +64,9 @@ def test_two_trials_write_best_yml_and_rerun_continues(files):
     assert_confirmed(files, study, study_dir, result.output)
     again = tune(files, "--trials", "2", "--study-name", "s1")  # finished and confirmed: nothing runs
     assert again.exit_code == 0 and "confirm:" not in again.output and len(load_study(files, "s1").trials) == 2
+    states = [t.state.name.lower() for t in study.trials]
+    assert (f"study 's1': 2 of 2 trials finished ({states.count('complete')} complete, {states.count('pruned')} "
+            "pruned); finished: rerunning the command starts no trial") in " ".join(again.output.split())
     complete = [t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     kept = sorted(p.name for p in (study_dir / "policies").glob("*"))
     assert kept == sorted(f"trial_{n}.onnx" for n in complete)  # the candidates, small enough to commit
