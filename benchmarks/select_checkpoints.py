@@ -27,15 +27,17 @@ SCRIPTED = ("dpc", "crouch")
 HEADLINE = ("contact_force", "motion_energy")
 
 
-def ratios(summary: dict, name: str, suffix: str = "") -> dict[str, float]:
-    """{"<scenario> CF|E": ours / best scripted} and "worst"; ``suffix`` "@det": the detector-triggered entries."""
+def ratios(summary: dict, name: str, label: dict[str, str] | None = None) -> dict[str, float]:
+    """{"<scenario> CF|E": ours / best scripted} and "worst"; ``label``: the name each algorithm's results are
+    stored under (``AlgorithmSpec.label``: ``dpc@det`` when triggered by the detector), default its name."""
+    label = label or {}
     out = {}
     for sc in scenarios.SCENARIOS:
         if sc not in summary:
             continue
         for m, short in zip(HEADLINE, ("CF", "E")):
-            best = min(summary[sc][a + suffix][m] for a in SCRIPTED)
-            out[f"{sc} {short}"] = summary[sc][name + suffix][m] / best
+            best = min(summary[sc][label.get(a, a)][m] for a in SCRIPTED)
+            out[f"{sc} {short}"] = summary[sc][label.get(name, name)][m] / best
     out["worst"] = max(out.values())
     return out
 
@@ -70,12 +72,12 @@ def main() -> None:
     cfgs = [c for s in scenarios.SCENARIOS for c in scenarios.configs(s)[:: args.every]]
     specs = [dataclasses.replace(spec, trigger=args.trigger)
              for spec in benchmark.parse_algorithms([*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())])]
-    suffix = "@det" if args.trigger == "detector" else ""
+    label = {spec.name: spec.label for spec in specs}
     table = {}
     for seed in (int(s) for s in args.seeds.split(",")):
         summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers)
         for name in candidates:
-            table.setdefault(name, {})[seed] = ratios(summary, name, suffix)
+            table.setdefault(name, {})[seed] = ratios(summary, name, label)
     (out / "selection.json").write_text(json.dumps(table, indent=1))
     cols = [k for k in next(iter(next(iter(table.values())).values()))]
     print("| candidate | seed | " + " | ".join(cols) + " |\n|---|---|" + "---|" * len(cols))

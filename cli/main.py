@@ -522,21 +522,19 @@ def tune(
     except KeyboardInterrupt:
         note("interrupted: finished trials are stored; rerun the same command to continue the study")
         raise typer.Exit(interrupt_code()) from None
-    console.print(study_line(study, trials), highlight=False)
+    console.print(study_line(study, trials, tune_mod), highlight=False)
     console.print(tune_table(study, tune_mod, settings.space))
     console.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}")
 
 
-def study_line(study, trials: int) -> str:
+def study_line(study, trials: int, tune_mod) -> str:
     """How far the study is: finished trials of the budget, by state (failed ones do not count)."""
-    from collections import Counter
-
-    states = Counter(t.state.name.lower() for t in study.get_trials(deepcopy=False))
-    done = states["complete"] + states["pruned"]
-    failed = f"; {states['fail']} failed, which do not count" if states["fail"] else ""
+    n = {state.name: k for state, k in tune_mod.state_counts(study.get_trials(deepcopy=False)).items()}
+    done = sum(n[state.name] for state in tune_mod.FINISHED)
+    failed = f"; {n['FAIL']} failed, which do not count" if n["FAIL"] else ""
     verdict = "finished: rerunning the command starts no trial" if done >= trials else "rerun the command to go on"
-    return (f"study '{study.study_name}': {done} of {trials} trials finished ({states['complete']} complete, "
-            f"{states['pruned']} pruned{failed}); {verdict}")
+    return (f"study '{study.study_name}': {done} of {trials} trials finished ({n['COMPLETE']} complete, "
+            f"{n['PRUNED']} pruned{failed}); {verdict}")
 
 
 def tune_table(study, tune_mod, space):

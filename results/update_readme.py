@@ -233,12 +233,11 @@ def tune_section(sqlite_file: Path = TUNE_STUDY, name: str = "reward-weights") -
     import numpy as np
     from optuna.trial import TrialState
 
-    from g1fall.learn.tune import read_study
+    from g1fall.learn.tune import read_study, state_counts
 
     trials, attrs = read_study(sqlite_file, name)
     settings, done = attrs["settings"], attrs.get("confirm", {})
-    n = {state: sum(t.state == state for t in trials) for state in (TrialState.COMPLETE, TrialState.PRUNED,
-                                                                     TrialState.FAIL)}
+    n = state_counts(trials)
     complete = sorted((t for t in trials if t.state == TrialState.COMPLETE), key=lambda t: t.value)
     scores = [t.value for t in complete]
     seed = settings["selection_seed"]

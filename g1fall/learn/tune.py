@@ -464,6 +464,12 @@ def finished(study: optuna.Study) -> int:
     return len(study.get_trials(deepcopy=False, states=FINISHED))
 
 
+def state_counts(trials: list[optuna.trial.FrozenTrial]) -> dict[optuna.trial.TrialState, int]:
+    """The number of trials in each state (every state, 0 where none): a study's standing for the command
+    line and the README."""
+    return {state: sum(t.state == state for t in trials) for state in optuna.trial.TrialState}
+
+
 def trial_line(study: optuna.Study, trial: optuna.trial.FrozenTrial, total: int) -> str:
     """One line per ended trial, the progress of a study that runs for hours in a log: its state and score
     (a pruned trial: its last intermediate score and step), its minutes, the trials finished, the best."""

@@ -1,6 +1,6 @@
 """Copy what a training run needs to go on elsewhere into a small committed folder.
 
-    python results/training/snapshot.py logs/ppo/G1Fall-v0_3 results/training/run3
+    .venv/bin/python results/training/snapshot.py logs/ppo/G1Fall-v0_3 results/training/run3
 
 Copies the newest checkpoint (model + VecNormalize statistics), the best model, config.yml, command.txt,
 run.json and eval.csv, and gzips progress*.csv; older checkpoints in the destination are removed, so the folder
@@ -13,22 +13,21 @@ are left alone. Resume anywhere with
 from __future__ import annotations
 
 import gzip
-import re
 import shutil
 import sys
 from pathlib import Path
+
+from g1fall.learn.runs import checkpoints
 
 KEEP = ("best_model.zip", "best_vecnormalize.pkl", "best_score.txt", "config.yml", "command.txt", "run.json",
         "eval.csv")
 
 
 def newest_checkpoint(run: Path) -> int:
-    steps = [int(m.group(1)) for p in (run / "checkpoints").glob("model_*_steps.zip")
-             if (m := re.fullmatch(r"model_(\d+)_steps\.zip", p.name))
-             and (run / "checkpoints" / f"model_vecnormalize_{m.group(1)}_steps.pkl").is_file()]
-    if not steps:
+    found = checkpoints(run)
+    if not found:
         sys.exit(f"error: no checkpoint with VecNormalize statistics in {run / 'checkpoints'}")
-    return max(steps)
+    return found[-1][2]
 
 
 def snapshot(run: Path, dest: Path) -> int:
@@ -50,5 +49,5 @@ def snapshot(run: Path, dest: Path) -> int:
 
 if __name__ == "__main__":
     if len(sys.argv) != 3:
-        sys.exit("usage: python results/training/snapshot.py RUN_DIR DEST")
+        sys.exit("usage: .venv/bin/python results/training/snapshot.py RUN_DIR DEST")
     print(f"checkpoint {snapshot(Path(sys.argv[1]), Path(sys.argv[2])):,} steps → {sys.argv[2]}")
