@@ -278,6 +278,31 @@ def test_shared_memory_vec_env_fails_fast_when_a_worker_dies_or_raises():
         venv.close()
 
 
+@pytest.mark.parametrize("kind", ["subproc", "shared"])
+def test_a_vec_env_interrupted_in_the_middle_of_a_step_closes_at_once(kind):
+    """Ctrl-C / SIGTERM inside ``step_wait``, after some workers' replies were read: SB3's SubprocVecEnv.close
+    would wait for those replies again and hang training's interrupt path (seen as a flaky SIGTERM test)."""
+    import threading
+
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from g1fall.learn.vec_env import SharedMemoryVecEnv, close_after_interrupt
+
+    fns = [_healthy_env, _healthy_env]
+    venv = (SubprocVecEnv(fns, start_method="forkserver") if kind == "subproc"
+            else SharedMemoryVecEnv(fns, n_workers=1))
+    wrapped = VecNormalize(venv)
+    wrapped.reset()
+    wrapped.step_async(np.zeros((2, 29), dtype=np.float32))
+    if kind == "subproc":
+        venv.remotes[0].recv()  # step_wait got this far when the signal came
+    closer = threading.Thread(target=close_after_interrupt, args=(wrapped,), daemon=True)
+    closer.start()
+    closer.join(timeout=20)
+    assert not closer.is_alive(), "close hung"
+    assert venv.closed and not any(p.is_alive() for p in venv.processes)
+
+
 def test_motion_energy_term_is_the_robots_kinetic_energy(env):
     energy = np.array([0.5 * 2.0 * 1.5**2, 0.0, 3.0])
     assert rewards.motion_energy(_state(body_energy=energy)) == pytest.approx(2.25 + 3.0)

@@ -51,7 +51,7 @@ from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
 from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
 from g1fall.learn.runs import checkpoints, write_atomic
-from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied
+from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_after_interrupt
 
 ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
@@ -445,7 +445,8 @@ def train(
         # the learner's state is intact when an env worker dies: keep it, so that --resume goes on from here
         save_checkpoint(model, venv, run_dir, model.num_timesteps)
         exc.run_dir = run_dir  # for the command line's message
+        close_after_interrupt(venv)  # the signal may have come in the middle of a step
         raise
     finally:
-        venv.close()
+        venv.close()  # a no-op after close_after_interrupt
     return run_dir

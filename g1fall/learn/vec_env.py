@@ -33,6 +33,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.env_util import is_wrapped
+from stable_baselines3.common.vec_env import SubprocVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import (
     CloudpickleWrapper,
     VecEnv,
@@ -387,3 +388,22 @@ class SharedMemoryVecEnv(VecEnv):
             remote.close()
         for env in self.local_envs:
             env.close()
+
+
+def close_after_interrupt(venv: VecEnv) -> None:
+    """Close ``venv`` (or the vec env a wrapper such as VecNormalize holds) after Ctrl-C or SIGTERM.
+
+    SB3's SubprocVecEnv.close first receives the replies of a step in flight; when the signal arrived inside
+    its ``step_wait``, some replies were already received and close would wait forever for them. Its workers
+    are terminated instead (they hold nothing that must be saved). Every other vec env closes as usual.
+    """
+    base = venv.unwrapped
+    if isinstance(base, SubprocVecEnv) and base.waiting and not base.closed:
+        for process in base.processes:
+            process.terminate()
+        for process in base.processes:
+            process.join()
+        for remote in base.remotes:
+            remote.close()
+        base.closed = True
+    venv.close()
