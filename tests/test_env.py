@@ -286,7 +286,7 @@ def test_a_vec_env_interrupted_in_the_middle_of_a_step_closes_at_once(kind):
 
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from g1fall.learn.vec_env import SharedMemoryVecEnv, close_after_interrupt
+    from g1fall.learn.vec_env import SharedMemoryVecEnv, close_promptly
 
     fns = [_healthy_env, _healthy_env]
     venv = (SubprocVecEnv(fns, start_method="forkserver") if kind == "subproc"
@@ -296,7 +296,7 @@ def test_a_vec_env_interrupted_in_the_middle_of_a_step_closes_at_once(kind):
     wrapped.step_async(np.zeros((2, 29), dtype=np.float32))
     if kind == "subproc":
         venv.remotes[0].recv()  # step_wait got this far when the signal came
-    closer = threading.Thread(target=close_after_interrupt, args=(wrapped,), daemon=True)
+    closer = threading.Thread(target=close_promptly, args=(wrapped,), daemon=True)
     closer.start()
     closer.join(timeout=20)
     assert not closer.is_alive(), "close hung"

@@ -51,7 +51,7 @@ from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
 from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
 from g1fall.learn.runs import checkpoints, write_atomic
-from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_after_interrupt
+from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_promptly
 
 ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
@@ -417,7 +417,7 @@ def train(
             model = make_model(cfg, venv, seed)
     except BaseException as exc:  # nothing trained yet: a new run leaves no folder behind
         if venv is not None:
-            venv.close()
+            close_promptly(venv)
         if not resume:
             _remove_if_unstarted(run_dir)
         exc.run_dir = run_dir if resume else None
@@ -445,8 +445,7 @@ def train(
         # the learner's state is intact when an env worker dies: keep it, so that --resume goes on from here
         save_checkpoint(model, venv, run_dir, model.num_timesteps)
         exc.run_dir = run_dir  # for the command line's message
-        close_after_interrupt(venv)  # the signal may have come in the middle of a step
         raise
     finally:
-        venv.close()  # a no-op after close_after_interrupt
+        close_promptly(venv)  # the signal may have come in the middle of a step
     return run_dir

@@ -390,11 +390,12 @@ class SharedMemoryVecEnv(VecEnv):
             env.close()
 
 
-def close_after_interrupt(venv: VecEnv) -> None:
-    """Close ``venv`` (or the vec env a wrapper such as VecNormalize holds) after Ctrl-C or SIGTERM.
+def close_promptly(venv: VecEnv) -> None:
+    """Close ``venv`` (or the vec env a wrapper such as VecNormalize holds), also after Ctrl-C, SIGTERM or an
+    error in the middle of a step.
 
-    SB3's SubprocVecEnv.close first receives the replies of a step in flight; when the signal arrived inside
-    its ``step_wait``, some replies were already received and close would wait forever for them. Its workers
+    SB3's SubprocVecEnv.close first receives the replies of a step in flight; when the step was interrupted
+    inside ``step_wait``, some replies were already received and close would wait forever for them. Its workers
     are terminated instead (they hold nothing that must be saved). Every other vec env closes as usual.
     """
     base = venv.unwrapped
