@@ -28,8 +28,9 @@ def candidates(folder: Path, run: str) -> dict[str, dict[str, dict[str, float]]]
             if m := re.fullmatch(r"G1Fall-v0_\d+_(\d+)", key):
                 label = f"{run}, {int(m.group(1)) / 1e6:.1f}M"
                 steps[label] = int(m.group(1))
-            else:
-                label, steps[label] = f"{key} (run 2, 14.1M)", 0
+            else:  # another candidate: the shipped policy (run 2's best, 14.1M) or an exported checkpoint
+                label = "shipped (run 2, 14.1M)" if key == "shipped" else key
+                steps[label] = 0 if key == "shipped" else 1
             found[label] = per_seed
     return {k: found[k] for k in sorted(found, key=steps.get)}
 
