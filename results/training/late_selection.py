@@ -16,6 +16,7 @@ import json
 import re
 import sys
 from pathlib import Path
+
 COLUMNS = ("stance-push CF", "stance-push E", "walk-push CF", "walk-push E", "walk-break CF", "walk-break E", "worst")
 
 

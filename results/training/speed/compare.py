@@ -1,10 +1,13 @@
 """Learning per sample, old training path against new (issue #12), from the runs of ``run.sh``.
 
-Reads ``logs/speedcmp/<path>_s<seed>/ppo/G1Fall-v0_1/{eval.csv,progress.csv}``, writes beside this file
-``eval_curves.csv`` (every evaluation of every run), ``curves.png`` (the evaluation subset's contact force,
-motion energy and score against DPC over env steps) and ``summary.md`` (the table the README quotes).
+Reads ``logs/speedcmp/<path>_s<seed>/ppo/G1Fall-v0_1/{eval.csv,progress.csv}``, writes into ``--out`` (default:
+beside this file) ``eval_curves.csv`` (every evaluation of every run), ``curves.png`` (the evaluation subset's contact force,
+motion energy and score over env steps) and ``summary.md`` (the table the README quotes). The score is
+``score_vs_scripted`` (against the better of DPC and the crouch) in newer runs, ``score_vs_dpc`` in older ones
+(the 0.5M comparison in this folder).
 
-    python results/training/speed/compare.py [--logs logs/speedcmp]
+    python results/training/speed/compare.py [--logs logs/speedcmp] [--out results/training/speed]
+    python results/training/speed/compare.py --logs logs/speedcmp_1m --out results/training/speed/1m
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-METRICS = ("contact_force", "motion_energy", "score_vs_dpc")
+METRICS = ("contact_force", "motion_energy", "score")
 PATHS = {"old": "old path: DummyVecEnv(4), 1 learner thread", "new": "new path: SharedMemoryVecEnv(16), all cores"}
 
 
@@ -34,7 +37,9 @@ def load(logs: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
         if not found:
             continue
         rows = list(csv.DictReader(open(found[-1])))
-        data = {k: np.array([float(r[k]) for r in rows]) for k in ("timesteps", *METRICS)}
+        score = "score_vs_scripted" if "score_vs_scripted" in rows[0] else "score_vs_dpc"
+        data = {k: np.array([float(r[k]) for r in rows]) for k in ("timesteps", "contact_force", "motion_energy")}
+        data["score"] = np.array([float(r[score]) for r in rows])
         progress = list(csv.DictReader(open(found[-1].parent / "progress.csv")))
         rates = [float(r["time/env_steps_per_s"]) for r in progress if r.get("time/env_steps_per_s")]
         data["steps_per_s"] = np.array(rates[-1:] or [np.nan])
@@ -45,11 +50,14 @@ def load(logs: Path) -> dict[tuple[str, int], dict[str, np.ndarray]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--logs", type=Path, default=Path("logs/speedcmp"))
+    parser.add_argument("--out", type=Path, default=HERE)
     args = parser.parse_args()
     runs = load(args.logs)
     if not runs:
         raise SystemExit(f"no runs with eval.csv under {args.logs}")
-    with open(HERE / "eval_curves.csv", "w", newline="") as f:
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "eval_curves.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["path", "seed", "timesteps", *METRICS])
         for (path, seed), d in sorted(runs.items()):
@@ -67,7 +75,7 @@ def main() -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(HERE / "curves.png", dpi=110)
+    fig.savefig(out / "curves.png", dpi=110)
 
     # per path: the mean over seeds of each metric averaged over the second half of the curve, the spread
     # between seeds, and each run's own end-to-end rate (progress.csv, evaluations included)
@@ -81,12 +89,12 @@ def main() -> None:
         for m in METRICS:
             per_seed = [np.mean(runs[(path, s)][m][len(runs[(path, s)][m]) // 2:]) for s in seeds]
             cells.append(f"{np.mean(per_seed):.4g} ± {(max(per_seed) - min(per_seed)) / 2:.2g}")
-        finals = ", ".join(f"{runs[(path, s)]['score_vs_dpc'][-1]:.3f}@{int(runs[(path, s)]['timesteps'][-1]):,}"
+        finals = ", ".join(f"{runs[(path, s)]['score'][-1]:.3f}@{int(runs[(path, s)]['timesteps'][-1]):,}"
                            for s in seeds)
         rates = ", ".join(f"{runs[(path, s)]['steps_per_s'][0]:,.0f}" for s in seeds)
         lines.append(f"| {PATHS[path]} | {', '.join(map(str, seeds))} | " + " | ".join(cells)
                      + f" | {finals} | {rates} |")
-    (HERE / "summary.md").write_text("\n".join(lines) + "\n")
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
