@@ -71,3 +71,4 @@ G1Fall-v0:
     eval_rollouts: 1
     torch_threads: 1            # during collection
     learner_threads: 0          # during the update: one per core
+    freeze_normalization: false  # true: VecNormalize statistics stay as loaded (fine-tunes)

@@ -80,3 +80,4 @@ G1Fall-v0:
     eval_rollouts: 4            # 16 off-grid configs x 4 rollouts, ~7 s per evaluation
     torch_threads: 1            # during collection (more threads only slow small batches)
     learner_threads: 0          # during the update, when the envs idle: 0 = one per core
+    freeze_normalization: false  # true: VecNormalize statistics stay as loaded (fine-tunes)

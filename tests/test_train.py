@@ -110,6 +110,33 @@ def test_resume_with_another_hyperparams_file_fine_tunes_env_settings_and_refuse
     assert (run / f"progress_{prev}.csv").is_file()  # went on from the checkpoint
 
 
+@pytest.mark.parametrize("freeze", [False, True])
+def test_a_fine_tune_can_keep_the_normalisation_statistics_it_loaded(run_dir, tmp_path, freeze):
+    """train.freeze_normalization: true keeps VecNormalize's observation and return statistics as loaded (a
+    fine-tune on other episodes would shift the scaling under the policy); false updates them as usual."""
+    import pickle
+
+    from g1fall.learn.runs import checkpoints
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    *_, (_, pkl, prev) = checkpoints(run)
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    cfg["G1Fall-v0"]["train"]["freeze_normalization"] = freeze
+    cfg["G1Fall-v0"]["train"]["checkpoint_every"] = 128
+    (tmp_path / "fine.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "fine.yml"),
+                                 "--timesteps", str(prev + 256)])
+    assert result.exit_code == 0, result.output
+    *_, (_, after, steps) = checkpoints(run)
+    assert steps > prev
+    before, now = (pickle.loads(p.read_bytes()) for p in (pkl, after))
+    same = all(np.array_equal(before.obs_rms[k].mean, now.obs_rms[k].mean) for k in before.obs_rms)
+    same = same and np.array_equal(before.ret_rms.var, now.ret_rms.var)
+    grown = now.obs_rms["obs"].count - before.obs_rms["obs"].count  # 256 steps (+ the reset observations)
+    assert same == freeze and (grown == 0 if freeze else grown >= 256)
+
+
 def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_path):
     from g1fall.learn.runs import checkpoints
 

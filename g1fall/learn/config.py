@@ -92,6 +92,7 @@ class RunParams:
     eval_rollouts: int = 1
     torch_threads: int = 1  # during collection (more threads only slow small batches)
     learner_threads: int = 0  # during the update, when the envs idle: 0 = one per core
+    freeze_normalization: bool = False  # VecNormalize's statistics stay as started or loaded (for fine-tunes)
 
 
 @dataclass

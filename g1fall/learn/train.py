@@ -422,6 +422,8 @@ def train(
             _remove_if_unstarted(run_dir)
         exc.run_dir = run_dir if resume else None
         raise
+    # a fine-tune on other episodes would otherwise shift the observation scaling under the loaded policy
+    venv.training = not cfg.train.freeze_normalization
     model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
     every_env = max(1, cfg.train.checkpoint_every // n_envs)
     eval_every = cfg.train.eval_every
