@@ -81,3 +81,5 @@ G1Fall-v0:
     torch_threads: 1            # during collection (more threads only slow small batches)
     learner_threads: 0          # during the update, when the envs idle: 0 = one per core
     freeze_normalization: false  # true: VecNormalize statistics stay as loaded (fine-tunes)
+    lr_anneal_start: 0          # with lr_final: X (unset: a constant rate), the learning rate falls linearly
+                                # from ppo.learning_rate at this env step to X at the last step

@@ -137,6 +137,43 @@ def test_a_fine_tune_can_keep_the_normalisation_statistics_it_loaded(run_dir, tm
     assert same == freeze and (grown == 0 if freeze else grown >= 256)
 
 
+def test_a_fine_tune_can_anneal_the_learning_rate_from_its_first_step(run_dir, tmp_path):
+    """train.lr_final: the rate falls linearly from ppo.learning_rate at train.lr_anneal_start to lr_final at the
+    run's last step (the logged train/learning_rate of each update); an anneal start at or after the last step is
+    one line and exit 2."""
+    import csv
+
+    from g1fall.learn.algo import FallPPO, LinearDecay
+    from g1fall.learn.runs import checkpoints
+
+    decay = LinearDecay(1e-4, 0.0, 1000, 3000)
+    assert decay(1.0) == 1e-4 and decay(1 - 1000 / 3000) == 1e-4  # constant until the start
+    assert decay(1 - 2000 / 3000) == pytest.approx(0.5e-4) and decay(0.0) == 0.0
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    *_, (_, _, prev) = checkpoints(run)
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    cfg["G1Fall-v0"]["train"].update(lr_final=0.0, lr_anneal_start=prev + 1024)
+    (tmp_path / "late.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "late.yml"),
+                                 "--timesteps", str(prev + 1024)])
+    assert result.exit_code == 2 and "bad train.lr_anneal_start" in result.output, result.output
+    cfg["G1Fall-v0"]["train"].update(lr_anneal_start=prev)
+    (tmp_path / "fine.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "fine.yml"),
+                                 "--timesteps", str(prev + 1024)])
+    assert result.exit_code == 0, result.output
+    assert config_mod.load(run / "config.yml").train.lr_final == 0.0
+    rows = list(csv.DictReader((run / f"progress_{prev}.csv").open()))
+    steps = [int(float(r["time/total_timesteps"])) for r in rows]
+    # a row holds the update after the previous row's rollout, at the progress that rollout reached
+    rates = [float(r["train/learning_rate"]) for r in rows[1:]]
+    assert rates == pytest.approx([1e-4 * (1 - (s - prev) / 1024) for s in steps[:-1]], abs=1e-12)
+    assert len(rates) == 3 and rates[0] < 1e-4
+    model = FallPPO.load(run / "final_model.zip", device="cpu")  # the last update ran at lr_final
+    assert [g["lr"] for g in model.policy.optimizer.param_groups] == [0.0]
+
+
 def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_path):
     from g1fall.learn.runs import checkpoints
 

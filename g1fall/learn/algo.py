@@ -57,6 +57,23 @@ def roa_lambda(progress: float, start: float, end: float, delay: float, ramp: fl
     return start + (end - start) * frac
 
 
+@dataclass(frozen=True)
+class LinearDecay:
+    """A learning-rate schedule (SB3 calls it with the progress remaining, 1 − steps / ``total``): ``start_lr``
+    until env step ``start``, then linear to ``end_lr`` at ``total``. A fine-tune anneals from its first step,
+    so that the last updates move the policy less and late checkpoints scatter less."""
+
+    start_lr: float
+    end_lr: float
+    start: int
+    total: int
+
+    def __call__(self, progress_remaining: float) -> float:
+        step = (1.0 - progress_remaining) * self.total
+        frac = min(1.0, max(0.0, (step - self.start) / (self.total - self.start)))
+        return self.start_lr + (self.end_lr - self.start_lr) * frac
+
+
 def roa_losses(z: th.Tensor, z_hat: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     """(regulariser, adaptation loss); stop-gradients route the first to μ only and the second to φ only."""
     regulariser = th.linalg.vector_norm(z - z_hat.detach(), dim=-1).mean()

@@ -93,6 +93,10 @@ class RunParams:
     torch_threads: int = 1  # during collection (more threads only slow small batches)
     learner_threads: int = 0  # during the update, when the envs idle: 0 = one per core
     freeze_normalization: bool = False  # VecNormalize's statistics stay as started or loaded (for fine-tunes)
+    # the learning rate falls linearly from ppo.learning_rate at env step lr_anneal_start to lr_final at
+    # n_timesteps (None: constant); a train setting, so a fine-tune may anneal a run trained at a constant rate
+    lr_final: float | None = None
+    lr_anneal_start: int = 0
 
 
 @dataclass
@@ -116,8 +120,8 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         """The YAML form (what a run's config.yml holds): tuples as lists, every key a YAML key (an unset
-        optional one, ``n_workers: None``, left out)."""
-        out = {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+        optional one, e.g. ``n_workers: None``, left out)."""
+        out = dataclasses.asdict(self)
         for name in NOT_IN_YAML[CurriculumConfig]:
             out["curriculum"].pop(name)
         return _lists(out)
@@ -134,7 +138,7 @@ NOT_IN_YAML: dict[type, set[str]] = {CurriculumConfig: {"push_profile"}}  # foll
 
 def _lists(node: Any) -> Any:
     if isinstance(node, dict):
-        return {k: _lists(v) for k, v in node.items()}
+        return {k: _lists(v) for k, v in node.items() if v is not None}
     if isinstance(node, (list, tuple)):
         return [_lists(v) for v in node]
     return node
@@ -221,6 +225,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
     "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,
     "train.torch_threads": _AT_LEAST_ONE, "train.learner_threads": _NON_NEGATIVE,
+    "train.lr_final": _NON_NEGATIVE, "train.lr_anneal_start": _NON_NEGATIVE,
 }
 CHOICES: dict[str, tuple[str, ...]] = {"policy_kwargs.activation_fn": ACTIVATIONS, "vec_env": VEC_ENVS}
 

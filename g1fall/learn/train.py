@@ -31,7 +31,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, TensorBoardOutputFormat, make_output_format
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.utils import FloatSchedule, set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 from torch.utils.tensorboard import SummaryWriter
 
@@ -44,7 +44,7 @@ from g1fall.bench.benchmark import (
 )
 from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
-from g1fall.learn.algo import FallPPO
+from g1fall.learn.algo import FallPPO, LinearDecay
 from g1fall.learn.config import TrainConfig
 from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
@@ -391,6 +391,10 @@ def train(
     set_random_seed(seed)
     n_envs = n_envs or cfg.n_envs
     total = timesteps or cfg.n_timesteps
+    run = cfg.train
+    if run.lr_final is not None and run.lr_anneal_start >= total:
+        raise TrainError(f"bad train.lr_anneal_start {run.lr_anneal_start}: the learning rate cannot anneal "
+                         f"after the run's last step ({total}); accepted: a step below it")
     if resume:
         run_dir = resume
         if not checkpoints(run_dir):
@@ -424,6 +428,9 @@ def train(
         raise
     # a fine-tune on other episodes would otherwise shift the observation scaling under the loaded policy
     venv.training = not cfg.train.freeze_normalization
+    # from the config, not from the checkpoint: a fine-tune may anneal (or stop annealing) a loaded run
+    model.lr_schedule = (FloatSchedule(cfg.ppo.learning_rate) if run.lr_final is None else
+                         LinearDecay(cfg.ppo.learning_rate, run.lr_final, run.lr_anneal_start, total))
     model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
     every_env = max(1, cfg.train.checkpoint_every // n_envs)
     eval_every = cfg.train.eval_every
