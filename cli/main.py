@@ -376,6 +376,7 @@ def export(
     run_dir: Annotated[Path, typer.Argument(help="a g1fall train run folder")],
     onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
     steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
+    average: Annotated[str, typer.Option(help="A,B,...: the weight average of the checkpoints at these env steps")] = "",
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError
@@ -388,8 +389,18 @@ def export(
         fail(f"bad --onnx '{onnx}'; accepted: a file path ending in .onnx")
     if steps is not None and steps < 0:
         fail(f"bad --steps {steps}; accepted: an integer >= 0, the env steps of a checkpoint")
+    averaged = None
+    if average:
+        if steps is not None:
+            fail("--steps and --average exclude each other; accepted: one of them")
+        try:
+            averaged = [int(part) for part in average.split(",")]
+        except ValueError:
+            averaged = None
+        if averaged is None or any(n < 0 for n in averaged) or len(set(averaged)) < 2:
+            fail(f"bad --average '{average}'; accepted: two or more distinct checkpoint steps, e.g. 1000000,1500000")
     try:
-        path = export_run(run_dir, onnx, steps)
+        path = export_run(run_dir, onnx, steps, averaged)
     except PolicyError as exc:
         fail(str(exc))
     console.print(f"wrote {path}")

@@ -206,6 +206,10 @@ EXPORT = [
     (["{f}/run_empty", "--onnx", "policy.txt"], "bad --onnx 'policy.txt'; accepted: a file path ending in .onnx"),
     (["{f}/run_empty", "--steps", "-1"], "bad --steps -1"),
     (["{f}/run_empty", "--steps", "300"], "no checkpoint at 300 steps"),
+    (["{f}/run_empty", "--average", "300,x"], "bad --average '300,x'; accepted: two or more distinct"),
+    (["{f}/run_empty", "--average", "300,300"], "bad --average '300,300'"),
+    (["{f}/run_empty", "--average", "300,600", "--steps", "300"], "--steps and --average exclude each other"),
+    (["{f}/run_empty", "--average", "300,600"], "no checkpoint at 300 steps"),
     ([], "Missing argument"),
 ]
 REPORT = [

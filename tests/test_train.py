@@ -291,6 +291,31 @@ def test_export_a_chosen_checkpoint(run_dir, tmp_path):
     assert "no checkpoint at 300 steps" in result.output and "available: 256, 512" in result.output
 
 
+def test_export_averages_the_weights_of_chosen_checkpoints(run_dir, tmp_path):
+    """--average A,B: every weight of the exported network is the mean of the two checkpoints' (and so are the
+    folded-in observation statistics); the metadata names the checkpoints."""
+    import onnxruntime as ort
+
+    from g1fall.learn.export import load_average
+
+    one, two, mean = load_run(run_dir, 256), load_run(run_dir, 512), load_average(run_dir, [256, 512])
+    for key, value in mean.state_dict().items():
+        a, b = one.state_dict()[key], two.state_dict()[key]
+        if key.endswith("norm.std"):  # sqrt(var + eps): the variances are averaged
+            value, a, b = value ** 2, a ** 2, b ** 2
+        assert torch.allclose(value, (a + b) / 2, rtol=1e-5, atol=1e-6), key
+    assert any(not torch.equal(one.state_dict()[k], two.state_dict()[k]) for k in one.state_dict())  # they differ
+    onnx_file = tmp_path / "mean.onnx"
+    result = runner.invoke(app, ["export", str(run_dir), "--average", "256,512", "--onnx", str(onnx_file)])
+    assert result.exit_code == 0, result.output
+    sess = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"])
+    assert sess.get_modelmeta().custom_metadata_map["averaged_checkpoints"] == "256,512"
+    history = np.random.default_rng(0).normal(size=(3, 10, 92)).astype(np.float32)
+    with torch.no_grad():
+        expected = mean(torch.as_tensor(history)).numpy()
+    assert np.allclose(sess.run(None, {"history": history})[0], expected, atol=1e-5)
+
+
 def test_wrong_checkpoint_and_missing_policy_are_one_line_errors(tmp_path):
     bad = tmp_path / "run"
     bad.mkdir()

@@ -13,6 +13,7 @@ import pickle
 import warnings
 import zipfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import onnx
 import torch
@@ -25,8 +26,8 @@ from g1fall.learn.policy import DeploymentPolicy, deployment_module
 from g1fall.learn.runs import run_actuation, run_config, run_files, write_atomic
 
 
-def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
-    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given)."""
+def _load_checkpoint(run_dir: Path, steps: int | None) -> tuple[FallPPO, dict | None, float]:
+    """(model, VecNormalize's ``obs_rms`` or None, clip_obs) of the run's checkpoint at ``steps`` (default: best)."""
     model_file, stats_file = run_files(run_dir, steps)
     try:
         model = FallPPO.load(model_file, device="cpu")
@@ -47,7 +48,36 @@ def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
             raise PolicyError(f"cannot load '{stats_file}' as VecNormalize statistics ({type(exc).__name__}: "
                               f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}); export another "
                               "checkpoint with --steps") from None
+    return model, obs_rms, clip
+
+
+def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
+    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given)."""
+    model, obs_rms, clip = _load_checkpoint(run_dir, steps)
     return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip)
+
+
+def load_average(run_dir: Path, steps: list[int]) -> DeploymentPolicy:
+    """The DeploymentPolicy whose weights, and observation statistics, are the uniform average of the run's
+    checkpoints at ``steps`` (stochastic weight averaging, Izmailov et al. 2018): late checkpoints of one run
+    lie in one basin, and their mean is less noisy than any of them. The statistics are averaged too (after
+    millions of steps they barely move, so each checkpoint's network sees nearly the same scaling)."""
+    if len(set(steps)) < 2:
+        raise PolicyError(f"bad --average {','.join(map(str, steps))}; accepted: two or more distinct checkpoints")
+    loaded = [_load_checkpoint(run_dir, n) for n in steps]
+    if any(rms is None for _, rms, _ in loaded) != all(rms is None for _, rms, _ in loaded):
+        raise PolicyError(f"checkpoints {steps} of '{run_dir}' do not all have VecNormalize statistics")
+    states = [model.policy.state_dict() for model, _, _ in loaded]
+    mean = {k: sum(s[k] for s in states) / len(states) if states[0][k].is_floating_point() else states[-1][k]
+            for k in states[0]}
+    policy = loaded[-1][0].policy
+    policy.load_state_dict(mean)
+    obs_rms = None
+    if loaded[0][1] is not None:
+        obs_rms = {key: SimpleNamespace(mean=sum(r[key].mean for _, r, _ in loaded) / len(loaded),
+                                        var=sum(r[key].var for _, r, _ in loaded) / len(loaded))
+                   for key in loaded[0][1]}
+    return deployment_module(policy, obs_rms=obs_rms, clip_obs=loaded[-1][2])
 
 
 def controller_of_module(module: torch.nn.Module, actuation: Actuation = Actuation()) -> LearnedPolicy:
@@ -117,11 +147,16 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     return out
 
 
-def export(run_dir: Path, onnx_path: Path, steps: int | None = None) -> Path:
-    """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``) as ONNX, with its
-    interface and provenance in the metadata."""
-    module = load_run(run_dir, steps)
-    metadata = {**onnx_metadata(run_actuation(run_dir)), **_provenance(run_dir, steps)}
+def export(run_dir: Path, onnx_path: Path, steps: int | None = None, average: list[int] | None = None) -> Path:
+    """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``, or the average of its
+    checkpoints at ``average``: :func:`load_average`) as ONNX, with its interface and provenance in the metadata."""
+    if average:
+        module = load_average(run_dir, average)
+        provenance = {**_provenance(run_dir, max(average)), "averaged_checkpoints": ",".join(map(str, average))}
+    else:
+        module = load_run(run_dir, steps)
+        provenance = _provenance(run_dir, steps)
+    metadata = {**onnx_metadata(run_actuation(run_dir)), **provenance}
     try:
         onnx_path.parent.mkdir(parents=True, exist_ok=True)
         # never a half-written policy under the final name
