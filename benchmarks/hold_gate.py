@@ -1,10 +1,10 @@
 """What a stiff hold in front of the fall controller costs: walk-break with the oracle trigger, where DPC keeps
 some robots up and every fall controller that takes over at the failure drops them.
 
-``NAME@hold``: DPC holds from the failure until the fall detector (``hyperparams/detector.yml``) fires, then NAME
-takes over (a learned policy with the last 10 observations), the way ``--trigger detector`` hands over from the
-walker. Its fall rate is DPC's by construction; the question is how much contact force and motion energy the
-late takeover costs against NAME taking over at the failure.
+``NAME@hold`` (``g1fall evaluate --trigger hold``): DPC holds from the failure until the fall detector
+(``hyperparams/detector.yml``) fires, then NAME takes over (a learned policy with the last 10 observations), the
+way ``--trigger detector`` hands over from the walker. Its fall rate is DPC's by construction; the question is how
+much contact force and motion energy the late takeover costs against NAME taking over at the failure.
 
     python benchmarks/hold_gate.py [--rollouts 4] [--seed 7] [--workers 2]
 """
@@ -16,41 +16,23 @@ import multiprocessing as mp
 
 import numpy as np
 
-from g1fall.bench.benchmark import AlgorithmSpec, make_controller
-from g1fall.bench.controllers import DPC, Crouch, Walker
-from g1fall.bench.detector import FallDetector, load_config
-from g1fall.bench.metrics import upper_mean
-from g1fall.bench.rollout import from_event, pre_event, pre_event_holder
-from g1fall.bench.scenarios import WALKER, configs
-from g1fall.sim.robot import World
+from g1fall.bench.benchmark import AlgorithmSpec, run_config
+from g1fall.bench.scenarios import configs
 
-LABELS = ("dpc", "crouch", "ours", "crouch@hold", "ours@hold")
+SPECS = (AlgorithmSpec("dpc"), AlgorithmSpec("crouch"), AlgorithmSpec("ours"), AlgorithmSpec("crouch", trigger="hold"),
+         AlgorithmSpec("ours", trigger="hold"))
+LABELS = tuple(spec.label for spec in SPECS)  # dpc, crouch, ours, crouch@hold, ours@hold
 
 
 def _run(args: tuple) -> tuple[str, dict[str, tuple[float, float, float, float]]]:
+    """(config name, {label: (fall rate, contact force, motion energy, median takeover time)})."""
     cfg, n_rollouts, seed = args
-    world, walker = World(), Walker(WALKER)
-    ours, detector = make_controller(AlgorithmSpec("ours"), walker), FallDetector(load_config())
-    runs = {"dpc": (DPC(), None), "crouch": (Crouch(), None), "ours": (ours, None),
-            "crouch@hold": (Crouch(), DPC()), "ours@hold": (ours, DPC())}
-    out: dict[str, dict[str, list]] = {label: {"fell": [], "cf": [], "e": [], "trigger": []} for label in runs}
-    for r in range(n_rollouts):
-        holder = walker if pre_event_holder(cfg, False) == "walker" else DPC()
-        _, history = pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, r)))
-        state, snap = world.get_state(), walker.snapshot()
-        for label, (ctrl, hold) in runs.items():
-            walker.restore(snap)
-            arrays, _ = from_event(world, cfg, ctrl, state, history, True, hold, detector if hold else None)
-            o = out[label]
-            o["fell"].append(float(arrays["fell"]))
-            o["trigger"].append(float(arrays["trigger_time"]))
-            o["cf"].append(arrays["contact_force"])
-            o["e"].append(arrays["motion_energy"])
+    results = run_config(cfg, SPECS, n_rollouts, seed)
     res = {}
-    for label, o in out.items():
-        fired = [t for t in o["trigger"] if not np.isnan(t)]
-        res[label] = (float(np.mean(o["fell"])), float(upper_mean(np.stack(o["cf"])).mean()),
-                      float(upper_mean(np.stack(o["e"])).mean()), float(np.median(fired)) if fired else np.nan)
+    for label, out in results.items():
+        fired = out["trigger_time"][~np.isnan(out["trigger_time"])]
+        res[label] = (float(out["fell"].mean()), float(out["contact_force"].mean()), float(out["motion_energy"].mean()),
+                      float(np.median(fired)) if fired.size else np.nan)
     return f"{cfg.broken} {cfg.speed:g}", res
 
 

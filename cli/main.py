@@ -233,7 +233,9 @@ def evaluate(
     push_duration: Annotated[float | None, typer.Option(help="push duration in s (default 0.1; the old default: 0.2 with --push-profile constant)")] = None,
     push_profile: Annotated[str | None, typer.Option(help="push force over time: half-sine (default; peak = --forces) or constant")] = None,
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
-    trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector, or both")] = "oracle",
+    trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector (when the fall detector "
+                                                 "fires, the walker holding until then), both, or hold (DPC "
+                                                 "holding from the event until the detector fires)")] = "oracle",
     friction: Annotated[list[str] | None, typer.Option(help="floor friction (nominal 0.8); a list is one more factor")] = None,
     torso_mass_offset: Annotated[list[str] | None, typer.Option(help="kg added to the torso link")] = None,
     gain_scale: Annotated[list[str] | None, typer.Option(help="every PD gain: Kp ×S, Kd ×√S (all algorithms)")] = None,
@@ -251,8 +253,8 @@ def evaluate(
     _check_seed(seed)
     if workers < 0:
         fail(f"bad --workers {workers}; accepted: an integer >= 1, or 0 for one per core")
-    if trigger not in ("oracle", "detector", "both"):
-        fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both")
+    if trigger not in ("oracle", "detector", "both", "hold"):
+        fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both, hold")
     _check_policy_path(policy)
     shift_options = {"friction": friction, "torso_mass_offset": torso_mass_offset, "gain_scale": gain_scale,
                      "latency_ms": latency_ms, "motor_strength": motor_strength}

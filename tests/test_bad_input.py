@@ -155,7 +155,7 @@ EVALUATE = [
     (["--push-duration", "-1"], "bad push duration -1 s"),
     (["--push-duration", "1e9"], "bad push duration 1e+09 s"),
     (["--push-profile", "ramp"], "unknown push profile 'ramp'"),
-    (["--trigger", "x"], "unknown trigger 'x'; accepted: oracle, detector, both"),
+    (["--trigger", "x"], "unknown trigger 'x'; accepted: oracle, detector, both, hold"),
     (["-a", "pid"], "unknown algorithm 'pid'"),
     (["-a", "dpc", "-a", "dpc"], "algorithm named twice"),
     (["-a", "mine={f}/missing.onnx"], "policy '{f}/missing.onnx' of algorithm 'mine' not found"),

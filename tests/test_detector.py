@@ -69,3 +69,19 @@ def test_under_the_detector_a_push_the_walker_rides_out_drops_no_one(tmp_path):
     assert s["dpc@det"]["detected_rate"] == 0.0
     for metric in ("contact_force", "motion_energy", "actuation_impulse"):
         assert s["dpc@det"][metric] == s["baseline"][metric]
+
+
+def test_under_the_hold_trigger_dpc_holds_until_the_detector_fires():
+    """ours@hold: DPC from the failure until the detector fires. Where it never fires the rollout is DPC's own
+    (same fall flag, same damage); where it fires, ours took over after the failure, not at it."""
+    from g1fall.bench.benchmark import run_config
+
+    cfg = configs("walk-break", Grid(broken=("left_ankle_roll",), speeds=(0.15,)))[0]
+    specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours", trigger="hold")]
+    res = run_config(cfg, specs, 4, seed=7)
+    assert set(res) == {"dpc", "ours@hold"}
+    held, dpc = res["ours@hold"], res["dpc"]
+    never = np.isnan(held["trigger_time"])
+    assert never.any() and not never.all()  # DPC keeps the robot up in some rollouts of this config (seed 7)
+    assert not held["fell"][never].any() and np.array_equal(held["fell"], dpc["fell"])
+    assert (held["trigger_time"][~never] > 0).all()

@@ -57,6 +57,10 @@ class BenchmarkError(ValueError):
     """Bad benchmark input; the message is one line naming the bad value and the accepted ones."""
 
 
+TRIGGERS = ("oracle", "detector", "hold")
+TRIGGER_SUFFIX = {"detector": "det", "hold": "hold"}
+
+
 @dataclass(frozen=True)
 class AlgorithmSpec:
     """What a worker needs to build an algorithm's controller (picklable)."""
@@ -65,7 +69,9 @@ class AlgorithmSpec:
     # for learned roles: an .onnx file ("" = the shipped one) or a loaded policy (training's in-memory selection);
     # a run folder is exported to a file first (the command line does it, through g1fall.learn.export)
     policy: str | Path | Controller = ""
-    trigger: str = "oracle"  # "oracle": take over at the event; "detector": when the fall detector fires
+    # "oracle": take over at the event; "detector": when the fall detector fires, the walker holding until then;
+    # "hold": when the fall detector fires, DPC's stiff hold holding from the event until then
+    trigger: str = "oracle"
     kind: str = ""  # "" = the built-in algorithm ``name``; "learned": policy ``policy`` named ``name``;
     # "prior": the a = 0 controller of the learned policy ``policy``
 
@@ -81,8 +87,11 @@ class AlgorithmSpec:
 
     @property
     def label(self) -> str:
-        """The name results are stored under: ``dpc``, or ``dpc@det`` when triggered by the detector."""
-        return self.name if self.trigger == "oracle" or self.walks_through else f"{self.name}@det"
+        """The name results are stored under: ``ours``, ``ours@det`` when triggered by the detector, ``ours@hold``
+        when DPC holds until the detector fires."""
+        if self.trigger == "oracle" or self.walks_through:
+            return self.name
+        return f"{self.name}@{TRIGGER_SUFFIX[self.trigger]}"
 
 
 def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSpec]:
@@ -185,8 +194,9 @@ def run_config(
     for every algorithm but Baseline, which stands under the walker (the paper's stance policy): a
     stiff PD snapping from the walker's stance to the default pose topples the robot unpushed. An
     algorithm that waits for the fall detector stands under the walker too, which keeps control until
-    the detector fires (what a deployed robot does). Algorithms that share a pre-event holder start
-    from the same snapshot.
+    the detector fires (what a deployed robot does). With the "hold" trigger the pre-event phase is the
+    oracle's and DPC holds from the event until the detector fires: a fall controller that never drops a
+    robot the stiff hold keeps up. Algorithms that share a pre-event holder start from the same snapshot.
     """
     world = world or World()
     world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
@@ -198,7 +208,7 @@ def run_config(
         return pre_event_holder(cfg, specs[label].walks_through, specs[label].trigger == "detector")
 
     holders = {"walker": walker, "dpc": DPC()}
-    detector = FallDetector(load_detector_config()) if any(a.trigger == "detector" for a in algorithms) else None
+    detector = FallDetector(load_detector_config()) if any(a.trigger != "oracle" for a in algorithms) else None
     per_alg: dict[str, dict[str, list]] = {a.label: {} for a in algorithms}
     speeds = []
     for r in range(n_rollouts):
@@ -214,9 +224,10 @@ def run_config(
                     continue
                 walker.restore(walker_state)
                 spec = specs[name]
-                by_detector = spec.trigger == "detector" and not spec.walks_through
+                by_detector = spec.trigger != "oracle" and not spec.walks_through
+                after_event = holders["dpc" if spec.trigger == "hold" else holder]  # who holds until it fires
                 arrays, unstable = from_event(world, cfg, ctrl, state, history, takes_over=not spec.walks_through,
-                                              holder=holders[holder] if by_detector else None,
+                                              holder=after_event if by_detector else None,
                                               detector=detector if by_detector else None)
                 arrays["unstable"] = np.array(unstable)
                 for key, value in arrays.items():
