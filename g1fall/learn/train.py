@@ -391,9 +391,9 @@ def train(
     set_random_seed(seed)
     n_envs = n_envs or cfg.n_envs
     total = timesteps or cfg.n_timesteps
-    run = cfg.train
-    if run.lr_final is not None and run.lr_anneal_start >= total:
-        raise TrainError(f"bad train.lr_anneal_start {run.lr_anneal_start}: the learning rate cannot anneal "
+    lr_final, lr_start = cfg.train.lr_final, cfg.train.lr_anneal_start
+    if lr_final is not None and lr_start >= total:
+        raise TrainError(f"bad train.lr_anneal_start {lr_start}: the learning rate cannot anneal "
                          f"after the run's last step ({total}); accepted: a step below it")
     if resume:
         run_dir = resume
@@ -429,8 +429,8 @@ def train(
     # a fine-tune on other episodes would otherwise shift the observation scaling under the loaded policy
     venv.training = not cfg.train.freeze_normalization
     # from the config, not from the checkpoint: a fine-tune may anneal (or stop annealing) a loaded run
-    model.lr_schedule = (FloatSchedule(cfg.ppo.learning_rate) if run.lr_final is None else
-                         LinearDecay(cfg.ppo.learning_rate, run.lr_final, run.lr_anneal_start, total))
+    model.lr_schedule = (FloatSchedule(cfg.ppo.learning_rate) if lr_final is None else
+                         LinearDecay(cfg.ppo.learning_rate, lr_final, lr_start, total))
     model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
     every_env = max(1, cfg.train.checkpoint_every // n_envs)
     eval_every = cfg.train.eval_every
