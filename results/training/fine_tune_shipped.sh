@@ -4,7 +4,6 @@
 # the recipe up to TIMESTEPS (p = 1 throughout: the curriculum already reached it).
 #
 #   results/training/fine_tune_shipped.sh N TIMESTEPS
-#   SEED=1 results/training/fine_tune_shipped.sh N TIMESTEPS    # the fine-tune's own seed (default: run 2's, 0)
 #   .venv/bin/g1fall train --resume logs/ppo/G1Fall-v0_<N> --hyperparams results/training/run<N>/recipe.yml --timesteps TIMESTEPS
 #                     to go on (from a committed snapshot: cp -r results/training/run<N> logs/ppo/G1Fall-v0_<N>)
 set -euo pipefail
@@ -18,5 +17,4 @@ mkdir -p "$run/checkpoints"
 cp "$src/best_model.zip" "$run/checkpoints/model_14106272_steps.zip"
 cp "$src/best_vecnormalize.pkl" "$run/checkpoints/model_vecnormalize_14106272_steps.pkl"
 cp "$src/run.json" "$src/config.yml" "$run/"
-if [ -n "${SEED:-}" ]; then echo "{\"seed\": $SEED}" > "$run/run.json"; fi  # a resume goes on with the run's seed
 exec .venv/bin/g1fall train --resume "$run" --hyperparams "$recipe" --timesteps "$timesteps"

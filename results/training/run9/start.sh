@@ -1,3 +1,0 @@
-#!/usr/bin/env bash
-# Run 9: run 8's recipe (recipe.yml) at seed 1, in logs/ppo/G1Fall-v0_9: a replicate of run 8.
-SEED=1 exec "$(dirname "$0")/../fine_tune_shipped.sh" 9 17106272
