@@ -399,7 +399,7 @@ def export(
             averaged = [int(part) for part in average.split(",")]
         except ValueError:
             averaged = None
-        if averaged is None or any(n < 0 for n in averaged) or len(set(averaged)) < 2:
+        if averaged is None or any(n < 0 for n in averaged):  # two distinct ones: load_average checks
             fail(f"bad --average '{average}'; accepted: two or more distinct checkpoint steps, e.g. 1000000,1500000")
     try:
         path = export_run(run_dir, onnx, steps, averaged)

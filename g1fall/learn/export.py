@@ -64,9 +64,10 @@ def load_average(run_dir: Path, steps: list[int]) -> DeploymentPolicy:
     landed between them). The statistics are averaged too (after millions of steps they barely move, so each
     checkpoint's network sees nearly the same scaling)."""
     if len(set(steps)) < 2:
-        raise PolicyError(f"bad --average {','.join(map(str, steps))}; accepted: two or more distinct checkpoints")
+        raise PolicyError(f"bad --average '{','.join(map(str, steps))}'; accepted: two or more distinct checkpoint "
+                          "steps, e.g. 1000000,1500000")
     loaded = [_load_checkpoint(run_dir, n) for n in steps]
-    if any(rms is None for _, rms, _ in loaded) != all(rms is None for _, rms, _ in loaded):
+    if len({rms is None for _, rms, _ in loaded}) > 1:  # some with statistics, some without
         raise PolicyError(f"checkpoints {steps} of '{run_dir}' do not all have VecNormalize statistics")
     states = [model.policy.state_dict() for model, _, _ in loaded]
     mean = {k: sum(s[k] for s in states) / len(states) if states[0][k].is_floating_point() else states[-1][k]

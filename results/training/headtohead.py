@@ -17,6 +17,8 @@ import argparse
 import json
 from pathlib import Path
 
+from g1fall.bench.scenarios import SCENARIOS
+
 METRICS = (("contact_force", "CF"), ("motion_energy", "E"), ("actuation_impulse", "AI"))
 
 
@@ -29,7 +31,7 @@ def table(folder: Path, a: str, b: str, a_text: str, b_text: str, pattern: str =
         seed = path.stem.split("seed")[-1]
         seeds.append(seed)
         summary = json.loads(path.read_text())
-        for sc in ("stance-push", "walk-push", "walk-break"):
+        for sc in SCENARIOS:
             cells = []
             for m, _ in METRICS:
                 p = summary[sc][a]["paired"][b][m]
