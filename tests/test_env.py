@@ -316,6 +316,28 @@ def test_motion_energy_term_is_the_robots_kinetic_energy(env):
     env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
 
 
+def test_motion_energy_peak_term_sums_to_each_bodys_episode_peak(env):
+    """The term is how far a step raises each body's peak; over an episode it sums to Σ_bodies max_t e_b (the
+    benchmark metric's per-body peak), and a new episode starts from no peak."""
+    s = _state(body_energy=np.array([3.0, 1.0, 0.5]), energy_peak=np.array([2.0, 4.0, 0.0]))
+    assert rewards.motion_energy_peak(s) == pytest.approx(1.0 + 0.0 + 0.5)
+    env.set_reward_weights({"motion_energy_peak": -3.0})
+    w, d = env.world, env.world.data
+    env.set_progress(1.0)
+    for seed in (9, 10):
+        env.reset(seed=seed)
+        total, energies = 0.0, []
+        for _ in range(60):  # through the event: pushed or broken, the robot falls
+            _, reward, _, _, info = env.step(np.zeros(29, dtype=np.float32))
+            assert reward == info["reward_terms"]["motion_energy_peak"] <= 0.0
+            total += reward
+            energies.append(motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1]))
+        peaks = np.max(energies, axis=0).sum()
+        assert peaks > 1.0 and total == pytest.approx(0.02 * -3.0 * peaks)
+    env.set_progress(0.0)
+    env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
+
+
 def test_import_g1fall_is_enough_for_gymnasium_make():
     """As with other gymnasium packages: ``import g1fall`` registers G1Fall-v0, lazily (no MuJoCo at import)."""
     import subprocess

@@ -137,6 +137,30 @@ def test_a_fine_tune_can_keep_the_normalisation_statistics_it_loaded(run_dir, tm
     assert same == freeze and (grown == 0 if freeze else grown >= 256)
 
 
+def test_a_checkpoint_copied_into_a_run_of_another_seed_trains_with_that_seed(run_dir, tmp_path):
+    """SB3's load reseeds with the seed saved in the checkpoint; a fine-tune replicate (the same checkpoint in a
+    folder whose run.json names another seed) must train with the folder's seed: same seed, same weights; another
+    seed, other weights."""
+    from g1fall.learn.algo import FallPPO
+
+    weights = {}
+    for name, seed in (("a", 1), ("b", 1), ("c", 3)):
+        run = tmp_path / name
+        shutil.copytree(run_dir, run)
+        for done in ("final_model.zip", "vecnormalize.pkl"):
+            (run / done).unlink()
+        for late in run.glob("checkpoints/model*_768_steps*"):  # the resume test may have run first
+            late.unlink()
+        (run / "run.json").write_text(json.dumps({"seed": seed}))
+        result = runner.invoke(app, ["train", "--resume", str(run), "--timesteps", "768"])
+        assert result.exit_code == 0, result.output
+        model = FallPPO.load(run / "final_model.zip", device="cpu")
+        assert model.seed == seed
+        weights[name] = torch.cat([p.detach().flatten() for p in model.policy.parameters()])
+    assert torch.equal(weights["a"], weights["b"])
+    assert not torch.equal(weights["a"], weights["c"])
+
+
 def test_a_fine_tune_can_anneal_the_learning_rate_from_its_first_step(run_dir, tmp_path):
     """train.lr_final: the rate falls linearly from ppo.learning_rate at train.lr_anneal_start to lr_final at the
     run's last step (the logged train/learning_rate of each update); an anneal start at or after the last step is

@@ -160,6 +160,7 @@ class G1FallEnv(gym.Env):
         self._cf_sq, self._cf_vec = np.zeros((DECIMATION, nb)), np.zeros((DECIMATION, nb, 3))
         self._cf_peak_sq = np.zeros(nb)
         self._body_energy = BodyEnergy(w.body_mass, w.data.cvel[1:], w.data.xipos[1:], w.data.subtree_com[1])
+        self._energy_peak = np.zeros(nb)  # per body, over the episode so far (motion_energy_peak)
         self._cfrc, self._xfrc = w.data.cfrc_ext[1:, 3:], w.data.xfrc_applied[1:, :3]
         self._new_target = np.zeros(NJ)
         self._qd_prev = np.zeros(NJ)
@@ -169,7 +170,7 @@ class G1FallEnv(gym.Env):
             root_lin_vel=w.data.qvel[0:3], contact_force=self._cf_peak, body_weight=self.body_weight,
             critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low, q_high=self.q_high,
             torque=w.data.actuator_force, torque_limit=w.effort_limit, action=self._action,
-            action_prev=self._action_prev)
+            action_prev=self._action_prev, energy_peak=self._energy_peak)
         # recorded here, not at the first walking reset: building it costs ~0.5 s, once per process
         self._bank = WalkerBank.shared(self.cfg.walker_bank_seconds) if self.cfg.curriculum.walk_start_prob > 0 else None
         self._late_bank: WalkerBank | None = None  # built at the first late takeover
@@ -205,6 +206,7 @@ class G1FallEnv(gym.Env):
         self._term_sums = {}
         self.t = 0
         self._cf_peak[:] = 0.0
+        self._energy_peak[:] = 0.0
         self._fill_privileged()
         return self._obs(), {"takeover_delay": self.takeover_delay}
 
@@ -317,9 +319,13 @@ class G1FallEnv(gym.Env):
             info = {"unstable": True, "reward_terms": {}, "episode_reward_terms": self._term_sums}
             return self._obs(), 0.0, False, True, info
         state = self._reward_state
-        if self.cfg.reward_weights.get("motion_energy"):  # the body energies only when the term is on
+        weights = self.cfg.reward_weights
+        peak = weights.get("motion_energy_peak")
+        if peak or weights.get("motion_energy"):  # the body energies only when a term reads them
             state.body_energy = self._body_energy()
         reward, terms = rewards.compute(state, self._terms, self.tick)
+        if peak:
+            np.maximum(self._energy_peak, state.body_energy, out=self._energy_peak)
         sums = self._term_sums
         for name, value in terms.items():
             sums[name] = sums.get(name, 0.0) + value

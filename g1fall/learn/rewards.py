@@ -1,11 +1,13 @@
-"""The paper's nine reward terms (Table I) plus one of ours, one function each, named after what it penalises.
+"""The paper's nine reward terms (Table I) plus two of ours, one function each, named after what it penalises.
 
 Every function takes a :class:`RewardState` and returns a non-negative penalty; the weight (negative,
 as in the paper) comes from the YAML config and a zero weight switches the term off. The step reward is
 ``dt · Σ weight · term`` (legged_gym's convention, dt = 0.02 s). How the table's ambiguities are
 resolved is written next to each term and in the README ("Rewards"). ``motion_energy`` is not in the
 paper's table: it adds the benchmark's motion-energy metric itself as a penalty, off unless a config gives
-it a weight (README, "Training experiments": the paper's terms leave that metric flat).
+it a weight (README, "Training experiments": the paper's terms leave that metric flat). ``motion_energy_peak``
+is not either: the benchmark takes each body's energy at its peak (the top 5 % of the window), which a per-step
+sum weighs by duration; its episode sum is each body's peak energy.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ class RewardState:
     action: np.ndarray  # (29,)
     action_prev: np.ndarray  # (29,)
     body_energy: np.ndarray | None = None  # (bodies,) ½ m ‖v_com‖² per body, as in the benchmark metric
+    energy_peak: np.ndarray | None = None  # (bodies,) the largest body_energy of the episode's earlier steps
 
 
 def root_velocity(s: RewardState) -> float:
@@ -121,6 +124,15 @@ def motion_energy(s: RewardState) -> float:
     return float(np.sum(s.body_energy))
 
 
+def motion_energy_peak(s: RewardState) -> float:
+    """Σ_bodies max(e_b − peak_b, 0) (J): how far this step raises each body's episode peak of ½ m ‖v_com‖².
+
+    Summed over an episode it telescopes to Σ_bodies max_t e_b: the benchmark metric's per-body peak (its top
+    5 %), where ``motion_energy`` integrates over time and so barely sees a light arm's brief swing, which the
+    metric counts as much as the torso's fall. Not in the paper's table; the env keeps ``energy_peak``."""
+    return float(np.sum(np.maximum(s.body_energy - s.energy_peak, 0.0)))
+
+
 TERMS: dict[str, Callable[[RewardState], float]] = {
     "root_velocity": root_velocity,
     "critical_contact": critical_contact,
@@ -132,6 +144,7 @@ TERMS: dict[str, Callable[[RewardState], float]] = {
     "action_rate": action_rate,
     "dof_acc": dof_acc,
     "motion_energy": motion_energy,
+    "motion_energy_peak": motion_energy_peak,
 }
 
 

@@ -415,6 +415,11 @@ def train(
         norm = cfg.normalize
         if resume:
             venv, model = _load_checkpoint(run_dir, venv, warn)
+            if model.seed != seed:
+                # SB3's load reseeds everything with the seed saved in the checkpoint; a checkpoint copied into a
+                # run folder of another seed (a fine-tune replicate, run.json) trains with the folder's seed
+                model.set_random_seed(seed)
+                model.seed = seed
         else:
             venv = VecNormalize(venv, norm_obs=norm.norm_obs, norm_reward=norm.norm_reward, clip_obs=norm.clip_obs,
                                 clip_reward=norm.clip_reward, gamma=cfg.ppo.gamma, norm_obs_keys=NORM_KEYS)

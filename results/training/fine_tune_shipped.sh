@@ -3,11 +3,11 @@
 # a new run folder logs/ppo/G1Fall-v0_<N> holds that model as its checkpoint, then training resumes from it with
 # the recipe up to TIMESTEPS (p = 1 throughout: the curriculum already reached it).
 #
-#   results/training/fine_tune_shipped.sh N TIMESTEPS
+#   results/training/fine_tune_shipped.sh N TIMESTEPS [SEED]   # SEED: default the shipped run's own (0)
 #   .venv/bin/g1fall train --resume logs/ppo/G1Fall-v0_<N> --hyperparams results/training/run<N>/recipe.yml --timesteps TIMESTEPS
 #                     to go on (from a committed snapshot: cp -r results/training/run<N> logs/ppo/G1Fall-v0_<N>)
 set -euo pipefail
-[ $# -eq 2 ] || { echo "usage: $0 RUN_NUMBER TIMESTEPS" >&2; exit 2; }
+[ $# -eq 2 ] || [ $# -eq 3 ] || { echo "usage: $0 RUN_NUMBER TIMESTEPS [SEED]" >&2; exit 2; }
 cd "$(dirname "$0")/../.."
 n=$1 timesteps=$2
 run=logs/ppo/G1Fall-v0_$n recipe=results/training/run$n/recipe.yml src=results/training/run2
@@ -17,4 +17,6 @@ mkdir -p "$run/checkpoints"
 cp "$src/best_model.zip" "$run/checkpoints/model_14106272_steps.zip"
 cp "$src/best_vecnormalize.pkl" "$run/checkpoints/model_vecnormalize_14106272_steps.pkl"
 cp "$src/run.json" "$src/config.yml" "$run/"
+# another seed: the run trains with run.json's seed, not the one saved in the copied checkpoint (g1fall.learn.train)
+[ $# -eq 3 ] && echo "{\"seed\": $3}" > "$run/run.json"
 exec .venv/bin/g1fall train --resume "$run" --hyperparams "$recipe" --timesteps "$timesteps"
