@@ -80,14 +80,18 @@ def test_standing_contact_forces_sum_to_weight(world):
 
 
 def test_floor_decode_matches_mj_contactforce_during_a_fall(world):
+    """Decoded from the recorded efc forces, the floor force per body equals mj_contactForce's; a recorder whose
+    contact buffers start too small (one contact, one constraint row) grows them and decodes the same bits."""
     world.reset()
     rec = Recorder(world, 400)
+    small = type("SmallRecorder", (Recorder,), {"CONTACTS_PER_STEP": 1, "EFC_PER_STEP": 1})(world, 400)
     ref = np.zeros((400, world.model.nbody - 1, 3))
     m, d, f6 = world.model, world.data, np.zeros(6)
     ztc = ZTC()
     for t in range(400):
         world.step(*ztc.act(world))
         rec.record()
+        small.record()
         for i in range(d.ncon):
             c = d.contact[i]
             if c.efc_address < 0 or world.floor_geom not in c.geom:
@@ -98,6 +102,9 @@ def test_floor_decode_matches_mj_contactforce_during_a_fall(world):
             ref[t, m.geom_bodyid[robot] - 1] += fw if c.geom[0] == world.floor_geom else -fw
     np.testing.assert_allclose(rec.floor_forces(), ref, atol=1e-6)
     assert np.abs(ref).max() > 100  # the fall did produce impacts
+    assert small._n_contacts == rec._n_contacts > 400 and small._efc_offset > 400  # past the initial capacity
+    for key, value in rec.finish().items():
+        np.testing.assert_array_equal(small.finish()[key], value, err_msg=key)
 
 
 def test_walker_walks_at_0_4_mps_for_5_s(world):

@@ -144,8 +144,12 @@ def floor_forces_per_body(
 class Recorder:
     """Buffers per-step MuJoCo arrays for ``n_steps`` steps; call :meth:`record` after each step.
 
-    Contacts are only copied per step (a few µs) and decoded for all steps at once in :meth:`finish`.
+    Contacts are only copied per step (a few µs), into preallocated buffers that grow when a step brings more
+    than they hold, and decoded for all steps at once in :meth:`finish` (no per-step arrays to concatenate).
     """
+
+    CONTACTS_PER_STEP = 16  # initial capacity of the contact buffers per step (a fallen G1 has ~8-20 contacts)
+    EFC_PER_STEP = 96  # and of the constraint-force buffer (a pyramidal contact of dim 3 has 4 rows)
 
     def __init__(self, world: World, n_steps: int):
         self.world = world
@@ -160,8 +164,15 @@ class Recorder:
         self.q = np.zeros((n_steps, world.q.size))
         self.qd = np.zeros((n_steps, world.q.size))
         self.torso_up = np.zeros(n_steps)  # z of torso_link's up axis in the world (xmat[2, 2])
-        self._contacts: list[tuple] = []  # (step, efc offset, geom, efc_address, dim, frame, friction)
-        self._efc: list[np.ndarray] = []
+        # every recorded contact in step order (geom, efc_address, dim, frame, friction), each step's count and
+        # its first row in the concatenated efc_force of all steps
+        cap = self.CONTACTS_PER_STEP * n_steps
+        self._geom, self._addr = np.empty((cap, 2), np.int32), np.empty(cap, np.int32)
+        self._dim, self._frame, self._friction = np.empty(cap, np.int32), np.empty((cap, 9)), np.empty((cap, 2))
+        self._efc = np.empty(self.EFC_PER_STEP * n_steps)
+        self._ncon = np.zeros(n_steps, np.int64)
+        self._efc_start = np.zeros(n_steps, np.int64)
+        self._n_contacts = 0
         self._efc_offset = 0
         # views into MjData, bound once (its buffers never move): record() runs at 200 Hz
         d = world.data
@@ -172,16 +183,20 @@ class Recorder:
         w, d, t = self.world, self.world.data, self.t
         mujoco.mj_rnePostConstraint(w.model, d)
         np.subtract(self._cfrc, self._xfrc, out=self.cf[t])
-        if d.ncon:
+        n = d.ncon
+        if n:
+            k, e, ne = self._n_contacts, self._efc_offset, d.nefc
+            if k + n > self._addr.size or e + ne > self._efc.size:
+                self._grow(k + n, e + ne)
             con = d.contact
-            # the contact arrays are views into MjData: copy them
-            self._contacts.append(
-                (t, self._efc_offset, con.geom.copy(), con.efc_address.copy(), con.dim.copy(), con.frame.copy(),
-                 con.friction[:, :2].copy())
-            )
-            efc = d.efc_force.copy()
-            self._efc.append(efc)
-            self._efc_offset += efc.size
+            self._geom[k : k + n] = con.geom
+            self._addr[k : k + n] = con.efc_address
+            self._dim[k : k + n] = con.dim
+            self._frame[k : k + n] = con.frame
+            self._friction[k : k + n] = con.friction[:, :2]
+            self._efc[e : e + ne] = d.efc_force
+            self._ncon[t], self._efc_start[t] = n, e
+            self._n_contacts, self._efc_offset = k + n, e + ne
         self.cvel[t] = self._cvel
         self.xipos[t] = self._xipos
         self.com[t] = self._com
@@ -190,22 +205,33 @@ class Recorder:
         self.torso_up[t] = self._xmat[w.torso_id, 8]
         self.t += 1
 
+    def _grow(self, contacts: int, efc: int) -> None:
+        """Double the contact buffers until they hold ``contacts`` contacts and ``efc`` constraint rows."""
+        def grown(a: np.ndarray, size: int) -> np.ndarray:
+            new = np.empty((max(size, 2 * a.shape[0]),) + a.shape[1:], a.dtype)
+            new[: a.shape[0]] = a
+            return new
+
+        if contacts > self._addr.size:
+            self._geom, self._addr, self._dim, self._frame, self._friction = (
+                grown(a, contacts) for a in (self._geom, self._addr, self._dim, self._frame, self._friction))
+        if efc > self._efc.size:
+            self._efc = grown(self._efc, efc)
+
     def floor_forces(self) -> np.ndarray:
         """(T, bodies, 3): the floor's force on each body at each recorded step."""
-        w, T, nb = self.world, self.t, self.n_bodies
-        if not self._contacts:
+        w, T, nb, n = self.world, self.t, self.n_bodies, self._n_contacts
+        if not n:
             return np.zeros((T, nb, 3))
-        cols = list(zip(*self._contacts))
-        sizes = [len(a) for a in cols[3]]
-        steps = np.repeat(np.array(cols[0]), sizes)
-        offset = np.repeat(np.array(cols[1]), sizes)
-        geom, addr, dim, frame, friction = (np.concatenate(c) for c in cols[2:])
+        steps = np.repeat(np.arange(T), self._ncon[:T])
+        offset = np.repeat(self._efc_start[:T], self._ncon[:T])
+        geom, addr, dim, frame, friction = (a[:n] for a in (self._geom, self._addr, self._dim, self._frame, self._friction))
         # an excluded contact has efc_address −1: no force
         active = ((geom[:, 0] == w.floor_geom) | (geom[:, 1] == w.floor_geom)) & (addr >= 0)
         addr = addr + offset
         geom, addr, dim, frame, friction, steps = (x[active] for x in (geom, addr, dim, frame, friction, steps))
         elliptic = w.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-        force = contact_forces(geom, addr, dim, frame, friction, np.concatenate(self._efc), elliptic)
+        force = contact_forces(geom, addr, dim, frame, friction, self._efc[: self._efc_offset], elliptic)
         robot = np.where(geom[:, 0] == w.floor_geom, geom[:, 1], geom[:, 0])
         bins = steps * nb + w.model.geom_bodyid[robot] - 1
         return floor_forces_per_body(geom, force, w.floor_geom, bins, T * nb).reshape(T, nb, 3)
