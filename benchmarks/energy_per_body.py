@@ -44,8 +44,9 @@ def main() -> None:
         for label in per_body:
             per_body[label].append(result[label]["motion_energy"])
     mean = {label: np.mean(v, axis=0) for label, v in per_body.items()}
-    print(f"{len(chosen)} configs ({args.configs} stance-push, {args.configs} walk-push) × {args.rollouts} rollouts, "
-          f"seed {args.seed}; per-body upper mean (J), mean over configs\n")
+    print(f"`python benchmarks/energy_per_body.py{' --policy ' + args.policy if args.policy else ''}`: ours = "
+          f"{args.policy or 'the shipped policy'}; {len(chosen)} configs ({args.configs} stance-push, {args.configs} "
+          f"walk-push) × {args.rollouts} rollouts, seed {args.seed}; per-body upper mean (J), mean over configs\n")
     print("| body | mass (kg) | " + " | ".join(mean) + " |")
     print("|---|---|" + "---|" * len(mean))
     print("| **mean over bodies (the metric)** | | " + " | ".join(f"**{v.mean():.2f}**" for v in mean.values()) + " |")
