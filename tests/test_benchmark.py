@@ -8,6 +8,7 @@ import pytest
 from g1fall.bench import benchmark, rollout
 from g1fall.bench.benchmark import AlgorithmSpec, evaluate, load_result
 from g1fall.bench.scenarios import Grid, command_for_speed, configs
+from g1fall.sim.robot import World
 
 ALGS = [AlgorithmSpec(a) for a in ("baseline", "ztc", "dpc")]
 
@@ -176,6 +177,22 @@ def test_a_killed_worker_ends_the_run_with_one_line_and_resume_finishes(tmp_path
     assert killed and not mp.active_children()  # no worker left behind
     summary = evaluate(cfgs, ztc, 1, seed=0, out=tmp_path, workers=1, resume=True)
     assert summary["stance-push"]["ztc"]["n_configs"] == 4
+
+
+def test_a_worker_saves_its_results_and_sends_back_a_message_written_atomically(tmp_path, monkeypatch):
+    """A worker killed while it wrote a large result into the pipe left a partial message that the pool's reader
+    waited on forever (a hang seen under load, gdb: ``wait_result_broken_or_wakeup`` in ``recv``). The worker
+    saves its results itself; what it returns pickles to less than PIPE_BUF, which a pipe writes atomically."""
+    import pickle
+    import select
+    from concurrent.futures.process import _ResultItem
+
+    cfg = configs("stance-push", Grid(forces=(550.0,), directions=(90.0,), bodies=("torso",)))[0]
+    monkeypatch.setattr(benchmark, "_WORKER_WORLD", World())
+    back = benchmark._worker_run((cfg, (AlgorithmSpec("ztc"), AlgorithmSpec("dpc")), 1, 0, tmp_path))
+    assert back == cfg and len(pickle.dumps(_ResultItem(2**31, result=back))) < select.PIPE_BUF
+    for name in ("ztc", "dpc"):
+        assert benchmark.load_result(tmp_path, cfg, name)["contact_force"].shape == (World().model.nbody - 1,)
 
 
 def test_unperturbed_control_run_does_not_fall(tmp_path):

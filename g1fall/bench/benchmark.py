@@ -264,9 +264,15 @@ def _worker_init() -> None:
     _WORKER_WORLD = World()
 
 
-def _worker_run(args: tuple) -> tuple[Config, dict]:
-    cfg, algorithms, n_rollouts, seed = args
-    return cfg, run_config(cfg, algorithms, n_rollouts, seed, world=_WORKER_WORLD)
+def _worker_run(args: tuple) -> Config:
+    """Run one config and write its results (the worker, not the main process, saves them): what goes back over
+    the pipe is the config alone, a message small enough to be written atomically. A worker killed while it sent
+    a large result left a partial message that ProcessPoolExecutor's reader waited on forever (seen in a test
+    under load)."""
+    cfg, algorithms, n_rollouts, seed, out = args
+    for name, result in run_config(cfg, algorithms, n_rollouts, seed, world=_WORKER_WORLD).items():
+        save_result(out, cfg, name, result)
+    return cfg
 
 
 def raw_path(out: Path, cfg: Config, algorithm: str) -> Path:
@@ -406,17 +412,16 @@ def evaluate(
             todo.append((cfg, tuple(missing), per_scenario[cfg.scenario], seed))
         elif progress:
             progress(cfg)
-    for cfg, results in _run_tasks(todo, workers):
-        for name, result in results.items():
-            save_result(out, cfg, name, result)
+    for cfg in _run_tasks(todo, workers, out):
         if progress:
             progress(cfg)
     labels = settings["algorithms"]
     return write_summary(out, configs, list(labels), learned=[k for k, v in labels.items() if v["role"] in LEARNED])
 
 
-def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]:
-    """Run the tasks (in this process, or over ``workers`` spawned processes) and yield results as they finish.
+def _run_tasks(todo: list[tuple], workers: int, out: Path) -> Iterable[Config]:
+    """Run the tasks (in this process, or over ``workers`` spawned processes), save their results into ``out`` and
+    yield each config as it finishes.
 
     A worker that dies (kill -9, out of memory) breaks the pool: every pending task fails at once and this
     raises a :class:`BenchmarkError` instead of waiting forever for the lost task. Workers ignore SIGINT, so a
@@ -425,14 +430,16 @@ def _run_tasks(todo: list[tuple], workers: int) -> Iterable[tuple[Config, dict]]
     if workers <= 1 or len(todo) <= 1:
         world = World()
         for cfg, algs, n, seed in todo:
-            yield cfg, run_config(cfg, algs, n, seed, world=world)
+            for name, result in run_config(cfg, algs, n, seed, world=world).items():
+                save_result(out, cfg, name, result)
+            yield cfg
         return
     ctx = mp.get_context("spawn")  # no fork of onnxruntime / torch state
     before = set(mp.active_children())
     pool = ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_worker_init)
     try:
         with _sigint_ignored():  # the workers start during submit and inherit the ignored SIGINT
-            futures = [pool.submit(_worker_run, t) for t in todo]
+            futures = [pool.submit(_worker_run, (*t, out)) for t in todo]
         for future in as_completed(futures):
             yield future.result()
     except BrokenProcessPool:
