@@ -33,17 +33,20 @@ def _mean_metrics(world, cfgs, seed: int = 123) -> dict[str, dict[str, float]]:
 
 
 def test_shipped_policy_beats_dpc_on_contact_force_and_motion_energy(world):
-    """Every third config of the stance-push grid (24: all forces, bodies and directions), one rollout each,
-    the default push, a seed the README table does not use: ours at least 10 % below DPC on contact force
-    and 2 % below on motion energy (measured 0.86 / 0.95 at seed 123, 0.84 / 0.95 at seed 7; README: −7 % /
-    −20 % on the whole grid). On the 750 N head pushes alone ours has the higher motion energy (README)."""
-    cfgs = configs("stance-push")[::3]
-    assert len(cfgs) == 24
+    """A third of the stance-push grid (24 configs: every force and direction, the pushed body rotating through
+    head, pelvis and torso), one rollout each, the default push, a seed the README table does not use: ours below
+    DPC and below its own untrained prior, the crouch, on contact force and motion energy. Measured for the
+    shipped policy (run 9's 15.6M) at seeds 123 / 7: contact force 0.871 / 0.864 × DPC's and 0.881 / 0.877 × the
+    crouch's, motion energy 0.741 / 0.732 × DPC's and 0.886 / 0.876 × the crouch's. (Until session 13 this took
+    every third config, which is the head pushes only: there ours ties the crouch on contact force, 1.03 / 1.04 ×,
+    as the per-factor table of results/shipped/targets.md says.)"""
+    grid = configs("stance-push")
+    cfgs = [c for i, c in enumerate(grid) if i % 3 == (i // 3) % 3]  # the body is the grid's innermost factor
+    assert len(cfgs) == 24 and {c.body for c in cfgs} == {"head", "pelvis", "torso"}
     m = _mean_metrics(world, cfgs)
-    assert m["ours"]["contact_force"] < 0.90 * m["dpc"]["contact_force"], m
-    assert m["ours"]["motion_energy"] < 0.98 * m["dpc"]["motion_energy"], m
-    # and below its own untrained prior, the crouch (measured 0.94 CF / 0.91 E at seed 123, 0.97 / 0.91 at seed 7)
-    assert m["ours"]["contact_force"] < 0.98 * m["crouch"]["contact_force"], m
+    assert m["ours"]["contact_force"] < 0.92 * m["dpc"]["contact_force"], m
+    assert m["ours"]["motion_energy"] < 0.85 * m["dpc"]["motion_energy"], m
+    assert m["ours"]["contact_force"] < 0.95 * m["crouch"]["contact_force"], m
     assert m["ours"]["motion_energy"] < 0.95 * m["crouch"]["motion_energy"], m
 
 
