@@ -1,7 +1,7 @@
 """Which bodies carry the motion-energy metric? The per-body upper mean (top 5 % of rollouts × time, in J) of each
 algorithm on a few push configs, sorted by ours'.
 
-The benchmark's motion energy is the mean over the 29 bodies of each body's upper mean, so a light arm link that
+The benchmark's motion energy is the mean over the 30 bodies of each body's upper mean, so a light arm link that
 swings fast for a tenth of a second counts as much as the torso's fall; the reward's ``motion_energy`` term sums
 ½ m ‖v‖² per step and so weighs that swing by its short duration (``motion_energy_peak`` is the term that follows
 the metric). Off the README's seeds and grids (default seed 11).
