@@ -164,7 +164,7 @@ class G1FallEnv(gym.Env):
         self._cfrc, self._xfrc = w.data.cfrc_ext[1:, 3:], w.data.xfrc_applied[1:, :3]
         self._new_target = np.zeros(NJ)
         self._qd_prev = np.zeros(NJ)
-        self._terms = rewards.active_terms(self.cfg.reward_weights)
+        self._set_terms()
         self._term_sums: dict[str, float] = {}
         self._reward_state = rewards.RewardState(
             root_lin_vel=w.data.qvel[0:3], contact_force=self._cf_peak, body_weight=self.body_weight,
@@ -189,7 +189,15 @@ class G1FallEnv(gym.Env):
     def set_reward_weights(self, weights: dict[str, float]) -> None:
         rewards.validate_weights(weights)
         self.cfg.reward_weights = dict(weights)
+        self._set_terms()
+
+    def _set_terms(self) -> None:
+        """Resolve the active reward terms once per weight change, not per step: which of them read the body
+        energies and the per-body peak."""
         self._terms = rewards.active_terms(self.cfg.reward_weights)
+        active = {name for name, _, _ in self._terms}
+        self._tracks_peak = "motion_energy_peak" in active
+        self._needs_energy = self._tracks_peak or "motion_energy" in active
 
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -319,12 +327,10 @@ class G1FallEnv(gym.Env):
             info = {"unstable": True, "reward_terms": {}, "episode_reward_terms": self._term_sums}
             return self._obs(), 0.0, False, True, info
         state = self._reward_state
-        weights = self.cfg.reward_weights
-        peak = weights.get("motion_energy_peak")
-        if peak or weights.get("motion_energy"):  # the body energies only when a term reads them
+        if self._needs_energy:  # the body energies only when a term reads them
             state.body_energy = self._body_energy()
         reward, terms = rewards.compute(state, self._terms, self.tick)
-        if peak:
+        if self._tracks_peak:
             np.maximum(self._energy_peak, state.body_energy, out=self._energy_peak)
         sums = self._term_sums
         for name, value in terms.items():
