@@ -4,7 +4,7 @@ One recorded fall (ZTC from a DPC stance, 600 physics steps = one 3 s evaluation
 once down) is replayed state by state (``set_state`` + ``mj_forward``); per window it times :meth:`Recorder.record`
 alone (summed over the steps) and :meth:`Recorder.finish` (the per-window decode), alternating the two
 implementations ``--rounds`` times, best and median of the rounds. The machine is noisy: compare within one run.
-It also checks that both give the same arrays, bit for bit.
+It also checks which arrays the two give bit for bit, and how far the others differ.
 
     python benchmarks/recorder_speed.py --old-ref d828f25 [--rounds 7]
 """
@@ -86,9 +86,15 @@ def main() -> None:
         for name, cls in paths.items():
             rec_s, fin_s, finished[name] = one_window(cls, world, states)
             times[name].append((rec_s, fin_s))
-    same = all(np.array_equal(a, finished["this tree"][k], equal_nan=True) for k, a in finished[args.old_ref].items())
+    old, new = finished[args.old_ref], finished["this tree"]
+    same = [k for k, a in old.items() if np.array_equal(a, new[k], equal_nan=True)]
     n = len(states)
-    print(f"one window of {n} physics steps, {args.rounds} rounds alternating; identical arrays: {same}\n")
+    print(f"one window of {n} physics steps, {args.rounds} rounds alternating; bit-identical arrays: "
+          f"{', '.join(same) or 'none'}")
+    for k in (k for k in old if k not in same):
+        diff = np.abs(np.asarray(old[k], float) - np.asarray(new[k], float))
+        print(f"  {k}: differs, max |difference| {np.nanmax(diff):.3g} (largest value {np.nanmax(np.abs(old[k])):.4g})")
+    print()
     print("| path | record, µs per step (best / median) | finish, ms per window (best / median) | both, µs per step (best) |")
     print("|---|---|---|---|")
     for name, ts in times.items():

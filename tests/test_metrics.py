@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from g1fall.bench.metrics import BodyEnergy, actuation_impulse, motion_energy, norm3, upper_mean
+from g1fall.bench.metrics import BodyEnergy, actuation_impulse, contact_forces, motion_energy, norm3, upper_mean
 
 
 def test_upper_mean_is_mean_of_top_five_percent():
@@ -78,3 +78,34 @@ def test_body_energy_is_motion_energy_bit_for_bit():
     assert np.array_equal(energy(), motion_energy(mass, cvel, xipos, com))
     cvel[:] = rng.normal(size=(30, 6))  # views: the next call reads the new velocities
     assert np.array_equal(energy(), motion_energy(mass, cvel, xipos, com))
+
+
+@pytest.mark.parametrize("cone", ["pyramidal", "elliptic"])
+def test_contact_forces_equal_mj_contactforce_for_every_condim(cone):
+    """Boxes of condim 1, 3, 4 and 6 on a plane, each touching it through an explicit contact pair of anisotropic
+    friction (the two tangent coefficients differ), sliding and spinning: the vectorised decode of every contact,
+    in the world frame, equals mj_contactForce's (the G1 has only condim 3 and a pyramidal cone: this covers the
+    rest)."""
+    boxes = "".join(
+        f'<body pos="{x} 0 0.1"><freejoint/><geom name="b{c}" type="box" size="0.1 0.1 0.1" mass="{1 + x}" '
+        f'contype="0" conaffinity="0"/></body>' for x, c in zip((0, 1, 2, 3), (1, 3, 4, 6)))
+    pairs = "".join(f'<pair geom1="plane" geom2="b{c}" condim="{c}" friction="1 0.3 0.01 0.001 0.001"/>'
+                    for c in (1, 3, 4, 6))
+    m = mujoco.MjModel.from_xml_string(
+        f'<mujoco><option cone="{cone}"/><worldbody><geom name="plane" type="plane" size="5 5 .1"/>{boxes}'
+        f'</worldbody><contact>{pairs}</contact></mujoco>')
+    d = mujoco.MjData(m)
+    d.qvel[0::6], d.qvel[1::6] = 0.5, 0.3  # slide along x and y: both tangent forces are not zero
+    d.qvel[5::6] = 2.0  # and spin: the torsional/rolling rows of condim 4 and 6 carry force too
+    for _ in range(30):
+        mujoco.mj_step(m, d)
+    con, f6 = d.contact, np.zeros(6)
+    assert set(con.dim) == {1, 3, 4, 6}
+    ref = np.zeros((d.ncon, 3))
+    for i in range(d.ncon):
+        mujoco.mj_contactForce(m, d, i, f6)
+        ref[i] = con.frame[i].reshape(3, 3).T @ f6[:3]
+    got = contact_forces(con.geom, con.efc_address, con.dim, con.frame, con.friction[:, :2], d.efc_force,
+                         cone == "elliptic")
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9)
+    assert np.abs(ref[:, :2]).max() > 0.1 and np.abs(ref[:, 2]).max() > 5  # friction and normal force both decoded

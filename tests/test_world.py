@@ -59,10 +59,9 @@ def test_push_is_excluded_from_contact_force(world):
     run(world, DPC(), 0.5)
     world.push("pelvis", 300.0, np.pi / 2, 0.2)
     world.step(DEFAULT_POSE, *DPC().act(world)[1:])
-    mujoco.mj_rnePostConstraint(world.model, world.data)
     rec = Recorder(world, 1)
     rec.record()
-    total = np.linalg.norm(rec.cf[0].sum(axis=0))
+    total = np.linalg.norm(rec.body_forces()[0][0].sum(axis=0))
     # during a 300 N push the floor still carries about m·g: the push itself is not a contact force
     assert abs(total - world.total_mass * 9.81) < 0.2 * world.total_mass * 9.81
 
@@ -74,24 +73,31 @@ def test_standing_contact_forces_sum_to_weight(world):
     world.step(*DPC().act(world))
     rec.record()
     weight = world.total_mass * -world.model.opt.gravity[2]
-    assert abs(rec.cf[0][:, 2].sum() - weight) < 0.02 * weight
-    # the same force decoded contact by contact from efc_force (the floor/self split) agrees
-    np.testing.assert_allclose(rec.floor_forces()[0], rec.cf[0], atol=1e-6)
+    total, floor = rec.body_forces()
+    assert abs(total[0][:, 2].sum() - weight) < 0.02 * weight
+    # standing, every contact is a foot on the floor: the floor share is all of it
+    np.testing.assert_allclose(floor[0], total[0], atol=1e-6)
 
 
-def test_floor_decode_matches_mj_contactforce_during_a_fall(world):
-    """Decoded from the recorded efc forces, the floor force per body equals mj_contactForce's; a recorder whose
+def test_contact_decode_matches_mujoco_during_a_fall(world):
+    """Decoded from the recorded efc forces, the floor force per body equals mj_contactForce's and the total
+    equals mj_rnePostConstraint's cfrc_ext minus the push (a push runs through the fall); a recorder whose
     contact buffers start too small (one contact, one constraint row) grows them and decodes the same bits."""
     world.reset()
     rec = Recorder(world, 400)
     small = type("SmallRecorder", (Recorder,), {"CONTACTS_PER_STEP": 1, "EFC_PER_STEP": 1})(world, 400)
     ref = np.zeros((400, world.model.nbody - 1, 3))
+    ref_total = np.zeros_like(ref)
     m, d, f6 = world.model, world.data, np.zeros(6)
-    ztc = ZTC()
+    ztc, pushed = ZTC(), 0.0
+    world.push("torso", 300.0, 0.5, 0.5)
     for t in range(400):
         world.step(*ztc.act(world))
         rec.record()
         small.record()
+        mujoco.mj_rnePostConstraint(m, d)
+        ref_total[t] = d.cfrc_ext[1:, 3:] - d.xfrc_applied[1:, :3]
+        pushed = max(pushed, np.abs(d.xfrc_applied).max())
         for i in range(d.ncon):
             c = d.contact[i]
             if c.efc_address < 0 or world.floor_geom not in c.geom:
@@ -100,8 +106,12 @@ def test_floor_decode_matches_mj_contactforce_during_a_fall(world):
             fw = c.frame.reshape(3, 3).T @ f6[:3]
             robot = c.geom[1] if c.geom[0] == world.floor_geom else c.geom[0]
             ref[t, m.geom_bodyid[robot] - 1] += fw if c.geom[0] == world.floor_geom else -fw
-    np.testing.assert_allclose(rec.floor_forces(), ref, atol=1e-6)
+    total, floor = rec.body_forces()
+    np.testing.assert_allclose(floor, ref, atol=1e-6)
+    np.testing.assert_allclose(total, ref_total, atol=1e-6)
     assert np.abs(ref).max() > 100  # the fall did produce impacts
+    assert np.abs(total - floor).max() > 1  # and self contacts, which only the total holds
+    assert pushed > 100  # cfrc_ext held the push at those steps: the decode has none of it
     assert small._n_contacts == rec._n_contacts > 400 and small._efc_offset > 400  # past the initial capacity
     for key, value in rec.finish().items():
         np.testing.assert_array_equal(small.finish()[key], value, err_msg=key)

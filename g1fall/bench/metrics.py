@@ -4,8 +4,9 @@ Per physics step the :class:`Recorder` copies a few MuJoCo arrays into prealloca
 per-contact Python loop); :meth:`Recorder.finish` turns them into per-step metric arrays in one
 vectorised pass:
 
-- contact force (N) per rigid body: ‖external contact force‖ from ``mj_rnePostConstraint``'s
-  ``cfrc_ext`` minus the push in ``xfrc_applied``; split into floor and self contact;
+- contact force (N) per rigid body: ‖Σ of the contact forces on the body‖, decoded from ``efc_force`` for all
+  steps at once (what ``mj_rnePostConstraint``'s ``cfrc_ext`` minus the push in ``xfrc_applied`` holds, to
+  rounding, without running it every step); split into floor and self contact;
 - motion energy (J) per rigid body: ½·m·‖v‖², v the linear velocity of the body's centre of mass
   (``cvel`` is given at the subtree centre of mass and is shifted to ``xipos``);
 - actuation impulse (rad/s) per joint: the paper's
@@ -109,19 +110,25 @@ def contact_forces(
     decoded as normal = Σ edges, tangent_i = (edge_2i − edge_2i+1)·μ_i.
     """
     local = np.zeros((addr.size, 3))
-    tang = dim >= 3
-    a = addr[tang]
-    if elliptic:
-        local[:, 0] = efc_force[addr]
-        local[tang, 1] = efc_force[a + 1]
-        local[tang, 2] = efc_force[a + 2]
-    else:
-        csum = np.concatenate(([0.0], np.cumsum(efc_force)))
-        edges = np.where(dim == 1, 1, 2 * (dim - 1))
-        local[:, 0] = csum[addr + edges] - csum[addr]
-        mu = friction[tang]
-        local[tang, 1] = (efc_force[a] - efc_force[a + 1]) * mu[:, 0]
-        local[tang, 2] = (efc_force[a + 2] - efc_force[a + 3]) * mu[:, 1]
+    # one pass per contact dimension (the G1's contacts all have condim 3); each normal is summed edge by edge in
+    # mj_contactForce's order, which a cumulative sum over all rows would round differently
+    groups = [(dim[0], slice(None))] if (dim == dim[0]).all() else [(k, dim == k) for k in np.unique(dim)]
+    for k, rows in groups:
+        a = addr[rows]
+        if elliptic:
+            local[rows, 0] = efc_force[a]
+            if k >= 3:
+                local[rows, 1] = efc_force[a + 1]
+                local[rows, 2] = efc_force[a + 2]
+            continue
+        normal = efc_force[a]
+        for edge in range(1, 1 if k == 1 else 2 * (k - 1)):
+            normal += efc_force[a + edge]
+        local[rows, 0] = normal
+        if k >= 3:
+            mu = friction[rows]
+            local[rows, 1] = (efc_force[a] - efc_force[a + 1]) * mu[:, 0]
+            local[rows, 2] = (efc_force[a + 2] - efc_force[a + 3]) * mu[:, 1]
     return np.einsum("nij,ni->nj", frame.reshape(-1, 3, 3), local)
 
 
@@ -134,9 +141,14 @@ def floor_forces_per_body(
     """
     floor_first = geom[:, 0] == floor_geom
     sign = np.where(floor_first, 1.0, -1.0)
+    return sum_into_bins(bins, sign[:, None] * force, n_bins)
+
+
+def sum_into_bins(bins: np.ndarray, force: np.ndarray, n_bins: int) -> np.ndarray:
+    """(n_bins, 3): the rows of ``force`` (n, 3) summed by ``bins`` (n,), in row order."""
     out = np.zeros((n_bins, 3))
     for axis in range(3):
-        out[:, axis] = np.bincount(bins, weights=sign * force[:, axis], minlength=n_bins)
+        out[:, axis] = np.bincount(bins, weights=force[:, axis], minlength=n_bins)
     return out
 
 
@@ -157,7 +169,6 @@ class Recorder:
         self.n_bodies = nb
         self.n_steps = n_steps
         self.t = 0
-        self.cf = np.zeros((n_steps, nb, 3))
         self.cvel = np.zeros((n_steps, nb, 6))
         self.xipos = np.zeros((n_steps, nb, 3))
         self.com = np.zeros((n_steps, 3))
@@ -176,25 +187,25 @@ class Recorder:
         self._efc_offset = 0
         # views into MjData, bound once (its buffers never move): record() runs at 200 Hz
         d = world.data
-        self._cfrc, self._xfrc = d.cfrc_ext[1:, 3:], d.xfrc_applied[1:, :3]
         self._cvel, self._xipos, self._com, self._xmat = d.cvel[1:], d.xipos[1:], d.subtree_com[1], d.xmat
 
     def record(self) -> None:
+        # each MjData attribute read costs ~1 µs at 200 Hz: the counts come from the arrays' shapes
         w, d, t = self.world, self.world.data, self.t
-        mujoco.mj_rnePostConstraint(w.model, d)
-        np.subtract(self._cfrc, self._xfrc, out=self.cf[t])
-        n = d.ncon
+        con = d.contact
+        geom = con.geom
+        n = geom.shape[0]
         if n:
-            k, e, ne = self._n_contacts, self._efc_offset, d.nefc
+            efc = d.efc_force
+            k, e, ne = self._n_contacts, self._efc_offset, efc.shape[0]
             if k + n > self._addr.size or e + ne > self._efc.size:
                 self._grow(k + n, e + ne)
-            con = d.contact
-            self._geom[k : k + n] = con.geom
+            self._geom[k : k + n] = geom
             self._addr[k : k + n] = con.efc_address
             self._dim[k : k + n] = con.dim
             self._frame[k : k + n] = con.frame
             self._friction[k : k + n] = con.friction[:, :2]
-            self._efc[e : e + ne] = d.efc_force
+            self._efc[e : e + ne] = efc
             self._ncon[t], self._efc_start[t] = n, e
             self._n_contacts, self._efc_offset = k + n, e + ne
         self.cvel[t] = self._cvel
@@ -218,28 +229,39 @@ class Recorder:
         if efc > self._efc.size:
             self._efc = grown(self._efc, efc)
 
-    def floor_forces(self) -> np.ndarray:
-        """(T, bodies, 3): the floor's force on each body at each recorded step."""
+    def body_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """(all contacts, floor contacts): the contact force on each body at each recorded step, (T, bodies, 3) each.
+
+        A contact's force is geom1's on geom2: geom2's body gets +f, geom1's −f (the world body is dropped), as
+        ``mj_rnePostConstraint`` sums them into ``cfrc_ext``; a push (``xfrc_applied``) is no contact.
+        """
         w, T, nb, n = self.world, self.t, self.n_bodies, self._n_contacts
         if not n:
-            return np.zeros((T, nb, 3))
+            return np.zeros((T, nb, 3)), np.zeros((T, nb, 3))
         steps = np.repeat(np.arange(T), self._ncon[:T])
         offset = np.repeat(self._efc_start[:T], self._ncon[:T])
         geom, addr, dim, frame, friction = (a[:n] for a in (self._geom, self._addr, self._dim, self._frame, self._friction))
-        # an excluded contact has efc_address −1: no force
-        active = ((geom[:, 0] == w.floor_geom) | (geom[:, 1] == w.floor_geom)) & (addr >= 0)
+        active = addr >= 0  # an excluded contact has efc_address −1: no force
         addr = addr + offset
-        geom, addr, dim, frame, friction, steps = (x[active] for x in (geom, addr, dim, frame, friction, steps))
+        if not active.all():
+            geom, addr, dim, frame, friction, steps = (x[active] for x in (geom, addr, dim, frame, friction, steps))
         elliptic = w.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         force = contact_forces(geom, addr, dim, frame, friction, self._efc[: self._efc_offset], elliptic)
-        robot = np.where(geom[:, 0] == w.floor_geom, geom[:, 1], geom[:, 0])
-        bins = steps * nb + w.model.geom_bodyid[robot] - 1
-        return floor_forces_per_body(geom, force, w.floor_geom, bins, T * nb).reshape(T, nb, 3)
+        on_floor = (geom[:, 0] == w.floor_geom) | (geom[:, 1] == w.floor_geom)
+        g, f, st = geom[on_floor], force[on_floor], steps[on_floor]
+        robot = np.where(g[:, 0] == w.floor_geom, g[:, 1], g[:, 0])
+        floor = floor_forces_per_body(g, f, w.floor_geom, st * nb + w.model.geom_bodyid[robot] - 1, T * nb)
+        # the other contacts (the robot on itself) are few: sum them apart and add
+        body, f, st = w.model.geom_bodyid[geom[~on_floor]], force[~on_floor], steps[~on_floor]
+        on2, on1 = body[:, 1] > 0, body[:, 0] > 0
+        bins = np.concatenate((st[on2] * nb + body[on2, 1] - 1, st[on1] * nb + body[on1, 0] - 1))
+        other = sum_into_bins(bins, np.concatenate((f[on2], -f[on1])), T * nb)
+        return (floor + other).reshape(T, nb, 3), floor.reshape(T, nb, 3)
 
     def finish(self) -> dict[str, np.ndarray]:
         """Per-step metric arrays of the recorded steps (T, objects) and the fall read-outs."""
         w, T = self.world, self.t
-        cf, floor = self.cf[:T], self.floor_forces()
+        cf, floor = self.body_forces()
         crit = w.critical_ids
         floor_mag = norm3(floor)
         touched = (floor_mag[:, crit] > 1.0).any(axis=1)
