@@ -34,11 +34,9 @@ ONNX_VERSION = "1"  # the metadata layout's version (key g1fall_version)
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """The paper's actor observation (proprioception only); the same function feeds training and deployment."""
-    d = world.data
     out = np.empty(N_OBS, dtype=np.float32) if out is None else out
-    tid = world.torso_id
     # cvel[:, :3] is the world-frame angular velocity; rotate into the torso frame (its IMU)
-    out[0:3] = d.xmat[tid].reshape(3, 3).T @ d.cvel[tid, :3]
+    out[0:3] = world.torso_xmat.T @ world.torso_angvel
     out[3:5] = world.roll_pitch()
     out[5 : 5 + NJ] = world.q - DEFAULT_POSE
     out[5 + NJ : 5 + 2 * NJ] = world.qd

@@ -217,6 +217,9 @@ class World:
         # cached views into MjData (the buffers never move)
         self.q = d.qpos[7:]
         self.qd = d.qvel[6:]
+        self._ctrl = d.ctrl  # written every physics step: an MjData attribute read costs ~1 µs
+        self.torso_xmat = d.xmat[self.torso_id].reshape(3, 3)  # torso_link's orientation (its IMU), world frame
+        self.torso_angvel = d.cvel[self.torso_id, :3]  # and its world-frame angular velocity
         self.alive = np.ones(NJ)
         self._gains: tuple = (None, None)  # (kp, kd) last written into the model; None: rewrite
         self._push_body = -1
@@ -372,7 +375,7 @@ class World:
         g = self._gains
         if kp is not g[0] or kd is not g[1]:  # controllers hand back the same arrays: cheap check
             self.set_gains(kp, kd)
-        d.ctrl[:] = target
+        self._ctrl[:] = target
         if self._push_body >= 0:
             if d.time >= self._push_end:
                 self.clear_push()
