@@ -151,12 +151,16 @@ def old_env_rate(ref: str, n_steps: int = 3000) -> tuple[float, float]:
 
 
 def old_ppo_rate(ref: str, n_steps: int) -> float:
-    """PPO end to end of the tree at git ``ref`` with its own default (its hyperparams/ppo.yml, DummyVecEnv(4)),
-    timed by that tree's own benchmarks/train_speed.py."""
-    code = ("import sys, torch; sys.path.insert(0, '{root}/benchmarks'); torch.set_num_threads(1)\n"
-            "import train_speed as T\nfrom g1fall import config as C\n"
+    """PPO end to end of the tree at git ``ref`` with its own default (its hyperparams/ppo.yml: DummyVecEnv(4) before
+    the shared-memory vec env, that env since), timed by that tree's own benchmarks/train_speed.py (whose
+    ``ppo_rate`` took the vec env's kind first until the config held it)."""
+    code = ("import inspect, sys, torch; sys.path.insert(0, '{root}/benchmarks'); torch.set_num_threads(1)\n"
+            "import train_speed as T\n"
+            "try:\n    from g1fall.learn import config as C\nexcept ImportError:\n    from g1fall import config as C\n"
             "if __name__ == '__main__':\n"
-            f"    print(T.ppo_rate('dummy', C.load('{{root}}/hyperparams/ppo.yml'), {n_steps}))\n")
+            "    cfg = C.load('{root}/hyperparams/ppo.yml')\n"
+            "    old = next(iter(inspect.signature(T.ppo_rate).parameters)) == 'kind'\n"
+            f"    print(T.ppo_rate('dummy', cfg, {n_steps}) if old else T.ppo_rate(cfg, {n_steps}))\n")
     return float(run_at_ref(ref, code)[0])
 
 
@@ -285,7 +289,7 @@ def main() -> None:
         base = None
         if args.old_ref:
             base = old_ppo_rate(args.old_ref, args.steps)
-            print(f"PPO end to end at {args.old_ref} (its default: DummyVecEnv(4), its env): {base:,.0f} env steps/s (x1.00)")
+            print(f"PPO end to end at {args.old_ref} (its default recipe, vec env and env): {base:,.0f} env steps/s (x1.00)")
         for label, c in runs:
             rate = ppo_rate(c, args.steps, main_share=0.5 if "half a share" in label else 1.0)
             base = base or rate

@@ -7,7 +7,8 @@ other seeds). Per seed and scenario: ours' margin below the best other algorithm
 the Baseline and the crouch included) for contact force (target ≥ 10 %) and motion energy (≥ 5 %); the share
 of configs in which ours is the lowest of all (≥ 80 % / ≥ 70 %); walk-break falls against DPC, overall and per
 broken actuator at 0.15 m/s; and the two stretch goals (actuation impulse ≤ DPC's, contact force ≥ 60 % below
-ZTC's). Then, per factor of each scenario (force, direction, body, speed, broken actuator) and per level of
+ZTC's). The shares are split by Baseline's fall rate per config (the configs where the walker stays up are where a
+controller that takes over at the event and falls cannot win). Then, per factor of each scenario (force, direction, body, speed, broken actuator) and per level of
 it, ours' mean over that level's configs against the lowest other algorithm's mean there, at every seed: a
 grand mean can hide a level that ours loses.
 
@@ -103,6 +104,35 @@ def deployed_table(folder: Path, name: str = "ours@det") -> list[str]:
             cells.append(f"{100 * le:.0f} % / {100 * lt:.0f} %")
         cells.append(" / ".join(f"{100 * algs[a]['fall_rate']:.0f} %" for a in (name, "dpc", "dpc@det", "baseline")))
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def standing_split_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
+    """Where the per-config shares are lost: the configs split by how often Baseline (the walker, which keeps
+    control through the event) stays up in them, and in how many of each group ours is the lowest."""
+    lines = ["", "Per-config shares by Baseline's fall rate in the config: the walker keeps control through the event "
+             "and stays up in some configs, where every fall controller that takes over at the event falls. Configs "
+             "in the group, and in how many of them ours is the lowest of all (CF / E):", "",
+             "| seed | scenario | Baseline never falls | Baseline falls in some rollouts | Baseline always falls |",
+             "|---|---|---|---|---|"]
+    for seed, _, rows in found:
+        for sc in SCENARIOS:
+            falls = config_values(rows, sc, "fall_rate")
+            if not falls or not all({"ours", "baseline"} <= set(v) for v in falls.values()):
+                continue
+            values = {m: config_values(rows, sc, m) for m in ("contact_force", "motion_energy")}
+            groups: dict[str, list[str]] = {"never": [], "some": [], "always": []}
+            for config, rates in falls.items():
+                b = rates["baseline"]
+                groups["never" if b == 0 else "always" if b == 1 else "some"].append(config)
+
+            def won(metric: str, config: str) -> bool:
+                vals = values[metric][config]
+                return vals["ours"] < min(v for a, v in vals.items() if a != "ours")
+
+            cells = [f"{len(g)}: {sum(won('contact_force', c) for c in g)} / {sum(won('motion_energy', c) for c in g)}"
+                     for g in groups.values()]
+            lines.append(f"| {seed} | {sc} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -205,6 +235,7 @@ def table(folder: Path = SHIPPED) -> str:
     lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
               "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
               "|---|---|---|---|---|", *falls]
+    lines += standing_split_table(found)
     lines += factor_table(found)
     if (folder / "deployed" / "summary.json").is_file():
         lines += deployed_table(folder / "deployed")
