@@ -44,6 +44,7 @@ G1Fall-v0:
     episode_seconds: 3.5        # fixed length, 175 policy steps
     action_scale: 1.0           # PD target = default pose + action_scale * a, a in [-1, 1]
     walker_bank_seconds: 4.0
+    ankle_contact_weight: 0.1   # the ankle links' weight in body_contact (standing feet carry m.g); 1 elsewhere
   reward_weights:               # Table I of the paper; 0 switches a term off
     root_velocity: -1.03125
     critical_contact: -0.02

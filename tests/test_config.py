@@ -67,6 +67,7 @@ def test_defaults_live_in_one_place():
     ({"policy_kwargs": {"activation_fn": "gelu"}}, "unknown activation_fn 'gelu'; accepted: elu, relu, tanh"),
     ({"curriculum": {"push_profile": "constant"}}, "unknown key 'G1Fall-v0.curriculum.push_profile'"),
     ({"n_workers": "two"}, "G1Fall-v0.n_workers: expected int, got 'two'"),
+    ({"env": {"ankle_contact_weight": -0.5}}, "bad G1Fall-v0.env.ankle_contact_weight -0.5; accepted: a number >= 0"),
 ])
 def test_bad_values_are_one_line_config_errors(block, message):
     with pytest.raises(ConfigError) as err:

@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from g1fall.bench.detector import load_config, tilt_of
 from g1fall.bench.metrics import motion_energy
 from g1fall.contract import HISTORY, N_OBS, actor_obs
+from g1fall.learn import config as config_mod
 from g1fall.learn import rewards
 from g1fall.learn.curriculum import (
     CurriculumCallback,
@@ -374,3 +375,22 @@ def test_late_takeover_starts_the_policy_where_the_detector_fires():
             *_, truncated, step_info = env.step(np.zeros(29, dtype=np.float32))
             assert not step_info["unstable"]
     assert late >= 4 and ordinary >= 4, (late, ordinary)
+
+
+def test_ankle_contact_weight_is_the_feet_share_of_body_contact():
+    """Standing, the feet carry the robot: body_contact at the first step (before the event) comes from the ankle
+    links alone, so the default weight 0.1 charges it 1 % of what weight 1 does; the config key reaches the env."""
+    assert config_mod.parse({"env": {"ankle_contact_weight": 1.0}}).env_config().ankle_contact_weight == 1.0
+    standing = CurriculumConfig(walk_start_prob=0.0)
+    envs = [G1FallEnv(EnvConfig(walker_bank_seconds=1.0, curriculum=standing, ankle_contact_weight=w), seed=0)
+            for w in (EnvConfig().ankle_contact_weight, 1.0)]
+    ankles = [i for i, name in enumerate(envs[0].world.body_names) if "ankle" in name]
+    assert len(ankles) == 4 and set(envs[0].body_weight[ankles]) == {0.1} and set(envs[1].body_weight[ankles]) == {1.0}
+    assert envs[0].body_weight.sum() == pytest.approx(26.4) and envs[1].body_weight.sum() == 30.0
+    terms = []
+    for e in envs:
+        e.set_reward_weights({"body_contact": -1.0})
+        e.reset(seed=3)
+        assert e.event_tick > 0  # the first step comes before the event
+        terms.append(e.step(np.zeros(29))[4]["reward_terms"]["body_contact"])
+    assert terms[1] < -1.0 and terms[0] / terms[1] == pytest.approx(0.01, rel=1e-6)

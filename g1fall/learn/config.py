@@ -77,6 +77,7 @@ class EnvParams:
     leg_gain_scale: float = Actuation.leg_gain_scale
     crouch: float = Actuation.crouch
     walker_bank_seconds: float = EnvConfig.walker_bank_seconds
+    ankle_contact_weight: float = EnvConfig.ankle_contact_weight
 
     @property
     def actuation(self) -> Actuation:
@@ -129,7 +130,8 @@ class TrainConfig:
     def env_config(self) -> EnvConfig:
         """What every training env is built from."""
         return EnvConfig(episode_seconds=self.env.episode_seconds, actuation=self.env.actuation,
-                         walker_bank_seconds=self.env.walker_bank_seconds, reward_weights=dict(self.reward_weights),
+                         walker_bank_seconds=self.env.walker_bank_seconds,
+                         ankle_contact_weight=self.env.ankle_contact_weight, reward_weights=dict(self.reward_weights),
                          curriculum=copy.deepcopy(self.curriculum))
 
 
@@ -218,7 +220,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "lcp.coef": _NON_NEGATIVE, "lcp.subsample": (0, 1, False),
     "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
     "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
-    "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE,
+    "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
     "curriculum.late_takeover_prob": _UNIT, "curriculum.late_takeover_max": _POSITIVE,
     "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,

@@ -46,7 +46,6 @@ from g1fall.learn.curriculum import (
 )
 from g1fall.sim.robot import BREAKABLE, DECIMATION, DEFAULT_POSE, NJ, PUSH_BODIES, SOFT_LIMIT, World
 
-ANKLE_WEIGHT = 0.1  # down-weight of ankle links in the all-bodies contact term (standing contact)
 WALK_SPEEDS = (0.15, 0.4, 0.75)  # m/s: the benchmark's walking speeds
 LATE_SPEEDS = (0.0, *WALK_SPEEDS)  # late takeovers start standing under the walker, too
 CONTACT_BODIES = ("pelvis", "torso_link", "left_wrist_yaw_link", "right_wrist_yaw_link")
@@ -61,6 +60,9 @@ class EnvConfig:
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
+    # weight of the ankle links in the all-bodies contact term (body_contact), against 1 for every other body: the
+    # feet carry the robot while it stands. The benchmark's contact force counts them like any other body.
+    ankle_contact_weight: float = 0.1
 
 
 def privileged_names() -> list[str]:
@@ -137,7 +139,7 @@ class G1FallEnv(gym.Env):
         self.body_weight = np.ones(w.model.nbody - 1)
         for i, name in enumerate(w.body_names):
             if "ankle" in name:
-                self.body_weight[i] = ANKLE_WEIGHT
+                self.body_weight[i] = self.cfg.ankle_contact_weight
         self.critical = w.critical_ids
         self.contact_ids = np.array([w.body_id(b) for b in CONTACT_BODIES])
         self.torso_mass0 = float(w.model.body_mass[w.torso_id])
