@@ -60,9 +60,14 @@ def main() -> None:
             per_body[label].append(result[label][args.metric])
     mean = {label: np.mean(v, axis=0) for label, v in per_body.items()}
     unit = UNITS[args.metric]
-    command = " ".join(["python benchmarks/energy_per_body.py", *(f"--{k} {v}" for k, v in (
-        ("policy", args.policy), ("metric", args.metric if args.metric != "motion_energy" else ""),
-        ("force", "" if args.force is None else f"{args.force:g}")) if v)])
+    command = ["python benchmarks/energy_per_body.py"]
+    if args.policy:
+        command.append(f"--policy {args.policy}")
+    if args.metric != "motion_energy":
+        command.append(f"--metric {args.metric}")
+    if args.force is not None:
+        command.append(f"--force {args.force:g}")
+    command = " ".join(command)
     n_stance = sum(c.scenario == "stance-push" for c in chosen)
     print(f"`{command}`: ours = {args.policy or 'the shipped policy'}; {len(chosen)} configs ({n_stance} stance-push, "
           f"{len(chosen) - n_stance} walk-push{'' if args.force is None else f', {args.force:g} N'}) × {args.rollouts} "
@@ -72,12 +77,13 @@ def main() -> None:
     print("| **mean over bodies (the metric)** | | " + " | ".join(f"**{v.mean():.2f}**" for v in mean.values()) + " |")
     for i in np.argsort(-mean["ours"]):
         print(f"| {names[i]} | {world.body_mass[i]:.2f} | " + " | ".join(f"{v[i]:.2f}" for v in mean.values()) + " |")
-    groups = [group_of(n) for n in names]
+    members: dict[str, list[int]] = {}
+    for i, name in enumerate(names):
+        members.setdefault(group_of(name), []).append(i)
     print(f"\nSummed over each group's links ({unit}):\n")
     print("| group | links | " + " | ".join(mean) + " |")
     print("|---|---|" + "---|" * len(mean))
-    for g in sorted(set(groups), key=lambda g: -sum(mean["ours"][i] for i in range(len(names)) if groups[i] == g)):
-        idx = [i for i in range(len(names)) if groups[i] == g]
+    for g, idx in sorted(members.items(), key=lambda item: -mean["ours"][item[1]].sum()):
         print(f"| {g} | {len(idx)} | " + " | ".join(f"{v[idx].sum():.1f}" for v in mean.values()) + " |")
 
 

@@ -55,23 +55,34 @@ def feed_dict_controller(name: str, walker: Walker):
     return LearnedPolicy(lambda h: sess.run(None, {"history": h})[0][0].astype(np.float64), actuation)
 
 
+WINDOW_CONFIG = Config("stance-push", force=550.0, direction=90.0, body="torso")
+
+
+def start_window(world: World, name: str, r: int, feed_dict: bool = False):
+    """The timed window's start: the walker holds the stance until the push (rollout ``r``'s noise), then ``name``
+    takes over and the push begins. Returns the controller and the state just before the push (to replay from);
+    ``feed_dict``: the old ONNX path."""
+    walker = Walker(WALKER)
+    pre_event(world, walker, WINDOW_CONFIG, np.random.default_rng(r))
+    state = world.get_state()
+    if feed_dict:
+        ctrl = feed_dict_controller(name, walker)
+    else:
+        ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
+    if name != "baseline":
+        ctrl.reset(world)
+    apply_event(world, WINDOW_CONFIG)
+    return ctrl, state
+
+
 def window_rates(world: World, name: str, repeats: int, feed_dict: bool = False) -> tuple[float, float]:
     """(raw mj_step/s, evaluation steps/s) of one window, best of ``repeats``; ``feed_dict``: the old ONNX path."""
-    cfg = Config("stance-push", force=550.0, direction=90.0, body="torso")
     n_ticks = int(round(WINDOW / world.control_dt))
     steps = n_ticks * DECIMATION
     m, d = world.model, world.data
     best_eval, best_raw = 0.0, 0.0
     for r in range(repeats):
-        walker = Walker(WALKER)
-        pre_event(world, walker, cfg, np.random.default_rng(r))
-        state = world.get_state()
-        if feed_dict:
-            ctrl = feed_dict_controller(name, walker)
-        else:
-            ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
-        ctrl.reset(world) if name != "baseline" else None
-        apply_event(world, cfg)
+        ctrl, state = start_window(world, name, r, feed_dict)
         rec = Recorder(world, steps)
         ctrl_log = np.zeros((steps, m.nu))
         push_log = np.zeros((steps,) + d.xfrc_applied.shape)

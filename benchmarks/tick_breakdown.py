@@ -2,7 +2,7 @@
 ``World.step`` (PD + ``mj_step``), ``Recorder.record`` and ``Recorder.finish``; and the ONNX network call of the
 learned policy back to back against between physics steps (the cache effect of ``mj_step`` on its weights).
 
-The speed.py window (a 550 N torso push from a walker-held stance), one core, each figure the best of ``--repeats``
+speed.py's window (``start_window``: a 550 N torso push from a walker-held stance), one core, each figure the best of ``--repeats``
 windows. The machine is noisy: compare within one run.
 
     python benchmarks/tick_breakdown.py [--repeats 3]
@@ -14,13 +14,10 @@ import argparse
 import time
 
 import mujoco
-import numpy as np
+from speed import start_window
 
-from g1fall.bench.benchmark import AlgorithmSpec, make_controller
-from g1fall.bench.controllers import Walker
 from g1fall.bench.metrics import Recorder
-from g1fall.bench.rollout import apply_event, pre_event
-from g1fall.bench.scenarios import WALKER, WINDOW, Config
+from g1fall.bench.scenarios import WINDOW
 from g1fall.sim.robot import DECIMATION, World
 
 PARTS = ("act", "step", "record", "finish")
@@ -28,17 +25,11 @@ PARTS = ("act", "step", "record", "finish")
 
 def window_parts(world: World, name: str, repeats: int) -> dict[str, float]:
     """µs per physics step spent in each of PARTS for algorithm ``name``, the best window of ``repeats``."""
-    cfg = Config("stance-push", force=550.0, direction=90.0, body="torso")
     n_ticks = int(round(WINDOW / world.control_dt))
     n = n_ticks * DECIMATION
     clock, best = time.perf_counter, None
     for r in range(repeats):
-        walker = Walker(WALKER)
-        pre_event(world, walker, cfg, np.random.default_rng(r))
-        ctrl = walker if name == "baseline" else make_controller(AlgorithmSpec(name), walker)
-        if name != "baseline":
-            ctrl.reset(world)
-        apply_event(world, cfg)
+        ctrl, _ = start_window(world, name, r)
         rec = Recorder(world, n)
         spent = dict.fromkeys(PARTS, 0.0)
         for _ in range(n_ticks):
@@ -62,10 +53,7 @@ def window_parts(world: World, name: str, repeats: int) -> dict[str, float]:
 
 def network_call(world: World, calls: int = 500) -> tuple[float, float]:
     """µs per call of the learned policy's network: back to back, and with 4 ``mj_step`` between calls."""
-    walker = Walker(WALKER)
-    pre_event(world, walker, Config("stance-push", force=550.0, direction=90.0, body="torso"), np.random.default_rng(0))
-    ours = make_controller(AlgorithmSpec("ours"), walker)
-    ours.reset(world)
+    ours, _ = start_window(world, "ours", 0)
     run, history, clock = ours._run, ours.history, time.perf_counter
     t0 = clock()
     for _ in range(calls):

@@ -7,9 +7,9 @@ other seeds). Per seed and scenario: ours' margin below the best other algorithm
 the Baseline and the crouch included) for contact force (target ≥ 10 %) and motion energy (≥ 5 %); the share
 of configs in which ours is the lowest of all (≥ 80 % / ≥ 70 %); walk-break falls against DPC, overall and per
 broken actuator at 0.15 m/s; and the two stretch goals (actuation impulse ≤ DPC's, contact force ≥ 60 % below
-ZTC's). The shares are split by Baseline's fall rate per config (the configs where the walker stays up are where a
-controller that takes over at the event and falls cannot win). Then, per factor of each scenario (force, direction, body, speed, broken actuator) and per level of
-it, ours' mean over that level's configs against the lowest other algorithm's mean there, at every seed: a
+ZTC's). The shares are split by Baseline's fall rate per config (the configs where the walker stays up are where
+a controller that takes over at the event and falls cannot win). Then, per factor of each scenario (force,
+direction, body, speed, broken actuator) and per level of it, ours' mean over that level's configs against the lowest other algorithm's mean there, at every seed: a
 grand mean can hide a level that ours loses.
 
 With ``deployed/`` beside them (``g1fall evaluate --scenario all --trigger both --rollouts 4 --seed 0``: every
@@ -50,10 +50,14 @@ def seeds(folder: Path) -> list[tuple[int, dict, list[dict]]]:
     return sorted(found, key=lambda s: s[0])
 
 
+def ours_lowest(vals: dict[str, float]) -> bool:
+    """Whether ours has the strictly lowest of one config's values (algorithm → value)."""
+    return vals["ours"] < min(v for a, v in vals.items() if a != "ours")
+
+
 def lowest_share(rows: list[dict], scenario: str, metric: str) -> float:
     """Share of the scenario's configs in which ours has the strictly lowest value of all algorithms."""
-    by_config = config_values(rows, scenario, metric)
-    won = [vals["ours"] < min(v for a, v in vals.items() if a != "ours") for vals in by_config.values()]
+    won = [ours_lowest(vals) for vals in config_values(rows, scenario, metric).values()]
     return sum(won) / len(won)
 
 
@@ -125,12 +129,7 @@ def standing_split_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]
             for config, rates in falls.items():
                 b = rates["baseline"]
                 groups["never" if b == 0 else "always" if b == 1 else "some"].append(config)
-
-            def won(metric: str, config: str) -> bool:
-                vals = values[metric][config]
-                return vals["ours"] < min(v for a, v in vals.items() if a != "ours")
-
-            cells = [f"{len(g)}: {sum(won('contact_force', c) for c in g)} / {sum(won('motion_energy', c) for c in g)}"
+            cells = [f"{len(g)}: " + " / ".join(str(sum(ours_lowest(values[m][c]) for c in g)) for m in values)
                      for g in groups.values()]
             lines.append(f"| {seed} | {sc} | " + " | ".join(cells) + " |")
     return lines

@@ -187,7 +187,7 @@ class Recorder:
         self._efc_offset = 0
         # views into MjData, bound once (its buffers never move): record() runs at 200 Hz
         d = world.data
-        self._cvel, self._xipos, self._com, self._xmat = d.cvel[1:], d.xipos[1:], d.subtree_com[1], d.xmat
+        self._cvel, self._xipos, self._com = d.cvel[1:], d.xipos[1:], d.subtree_com[1]
 
     def record(self) -> None:
         # each MjData attribute read costs ~1 µs at 200 Hz: the counts come from the arrays' shapes
@@ -213,7 +213,7 @@ class Recorder:
         self.com[t] = self._com
         self.q[t] = w.q
         self.qd[t] = w.qd
-        self.torso_up[t] = self._xmat[w.torso_id, 8]
+        self.torso_up[t] = w.torso_xmat[2, 2]
         self.t += 1
 
     def _grow(self, contacts: int, efc: int) -> None:
