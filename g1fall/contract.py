@@ -3,9 +3,10 @@
 A fall policy runs at 50 Hz (:data:`g1fall.sim.robot.CONTROL_DT`). Each tick it reads the last :data:`HISTORY`
 actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈ [−1, 1]²⁹, which
 :class:`Actuation` turns into a PD target with its gains; the 200 Hz PD law of :class:`g1fall.sim.robot.World`
-holds that command for four physics steps. An exported policy is an ONNX file with one input
-:data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29]; :func:`onnx_metadata` is what its metadata
-carries (README, "Robot-side interface").
+holds that command for four physics steps. With a stiffness action (``leg_gain_max`` > 0) a has a 30th entry s,
+which sets the leg joints' PD gains (:meth:`Actuation.leg_scale`). An exported policy is an ONNX file with one
+input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the stiffness action);
+:func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface").
 
 This floor sits on the simulated world (``g1fall.sim``) and below both the benchmark (``g1fall.bench``) and
 the learning stack (``g1fall.learn``): training, evaluation and deployment read the same functions.
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import cache
 from pathlib import Path
 
@@ -29,7 +30,7 @@ HISTORY = 10  # actor observations the adaptation module reads (the last is the 
 N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29), q̇ (29), a_{t−1} (29)
 ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
-ONNX_VERSION = "1"  # the metadata layout's version (key g1fall_version)
+ONNX_VERSION = "2"  # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the stiffness action)
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -92,36 +93,99 @@ LEGS = np.isin(JOINT_NAMES, BREAKABLE)  # the 12 leg joints
 class Actuation:
     """How a learned policy's action becomes a PD command (the ``env:`` block of a run, the ONNX metadata).
 
-    target = nominal + ``action_scale`` · a with nominal = default pose + ``crouch`` · CROUCH_DIRECTION;
+    target = nominal + ``action_scale`` · a[:29] with nominal = default pose + ``crouch`` · CROUCH_DIRECTION;
     gains = fall-protection PD × ``pd_gain_scale`` (× ``leg_gain_scale`` on leg joints), Kd × √scale.
     A crouched nominal with soft legs makes the untrained policy a soft crouch, which falls with less
     motion energy than DPC's stiff default pose (README, "Training experiments").
+
+    ``leg_gain_max`` > 0 adds the stiffness action s = a[29]: the leg joints' gain scale rises geometrically from
+    ``leg_gain_scale`` at s ≤ 0 to ``leg_gain_max`` at s = 1 (:meth:`leg_scale`). Soft legs cannot hold a robot
+    up; with s the policy can stand stiffly where the robot would stay up and soften where it falls. s ≤ 0 is
+    the soft mapping itself, so a = 0 is still the soft crouch, and a policy of the 29-action mapping is the same
+    policy with s = 0 (the warm start of :func:`g1fall.learn.train.widen_checkpoint`).
     """
 
     action_scale: float = 1.0
     pd_gain_scale: float = 1.0
     leg_gain_scale: float = 1.0
     crouch: float = 0.0
+    leg_gain_max: float = 0.0  # 0: no stiffness action (29 actions)
+
+    def __post_init__(self) -> None:
+        if self.leg_gain_max and not self.leg_gain_max >= self.leg_gain_scale:  # NaN included
+            raise ValueError(f"bad leg_gain_max {self.leg_gain_max!r}; accepted: 0 (no stiffness action) or a "
+                             f"number >= leg_gain_scale ({self.leg_gain_scale!r})")
 
     @classmethod
     def from_mapping(cls, values: Mapping) -> Actuation:
         """From a run's ``env:`` block or ONNX metadata (strings); missing keys keep their defaults."""
         return cls(**{k: float(values[k]) for k in asdict(cls()) if k in values})
 
+    @property
+    def stiffness(self) -> bool:
+        """Whether the action has the stiffness entry a[29]."""
+        return self.leg_gain_max > 0
+
+    @property
+    def n_actions(self) -> int:
+        return NJ + int(self.stiffness)
+
+    def without_stiffness(self) -> Actuation:
+        """The mapping with the stiffness action held at s ≤ 0: what a = 0 commands (the a = 0 controller)."""
+        return replace(self, leg_gain_max=0.0)
+
     def nominal(self) -> np.ndarray:
         return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
 
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The gains at s ≤ 0 (the only gains without a stiffness action)."""
         kp, kd = fall_pd_gains(self.pd_gain_scale)
         leg = np.where(LEGS, self.leg_gain_scale, 1.0)
         return kp * leg, kd * np.sqrt(leg)
 
+    def leg_scale(self, s: float) -> float:
+        """The leg joints' gain scale at stiffness action s: leg_gain_scale · (leg_gain_max / leg_gain_scale)^clip(s, 0, 1)."""
+        s = min(float(s), 1.0) if s > 0 else 0.0  # NaN -> 0 (the soft legs)
+        return self.leg_gain_scale * (self.leg_gain_max / self.leg_gain_scale) ** s if self.stiffness else \
+            self.leg_gain_scale
+
     def command(self, action: np.ndarray) -> np.ndarray:
         """The PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
-        return self.nominal() + self.action_scale * np.clip(action, -1.0, 1.0)
+        return self.nominal() + self.action_scale * np.clip(action[:NJ], -1.0, 1.0)
 
     def metadata(self) -> dict[str, str]:
         return {k: repr(v) for k, v in asdict(self).items()}
+
+
+class Gains:
+    """The PD gains of an action mapping, refreshed per tick from the stiffness action into fixed arrays.
+
+    ``kp``/``kd`` are the soft gains (s ≤ 0) × ``scale`` (Kp and Kd alike: the training env's gain draw);
+    :meth:`update` rescales their leg entries for a stiffness action s and returns whether they changed (so that a
+    caller rewrites the model's gains only then).
+    """
+
+    def __init__(self, actuation: Actuation, scale: float = 1.0):
+        self.actuation = actuation
+        kp, kd = actuation.gains()
+        # the legs' gains at scale 1 (leg_gain_scale divided out), the other joints' as they are
+        leg = np.where(LEGS, actuation.leg_gain_scale, 1.0)
+        self._kp_unit, self._kd_unit = kp / leg * scale, kd / np.sqrt(leg) * scale
+        self.kp, self.kd = kp * scale, kd * scale
+        self.leg = actuation.leg_gain_scale
+
+    def update(self, s: float, fresh: bool = False) -> bool:
+        """Set the legs' gains for stiffness action s; ``fresh``: into new arrays (the old ones stay as they
+        were, for a caller that handed them on), else in place."""
+        g = self.actuation.leg_scale(s)
+        if g == self.leg:
+            return False
+        self.leg = g
+        if fresh:
+            self.kp, self.kd = self.kp.copy(), self.kd.copy()
+        self.kp[LEGS] = self._kp_unit[LEGS] * g
+        self.kd[LEGS] = self._kd_unit[LEGS] * np.sqrt(g)
+        return True
 
 
 # The soft crouch that the shipped action mapping gives at a = 0: the prior a learned policy starts from, and
@@ -139,8 +203,10 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
         "default_pose": json.dumps(DEFAULT_POSE.tolist()),
         "nominal_pose": json.dumps(actuation.nominal().tolist()),
         "joint_names": json.dumps(list(JOINT_NAMES)),
-        "kp": json.dumps(kp.tolist()),
+        "kp": json.dumps(kp.tolist()),  # at s <= 0 (without a stiffness action: always)
         "kd": json.dumps(kd.tolist()),
+        "leg_joints": json.dumps([n for n, leg in zip(JOINT_NAMES, LEGS) if leg]),  # the joints s rescales
+        "n_actions": str(actuation.n_actions),
         "observation": OBSERVATION,
         "history": str(HISTORY),
         "policy_rate_hz": str(CONTROL_HZ),

@@ -436,3 +436,56 @@ def test_a_background_run_stops_on_sigint_or_sigterm_with_a_checkpoint(tmp_path,
     assert "Traceback" not in stderr
     newest = max(p.stat().st_mtime for p in (run / "checkpoints").glob("model_*_steps.zip"))
     assert newest >= sent - 0.01  # written on the signal, not only the periodic one before it
+
+
+def test_a_29_action_run_widened_to_the_stiffness_action_resumes_exports_and_evaluates(run_dir, tmp_path):
+    """widen_checkpoint: the same deterministic policy with s = 0 (so the soft mapping, exactly), then a resume with
+    the stiffness recipe trains it, its export returns [batch, 30] and says so in its metadata, and the benchmark
+    runs it. A config without more actions is refused in one line."""
+    from g1fall.learn.algo import FallPPO
+    from g1fall.learn.runs import checkpoints
+    from g1fall.learn.train import TrainError, widen_checkpoint
+
+    *_, (zip_path, pkl_path, steps) = checkpoints(run_dir)
+    hp = tiny_yaml(tmp_path)
+    cfg = yaml.safe_load(hp.read_text())
+    cfg["G1Fall-v0"]["env"]["leg_gain_max"] = 1.0
+    (tmp_path / "stiff.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    stiff = config_mod.load(tmp_path / "stiff.yml")
+    with pytest.raises(TrainError, match="its action has 29 entries, the config's 29"):
+        widen_checkpoint(zip_path, pkl_path, config_mod.load(hp), tmp_path / "same")
+    run = tmp_path / "stiff_run"
+    assert widen_checkpoint(zip_path, pkl_path, stiff, run, seed=1, new_log_std=-0.5) == steps
+    shutil.copy(run_dir / "config.yml", run / "config.yml")
+    (run / "run.json").write_text(json.dumps({"seed": 1}))
+    old = FallPPO.load(zip_path, device="cpu")
+    new = FallPPO.load(run / "checkpoints" / f"model_{steps}_steps.zip", device="cpu")
+    assert new.action_space.shape == (30,) and new.num_timesteps == steps
+    assert new.policy.log_std[-1].item() == -0.5
+    obs = {k: torch.as_tensor(np.random.default_rng(1).normal(size=(6, *s.shape)).astype(np.float32))
+           for k, s in old.observation_space.spaces.items()}
+    with torch.no_grad():
+        a_old, a_new = old.policy._predict(obs, deterministic=True), new.policy._predict(obs, deterministic=True)
+    torch.testing.assert_close(a_new[:, :29], a_old, rtol=0, atol=0)
+    assert torch.equal(a_new[:, 29], torch.zeros(6))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "stiff.yml"),
+                                 "--timesteps", str(steps + 256)])
+    assert result.exit_code == 0, result.output
+    trained = FallPPO.load(run / "final_model.zip", device="cpu")
+    assert trained.num_timesteps > steps and trained.action_space.shape == (30,)
+    onnx_file = tmp_path / "stiff.onnx"
+    result = runner.invoke(app, ["export", str(run), "--onnx", str(onnx_file)])
+    assert result.exit_code == 0, result.output
+    policy = LearnedPolicy.from_onnx(onnx_file)
+    assert policy.actuation == stiff.env.actuation and policy.actuation.n_actions == 30
+    import onnxruntime as ort
+
+    meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta()
+    assert meta.custom_metadata_map["n_actions"] == "30" and meta.custom_metadata_map["g1fall_version"] == "2"
+    out = tmp_path / "ev"
+    result = runner.invoke(app, ["evaluate", "--scenario", "walk-break", "-a", "ours", "--policy", str(onnx_file),
+                                 "--rollouts", "1", "--speeds", "0.15", "--broken", "left_knee", "--workers", "1",
+                                 "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())["walk-break"]
+    assert np.isfinite(summary["ours"]["contact_force"])

@@ -22,6 +22,7 @@ from g1fall.contract import (
     ONNX_INPUT,
     SCRIPTED_CROUCH,
     Actuation,
+    Gains,
     actor_obs,
     fall_pd_gains,
     onnx_session,
@@ -74,9 +75,9 @@ class BoundSession:
     (``sess.run`` builds its feed and output per call, about half of the walker's per-tick cost) and returns
     the same numbers as ``sess.run``."""
 
-    def __init__(self, sess: ort.InferenceSession, input_shape: tuple[int, ...]):
+    def __init__(self, sess: ort.InferenceSession, input_shape: tuple[int, ...], n_out: int = NJ):
         self.input = np.zeros(input_shape, dtype=np.float32)  # fill this, then run()
-        self.output = np.zeros((input_shape[0], NJ), dtype=np.float32)
+        self.output = np.zeros((input_shape[0], n_out), dtype=np.float32)
         self._binding = sess.io_binding()
         # CPU OrtValues over numpy arrays share their memory: writing self.input is writing the bound input
         self._binding.bind_ortvalue_input(sess.get_inputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.input))
@@ -183,8 +184,8 @@ class LearnedPolicy:
     """Our fall policy as deployed: last 10 actor observations → action → PD command (its :class:`Actuation`).
 
     Sees proprioception only (the adaptation module, never privileged input). ``run`` maps the history
-    [1, 10, 92] to an action [29]: an exported ONNX file (:meth:`from_onnx`, what the benchmark evaluates), or an
-    in-memory network while training (``g1fall.learn.export.policy_of_model``).
+    [1, 10, 92] to an action [29] ([30] with a stiffness action): an exported ONNX file (:meth:`from_onnx`, what
+    the benchmark evaluates), or an in-memory network while training (``g1fall.learn.export.policy_of_model``).
     """
 
     name = "ours"
@@ -196,17 +197,27 @@ class LearnedPolicy:
         self._run = run
         self.actuation = actuation
         self.nominal = actuation.nominal()
-        self.kp, self.kd = actuation.gains()
+        self.gains = Gains(actuation)
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
-        self.last_action = np.zeros(NJ)
+        self.action = np.zeros(actuation.n_actions)
+        self.last_action = self.action[:NJ]  # a view: the observation's a_{t-1}
+
+    @property
+    def kp(self) -> np.ndarray:
+        """The PD gains of the last command (the soft ones before the first, or without a stiffness action)."""
+        return self.gains.kp
+
+    @property
+    def kd(self) -> np.ndarray:
+        return self.gains.kd
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_onnx(cls, path: str | Path) -> LearnedPolicy:
         """From an exported file; :class:`PolicyError` (one line) for a file that is not a readable ONNX model
-        with the g1fall interface: input ``history`` [batch, 10, 92], output [batch, 29], a finite
-        ``action_scale`` and the other :class:`Actuation` values in the metadata."""
+        with the g1fall interface: input ``history`` [batch, 10, 92], output [batch, 29] ([batch, 30] with
+        ``leg_gain_max`` > 0), a finite ``action_scale`` and the other :class:`Actuation` values in the metadata."""
         try:
             stat = Path(path).stat()
             sess = _policy_session(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
@@ -221,8 +232,8 @@ class LearnedPolicy:
             actuation = Actuation.from_mapping(meta)
         except ValueError:
             bad = {k: meta[k] for k in asdict(Actuation()) if k in meta}
-            raise PolicyError(f"'{path}' has bad actuation metadata {bad}; accepted: numbers, as g1fall export "
-                              "writes them") from None
+            raise PolicyError(f"'{path}' has bad actuation metadata {bad}; accepted: numbers (leg_gain_max 0 or "
+                              ">= leg_gain_scale), as g1fall export writes them") from None
         values = asdict(actuation)
         if not all(np.isfinite(v) for v in values.values()) or actuation.action_scale <= 0:
             raise PolicyError(f"'{path}' has bad actuation metadata {values}; accepted: finite numbers, "
@@ -234,10 +245,11 @@ class LearnedPolicy:
         shape = inputs[0].shape
         if list(shape[1:]) != [HISTORY, N_OBS]:
             raise PolicyError(f"'{path}' expects input {shape}, the G1 observation history is [1, {HISTORY}, {N_OBS}]")
-        if len(outputs) < 1 or list(outputs[0].shape[1:]) != [NJ]:
+        n_act = actuation.n_actions
+        if len(outputs) < 1 or list(outputs[0].shape[1:]) != [n_act]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
-                              f"[1, {NJ}]")
-        net = BoundSession(sess, (1, HISTORY, N_OBS))
+                              f"[1, {n_act}]" + (" (leg_gain_max > 0: with the stiffness action)" if n_act > NJ else ""))
+        net = BoundSession(sess, (1, HISTORY, N_OBS), n_act)
 
         def run(history: np.ndarray) -> np.ndarray:
             if history is not net.input:  # the policy's own history is the bound input itself
@@ -263,7 +275,7 @@ class LearnedPolicy:
 
     # ------------------------------------------------------------------ control
     def reset(self, world: World) -> None:
-        self.last_action[:] = 0.0
+        self.action[:] = 0.0
         self.history[0, :] = actor_obs(world, self.last_action)
 
     def takeover(self, history: np.ndarray) -> None:
@@ -274,12 +286,17 @@ class LearnedPolicy:
         h = self.history[0]
         h[:-1] = h[1:]
         actor_obs(world, self.last_action, h[-1])
-        a = self.last_action
+        a = self.action
         a[:] = self._run(self.history)
         # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)
-        return self.nominal + self.actuation.action_scale * a, self.kp, self.kd
+        target = self.nominal + self.actuation.action_scale * self.last_action
+        if self.actuation.stiffness:
+            # fresh arrays when the gains change: World.step rewrites the model's gains when it gets other arrays
+            # than last time (and queues them under latency), so an in-place change would be missed
+            self.gains.update(a[NJ], fresh=True)
+        return target, self.gains.kp, self.gains.kd
 
 
 class PolicyError(ValueError):

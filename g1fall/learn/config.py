@@ -76,12 +76,13 @@ class EnvParams:
     pd_gain_scale: float = Actuation.pd_gain_scale
     leg_gain_scale: float = Actuation.leg_gain_scale
     crouch: float = Actuation.crouch
+    leg_gain_max: float = Actuation.leg_gain_max
     walker_bank_seconds: float = EnvConfig.walker_bank_seconds
     ankle_contact_weight: float = EnvConfig.ankle_contact_weight
 
     @property
     def actuation(self) -> Actuation:
-        return Actuation(self.action_scale, self.pd_gain_scale, self.leg_gain_scale, self.crouch)
+        return Actuation(self.action_scale, self.pd_gain_scale, self.leg_gain_scale, self.crouch, self.leg_gain_max)
 
 
 @dataclass
@@ -221,6 +222,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
     "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
     "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
+    "env.leg_gain_max": _NON_NEGATIVE,
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
     "curriculum.late_takeover_prob": _UNIT, "curriculum.late_takeover_max": _POSITIVE,
     "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,
@@ -258,6 +260,11 @@ def validate(cfg: dict) -> dict:
         for v in (node if isinstance(node, (list, tuple)) else [node]):
             if (v < low if low_ok else v <= low) or (high is not None and v > high):
                 raise ConfigError(f"bad {ENV_ID}.{key} {node!r}; accepted: {_accepted(low, high, low_ok)}")
+    top, soft = _lookup(cfg, "env.leg_gain_max"), _lookup(cfg, "env.leg_gain_scale")
+    soft = Actuation.leg_gain_scale if soft is None else soft
+    if top and top < soft:
+        raise ConfigError(f"bad {ENV_ID}.env.leg_gain_max {top!r}; accepted: 0 (no stiffness action) or a number "
+                          f">= env.leg_gain_scale ({soft!r})")
     return cfg
 
 

@@ -6,7 +6,7 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
    target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
-   nominal = default pose unless ``crouch`` is set);
+   nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action sets the legs' stiffness;
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -35,7 +35,7 @@ from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
 from g1fall.bench.scenarios import WALKER, command_for_speed
-from g1fall.contract import HISTORY, N_OBS, Actuation, actor_obs
+from g1fall.contract import HISTORY, N_OBS, Actuation, Gains, actor_obs
 from g1fall.learn import rewards
 from g1fall.learn.curriculum import (
     CurriculumConfig,
@@ -130,8 +130,9 @@ class G1FallEnv(gym.Env):
         self.tick = w.control_dt
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
         self.nominal = self.cfg.actuation.nominal()
-        self.kp0, self.kd0 = self.cfg.actuation.gains()
-        self.kp, self.kd = self.kp0.copy(), self.kd0.copy()
+        self.gains = Gains(self.cfg.actuation)  # rebuilt per episode with its gain draw
+        self.kp, self.kd = self.gains.kp, self.gains.kd
+        self.stiffness = self.cfg.actuation.stiffness
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo
         self.q_low = lo + (1 - SOFT_LIMIT) * span
@@ -149,11 +150,13 @@ class G1FallEnv(gym.Env):
             "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
             "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
         })
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (NJ,), np.float32)
+        n_act = self.cfg.actuation.n_actions  # 29 joints (+ the stiffness action)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
         self._priv = np.zeros(N_PRIV, dtype=np.float32)
-        self._action = np.zeros(NJ)
-        self._action_prev = np.zeros(NJ)
+        self._action = np.zeros(n_act)
+        self._action_prev = np.zeros(n_act)
+        self._joint_action = self._action[:NJ]  # a view: what the observation's a_{t-1} and the PD target read
         self._target = DEFAULT_POSE.copy()
         nb = w.model.nbody - 1
         self._cf_peak = np.zeros(nb)
@@ -211,7 +214,7 @@ class G1FallEnv(gym.Env):
         if not (late and self._late_start(rng)):
             self._start(rng)
         self._action_prev[:] = self._action
-        self._target[:] = self.nominal + self.cfg.actuation.action_scale * self._action
+        self._target[:] = self.nominal + self.cfg.actuation.action_scale * self._joint_action
         self._qd_prev[:] = w.qd
         self._term_sums = {}
         self.t = 0
@@ -234,7 +237,7 @@ class G1FallEnv(gym.Env):
             vlo, vhi = root_velocity_range(p)
             w.reset(joint_pos=initial_dof(rng, p, DEFAULT_POSE),
                     base_lin_vel=np.array([rng.uniform(vlo, vhi), rng.uniform(vlo, vhi), 0.0]))
-            actor_obs(w, self._action, self._hist[-1])
+            actor_obs(w, self._joint_action, self._hist[-1])
             self._hist[:] = self._hist[-1]
         self.takeover_delay = 0.0
         self.event_tick = 0 if walk else int(round(rng.uniform(*c.event_time) / self.tick))
@@ -278,8 +281,8 @@ class G1FallEnv(gym.Env):
         m.body_mass[self.world.torso_id] = self.torso_mass0 + self.mass_offset
         m.body_inertia[self.world.torso_id] = self.torso_inertia0 * (1 + self.mass_offset / self.torso_mass0)
         self.gain_scale = float(rng.uniform(*c.gain_scale))
-        self.kp[:] = self.kp0 * self.gain_scale
-        self.kd[:] = self.kd0 * self.gain_scale
+        self.gains = Gains(self.cfg.actuation, self.gain_scale)
+        self.kp, self.kd = self.gains.kp, self.gains.kd
         self.latency = int(rng.integers(c.latency_steps[0], c.latency_steps[1] + 1))
 
     def _sample_event(self, rng: np.random.Generator) -> None:
@@ -308,13 +311,15 @@ class G1FallEnv(gym.Env):
             self._start_event()
         self._action_prev[:] = self._action
         np.clip(action, -1.0, 1.0, out=self._action)
-        np.multiply(self._action, self.cfg.actuation.action_scale, out=self._new_target)
+        np.multiply(self._joint_action, self.cfg.actuation.action_scale, out=self._new_target)
         self._new_target += self.nominal
         self._qd_prev[:] = w.qd
         vec, sq = self._cf_vec, self._cf_sq
         for k in range(DECIMATION):
             if k == self.latency:
                 self._target[:] = self._new_target
+                if self.stiffness and self.gains.update(self._action[NJ]):
+                    w.set_gains(self.kp, self.kd)  # in place: World.step's same-array check would skip them
             w.step(self._target, self.kp, self.kd)
             mujoco.mj_rnePostConstraint(m, d)
             np.subtract(self._cfrc, self._xfrc, out=vec[k])  # contact force per body, the push excluded
@@ -338,7 +343,7 @@ class G1FallEnv(gym.Env):
         for name, value in terms.items():
             sums[name] = sums.get(name, 0.0) + value
         self._hist[:-1] = self._hist[1:]
-        actor_obs(w, self._action, self._hist[-1])
+        actor_obs(w, self._joint_action, self._hist[-1])
         self._fill_privileged()
         truncated = self.t >= self.n_ticks
         info = {"reward_terms": terms, "unstable": False}

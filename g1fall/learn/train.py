@@ -23,6 +23,7 @@ import shlex
 import shutil
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -159,6 +160,47 @@ class AtomicCheckpointCallback(CheckpointCallback):
         if self.n_calls % self.save_freq == 0:
             save_checkpoint(self.model, self.model.get_vec_normalize_env(), self.run_dir, self.num_timesteps)
         return True
+
+
+def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir: Path, seed: int = 0,
+                     new_log_std: float | None = None) -> int:
+    """Write a checkpoint of ``cfg``'s policy into ``run_dir`` from a checkpoint whose action has fewer entries
+    (a run of the 29-action mapping warm-starting one with the stiffness action): every weight is copied, the new
+    action rows and biases are zero (the new entries' mean is 0, which :class:`~g1fall.contract.Actuation` makes
+    the old mapping: the same deterministic policy) and their log-std is ``new_log_std`` (default the config's
+    ``log_std_init``). The optimizer starts afresh (its moments do not fit the new shapes); the step count, the
+    VecNormalize statistics and φ's optimizer carry over. Returns the checkpoint's step count."""
+    old = FallPPO.load(model_zip, device="cpu")
+    venv = VecNormalize.load(str(stats_pkl), DummyVecEnv([_make_env(cfg.env_config(), seed)]))
+    venv.action_space = venv.venv.action_space  # the pickle keeps the old action space; the resume checks it
+    try:
+        with warnings.catch_warnings():  # SB3 warns that one env's rollout is shorter than a minibatch: unused here
+            warnings.simplefilter("ignore", UserWarning)
+            model = make_model(cfg, venv, seed)
+        n_old, n_new = old.action_space.shape[0], model.action_space.shape[0]
+        if n_new <= n_old:
+            raise TrainError(f"cannot widen '{model_zip}': its action has {n_old} entries, the config's {n_new}; "
+                             "accepted: a config with more actions (env.leg_gain_max > 0 for a 29-action run)")
+        log_std = cfg.policy_kwargs.log_std_init if new_log_std is None else new_log_std
+        new_state, widened = model.policy.state_dict(), {"action_net.weight", "action_net.bias", "log_std"}
+        for key, value in old.policy.state_dict().items():
+            target = new_state[key]
+            if key in widened:
+                target.fill_(log_std if key == "log_std" else 0.0)
+                target[:n_old] = value
+            elif target.shape == value.shape:
+                target.copy_(value)
+            else:
+                raise TrainError(f"cannot widen '{model_zip}': its {key} has shape {tuple(value.shape)}, the "
+                                 f"config's {tuple(target.shape)}; only the action may differ")
+        model.policy.load_state_dict(new_state)
+        if old.adaptation_optimizer is not None and model.adaptation_optimizer is not None:
+            model.adaptation_optimizer.load_state_dict(old.adaptation_optimizer.state_dict())
+        model.num_timesteps, model._n_updates = old.num_timesteps, old._n_updates
+        save_checkpoint(model, venv, run_dir, old.num_timesteps)
+    finally:
+        venv.close()
+    return old.num_timesteps
 
 
 RUN_FILE = "run.json"

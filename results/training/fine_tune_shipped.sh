@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fine-tune the shipped policy (run 2's best model, 14,106,272 steps) with results/training/run<N>/recipe.yml:
+# Fine-tune run 2's best model (14,106,272 steps; the policy run 9 started from) with results/training/run<N>/recipe.yml:
 # a new run folder logs/ppo/G1Fall-v0_<N> holds that model as its checkpoint, then training resumes from it with
 # the recipe up to TIMESTEPS (p = 1 throughout: the curriculum already reached it).
 #
@@ -14,8 +14,8 @@ run=logs/ppo/G1Fall-v0_$n recipe=results/training/run$n/recipe.yml src=results/t
 [ -f "$recipe" ] || { echo "error: no recipe $recipe" >&2; exit 2; }
 [ -e "$run" ] && { echo "error: $run exists; resume it instead (see the header of $0)" >&2; exit 2; }
 mkdir -p "$run/checkpoints"
-cp "$src/best_model.zip" "$run/checkpoints/model_14106272_steps.zip"
-cp "$src/best_vecnormalize.pkl" "$run/checkpoints/model_vecnormalize_14106272_steps.pkl"
+# the model and its statistics as the run's first checkpoint (widened when the recipe has the stiffness action)
+.venv/bin/python results/training/seed_checkpoint.py "$recipe" "$run"
 cp "$src/run.json" "$src/config.yml" "$run/"
 # another seed: the run trains with run.json's seed, not the one saved in the copied checkpoint (g1fall.learn.train)
 [ $# -eq 3 ] && echo "{\"seed\": $3}" > "$run/run.json"
