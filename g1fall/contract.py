@@ -3,9 +3,9 @@
 A fall policy runs at 50 Hz (:data:`g1fall.sim.robot.CONTROL_DT`). Each tick it reads the last :data:`HISTORY`
 actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈ [−1, 1]²⁹, which
 :class:`Actuation` turns into a PD target with its gains; the 200 Hz PD law of :class:`g1fall.sim.robot.World`
-holds that command for four physics steps. With a stiffness action (``leg_gain_max`` > 0) a has a 30th entry s,
-which sets the leg joints' PD gains (:meth:`Actuation.leg_scale`). An exported policy is an ONNX file with one
-input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the stiffness action);
+holds that command for four physics steps. With a hold action (``leg_gain_max`` > 0) a has a 30th entry s, which
+blends the command from the soft mapping (s ≤ 0) to a stiff hold of the default pose (s = 1; :meth:`Actuation.command`). An exported policy is an ONNX file with one
+input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the hold action);
 :func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface").
 
 This floor sits on the simulated world (``g1fall.sim``) and below both the benchmark (``g1fall.bench``) and
@@ -30,7 +30,7 @@ HISTORY = 10  # actor observations the adaptation module reads (the last is the 
 N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29), q̇ (29), a_{t−1} (29)
 ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
-ONNX_VERSION = "2"  # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the stiffness action)
+ONNX_VERSION = "2"  # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action)
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -98,22 +98,24 @@ class Actuation:
     A crouched nominal with soft legs makes the untrained policy a soft crouch, which falls with less
     motion energy than DPC's stiff default pose (README, "Training experiments").
 
-    ``leg_gain_max`` > 0 adds the stiffness action s = a[29]: the leg joints' gain scale rises geometrically from
-    ``leg_gain_scale`` at s ≤ 0 to ``leg_gain_max`` at s = 1 (:meth:`leg_scale`). Soft legs cannot hold a robot
-    up; with s the policy can stand stiffly where the robot would stay up and soften where it falls. s ≤ 0 is
-    the soft mapping itself, so a = 0 is still the soft crouch, and a policy of the 29-action mapping is the same
-    policy with s = 0 (the warm start of :func:`g1fall.learn.train.widen_checkpoint`).
+    ``leg_gain_max`` > 0 adds the hold action s = a[29], h = clip(s, 0, 1): the target becomes
+    (1 − h) · (the soft mapping's target) + h · default pose, and the leg joints' gain scale rises geometrically
+    from ``leg_gain_scale`` (h = 0) to ``leg_gain_max`` (h = 1; :meth:`leg_scale`). At s = 1 with
+    ``leg_gain_max`` = ``pd_gain_scale`` = 1 the command is DPC's stiff hold exactly, whatever a[:29]: soft legs cannot
+    keep a robot up, DPC's hold keeps some up, and s lets the policy hold where that works and release into its soft
+    fall where it does not. s ≤ 0 is the soft mapping itself, so a = 0 is still the soft crouch, and a 29-action
+    policy is the same policy with s = 0 (the warm start of :func:`g1fall.learn.train.widen_checkpoint`).
     """
 
     action_scale: float = 1.0
     pd_gain_scale: float = 1.0
     leg_gain_scale: float = 1.0
     crouch: float = 0.0
-    leg_gain_max: float = 0.0  # 0: no stiffness action (29 actions)
+    leg_gain_max: float = 0.0  # 0: no hold action (29 actions)
 
     def __post_init__(self) -> None:
         if self.leg_gain_max and not self.leg_gain_max >= self.leg_gain_scale:  # NaN included
-            raise ValueError(f"bad leg_gain_max {self.leg_gain_max!r}; accepted: 0 (no stiffness action) or a "
+            raise ValueError(f"bad leg_gain_max {self.leg_gain_max!r}; accepted: 0 (no hold action) or a "
                              f"number >= leg_gain_scale ({self.leg_gain_scale!r})")
 
     @classmethod
@@ -122,60 +124,71 @@ class Actuation:
         return cls(**{k: float(values[k]) for k in asdict(cls()) if k in values})
 
     @property
-    def stiffness(self) -> bool:
-        """Whether the action has the stiffness entry a[29]."""
+    def has_hold(self) -> bool:
+        """Whether the action has the hold entry a[29]."""
         return self.leg_gain_max > 0
 
     @property
     def n_actions(self) -> int:
-        return NJ + int(self.stiffness)
+        return NJ + int(self.has_hold)
 
-    def without_stiffness(self) -> Actuation:
-        """The mapping with the stiffness action held at s ≤ 0: what a = 0 commands (the a = 0 controller)."""
+    def without_hold(self) -> Actuation:
+        """The mapping with the hold action at s ≤ 0: what a = 0 commands (the a = 0 controller)."""
         return replace(self, leg_gain_max=0.0)
 
     def nominal(self) -> np.ndarray:
         return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
 
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """The gains at s ≤ 0 (the only gains without a stiffness action)."""
+        """The gains at s ≤ 0 (the only gains without a hold action)."""
         kp, kd = fall_pd_gains(self.pd_gain_scale)
         leg = np.where(LEGS, self.leg_gain_scale, 1.0)
         return kp * leg, kd * np.sqrt(leg)
 
+    def hold_share(self, s: float) -> float:
+        """h = clip(s, 0, 1) of hold action s (0 without one; NaN -> 0, the soft mapping)."""
+        return (min(float(s), 1.0) if s > 0 else 0.0) if self.has_hold else 0.0
+
     def leg_scale(self, s: float) -> float:
-        """The leg joints' gain scale at stiffness action s: leg_gain_scale · (leg_gain_max / leg_gain_scale)^clip(s, 0, 1)."""
-        s = min(float(s), 1.0) if s > 0 else 0.0  # NaN -> 0 (the soft legs)
-        return self.leg_gain_scale * (self.leg_gain_max / self.leg_gain_scale) ** s if self.stiffness else \
-            self.leg_gain_scale
+        """The leg joints' gain scale at hold action s: leg_gain_scale · (leg_gain_max / leg_gain_scale)^h."""
+        h = self.hold_share(s)
+        return self.leg_gain_scale * (self.leg_gain_max / self.leg_gain_scale) ** h if h > 0 else self.leg_gain_scale
 
     def command(self, action: np.ndarray) -> np.ndarray:
         """The PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
-        return self.nominal() + self.action_scale * np.clip(action[:NJ], -1.0, 1.0)
+        target = self.nominal() + self.action_scale * np.clip(action[:NJ], -1.0, 1.0)
+        return blend_hold(target, self.hold_share(action[NJ]) if self.has_hold else 0.0)
 
     def metadata(self) -> dict[str, str]:
         return {k: repr(v) for k, v in asdict(self).items()}
 
 
+def blend_hold(target: np.ndarray, h: float) -> np.ndarray:
+    """(1 − h) · target + h · default pose, in place (h = 1: the default pose exactly; h = 0: ``target`` untouched)."""
+    if h > 0:
+        target *= 1.0 - h
+        target += h * DEFAULT_POSE
+    return target
+
+
 class Gains:
-    """The PD gains of an action mapping, refreshed per tick from the stiffness action into fixed arrays.
+    """The PD gains of an action mapping, refreshed per tick from the hold action into fixed arrays.
 
     ``kp``/``kd`` are the soft gains (s ≤ 0) × ``scale`` (Kp and Kd alike: the training env's gain draw);
-    :meth:`update` rescales their leg entries for a stiffness action s and returns whether they changed (so that a
+    :meth:`update` rescales their leg entries for a hold action s and returns whether they changed (so that a
     caller rewrites the model's gains only then).
     """
 
     def __init__(self, actuation: Actuation, scale: float = 1.0):
         self.actuation = actuation
         kp, kd = actuation.gains()
-        # the legs' gains at scale 1 (leg_gain_scale divided out), the other joints' as they are
-        leg = np.where(LEGS, actuation.leg_gain_scale, 1.0)
-        self._kp_unit, self._kd_unit = kp / leg * scale, kd / np.sqrt(leg) * scale
+        # the legs' gains at leg scale 1 (DPC's at pd_gain_scale 1 and scale 1: exactly its numbers at g = 1)
+        self._kp_unit, self._kd_unit = (g * scale for g in fall_pd_gains(actuation.pd_gain_scale))
         self.kp, self.kd = kp * scale, kd * scale
         self.leg = actuation.leg_gain_scale
 
     def update(self, s: float, fresh: bool = False) -> bool:
-        """Set the legs' gains for stiffness action s; ``fresh``: into new arrays (the old ones stay as they
+        """Set the legs' gains for hold action s; ``fresh``: into new arrays (the old ones stay as they
         were, for a caller that handed them on), else in place."""
         g = self.actuation.leg_scale(s)
         if g == self.leg:
@@ -203,7 +216,7 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
         "default_pose": json.dumps(DEFAULT_POSE.tolist()),
         "nominal_pose": json.dumps(actuation.nominal().tolist()),
         "joint_names": json.dumps(list(JOINT_NAMES)),
-        "kp": json.dumps(kp.tolist()),  # at s <= 0 (without a stiffness action: always)
+        "kp": json.dumps(kp.tolist()),  # at s <= 0 (without a hold action: always)
         "kd": json.dumps(kd.tolist()),
         "leg_joints": json.dumps([n for n, leg in zip(JOINT_NAMES, LEGS) if leg]),  # the joints s rescales
         "n_actions": str(actuation.n_actions),

@@ -130,7 +130,7 @@ def with_priors(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
     out = list(specs)
     for s in specs:
         if s.role in LEARNED and f"{s.name}{PRIOR_SUFFIX}" not in {o.name for o in out}:
-            if learned_policy(s).actuation.without_stiffness() != SCRIPTED_CROUCH:  # s = 0 at a = 0
+            if learned_policy(s).actuation.without_hold() != SCRIPTED_CROUCH:  # s = 0 at a = 0
                 out.append(AlgorithmSpec(f"{s.name}{PRIOR_SUFFIX}", s.policy, s.trigger, kind="prior"))
     return out
 
@@ -165,7 +165,7 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     if role in LEARNED:
         return learned_policy(spec)
     if role == "prior":
-        return Crouch(learned_policy(spec).actuation.without_stiffness())
+        return Crouch(learned_policy(spec).actuation.without_hold())
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
 

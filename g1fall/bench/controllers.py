@@ -24,6 +24,7 @@ from g1fall.contract import (
     Actuation,
     Gains,
     actor_obs,
+    blend_hold,
     fall_pd_gains,
     onnx_session,
     walker_gains,
@@ -184,7 +185,7 @@ class LearnedPolicy:
     """Our fall policy as deployed: last 10 actor observations → action → PD command (its :class:`Actuation`).
 
     Sees proprioception only (the adaptation module, never privileged input). ``run`` maps the history
-    [1, 10, 92] to an action [29] ([30] with a stiffness action): an exported ONNX file (:meth:`from_onnx`, what
+    [1, 10, 92] to an action [29] ([30] with a hold action): an exported ONNX file (:meth:`from_onnx`, what
     the benchmark evaluates), or an in-memory network while training (``g1fall.learn.export.policy_of_model``).
     """
 
@@ -205,7 +206,7 @@ class LearnedPolicy:
 
     @property
     def kp(self) -> np.ndarray:
-        """The PD gains of the last command (the soft ones before the first, or without a stiffness action)."""
+        """The PD gains of the last command (the soft ones before the first, or without a hold action)."""
         return self.gains.kp
 
     @property
@@ -248,7 +249,7 @@ class LearnedPolicy:
         n_act = actuation.n_actions
         if len(outputs) < 1 or list(outputs[0].shape[1:]) != [n_act]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
-                              f"[1, {n_act}]" + (" (leg_gain_max > 0: with the stiffness action)" if n_act > NJ else ""))
+                              f"[1, {n_act}]" + (" (leg_gain_max > 0: with the hold action)" if n_act > NJ else ""))
         net = BoundSession(sess, (1, HISTORY, N_OBS), n_act)
 
         def run(history: np.ndarray) -> np.ndarray:
@@ -292,7 +293,8 @@ class LearnedPolicy:
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)
         target = self.nominal + self.actuation.action_scale * self.last_action
-        if self.actuation.stiffness:
+        if self.actuation.has_hold:
+            blend_hold(target, self.actuation.hold_share(a[NJ]))
             # fresh arrays when the gains change: World.step rewrites the model's gains when it gets other arrays
             # than last time (and queues them under latency), so an in-place change would be missed
             self.gains.update(a[NJ], fresh=True)

@@ -263,7 +263,7 @@ def validate(cfg: dict) -> dict:
     top, soft = _lookup(cfg, "env.leg_gain_max"), _lookup(cfg, "env.leg_gain_scale")
     soft = Actuation.leg_gain_scale if soft is None else soft
     if top and top < soft:
-        raise ConfigError(f"bad {ENV_ID}.env.leg_gain_max {top!r}; accepted: 0 (no stiffness action) or a number "
+        raise ConfigError(f"bad {ENV_ID}.env.leg_gain_max {top!r}; accepted: 0 (no hold action) or a number "
                           f">= env.leg_gain_scale ({soft!r})")
     return cfg
 

@@ -6,7 +6,7 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
    target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
-   nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action sets the legs' stiffness;
+   nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action blends it into a stiff hold;
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -35,7 +35,7 @@ from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
 from g1fall.bench.scenarios import WALKER, command_for_speed
-from g1fall.contract import HISTORY, N_OBS, Actuation, Gains, actor_obs
+from g1fall.contract import HISTORY, N_OBS, Actuation, Gains, actor_obs, blend_hold
 from g1fall.learn import rewards
 from g1fall.learn.curriculum import (
     CurriculumConfig,
@@ -132,7 +132,7 @@ class G1FallEnv(gym.Env):
         self.nominal = self.cfg.actuation.nominal()
         self.gains = Gains(self.cfg.actuation)  # rebuilt per episode with its gain draw
         self.kp, self.kd = self.gains.kp, self.gains.kd
-        self.stiffness = self.cfg.actuation.stiffness
+        self.has_hold = self.cfg.actuation.has_hold
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo
         self.q_low = lo + (1 - SOFT_LIMIT) * span
@@ -150,7 +150,7 @@ class G1FallEnv(gym.Env):
             "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
             "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
         })
-        n_act = self.cfg.actuation.n_actions  # 29 joints (+ the stiffness action)
+        n_act = self.cfg.actuation.n_actions  # 29 joints (+ the hold action)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
         self._priv = np.zeros(N_PRIV, dtype=np.float32)
@@ -313,12 +313,14 @@ class G1FallEnv(gym.Env):
         np.clip(action, -1.0, 1.0, out=self._action)
         np.multiply(self._joint_action, self.cfg.actuation.action_scale, out=self._new_target)
         self._new_target += self.nominal
+        if self.has_hold:
+            blend_hold(self._new_target, self.cfg.actuation.hold_share(self._action[NJ]))
         self._qd_prev[:] = w.qd
         vec, sq = self._cf_vec, self._cf_sq
         for k in range(DECIMATION):
             if k == self.latency:
                 self._target[:] = self._new_target
-                if self.stiffness and self.gains.update(self._action[NJ]):
+                if self.has_hold and self.gains.update(self._action[NJ]):
                     w.set_gains(self.kp, self.kd)  # in place: World.step's same-array check would skip them
             w.step(self._target, self.kp, self.kd)
             mujoco.mj_rnePostConstraint(m, d)

@@ -163,12 +163,12 @@ class AtomicCheckpointCallback(CheckpointCallback):
 
 
 def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir: Path, seed: int = 0,
-                     new_log_std: float | None = None) -> int:
+                     new_log_std: float | None = None, new_mean: float = 0.0) -> int:
     """Write a checkpoint of ``cfg``'s policy into ``run_dir`` from a checkpoint whose action has fewer entries
-    (a run of the 29-action mapping warm-starting one with the stiffness action): every weight is copied, the new
-    action rows and biases are zero (the new entries' mean is 0, which :class:`~g1fall.contract.Actuation` makes
-    the old mapping: the same deterministic policy) and their log-std is ``new_log_std`` (default the config's
-    ``log_std_init``). The optimizer starts afresh (its moments do not fit the new shapes); the step count, the
+    (a run of the 29-action mapping warm-starting one with the hold action): every weight is copied, the new
+    action rows are zero and their biases ``new_mean`` (the default 0 is, through :class:`~g1fall.contract.Actuation`,
+    the old mapping: the same deterministic policy; 1 starts it as DPC's hold) and their log-std is
+    ``new_log_std`` (default the config's ``log_std_init``). The optimizer starts afresh (its moments do not fit the new shapes); the step count, the
     VecNormalize statistics and φ's optimizer carry over. Returns the checkpoint's step count."""
     old = FallPPO.load(model_zip, device="cpu")
     venv = VecNormalize.load(str(stats_pkl), DummyVecEnv([_make_env(cfg.env_config(), seed)]))
@@ -186,7 +186,7 @@ def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir
         for key, value in old.policy.state_dict().items():
             target = new_state[key]
             if key in widened:
-                target.fill_(log_std if key == "log_std" else 0.0)
+                target.fill_({"log_std": log_std, "action_net.bias": new_mean}.get(key, 0.0))
                 target[:n_old] = value
             elif target.shape == value.shape:
                 target.copy_(value)

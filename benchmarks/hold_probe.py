@@ -1,15 +1,17 @@
-"""Does a policy with the stiffness action use it? Where does a stiff hold keep the robot up?
+"""Does a policy with the hold action use it? Where does a stiff hold keep the robot up?
 
-Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0:
+Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0 (the hold action s = a[29]):
 
-1. ``--steps N[,M]``: the checkpoint's stiffness action s (deterministic, as deployed) on the configs where DPC's
-   stiff hold can keep a robot up (walk-break at 0.15 m/s) and on a few 350 N stance pushes, beside DPC's and the
-   policy's fall rates (benchmark rollouts, seed ``--seed``, ``--rollouts`` each).
+1. ``--steps N[,M]``: the checkpoint's s (deterministic, as deployed) on the configs where DPC's stiff hold can
+   keep a robot up (walk-break at 0.15 m/s) and on a few 350 N stance pushes, beside DPC's and the policy's fall
+   rates, contact force and motion energy (benchmark rollouts, seed ``--seed``, ``--rollouts`` each).
 2. ``--episodes K``: how many of K training episodes (the run's recipe at p = 1, env seeds 1000...) end upright
-   (pelvis above 0.55 m) under a constant stiff hold (s = 1, knees as straight as the mapping allows) and under
-   the checkpoint ``--steps``' first entry with s forced to 1 or left as it is.
+   (pelvis above 0.55 m) under s = 1 for every step and under the first checkpoint of ``--steps`` as it is.
 
-    python benchmarks/stiffness_probe.py logs/ppo/G1Fall-v0_14 --steps 14606272,15101648 --episodes 40
+    python benchmarks/hold_probe.py logs/ppo/G1Fall-v0_15 --steps 15106272,16106272 --episodes 40
+
+(Run 14 ran this at commit 159cb69 as ``stiffness_probe.py``, when s scaled the leg gains only and s = 1 held the
+knees at +0.2 rad instead of DPC's pose.)
 """
 
 from __future__ import annotations
@@ -23,26 +25,23 @@ import torch
 from g1fall.bench import benchmark
 from g1fall.bench.benchmark import AlgorithmSpec
 from g1fall.bench.scenarios import Grid, configs
-from g1fall.contract import CROUCH_DIRECTION, NJ
+from g1fall.contract import NJ
+from g1fall.learn import config as config_mod
 from g1fall.learn.env import G1FallEnv
 from g1fall.learn.export import controller_of_module, load_run
 from g1fall.learn.runs import run_actuation, run_config
-from g1fall.learn import config as config_mod
 from g1fall.sim.robot import World
 
 UPRIGHT = 0.55  # m: pelvis height that counts as still standing at the episode's end
 
 
-def recording(run: Path, steps: int, force_s: float | None = None):
-    """The checkpoint as a benchmark controller that records its s per tick (and optionally overrides it)."""
+def recording(run: Path, steps: int):
+    """The checkpoint as a benchmark controller that records its s per tick."""
     ctrl = controller_of_module(load_run(run, steps), run_actuation(run))
     net, seen = ctrl._run, []
 
     def act(history):
         a = net(history)
-        if force_s is not None:
-            a = a.copy()
-            a[NJ] = force_s
         seen.append(float(a[NJ]))
         return a
 
@@ -55,15 +54,19 @@ def probe_checkpoint(run: Path, steps: int, rollouts: int, seed: int) -> None:
     cfgs = configs("walk-break", Grid(speeds=(0.15,))) + configs(
         "stance-push", Grid(forces=(350.0,), directions=(0.0, 90.0), bodies=("torso", "pelvis")))
     print(f"\n{run.name} at {steps} steps (seed {seed}, {rollouts} rollouts per config)\n")
-    print("| config | DPC falls | ours falls | ours s: mean | share > 0 | max |\n|---|---|---|---|---|---|")
+    print("| config | DPC falls | ours falls | CF DPC / ours (N) | E DPC / ours (J) | ours s: mean | ticks s > 0 | "
+          "s > 0.5 |\n|---|---|---|---|---|---|---|---|")
     for cfg in cfgs:
         ctrl, seen = recording(run, steps)
         res = benchmark.run_config(cfg, [AlgorithmSpec("dpc"), AlgorithmSpec("ours", ctrl)], rollouts, seed=seed,
                                    world=world)
         s = np.array(seen)
         name = cfg.broken or f"{cfg.force:g} N {cfg.direction:g} deg {cfg.body}"
-        print(f"| {cfg.scenario} {name} | {np.mean(res['dpc']['fell']):.0%} | {np.mean(res['ours']['fell']):.0%} | "
-              f"{s.mean():+.2f} | {(s > 0).mean():.0%} | {s.max():+.2f} |")
+        d, o = res["dpc"], res["ours"]
+        print(f"| {cfg.scenario} {name} | {np.mean(d['fell']):.0%} | {np.mean(o['fell']):.0%} | "
+              f"{np.mean(d['contact_force']):.1f} / {np.mean(o['contact_force']):.1f} | "
+              f"{np.mean(d['motion_energy']):.2f} / {np.mean(o['motion_energy']):.2f} | {s.mean():+.2f} | "
+              f"{(s > 0).mean():.0%} | {(s > 0.5).mean():.0%} |")
 
 
 def probe_episodes(run: Path, steps: int, episodes: int) -> None:
@@ -71,20 +74,16 @@ def probe_episodes(run: Path, steps: int, episodes: int) -> None:
     env = G1FallEnv(cfg.env_config(), seed=0)
     env.set_progress(1.0)
     module = load_run(run, steps).eval()
-    hold = np.append(-CROUCH_DIRECTION, 1.0)
-    kinds = {"constant stiff hold (s = 1)": None, "checkpoint, s forced to 1": 1.0, "checkpoint as it is": "net"}
+    kinds = {"s = 1 throughout (DPC's hold)": "hold", "checkpoint as it is": "net"}
     up = dict.fromkeys(kinds, 0)
     for ep in range(episodes):
         for kind, how in kinds.items():
             obs, _ = env.reset(seed=1000 + ep)
             for _ in range(env.n_ticks):
-                if how is None:
-                    a = hold
-                else:
-                    with torch.no_grad():
-                        a = module(torch.as_tensor(obs["history"][None])).numpy()[0].astype(np.float64)
-                    if how == 1.0:
-                        a[NJ] = 1.0
+                with torch.no_grad():
+                    a = module(torch.as_tensor(obs["history"][None])).numpy()[0].astype(np.float64)
+                if how == "hold":
+                    a[NJ] = 1.0
                 obs, *_ = env.step(a)
             up[kind] += float(env.world.data.qpos[2]) > UPRIGHT
     print(f"\ntraining episodes (p = 1, env seeds 1000-{999 + episodes}) upright at the end, {run.name} at {steps}:\n")
