@@ -2,9 +2,10 @@
 
 Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0 (the hold action s = a[29]):
 
-1. ``--steps N[,M]``: the checkpoint's s (deterministic, as deployed) on the configs where DPC's stiff hold can
-   keep a robot up (walk-break at 0.15 m/s) and on a few 350 N stance pushes, beside DPC's and the policy's fall
-   rates, contact force and motion energy (benchmark rollouts, seed ``--seed``, ``--rollouts`` each).
+1. ``--steps N[,M]``: when the checkpoint (deterministic, as deployed) releases the hold — the first tick with
+   s ≤ 0 after the takeover — on the configs where DPC's stiff hold can keep a robot up (walk-break at 0.15 m/s)
+   and on a few 350 N stance pushes, beside DPC's and the policy's fall rates, contact force and motion energy
+   (benchmark rollouts, seed ``--seed``, ``--rollouts`` each).
 2. ``--episodes K``: how many of K training episodes (the run's recipe at p = 1, env seeds 1000...) end upright
    (pelvis above 0.55 m) under s = 1 for every step and under the first checkpoint of ``--steps`` as it is.
 
@@ -30,23 +31,32 @@ from g1fall.learn import config as config_mod
 from g1fall.learn.env import G1FallEnv
 from g1fall.learn.export import controller_of_module, load_run
 from g1fall.learn.runs import run_actuation, run_config
-from g1fall.sim.robot import World
+from g1fall.sim.robot import CONTROL_DT, World
 
 UPRIGHT = 0.55  # m: pelvis height that counts as still standing at the episode's end
 
 
 def recording(run: Path, steps: int):
-    """The checkpoint as a benchmark controller that records its s per tick."""
+    """The checkpoint as a benchmark controller that records, per rollout, the tick of its release (None: held
+    to the window's end)."""
     ctrl = controller_of_module(load_run(run, steps), run_actuation(run))
-    net, seen = ctrl._run, []
+    net, reset, releases, tick = ctrl._run, ctrl.reset, [], [0]
+
+    def on_reset(world):  # every takeover
+        reset(world)
+        releases.append(None)
+        tick[0] = 0
 
     def act(history):
+        held = ctrl.latch.held
         a = net(history)
-        seen.append(float(a[NJ]))
+        if held and not a[NJ] > 0:
+            releases[-1] = tick[0]
+        tick[0] += 1
         return a
 
-    ctrl._run = act
-    return ctrl, seen
+    ctrl._run, ctrl.reset = act, on_reset
+    return ctrl, releases
 
 
 def probe_checkpoint(run: Path, steps: int, rollouts: int, seed: int) -> None:
@@ -54,19 +64,18 @@ def probe_checkpoint(run: Path, steps: int, rollouts: int, seed: int) -> None:
     cfgs = configs("walk-break", Grid(speeds=(0.15,))) + configs(
         "stance-push", Grid(forces=(350.0,), directions=(0.0, 90.0), bodies=("torso", "pelvis")))
     print(f"\n{run.name} at {steps} steps (seed {seed}, {rollouts} rollouts per config)\n")
-    print("| config | DPC falls | ours falls | CF DPC / ours (N) | E DPC / ours (J) | ours s: mean | ticks s > 0 | "
-          "s > 0.5 |\n|---|---|---|---|---|---|---|---|")
+    print("| config | DPC falls | ours falls | CF DPC / ours (N) | E DPC / ours (J) | ours released after (s), "
+          "per rollout |\n|---|---|---|---|---|---|")
     for cfg in cfgs:
-        ctrl, seen = recording(run, steps)
+        ctrl, releases = recording(run, steps)
         res = benchmark.run_config(cfg, [AlgorithmSpec("dpc"), AlgorithmSpec("ours", ctrl)], rollouts, seed=seed,
                                    world=world)
-        s = np.array(seen)
+        after = ", ".join("held" if r is None else f"{r * CONTROL_DT:.2f}" for r in releases)
         name = cfg.broken or f"{cfg.force:g} N {cfg.direction:g} deg {cfg.body}"
         d, o = res["dpc"], res["ours"]
         print(f"| {cfg.scenario} {name} | {np.mean(d['fell']):.0%} | {np.mean(o['fell']):.0%} | "
               f"{np.mean(d['contact_force']):.1f} / {np.mean(o['contact_force']):.1f} | "
-              f"{np.mean(d['motion_energy']):.2f} / {np.mean(o['motion_energy']):.2f} | {s.mean():+.2f} | "
-              f"{(s > 0).mean():.0%} | {(s > 0.5).mean():.0%} |")
+              f"{np.mean(d['motion_energy']):.2f} / {np.mean(o['motion_energy']):.2f} | {after} |")
 
 
 def probe_episodes(run: Path, steps: int, episodes: int) -> None:

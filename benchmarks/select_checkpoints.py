@@ -4,8 +4,8 @@ The README's tables use seeds 0, 1 and 2 on the paper's grids; selection uses ot
 on the paper's grids, plus the off-grid training selection subset that ``eval.csv`` already scores. Each
 candidate (a run's checkpoint, or an .onnx file such as the shipped policy) is exported to ONNX and run
 beside DPC and the crouch on the same rollouts; the table gives, per seed and scenario, ours / best of the
-two scripted controllers for contact force and motion energy (< 1: ours lower), and ``worst`` = the largest of
-those ratios (< 1: lowest on everything).
+two scripted controllers for contact force and motion energy (< 1: ours lower), ``worst`` = the largest of
+those ratios (< 1: lowest on everything), and the walk-break fall rates of the candidate and of DPC.
 
     python benchmarks/select_checkpoints.py logs/ppo/G1Fall-v0_2 --steps 8000000,9000000 \\
         --candidate shipped=g1fall/data/ours.onnx [--seeds 3,4] [--rollouts 1] [--workers 2] [--out DIR] \\
@@ -39,6 +39,10 @@ def ratios(summary: dict, name: str, label: dict[str, str] | None = None) -> dic
             best = min(summary[sc][label.get(a, a)][m] for a in SCRIPTED)
             out[f"{sc} {short}"] = summary[sc][label.get(name, name)][m] / best
     out["worst"] = max(out.values())
+    # not a ratio, and not in "worst": how often ours falls where DPC's hold may keep the robot up (issue #13)
+    if "walk-break" in summary:
+        out["walk-break falls"] = summary["walk-break"][label.get(name, name)]["fall_rate"]
+        out["DPC walk-break falls"] = summary["walk-break"][label.get("dpc", "dpc")]["fall_rate"]
     return out
 
 

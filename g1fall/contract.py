@@ -3,8 +3,9 @@
 A fall policy runs at 50 Hz (:data:`g1fall.sim.robot.CONTROL_DT`). Each tick it reads the last :data:`HISTORY`
 actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈ [−1, 1]²⁹, which
 :class:`Actuation` turns into a PD target with its gains; the 200 Hz PD law of :class:`g1fall.sim.robot.World`
-holds that command for four physics steps. With a hold action (``leg_gain_max`` > 0) a has a 30th entry s, which
-blends the command from the soft mapping (s ≤ 0) to a stiff hold of the default pose (s = 1; :meth:`Actuation.command`). An exported policy is an ONNX file with one
+holds that command for four physics steps. With a hold action (``leg_gain_max`` > 0) a has a 30th entry s: the
+policy starts holding (DPC's stiff hold of the default pose) and the first tick with s ≤ 0 releases it into the soft
+mapping for good (:class:`HoldLatch`). An exported policy is an ONNX file with one
 input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the hold action);
 :func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface").
 
@@ -98,13 +99,12 @@ class Actuation:
     A crouched nominal with soft legs makes the untrained policy a soft crouch, which falls with less
     motion energy than DPC's stiff default pose (README, "Training experiments").
 
-    ``leg_gain_max`` > 0 adds the hold action s = a[29], h = clip(s, 0, 1): the target becomes
-    (1 − h) · (the soft mapping's target) + h · default pose, and the leg joints' gain scale rises geometrically
-    from ``leg_gain_scale`` (h = 0) to ``leg_gain_max`` (h = 1; :meth:`leg_scale`). At s = 1 with
-    ``leg_gain_max`` = ``pd_gain_scale`` = 1 the command is DPC's stiff hold exactly, whatever a[:29]: soft legs cannot
-    keep a robot up, DPC's hold keeps some up, and s lets the policy hold where that works and release into its soft
-    fall where it does not. s ≤ 0 is the soft mapping itself, so a = 0 is still the soft crouch, and a 29-action
-    policy is the same policy with s = 0 (the warm start of :func:`g1fall.learn.train.widen_checkpoint`).
+    ``leg_gain_max`` > 0 adds the hold action s = a[29], a latch (:class:`HoldLatch`): from the takeover the
+    command is a stiff hold of the default pose, with the leg gains × ``leg_gain_max`` (:meth:`hold_gains`; DPC
+    exactly at ``leg_gain_max`` = ``pd_gain_scale`` = 1), whatever a[:29]; the first tick with s ≤ 0 releases it, and
+    from that tick on the soft mapping above runs. Soft legs cannot keep a robot up, DPC's hold keeps some up: the
+    latch lets the policy hold where that works and choose when to fall softly where it does not. A release sticks,
+    so one sampled s ≤ 0 in training tries a whole soft fall (a per-tick blend did not explore: README, run 15).
     """
 
     action_scale: float = 1.0
@@ -133,72 +133,51 @@ class Actuation:
         return NJ + int(self.has_hold)
 
     def without_hold(self) -> Actuation:
-        """The mapping with the hold action at s ≤ 0: what a = 0 commands (the a = 0 controller)."""
+        """The mapping released from the start: what the soft mapping alone commands (its a = 0 controller)."""
         return replace(self, leg_gain_max=0.0)
 
     def nominal(self) -> np.ndarray:
         return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
 
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """The gains at s ≤ 0 (the only gains without a hold action)."""
+        """The soft mapping's gains (after the release; the only ones without a hold action)."""
         kp, kd = fall_pd_gains(self.pd_gain_scale)
         leg = np.where(LEGS, self.leg_gain_scale, 1.0)
         return kp * leg, kd * np.sqrt(leg)
 
-    def hold_share(self, s: float) -> float:
-        """h = clip(s, 0, 1) of hold action s (0 without one; NaN -> 0, the soft mapping)."""
-        return (min(float(s), 1.0) if s > 0 else 0.0) if self.has_hold else 0.0
-
-    def leg_scale(self, s: float) -> float:
-        """The leg joints' gain scale at hold action s: leg_gain_scale · (leg_gain_max / leg_gain_scale)^h."""
-        h = self.hold_share(s)
-        return self.leg_gain_scale * (self.leg_gain_max / self.leg_gain_scale) ** h if h > 0 else self.leg_gain_scale
+    def hold_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hold's gains: the fall-protection PD × ``pd_gain_scale``, legs × ``leg_gain_max`` (Kd × √)."""
+        kp, kd = fall_pd_gains(self.pd_gain_scale)
+        leg = np.where(LEGS, self.leg_gain_max, 1.0)
+        return kp * leg, kd * np.sqrt(leg)
 
     def command(self, action: np.ndarray) -> np.ndarray:
-        """The PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
-        target = self.nominal() + self.action_scale * np.clip(action[:NJ], -1.0, 1.0)
-        return blend_hold(target, self.hold_share(action[NJ]) if self.has_hold else 0.0)
+        """The soft mapping's PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
+        return self.nominal() + self.action_scale * np.clip(action[:NJ], -1.0, 1.0)
 
     def metadata(self) -> dict[str, str]:
         return {k: repr(v) for k, v in asdict(self).items()}
 
 
-def blend_hold(target: np.ndarray, h: float) -> np.ndarray:
-    """(1 − h) · target + h · default pose, in place (h = 1: the default pose exactly; h = 0: ``target`` untouched)."""
-    if h > 0:
-        target *= 1.0 - h
-        target += h * DEFAULT_POSE
-    return target
+HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
 
 
-class Gains:
-    """The PD gains of an action mapping, refreshed per tick from the hold action into fixed arrays.
+class HoldLatch:
+    """The hold action's state: held from :meth:`reset` (every takeover) until the first s ≤ 0 (or NaN), released
+    from then on. Without a hold action it is released from the start."""
 
-    ``kp``/``kd`` are the soft gains (s ≤ 0) × ``scale`` (Kp and Kd alike: the training env's gain draw);
-    :meth:`update` rescales their leg entries for a hold action s and returns whether they changed (so that a
-    caller rewrites the model's gains only then).
-    """
+    def __init__(self, actuation: Actuation):
+        self.active = actuation.has_hold
+        self.held = self.active
 
-    def __init__(self, actuation: Actuation, scale: float = 1.0):
-        self.actuation = actuation
-        kp, kd = actuation.gains()
-        # the legs' gains at leg scale 1 (DPC's at pd_gain_scale 1 and scale 1: exactly its numbers at g = 1)
-        self._kp_unit, self._kd_unit = (g * scale for g in fall_pd_gains(actuation.pd_gain_scale))
-        self.kp, self.kd = kp * scale, kd * scale
-        self.leg = actuation.leg_gain_scale
+    def reset(self) -> None:
+        self.held = self.active
 
-    def update(self, s: float, fresh: bool = False) -> bool:
-        """Set the legs' gains for hold action s; ``fresh``: into new arrays (the old ones stay as they
-        were, for a caller that handed them on), else in place."""
-        g = self.actuation.leg_scale(s)
-        if g == self.leg:
-            return False
-        self.leg = g
-        if fresh:
-            self.kp, self.kd = self.kp.copy(), self.kd.copy()
-        self.kp[LEGS] = self._kp_unit[LEGS] * g
-        self.kd[LEGS] = self._kd_unit[LEGS] * np.sqrt(g)
-        return True
+    def update(self, s: float) -> bool:
+        """Whether the hold still holds after this tick's s (a release is for good)."""
+        if self.held and not s > 0:
+            self.held = False
+        return self.held
 
 
 # The soft crouch that the shipped action mapping gives at a = 0: the prior a learned policy starts from, and
@@ -216,10 +195,11 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
         "default_pose": json.dumps(DEFAULT_POSE.tolist()),
         "nominal_pose": json.dumps(actuation.nominal().tolist()),
         "joint_names": json.dumps(list(JOINT_NAMES)),
-        "kp": json.dumps(kp.tolist()),  # at s <= 0 (without a hold action: always)
+        "kp": json.dumps(kp.tolist()),  # the soft mapping's (with a hold action: after the release)
         "kd": json.dumps(kd.tolist()),
-        "leg_joints": json.dumps([n for n, leg in zip(JOINT_NAMES, LEGS) if leg]),  # the joints s rescales
         "n_actions": str(actuation.n_actions),
+        **({"hold_target": json.dumps(HOLD_TARGET.tolist()), "hold_kp": json.dumps(actuation.hold_gains()[0].tolist()),
+            "hold_kd": json.dumps(actuation.hold_gains()[1].tolist())} if actuation.has_hold else {}),
         "observation": OBSERVATION,
         "history": str(HISTORY),
         "policy_rate_hz": str(CONTROL_HZ),

@@ -18,13 +18,13 @@ import onnxruntime as ort
 
 from g1fall.contract import (
     HISTORY,
+    HOLD_TARGET,
     N_OBS,
     ONNX_INPUT,
     SCRIPTED_CROUCH,
     Actuation,
-    Gains,
+    HoldLatch,
     actor_obs,
-    blend_hold,
     fall_pd_gains,
     onnx_session,
     walker_gains,
@@ -198,7 +198,9 @@ class LearnedPolicy:
         self._run = run
         self.actuation = actuation
         self.nominal = actuation.nominal()
-        self.gains = Gains(actuation)
+        self.soft_gains = actuation.gains()
+        self.hold_gains = actuation.hold_gains() if actuation.has_hold else self.soft_gains
+        self.latch = HoldLatch(actuation)  # held from each takeover until the first s <= 0 (with a hold action)
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.action = np.zeros(actuation.n_actions)
@@ -206,12 +208,12 @@ class LearnedPolicy:
 
     @property
     def kp(self) -> np.ndarray:
-        """The PD gains of the last command (the soft ones before the first, or without a hold action)."""
-        return self.gains.kp
+        """The soft mapping's Kp (the gains after the hold's release, or always without a hold action)."""
+        return self.soft_gains[0]
 
     @property
     def kd(self) -> np.ndarray:
-        return self.gains.kd
+        return self.soft_gains[1]
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -277,6 +279,7 @@ class LearnedPolicy:
     # ------------------------------------------------------------------ control
     def reset(self, world: World) -> None:
         self.action[:] = 0.0
+        self.latch.reset()
         self.history[0, :] = actor_obs(world, self.last_action)
 
     def takeover(self, history: np.ndarray) -> None:
@@ -292,13 +295,10 @@ class LearnedPolicy:
         # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)
-        target = self.nominal + self.actuation.action_scale * self.last_action
-        if self.actuation.has_hold:
-            blend_hold(target, self.actuation.hold_share(a[NJ]))
-            # fresh arrays when the gains change: World.step rewrites the model's gains when it gets other arrays
-            # than last time (and queues them under latency), so an in-place change would be missed
-            self.gains.update(a[NJ], fresh=True)
-        return target, self.gains.kp, self.gains.kd
+        if self.latch.active and self.latch.update(a[NJ]):  # still held: DPC's command, whatever a[:29]
+            a[:] = 0.0  # the observation's a_{t-1} stays 0 until the release, as in training
+            return HOLD_TARGET, self.hold_gains[0], self.hold_gains[1]
+        return self.nominal + self.actuation.action_scale * self.last_action, self.soft_gains[0], self.soft_gains[1]
 
 
 class PolicyError(ValueError):

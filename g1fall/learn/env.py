@@ -6,7 +6,8 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
    target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
-   nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action blends it into a stiff hold;
+   nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action s latches a stiff hold
+   (DPC's) from the episode's start until the first s ≤ 0;
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -35,7 +36,7 @@ from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
 from g1fall.bench.scenarios import WALKER, command_for_speed
-from g1fall.contract import HISTORY, N_OBS, Actuation, Gains, actor_obs, blend_hold
+from g1fall.contract import HISTORY, HOLD_TARGET, N_OBS, Actuation, HoldLatch, actor_obs
 from g1fall.learn import rewards
 from g1fall.learn.curriculum import (
     CurriculumConfig,
@@ -130,9 +131,9 @@ class G1FallEnv(gym.Env):
         self.tick = w.control_dt
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
         self.nominal = self.cfg.actuation.nominal()
-        self.gains = Gains(self.cfg.actuation)  # rebuilt per episode with its gain draw
-        self.kp, self.kd = self.gains.kp, self.gains.kd
-        self.has_hold = self.cfg.actuation.has_hold
+        self.latch = HoldLatch(self.cfg.actuation)  # the hold action's state (released from the start without one)
+        self._soft, self._hold = self.cfg.actuation.gains(), self.cfg.actuation.hold_gains()  # x the episode's draw
+        self.kp, self.kd = self._soft
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo
         self.q_low = lo + (1 - SOFT_LIMIT) * span
@@ -214,7 +215,9 @@ class G1FallEnv(gym.Env):
         if not (late and self._late_start(rng)):
             self._start(rng)
         self._action_prev[:] = self._action
-        self._target[:] = self.nominal + self.cfg.actuation.action_scale * self._joint_action
+        self.latch.reset()
+        self.kp, self.kd = self._hold if self.latch.held else self._soft
+        self._target[:] = HOLD_TARGET if self.latch.held else self.nominal
         self._qd_prev[:] = w.qd
         self._term_sums = {}
         self.t = 0
@@ -281,8 +284,9 @@ class G1FallEnv(gym.Env):
         m.body_mass[self.world.torso_id] = self.torso_mass0 + self.mass_offset
         m.body_inertia[self.world.torso_id] = self.torso_inertia0 * (1 + self.mass_offset / self.torso_mass0)
         self.gain_scale = float(rng.uniform(*c.gain_scale))
-        self.gains = Gains(self.cfg.actuation, self.gain_scale)
-        self.kp, self.kd = self.gains.kp, self.gains.kd
+        a = self.cfg.actuation
+        self._soft = tuple(g * self.gain_scale for g in a.gains())
+        self._hold = tuple(g * self.gain_scale for g in a.hold_gains()) if a.has_hold else self._soft
         self.latency = int(rng.integers(c.latency_steps[0], c.latency_steps[1] + 1))
 
     def _sample_event(self, rng: np.random.Generator) -> None:
@@ -311,17 +315,23 @@ class G1FallEnv(gym.Env):
             self._start_event()
         self._action_prev[:] = self._action
         np.clip(action, -1.0, 1.0, out=self._action)
-        np.multiply(self._joint_action, self.cfg.actuation.action_scale, out=self._new_target)
-        self._new_target += self.nominal
-        if self.has_hold:
-            blend_hold(self._new_target, self.cfg.actuation.hold_share(self._action[NJ]))
+        gains = (self.kp, self.kd)
+        if self.latch.active:
+            if self.latch.update(self._action[NJ]):  # still held: DPC's command, whatever a[:29]
+                self._action[:NJ] = 0.0  # so the observation's a_{t-1} is 0 until the release, as at a takeover
+                self._new_target[:] = HOLD_TARGET
+            else:
+                gains = self._soft  # World.step rewrites the model's gains when it gets other arrays
+            self._action[NJ] = 0.0  # s has done its work: a_{t-1} and action_rate see the joint actions only
+        if not self.latch.held:
+            np.multiply(self._joint_action, self.cfg.actuation.action_scale, out=self._new_target)
+            self._new_target += self.nominal
         self._qd_prev[:] = w.qd
         vec, sq = self._cf_vec, self._cf_sq
         for k in range(DECIMATION):
             if k == self.latency:
                 self._target[:] = self._new_target
-                if self.has_hold and self.gains.update(self._action[NJ]):
-                    w.set_gains(self.kp, self.kd)  # in place: World.step's same-array check would skip them
+                self.kp, self.kd = gains
             w.step(self._target, self.kp, self.kd)
             mujoco.mj_rnePostConstraint(m, d)
             np.subtract(self._cfrc, self._xfrc, out=vec[k])  # contact force per body, the push excluded
@@ -330,6 +340,7 @@ class G1FallEnv(gym.Env):
         np.max(sq, axis=0, out=self._cf_peak_sq)
         np.sqrt(self._cf_peak_sq, out=self._cf_peak)
         self._target[:] = self._new_target
+        self.kp, self.kd = gains
         self.t += 1
         if w.unstable():
             self.n_unstable += 1
