@@ -36,16 +36,17 @@ def test_the_hold_is_dpc_and_a_release_is_for_good():
         Actuation(leg_gain_scale=0.1, leg_gain_max=0.05)
 
 
-def _envs():
+def _envs(walk_start_prob: float = 0.0):
     # no actuator latency: a command acts from the tick's first physics step (with latency the hold, which starts at
     # the takeover, would act until then and the two envs would part)
-    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.5, latency_steps=(0, 0))
+    cur = CurriculumConfig(walk_start_prob=walk_start_prob, break_prob=0.5, latency_steps=(0, 0))
     return [G1FallEnv(EnvConfig(actuation=a, walker_bank_seconds=1.0, curriculum=cur), seed=0)
             for a in (SCRIPTED_CROUCH, HOLD)]
 
 
 def test_env_released_at_the_first_step_is_the_29_action_env_step_for_step():
-    soft, hold = _envs()
+    """Walking starts: the event comes at the first step, where s ≤ 0 releases the hold at once."""
+    soft, hold = _envs(walk_start_prob=1.0)
     assert soft.action_space.shape == (29,) and hold.action_space.shape == (30,)
     rng = np.random.default_rng(0)
     for episode in range(2):
@@ -63,6 +64,11 @@ def test_env_released_at_the_first_step_is_the_29_action_env_step_for_step():
 def test_env_holds_dpcs_command_until_the_release_then_the_soft_mapping():
     _, env = _envs()
     env.reset(seed=4)
+    assert env.event_tick > 1  # a standing start: before the event s cannot release the hold
+    for _ in range(env.event_tick):
+        env.step(np.append(np.zeros(29), -1.0))
+        assert env.latch.held
+        np.testing.assert_array_equal(env._target, DEFAULT_POSE)
     m = env.world.model
     a = np.random.default_rng(1).uniform(-1, 1, 29)
     for _ in range(3):

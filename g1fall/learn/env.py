@@ -7,7 +7,7 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
    target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
    nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action s latches a stiff hold
-   (DPC's) from the episode's start until the first s ≤ 0;
+   (DPC's) from the episode's start until the first s ≤ 0 at or after the event;
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -317,7 +317,10 @@ class G1FallEnv(gym.Env):
         np.clip(action, -1.0, 1.0, out=self._action)
         gains = (self.kp, self.kd)
         if self.latch.active:
-            if self.latch.update(self._action[NJ]):  # still held: DPC's command, whatever a[:29]
+            # the benchmark hands over at the event: before it, s cannot release the hold (run 16, which could,
+            # learned to release at a standing start's first tick, before anything had happened)
+            s = self._action[NJ] if self.t >= self.event_tick else 1.0
+            if self.latch.update(s):  # still held: DPC's command, whatever a[:29]
                 self._action[:NJ] = 0.0  # so the observation's a_{t-1} is 0 until the release, as at a takeover
                 self._new_target[:] = HOLD_TARGET
             else:
