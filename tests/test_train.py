@@ -438,9 +438,9 @@ def test_a_background_run_stops_on_sigint_or_sigterm_with_a_checkpoint(tmp_path,
     assert newest >= sent - 0.01  # written on the signal, not only the periodic one before it
 
 
-def test_a_29_action_run_widened_to_the_stiffness_action_resumes_exports_and_evaluates(run_dir, tmp_path):
-    """widen_checkpoint: the same deterministic policy with s = 0 (so the soft mapping, exactly), then a resume with
-    the stiffness recipe trains it, its export returns [batch, 30] and says so in its metadata, and the benchmark
+def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluates(run_dir, tmp_path):
+    """widen_checkpoint: the same deterministic policy with s = 0 (released at once: the soft mapping, exactly), then a
+    resume with the hold recipe trains it, its export returns [batch, 30] and says so in its metadata, and the benchmark
     runs it. A config without more actions is refused in one line."""
     from g1fall.learn.algo import FallPPO
     from g1fall.learn.runs import checkpoints
@@ -450,12 +450,12 @@ def test_a_29_action_run_widened_to_the_stiffness_action_resumes_exports_and_eva
     hp = tiny_yaml(tmp_path)
     cfg = yaml.safe_load(hp.read_text())
     cfg["G1Fall-v0"]["env"]["leg_gain_max"] = 1.0
-    (tmp_path / "stiff.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
-    stiff = config_mod.load(tmp_path / "stiff.yml")
+    (tmp_path / "hold.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    hold = config_mod.load(tmp_path / "hold.yml")
     with pytest.raises(TrainError, match="its action has 29 entries, the config's 29"):
         widen_checkpoint(zip_path, pkl_path, config_mod.load(hp), tmp_path / "same")
-    run = tmp_path / "stiff_run"
-    assert widen_checkpoint(zip_path, pkl_path, stiff, run, seed=1, new_log_std=-0.5) == steps
+    run = tmp_path / "hold_run"
+    assert widen_checkpoint(zip_path, pkl_path, hold, run, seed=1, new_log_std=-0.5) == steps
     shutil.copy(run_dir / "config.yml", run / "config.yml")
     (run / "run.json").write_text(json.dumps({"seed": 1}))
     old = FallPPO.load(zip_path, device="cpu")
@@ -468,20 +468,23 @@ def test_a_29_action_run_widened_to_the_stiffness_action_resumes_exports_and_eva
         a_old, a_new = old.policy._predict(obs, deterministic=True), new.policy._predict(obs, deterministic=True)
     torch.testing.assert_close(a_new[:, :29], a_old, rtol=0, atol=0)
     assert torch.equal(a_new[:, 29], torch.zeros(6))
-    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "stiff.yml"),
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "hold.yml"),
                                  "--timesteps", str(steps + 256)])
     assert result.exit_code == 0, result.output
     trained = FallPPO.load(run / "final_model.zip", device="cpu")
     assert trained.num_timesteps > steps and trained.action_space.shape == (30,)
-    onnx_file = tmp_path / "stiff.onnx"
+    onnx_file = tmp_path / "hold.onnx"
     result = runner.invoke(app, ["export", str(run), "--onnx", str(onnx_file)])
     assert result.exit_code == 0, result.output
     policy = LearnedPolicy.from_onnx(onnx_file)
-    assert policy.actuation == stiff.env.actuation and policy.actuation.n_actions == 30
+    assert policy.actuation == hold.env.actuation and policy.actuation.n_actions == 30
     import onnxruntime as ort
 
     meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta()
-    assert meta.custom_metadata_map["n_actions"] == "30" and meta.custom_metadata_map["g1fall_version"] == "2"
+    meta = meta.custom_metadata_map
+    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "2"
+    np.testing.assert_allclose(json.loads(meta["hold_kp"]), hold.env.actuation.hold_gains()[0])  # the runtime's hold
+    np.testing.assert_allclose(json.loads(meta["hold_target"]), json.loads(meta["default_pose"]))
     out = tmp_path / "ev"
     result = runner.invoke(app, ["evaluate", "--scenario", "walk-break", "-a", "ours", "--policy", str(onnx_file),
                                  "--rollouts", "1", "--speeds", "0.15", "--broken", "left_knee", "--workers", "1",
