@@ -166,10 +166,11 @@ def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir
                      new_log_std: float | None = None, new_mean: float = 0.0) -> int:
     """Write a checkpoint of ``cfg``'s policy into ``run_dir`` from a checkpoint whose action has fewer entries
     (a run of the 29-action mapping warm-starting one with the hold action): every weight is copied, the new
-    action rows are zero and their biases ``new_mean`` (the default 0 is, through :class:`~g1fall.contract.Actuation`,
-    the old mapping: the same deterministic policy; 1 starts it as DPC's hold) and their log-std is
-    ``new_log_std`` (default the config's ``log_std_init``). The optimizer starts afresh (its moments do not fit the new shapes); the step count, the
-    VecNormalize statistics and φ's optimizer carry over. Returns the checkpoint's step count."""
+    action rows are zero, their biases ``new_mean`` and their log-std ``new_log_std`` (default the config's
+    ``log_std_init``). With the default mean 0 the deterministic policy releases the hold at the first tick it may
+    and is the old policy from there; 1 starts it as DPC's hold. The optimizer starts afresh (its moments do not fit
+    the new shapes); the step count, the VecNormalize statistics and φ's optimizer carry over. Returns the
+    checkpoint's step count."""
     old = FallPPO.load(model_zip, device="cpu")
     venv = VecNormalize.load(str(stats_pkl), DummyVecEnv([_make_env(cfg.env_config(), seed)]))
     venv.action_space = venv.venv.action_space  # the pickle keeps the old action space; the resume checks it
