@@ -9,7 +9,7 @@ Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0 (t
 2. ``--episodes K``: how many of K training episodes (the run's recipe at p = 1, env seeds 1000...) end upright
    (pelvis above 0.55 m) under s = 1 for every step and under the first checkpoint of ``--steps`` as it is.
 
-    python benchmarks/hold_probe.py logs/ppo/G1Fall-v0_15 --steps 15106272,16106272 --episodes 40
+    python benchmarks/hold_probe.py logs/ppo/G1Fall-v0_17 --steps 15195808,16195808 --episodes 20
 
 (Run 14 ran this at commit 159cb69 as ``stiffness_probe.py``, when s scaled the leg gains only and s = 1 held the
 knees at +0.2 rad instead of DPC's pose.)
@@ -37,8 +37,8 @@ UPRIGHT = 0.55  # m: pelvis height that counts as still standing at the episode'
 
 
 def recording(run: Path, steps: int):
-    """The checkpoint as a benchmark controller that records, per rollout, the tick of its release (None: held
-    to the window's end)."""
+    """The checkpoint as a benchmark controller that appends, per rollout, the tick of its release (None: held to
+    the window's end) to the list returned beside it."""
     ctrl = controller_of_module(load_run(run, steps), run_actuation(run))
     net, reset, releases, tick = ctrl._run, ctrl.reset, [], [0]
 
@@ -66,8 +66,9 @@ def probe_checkpoint(run: Path, steps: int, rollouts: int, seed: int) -> None:
     print(f"\n{run.name} at {steps} steps (seed {seed}, {rollouts} rollouts per config)\n")
     print("| config | DPC falls | ours falls | CF DPC / ours (N) | E DPC / ours (J) | ours released after (s), "
           "per rollout |\n|---|---|---|---|---|---|")
+    ctrl, releases = recording(run, steps)  # loaded once: run_config resets it at every takeover
     for cfg in cfgs:
-        ctrl, releases = recording(run, steps)
+        releases.clear()
         res = benchmark.run_config(cfg, [AlgorithmSpec("dpc"), AlgorithmSpec("ours", ctrl)], rollouts, seed=seed,
                                    world=world)
         after = ", ".join("held" if r is None else f"{r * CONTROL_DT:.2f}" for r in releases)

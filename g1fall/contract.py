@@ -146,7 +146,10 @@ class Actuation:
         return kp * leg, kd * np.sqrt(leg)
 
     def hold_gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """The hold's gains: the fall-protection PD × ``pd_gain_scale``, legs × ``leg_gain_max`` (Kd × √)."""
+        """The hold's gains: the fall-protection PD × ``pd_gain_scale``, legs × ``leg_gain_max`` (Kd × √); without a
+        hold action, :meth:`gains` (nothing is ever held)."""
+        if not self.has_hold:
+            return self.gains()
         kp, kd = fall_pd_gains(self.pd_gain_scale)
         leg = np.where(LEGS, self.leg_gain_max, 1.0)
         return kp * leg, kd * np.sqrt(leg)
@@ -189,6 +192,7 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
     """The interface part of an exported policy's metadata: its action mapping spelled out per joint, the
     observation layout and the rates (the exporter adds provenance)."""
     kp, kd = actuation.gains()
+    hold_kp, hold_kd = actuation.hold_gains()
     return {
         **actuation.metadata(),
         "g1fall_version": ONNX_VERSION,
@@ -198,8 +202,8 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
         "kp": json.dumps(kp.tolist()),  # the soft mapping's (with a hold action: after the release)
         "kd": json.dumps(kd.tolist()),
         "n_actions": str(actuation.n_actions),
-        **({"hold_target": json.dumps(HOLD_TARGET.tolist()), "hold_kp": json.dumps(actuation.hold_gains()[0].tolist()),
-            "hold_kd": json.dumps(actuation.hold_gains()[1].tolist())} if actuation.has_hold else {}),
+        **({"hold_target": json.dumps(HOLD_TARGET.tolist()), "hold_kp": json.dumps(hold_kp.tolist()),
+            "hold_kd": json.dumps(hold_kd.tolist())} if actuation.has_hold else {}),
         "observation": OBSERVATION,
         "history": str(HISTORY),
         "policy_rate_hz": str(CONTROL_HZ),

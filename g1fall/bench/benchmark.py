@@ -130,7 +130,7 @@ def with_priors(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
     out = list(specs)
     for s in specs:
         if s.role in LEARNED and f"{s.name}{PRIOR_SUFFIX}" not in {o.name for o in out}:
-            if learned_policy(s).actuation.without_hold() != SCRIPTED_CROUCH:  # s = 0 at a = 0
+            if learned_policy(s).actuation.without_hold() != SCRIPTED_CROUCH:  # a = 0 releases any hold at once
                 out.append(AlgorithmSpec(f"{s.name}{PRIOR_SUFFIX}", s.policy, s.trigger, kind="prior"))
     return out
 

@@ -199,7 +199,7 @@ class LearnedPolicy:
         self.actuation = actuation
         self.nominal = actuation.nominal()
         self.soft_gains = actuation.gains()
-        self.hold_gains = actuation.hold_gains() if actuation.has_hold else self.soft_gains
+        self.hold_gains = actuation.hold_gains()
         self.latch = HoldLatch(actuation)  # held from each takeover until the first s <= 0 (with a hold action)
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history

@@ -286,7 +286,7 @@ class G1FallEnv(gym.Env):
         self.gain_scale = float(rng.uniform(*c.gain_scale))
         a = self.cfg.actuation
         self._soft = tuple(g * self.gain_scale for g in a.gains())
-        self._hold = tuple(g * self.gain_scale for g in a.hold_gains()) if a.has_hold else self._soft
+        self._hold = tuple(g * self.gain_scale for g in a.hold_gains())
         self.latency = int(rng.integers(c.latency_steps[0], c.latency_steps[1] + 1))
 
     def _sample_event(self, rng: np.random.Generator) -> None:

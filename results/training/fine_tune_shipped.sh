@@ -14,8 +14,10 @@ run=logs/ppo/G1Fall-v0_$n recipe=results/training/run$n/recipe.yml src=results/t
 [ -f "$recipe" ] || { echo "error: no recipe $recipe" >&2; exit 2; }
 [ -e "$run" ] && { echo "error: $run exists; resume it instead (see the header of $0)" >&2; exit 2; }
 mkdir -p "$run/checkpoints"
-# the model and its statistics as the run's first checkpoint (widened when the recipe has the stiffness action)
-.venv/bin/python results/training/seed_checkpoint.py "$recipe" "$run" --hold-mean "${HOLD_MEAN:-0}" --hold-log-std "${HOLD_LOG_STD:--0.5}"  # seed_checkpoint.py
+# the model and its statistics as the run's first checkpoint (widened when the recipe has the hold action; HOLD_MEAN
+# and HOLD_LOG_STD, when set, start the hold action there: seed_checkpoint.py has the defaults)
+.venv/bin/python results/training/seed_checkpoint.py "$recipe" "$run" ${HOLD_MEAN:+--hold-mean "$HOLD_MEAN"} \
+    ${HOLD_LOG_STD:+--hold-log-std "$HOLD_LOG_STD"}
 cp "$src/run.json" "$src/config.yml" "$run/"
 # another seed: the run trains with run.json's seed, not the one saved in the copied checkpoint (g1fall.learn.train)
 [ $# -eq 3 ] && echo "{\"seed\": $3}" > "$run/run.json"

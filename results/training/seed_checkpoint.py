@@ -4,7 +4,8 @@
 
 A recipe of the shipped 29-action mapping gets the files copied; one with more actions (env.leg_gain_max > 0, the
 hold action) gets the model widened (g1fall.learn.train.widen_checkpoint): the hold action starts at mean M
-(default 0: released at the first tick it may, the old policy from there; runs 15-17: 1, DPC's hold) with log-std L (default -0.5).
+(default 0: released at the first tick it may, the old policy from there; runs 15-17: 1, DPC's hold) with
+log-std L (default -0.5).
 """
 
 from __future__ import annotations
