@@ -14,6 +14,11 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+# `pip install -e` installs a meta-path finder that maps `g1fall` to this checkout: a module the old tree lacks
+# (g1fall.learn in a tree before the layered layout) would be imported from this tree instead of failing, and the
+# old tree's code would run ours. The child drops it, so the old tree's modules are the only ones found.
+UNHOOK = ("import sys\nsys.meta_path[:] = [f for f in sys.meta_path "
+          "if not getattr(f, '__module__', '').startswith('__editable__')]\n")
 
 
 def run_at_ref(ref: str, code: str) -> list[str]:
@@ -24,7 +29,7 @@ def run_at_ref(ref: str, code: str) -> list[str]:
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), ref], check=True,
                        capture_output=True)
         try:
-            out = subprocess.run([sys.executable, "-c", code.replace("{root}", str(tree))], capture_output=True,
+            out = subprocess.run([sys.executable, "-c", UNHOOK + code.replace("{root}", str(tree))], capture_output=True,
                                  text=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
             if out.returncode:
                 raise RuntimeError(f"benchmark at {ref} failed: {out.stderr.strip().splitlines()[-1]}")

@@ -9,9 +9,14 @@
 4. the learner alone: one ``FallPPO.train()`` on a fixed 4096-sample rollout, LCP on the whole minibatch or a
    subsample, 1 or all torch threads, and the LCP penalty's value either way;
 5. PPO end to end (FallPPO + ROA + LCP + VecNormalize + curriculum), the old default (DummyVecEnv(4),
-   n_steps 1024, full LCP, 1 thread) beside the new one (hyperparams/ppo.yml) and the steps between.
+   n_steps 1024, full LCP, 1 thread) beside the new one (hyperparams/ppo.yml) and the steps between;
+6. where the default path's time goes (``breakdown``): the main process's seconds per vec step in its own env
+   slice, waiting for the workers, the policy's forward, VecNormalize, the rest of SB3's collection loop and the
+   update, with each core's busy share; and MuJoCo's own timers for the training env's ``mj_step`` (collision,
+   constraint solver, ...) beside ``mj_rnePostConstraint``, which the env calls after every physics step.
 
     python benchmarks/train_speed.py [--steps 16384] [--old-ref 97d7f3b] [--skip vec,learner]
+    python benchmarks/train_speed.py --skip raw,env,vec,learner,ppo        # the breakdown alone
 
 Every PPO configuration collects 4096 samples per update (n_envs × n_steps), so they optimise the same thing.
 """
@@ -85,6 +90,34 @@ class MjStepTimer:
             self.seconds += time.perf_counter() - t0
 
         module.mujoco = types.SimpleNamespace(**{**vars(module.mujoco), "mj_step": timed})
+
+
+class Stopwatch:
+    """Adds up the seconds spent in named functions of modules or classes while active (main process only: the
+    vec env's workers import their own, unwrapped copies)."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+        self._saved: list[tuple[object, str, object]] = []
+
+    def wrap(self, owner: object, name: str, label: str) -> None:
+        inner = getattr(owner, name)
+        self.seconds[label] = 0.0
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.seconds[label] += time.perf_counter() - t0
+
+        self._saved.append((owner, name, inner))
+        setattr(owner, name, timed)
+
+    def restore(self) -> None:
+        for owner, name, inner in reversed(self._saved):
+            setattr(owner, name, inner)
+        self._saved.clear()
 
 
 # ---------------------------------------------------------------------------- physics and env
@@ -214,15 +247,103 @@ def learner_times(cfg: TrainConfig, variants: list[tuple[float, int]], repeats: 
     return results
 
 
-def ppo_rate(cfg: TrainConfig, n_steps: int, main_share: float = 1.0) -> float:
+def ppo_rate(cfg: TrainConfig, n_steps: int, main_share: float = 1.0, held: bool = False) -> float:
+    """PPO end to end on ``cfg``; ``held``: the hold action's mean set to 1 (std 0.5), as runs 15-17 started, so
+    that most episodes stay in DPC's stiff hold (runs 15-17 logged slower windows; this times the path itself)."""
     venv = VecNormalize(make_venv(cfg.vec_env, cfg, cfg.n_envs, main_share), norm_obs_keys=NORM_KEYS)
     model = make_model(cfg, venv, seed=0)
+    if held:
+        with torch.no_grad():
+            model.policy.action_net.weight[-1] = 0.0
+            model.policy.action_net.bias[-1] = 1.0
+            model.policy.log_std[-1] = -0.7
     model.learn(SAMPLES_PER_UPDATE)  # warm-up: processes, walker banks, first update
     t0 = time.perf_counter()
     model.learn(n_steps, reset_num_timesteps=False)
     rate = n_steps / (time.perf_counter() - t0)
     venv.close()
     return rate
+
+
+def ppo_breakdown(cfg: TrainConfig, n_steps: int) -> tuple[float, dict[str, float]]:
+    """(wall seconds, seconds per part) of ``n_steps`` PPO steps on ``cfg``'s path (the shared-memory vec env),
+    after a warm-up update. Parts are exclusive: a parent's figure excludes its children's."""
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    from g1fall.learn import algo, policy, vec_env
+
+    venv = VecNormalize(make_venv(cfg.vec_env, cfg, cfg.n_envs), norm_obs_keys=NORM_KEYS)
+    model = make_model(cfg, venv, seed=0)
+    model.learn(SAMPLES_PER_UPDATE)
+    watch = Stopwatch()
+    watch.wrap(vec_env, "_step_slice", "main process's env slice")
+    watch.wrap(vec_env, "_acquire", "waiting for the workers")
+    watch.wrap(policy.ROAPolicy, "forward", "policy forward")
+    watch.wrap(VecNormalize, "step_wait", "vec env step + VecNormalize")
+    watch.wrap(OnPolicyAlgorithm, "collect_rollouts", "collection")
+    watch.wrap(algo.FallPPO, "train", "update (all cores)")
+    try:
+        t0 = time.perf_counter()
+        model.learn(n_steps, reset_num_timesteps=False)
+        wall = time.perf_counter() - t0
+    finally:
+        watch.restore()
+        venv.close()
+    t = watch.seconds
+    step = t["vec env step + VecNormalize"]
+    parts = {
+        "main process's env slice": t["main process's env slice"],
+        "waiting for the workers": t["waiting for the workers"],
+        "VecNormalize and the vec env's own overhead": step - t["main process's env slice"] - t["waiting for the workers"],
+        "policy forward": t["policy forward"],
+        "rest of SB3's collection loop": t["collection"] - step - t["policy forward"],
+        "update (all cores)": t["update (all cores)"],
+    }
+    parts["outside collection and update"] = wall - t["collection"] - t["update (all cores)"]
+    return wall, parts
+
+
+MJ_TIMERS = ("POS_KINEMATICS", "POS_INERTIA", "COL_BROAD", "COL_NARROW", "POS_MAKE", "POS_PROJECT", "VELOCITY",
+             "ACTUATION", "CONSTRAINT")
+
+
+def mj_step_breakdown(cfg: TrainConfig, n_steps: int = 2000) -> tuple[float, dict[str, float], float]:
+    """MuJoCo's timers over ``n_steps`` random-action steps of the training env: (µs per ``mj_step``, µs per
+    stage, µs per ``mj_rnePostConstraint``, which the env calls after each physics step)."""
+    import types
+
+    from g1fall.learn import env as env_mod
+
+    env = G1FallEnv(cfg.env_config(), seed=0)
+    env.set_progress(1.0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (n_steps, env.action_space.shape[0])).astype(np.float32)
+    for a in actions[:300]:
+        if any(env.step(a)[2:4]):
+            env.reset()
+    d = env.world.data
+    for t in d.timer:
+        t.duration, t.number = 0.0, 0
+    saved, rne = env_mod.mujoco, [0.0, 0]
+    inner = saved.mj_rnePostConstraint
+
+    def timed(m, data):
+        t0 = time.perf_counter()
+        inner(m, data)
+        rne[0] += time.perf_counter() - t0
+        rne[1] += 1
+
+    env_mod.mujoco = types.SimpleNamespace(**{**vars(saved), "mj_rnePostConstraint": timed})
+    try:
+        for a in actions:
+            if any(env.step(a)[2:4]):
+                env.reset()
+    finally:
+        env_mod.mujoco = saved
+    step = d.timer[mujoco.mjtTimer.mjTIMER_STEP]
+    per = lambda t: 1e6 * t.duration / max(step.number, 1)  # noqa: E731 - µs per mj_step
+    stages = {name.lower(): per(d.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{name}")]) for name in MJ_TIMERS}
+    return per(step), stages, 1e6 * rne[0] / max(rne[1], 1)
 
 
 def variant(cfg: TrainConfig, vec_env: str, n_envs: int, subsample: float, threads: int) -> TrainConfig:
@@ -234,7 +355,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=16384, help="env steps timed per PPO configuration")
     parser.add_argument("--old-ref", default=None, help="git commit whose env is timed beside this tree's")
-    parser.add_argument("--skip", default="", help="comma list of parts to skip: raw, env, vec, learner, ppo")
+    parser.add_argument("--skip", default="",
+                        help="comma list of parts to skip: raw, env, vec, learner, ppo, breakdown")
     args = parser.parse_args()
     skip = set(filter(None, args.skip.split(",")))
     torch.set_num_threads(1)
@@ -286,14 +408,33 @@ def main() -> None:
         runs.append(("SharedMemoryVecEnv(16), main process steps half a share",
                      variant(cfg, "shared", 16, new_sub, new_threads)))
         runs.append(("new default with LCP on a quarter of each minibatch", variant(cfg, "shared", n_new, 0.25, new_threads)))
+        runs.append(("new default with the hold action (env.leg_gain_max 1), held", replace(
+            cfg, env=replace(cfg.env, leg_gain_max=1.0))))
         base = None
         if args.old_ref:
             base = old_ppo_rate(args.old_ref, args.steps)
             print(f"PPO end to end at {args.old_ref} (its default recipe, vec env and env): {base:,.0f} env steps/s (x1.00)")
         for label, c in runs:
-            rate = ppo_rate(c, args.steps, main_share=0.5 if "half a share" in label else 1.0)
+            rate = ppo_rate(c, args.steps, main_share=0.5 if "half a share" in label else 1.0, held="held" in label)
             base = base or rate
             print(f"PPO end to end, {label}: {rate:,.0f} env steps/s (x{rate / base:.2f})")
+    if "breakdown" not in skip:
+        wall, parts = ppo_breakdown(cfg, args.steps)
+        vec_steps = args.steps / cfg.n_envs
+        print(f"where the default path's time goes ({args.steps} env steps, {args.steps / wall:,.0f} env steps/s; "
+              f"main process, ms per vec step of {cfg.n_envs} envs):")
+        for label, sec in parts.items():
+            print(f"  {label:45s} {1e3 * sec / vec_steps:6.2f} ms  {sec / wall:6.1%}")
+        # the main process is busy but for its wait; the workers step while the main process steps its slice
+        # and while it waits, and idle through everything else but the update, which uses every core
+        busy_workers = parts["main process's env slice"] + parts["waiting for the workers"]
+        print(f"  busy: the main process's core {1 - parts['waiting for the workers'] / wall:.0%} of the wall time, "
+              f"the other core at most {(busy_workers + parts['update (all cores)']) / wall:.0%} (its worker's slice, "
+              "then the update's second thread)")
+        per_step, stages, rne = mj_step_breakdown(cfg)
+        print(f"mj_step in the training env (MuJoCo's timers, random actions, p = 1): {per_step:.1f} µs; "
+              + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
+              + f"; mj_rnePostConstraint after it: {rne:.1f} µs")
 
 
 if __name__ == "__main__":

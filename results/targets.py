@@ -135,6 +135,43 @@ def standing_split_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]
     return lines
 
 
+def consistency_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
+    """Per scenario and metric, in how many configs ours is the lowest of all at every seed, at some seeds and at
+    none (a config lost at every seed is a loss, one won at some seeds a margin inside the rollout noise), split
+    into the configs where Baseline never falls at any seed and the rest; with the share a controller that wins
+    every other config could reach."""
+    if len(found) < 2:
+        return []
+    names = ", ".join(str(s) for s, _, _ in found)
+    lines = ["", f"Per config across seeds {names}: configs in which ours is the lowest of all at every seed / at some "
+             "seeds / at none. \"Walker stands\": Baseline never falls in the config at any seed (4 rollouts each); "
+             "\"ceiling\": the share ours would reach by winning every config at every seed but those where it wins "
+             "at no seed and the walker stands.", "",
+             "| scenario | metric | walker stands: every / some / none | the rest: every / some / none "
+             "| share won at every seed | ceiling |", "|---|---|---|---|---|---|"]
+    for sc in SCENARIOS:
+        falls = [config_values(rows, sc, "fall_rate") for _, _, rows in found]
+        if not falls[0] or not all("ours" in v for f in falls for v in f.values()):
+            continue
+        configs = sorted(falls[0])
+        stands = {c for c in configs if all(f[c]["baseline"] == 0 for f in falls)}
+        for metric in ("contact_force", "motion_energy"):
+            values = [config_values(rows, sc, metric) for _, _, rows in found]
+            wins = {c: sum(ours_lowest(v[c]) for v in values) for c in configs}
+            kinds = {"every": lambda n: n == len(found), "some": lambda n: 0 < n < len(found), "none": lambda n: n == 0}
+
+            def count(group, kind, wins=wins):
+                return sum(1 for c in group if kinds[kind](wins[c]))
+
+            rest = [c for c in configs if c not in stands]
+            cells = [" / ".join(str(count(g, k)) for k in ("every", "some", "none")) for g in (sorted(stands), rest)]
+            every = count(configs, "every") / len(configs)
+            ceiling = 1 - sum(1 for c in stands if wins[c] == 0) / len(configs)
+            lines.append(f"| {sc} | {SHORT[metric]} | {cells[0]} | {cells[1]} | {100 * every:.0f} % "
+                         f"| {100 * ceiling:.0f} % |")
+    return lines
+
+
 FACTORS = ("force", "direction", "body", "speed", "broken")
 
 
@@ -235,6 +272,7 @@ def table(folder: Path = SHIPPED) -> str:
               "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
               "|---|---|---|---|---|", *falls]
     lines += standing_split_table(found)
+    lines += consistency_table(found)
     lines += factor_table(found)
     if (folder / "deployed" / "summary.json").is_file():
         lines += deployed_table(folder / "deployed")

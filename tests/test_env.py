@@ -339,6 +339,28 @@ def test_motion_energy_peak_term_sums_to_each_bodys_episode_peak(env):
     env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
 
 
+def test_contact_force_peak_term_sums_to_each_bodys_episode_peak_force(env):
+    """Like motion_energy_peak for the contact force: over an episode the term sums to Σ_bodies max_t ‖c_b‖ of the
+    per-step contact forces the other terms read (the push excluded), ankles counted fully; a new episode starts
+    from no peak."""
+    s = _state(contact_force=np.array([30.0, 5.0, 0.0]), contact_peak=np.array([10.0, 8.0, 0.0]))
+    assert rewards.contact_force_peak(s) == pytest.approx(20.0)
+    env.set_reward_weights({"contact_force_peak": -0.5, "body_contact": -1e-9})  # body_contact: to read the forces
+    env.set_progress(1.0)
+    for seed in (9, 10):
+        env.reset(seed=seed)
+        total, forces = 0.0, []
+        for _ in range(60):  # through the event: pushed or broken, the robot falls
+            _, reward, _, _, info = env.step(np.zeros(29, dtype=np.float32))
+            total += info["reward_terms"]["contact_force_peak"]
+            forces.append(env._reward_state.contact_force.copy())
+        peaks = np.max(forces, axis=0)
+        assert peaks[env.body_weight < 1].sum() > 100.0  # the feet carry the robot: their force counts in full
+        assert total == pytest.approx(0.02 * -0.5 * peaks.sum())
+    env.set_progress(0.0)
+    env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
+
+
 def test_import_g1fall_is_enough_for_gymnasium_make():
     """As with other gymnasium packages: ``import g1fall`` registers G1Fall-v0, lazily (no MuJoCo at import)."""
     import subprocess

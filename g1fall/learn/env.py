@@ -167,6 +167,7 @@ class G1FallEnv(gym.Env):
         self._cf_peak_sq = np.zeros(nb)
         self._body_energy = BodyEnergy(w.body_mass, w.data.cvel[1:], w.data.xipos[1:], w.data.subtree_com[1])
         self._energy_peak = np.zeros(nb)  # per body, over the episode so far (motion_energy_peak)
+        self._contact_peak = np.zeros(nb)  # per body, over the episode so far (contact_force_peak)
         self._cfrc, self._xfrc = w.data.cfrc_ext[1:, 3:], w.data.xfrc_applied[1:, :3]
         self._new_target = np.zeros(NJ)
         self._qd_prev = np.zeros(NJ)
@@ -176,7 +177,7 @@ class G1FallEnv(gym.Env):
             root_lin_vel=w.data.qvel[0:3], contact_force=self._cf_peak, body_weight=self.body_weight,
             critical=self.critical, q=w.q, qd=w.qd, qd_prev=self._qd_prev, q_low=self.q_low, q_high=self.q_high,
             torque=w.data.actuator_force, torque_limit=w.effort_limit, action=self._action,
-            action_prev=self._action_prev, energy_peak=self._energy_peak)
+            action_prev=self._action_prev, energy_peak=self._energy_peak, contact_peak=self._contact_peak)
         # recorded here, not at the first walking reset: building it costs ~0.5 s, once per process
         self._bank = WalkerBank.shared(self.cfg.walker_bank_seconds) if self.cfg.curriculum.walk_start_prob > 0 else None
         self._late_bank: WalkerBank | None = None  # built at the first late takeover
@@ -204,6 +205,7 @@ class G1FallEnv(gym.Env):
         active = {name for name, _, _ in self._terms}
         self._tracks_peak = "motion_energy_peak" in active
         self._needs_energy = self._tracks_peak or "motion_energy" in active
+        self._tracks_contact_peak = "contact_force_peak" in active
 
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -223,6 +225,7 @@ class G1FallEnv(gym.Env):
         self.t = 0
         self._cf_peak[:] = 0.0
         self._energy_peak[:] = 0.0
+        self._contact_peak[:] = 0.0
         self._fill_privileged()
         return self._obs(), {"takeover_delay": self.takeover_delay}
 
@@ -355,6 +358,8 @@ class G1FallEnv(gym.Env):
         reward, terms = rewards.compute(state, self._terms, self.tick)
         if self._tracks_peak:
             np.maximum(self._energy_peak, state.body_energy, out=self._energy_peak)
+        if self._tracks_contact_peak:
+            np.maximum(self._contact_peak, self._cf_peak, out=self._contact_peak)
         sums = self._term_sums
         for name, value in terms.items():
             sums[name] = sums.get(name, 0.0) + value

@@ -7,7 +7,9 @@ resolved is written next to each term and in the README ("Rewards"). ``motion_en
 paper's table: it adds the benchmark's motion-energy metric itself as a penalty, off unless a config gives
 it a weight (README, "Training experiments": the paper's terms leave that metric flat). ``motion_energy_peak``
 is not either: the benchmark takes each body's energy at its peak (the top 5 % of the window), which a per-step
-sum weighs by duration; its episode sum is each body's peak energy.
+sum weighs by duration; its episode sum is each body's peak energy. ``contact_force_peak`` is the same for the
+contact-force metric: its episode sum is Σ_bodies max_t ‖c_b‖, linear in each body's peak as the metric is, where
+``body_contact`` squares the forces and so prefers spreading one impact over several bodies.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class RewardState:
     action_prev: np.ndarray  # (29,)
     body_energy: np.ndarray | None = None  # (bodies,) ½ m ‖v_com‖² per body, as in the benchmark metric
     energy_peak: np.ndarray | None = None  # (bodies,) the largest body_energy of the episode's earlier steps
+    contact_peak: np.ndarray | None = None  # (bodies,) the largest contact_force of the episode's earlier steps
 
 
 def root_velocity(s: RewardState) -> float:
@@ -133,6 +136,14 @@ def motion_energy_peak(s: RewardState) -> float:
     return float(np.sum(np.maximum(s.body_energy - s.energy_peak, 0.0)))
 
 
+def contact_force_peak(s: RewardState) -> float:
+    """Σ_bodies max(‖c_b‖ − peak_b, 0) (N): how far this step raises each body's episode peak contact force.
+
+    Summed over an episode it telescopes to Σ_bodies max_t ‖c_b‖, every body counted fully (the ankles too), as
+    the benchmark's contact force (each body's top 5 %, averaged over bodies) counts them. Not in the paper's table."""
+    return float(np.sum(np.maximum(s.contact_force - s.contact_peak, 0.0)))
+
+
 TERMS: dict[str, Callable[[RewardState], float]] = {
     "root_velocity": root_velocity,
     "critical_contact": critical_contact,
@@ -145,6 +156,7 @@ TERMS: dict[str, Callable[[RewardState], float]] = {
     "dof_acc": dof_acc,
     "motion_energy": motion_energy,
     "motion_energy_peak": motion_energy_peak,
+    "contact_force_peak": contact_force_peak,
 }
 
 
