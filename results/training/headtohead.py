@@ -3,11 +3,13 @@
     python benchmarks/select_checkpoints.py RUN --steps N --candidate shipped=g1fall/data/ours.onnx \\
         --seeds 5,6 --rollouts 2 --workers 2 [--trigger detector] --out DIR
     # then DIR/seed{5,6}/summary.json copied to FOLDER/summary_seed{5,6}.json (configs.csv beside, optional)
-    python results/training/headtohead.py FOLDER A B "A's description" "B's description"
+    python results/training/headtohead.py FOLDER A B "A's description" "B's description" [--rivals crouch,dpc]
 
 Per scenario and seed: A's paired difference to B on the same rollouts (relative to B, with the 95 % bootstrap
 interval of the difference over configs × rollouts) and the share of configs where A is lower. A and B are the
 names the summaries store (``G1Fall-v0_3_13000000``, ``shipped``; ``shipped@det`` under the fall detector).
+``--rivals``: a second table with the share of configs in which A and B each have less than every named rival
+(the scripted controllers the same run holds): the per-config shares a grand mean hides.
 Writes FOLDER/table.md (or FOLDER/table_<suffix>.md with ``--suffix``).
 """
 
@@ -47,6 +49,41 @@ def table(folder: Path, a: str, b: str, a_text: str, b_text: str, pattern: str =
             + "\n".join(lines) + "\n")
 
 
+def rival_table(folder: Path, a: str, b: str, rivals: list[str], pattern: str = "summary_seed*.json") -> str:
+    """Per scenario and seed, the share of configs where A, and where B, is lower than each rival and than all
+    of them (from the configs_seed<N>.csv beside each summary)."""
+    import csv
+    from collections import defaultdict
+
+    lines = ["| scenario | seed | " + " | ".join(f"{s}: A / B lower than {r}" for _, s in METRICS[:2] for r in rivals)
+             + " | " + " | ".join(f"{s}: A / B lower than all" for _, s in METRICS[:2]) + " |",
+             "|---|---|" + "---|" * (2 * len(rivals) + 2)]
+    for path in sorted(folder.glob(pattern)):
+        seed = path.stem.split("seed")[-1]
+        rows_file = folder / f"configs_seed{seed}.csv"
+        if not rows_file.is_file():
+            raise SystemExit(f"--rivals needs {rows_file} beside {path.name}")
+        values: dict[tuple[str, str], dict[str, dict[str, float]]] = defaultdict(dict)
+        with rows_file.open() as f:
+            for r in csv.DictReader(f):
+                values[(r["scenario"], r["config"])][r["algorithm"]] = {m: float(r[m]) for m, _ in METRICS[:2]}
+        for sc in SCENARIOS:
+            configs = [v for (s_, _), v in values.items() if s_ == sc]
+            if not configs:
+                continue
+            cells = []
+            share = lambda who, test: sum(test(c, who) for c in configs) / len(configs)  # noqa: E731
+            for m, _ in METRICS[:2]:
+                for r in rivals:
+                    cells.append(" / ".join(f"{share(x, lambda c, x=x: c[x][m] < c[r][m]):.0%}" for x in (a, b)))
+            for m, _ in METRICS[:2]:
+                cells.append(" / ".join(f"{share(x, lambda c, x=x: all(c[x][m] < c[r][m] for r in rivals)):.0%}"
+                                        for x in (a, b)))
+            lines.append(f"| {sc} | {seed} | " + " | ".join(cells) + " |")
+    return ("\nShare of configs in which A, and B, has less than each rival (same rollouts):\n\n" + "\n".join(lines)
+            + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path)
@@ -56,8 +93,12 @@ def main() -> None:
     ap.add_argument("b_text")
     ap.add_argument("--pattern", default="summary_seed*.json")
     ap.add_argument("--suffix", default="")
+    ap.add_argument("--rivals", default="", help="comma list of algorithms in the same run, e.g. crouch,dpc")
     args = ap.parse_args()
     text = table(args.folder, args.a, args.b, args.a_text, args.b_text, args.pattern)
+    rivals = [r for r in args.rivals.split(",") if r]
+    if rivals:
+        text += rival_table(args.folder, args.a, args.b, rivals, args.pattern)
     out = args.folder / (f"table_{args.suffix}.md" if args.suffix else "table.md")
     out.write_text(text)
     print(text)
