@@ -98,11 +98,12 @@ class Stopwatch:
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
         self._saved: list[tuple[object, str, object]] = []
 
     def wrap(self, owner: object, name: str, label: str) -> None:
         inner = getattr(owner, name)
-        self.seconds[label] = 0.0
+        self.seconds[label], self.calls[label] = 0.0, 0
 
         def timed(*args, **kwargs):
             t0 = time.perf_counter()
@@ -110,6 +111,7 @@ class Stopwatch:
                 return inner(*args, **kwargs)
             finally:
                 self.seconds[label] += time.perf_counter() - t0
+                self.calls[label] += 1
 
         self._saved.append((owner, name, inner))
         setattr(owner, name, timed)
@@ -310,10 +312,6 @@ MJ_TIMERS = ("POS_KINEMATICS", "POS_INERTIA", "COL_BROAD", "COL_NARROW", "POS_MA
 def mj_step_breakdown(cfg: TrainConfig, n_steps: int = 2000) -> tuple[float, dict[str, float], float]:
     """MuJoCo's timers over ``n_steps`` random-action steps of the training env: (µs per ``mj_step``, µs per
     stage, µs per ``mj_rnePostConstraint``, which the env calls after each physics step)."""
-    import types
-
-    from g1fall.learn import env as env_mod
-
     env = G1FallEnv(cfg.env_config(), seed=0)
     env.set_progress(1.0)
     rng = np.random.default_rng(0)
@@ -322,28 +320,32 @@ def mj_step_breakdown(cfg: TrainConfig, n_steps: int = 2000) -> tuple[float, dic
         if any(env.step(a)[2:4]):
             env.reset()
     d = env.world.data
-    for t in d.timer:
-        t.duration, t.number = 0.0, 0
-    saved, rne = env_mod.mujoco, [0.0, 0]
-    inner = saved.mj_rnePostConstraint
+    ids = [mujoco.mjtTimer.mjTIMER_STEP] + [getattr(mujoco.mjtTimer, f"mjTIMER_{n}") for n in MJ_TIMERS]
+    total = np.zeros(len(ids))  # seconds per timer, summed over episodes: every reset zeroes MuJoCo's timers
+    count = 0
 
-    def timed(m, data):
-        t0 = time.perf_counter()
-        inner(m, data)
-        rne[0] += time.perf_counter() - t0
-        rne[1] += 1
+    def harvest() -> None:
+        nonlocal count
+        total[:] += [d.timer[i].duration for i in ids]
+        count += d.timer[ids[0]].number
 
-    env_mod.mujoco = types.SimpleNamespace(**{**vars(saved), "mj_rnePostConstraint": timed})
+    watch = Stopwatch()
+    watch.wrap(mujoco, "mj_rnePostConstraint", "rne")  # the env calls it through the module
     try:
+        for t in d.timer:
+            t.duration, t.number = 0.0, 0
         for a in actions:
             if any(env.step(a)[2:4]):
+                harvest()
                 env.reset()
+                for t in d.timer:  # the reset's own mj_forward is not a step's
+                    t.duration, t.number = 0.0, 0
+        harvest()
     finally:
-        env_mod.mujoco = saved
-    step = d.timer[mujoco.mjtTimer.mjTIMER_STEP]
-    per = lambda t: 1e6 * t.duration / max(step.number, 1)  # noqa: E731 - µs per mj_step
-    stages = {name.lower(): per(d.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{name}")]) for name in MJ_TIMERS}
-    return per(step), stages, 1e6 * rne[0] / max(rne[1], 1)
+        watch.restore()
+    us = 1e6 * total / max(count, 1)  # µs per mj_step
+    stages = {name.lower(): float(v) for name, v in zip(MJ_TIMERS, us[1:])}
+    return float(us[0]), stages, 1e6 * watch.seconds["rne"] / max(watch.calls["rne"], 1)
 
 
 def variant(cfg: TrainConfig, vec_env: str, n_envs: int, subsample: float, threads: int) -> TrainConfig:
