@@ -317,46 +317,42 @@ def test_motion_energy_term_is_the_robots_kinetic_energy(env):
     env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
 
 
-def test_motion_energy_peak_term_sums_to_each_bodys_episode_peak(env):
-    """The term is how far a step raises each body's peak; over an episode it sums to Σ_bodies max_t e_b (the
-    benchmark metric's per-body peak), and a new episode starts from no peak."""
+def test_peak_terms_by_hand():
     s = _state(body_energy=np.array([3.0, 1.0, 0.5]), energy_peak=np.array([2.0, 4.0, 0.0]))
     assert rewards.motion_energy_peak(s) == pytest.approx(1.0 + 0.0 + 0.5)
-    env.set_reward_weights({"motion_energy_peak": -3.0})
-    w, d = env.world, env.world.data
-    env.set_progress(1.0)
-    for seed in (9, 10):
-        env.reset(seed=seed)
-        total, energies = 0.0, []
-        for _ in range(60):  # through the event: pushed or broken, the robot falls
-            _, reward, _, _, info = env.step(np.zeros(29, dtype=np.float32))
-            assert reward == info["reward_terms"]["motion_energy_peak"] <= 0.0
-            total += reward
-            energies.append(motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1]))
-        peaks = np.max(energies, axis=0).sum()
-        assert peaks > 1.0 and total == pytest.approx(0.02 * -3.0 * peaks)
-    env.set_progress(0.0)
-    env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
-
-
-def test_contact_force_peak_term_sums_to_each_bodys_episode_peak_force(env):
-    """Like motion_energy_peak for the contact force: over an episode the term sums to Σ_bodies max_t ‖c_b‖ of the
-    per-step contact forces the other terms read (the push excluded), ankles counted fully; a new episode starts
-    from no peak."""
     s = _state(contact_force=np.array([30.0, 5.0, 0.0]), contact_peak=np.array([10.0, 8.0, 0.0]))
-    assert rewards.contact_force_peak(s) == pytest.approx(20.0)
-    env.set_reward_weights({"contact_force_peak": -0.5, "body_contact": -1e-9})  # body_contact: to read the forces
+    assert rewards.contact_force_peak(s) == pytest.approx(20.0 + 0.0 + 0.0)
+
+
+def _body_energy(env):
+    w, d = env.world, env.world.data
+    return motion_energy(w.body_mass, d.cvel[1:], d.xipos[1:], d.subtree_com[1])
+
+
+def _contact_force(env):
+    return env._reward_state.contact_force.copy()  # per body, the step's peak, the push excluded
+
+
+@pytest.mark.parametrize("term, read, floor", [("motion_energy_peak", _body_energy, 1.0),
+                                               ("contact_force_peak", _contact_force, 100.0)])
+def test_peak_terms_sum_to_each_bodys_episode_peak(env, term, read, floor):
+    """Each peak term is how far a step raises each body's episode peak; over an episode it sums to
+    Σ_bodies max_t x_b (the benchmark metric's per-body peak: body energy, contact force with the ankles counted
+    fully), and a new episode starts from no peak."""
+    env.set_reward_weights({term: -3.0})
     env.set_progress(1.0)
     for seed in (9, 10):
         env.reset(seed=seed)
-        total, forces = 0.0, []
+        total, values = 0.0, []
         for _ in range(60):  # through the event: pushed or broken, the robot falls
             _, reward, _, _, info = env.step(np.zeros(29, dtype=np.float32))
-            total += info["reward_terms"]["contact_force_peak"]
-            forces.append(env._reward_state.contact_force.copy())
-        peaks = np.max(forces, axis=0)
-        assert peaks[env.body_weight < 1].sum() > 100.0  # the feet carry the robot: their force counts in full
-        assert total == pytest.approx(0.02 * -0.5 * peaks.sum())
+            assert reward == info["reward_terms"][term] <= 0.0
+            total += reward
+            values.append(read(env))
+        peaks = np.max(values, axis=0)
+        assert peaks.sum() > floor and total == pytest.approx(0.02 * -3.0 * peaks.sum())
+        if term == "contact_force_peak":
+            assert peaks[env.body_weight < 1].sum() > 100.0  # the feet carry the robot: counted in full
     env.set_progress(0.0)
     env.set_reward_weights(dict(rewards.PAPER_WEIGHTS))
 
