@@ -10,6 +10,10 @@ folder's ``selection_det_*.json`` (or, with ``--oracle``, ``selection_oracle_*.j
 
     python results/training/selection_table.py results/training/run4
     python results/training/selection_table.py results/training/run8 --oracle
+    python results/training/selection_table.py results/training/run18 --oracle --shipped "run 9, 15.6M"
+
+``--shipped``: what the candidate named ``shipped`` was when the run was selected (default: run 2's 14.1M, shipped
+until session 12).
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ from pathlib import Path
 COLUMNS = ("stance-push CF", "stance-push E", "walk-push CF", "walk-push E", "walk-break CF", "walk-break E", "worst")
 
 
-def candidates(folder: Path, run: str, kind: str = "det") -> dict[str, dict[str, dict[str, float]]]:
+def candidates(folder: Path, run: str, kind: str = "det",
+               shipped: str = "run 2, 14.1M") -> dict[str, dict[str, dict[str, float]]]:
     """{label: {seed: ratios}}: the shipped policy first, then the run's checkpoints by step."""
     found: dict[str, dict] = {}
     steps: dict[str, int] = {}
@@ -31,8 +36,8 @@ def candidates(folder: Path, run: str, kind: str = "det") -> dict[str, dict[str,
             if m := re.fullmatch(r"G1Fall-v0_\d+_(\d+)", key):
                 label = f"{run}, {int(m.group(1)) / 1e6:.1f}M"
                 steps[label] = int(m.group(1))
-            else:  # another candidate: the shipped policy (run 2's best, 14.1M) or an exported checkpoint
-                label = "shipped (run 2, 14.1M)" if key == "shipped" else key
+            else:  # another candidate: the shipped policy of the time or an exported checkpoint
+                label = f"shipped ({shipped})" if key == "shipped" else key
                 steps[label] = 0 if key == "shipped" else 1
             found[label] = per_seed
     return {k: found[k] for k in sorted(found, key=steps.get)}
@@ -42,17 +47,25 @@ def main() -> None:
     args = sys.argv[1:]
     oracle = "--oracle" in args
     args = [a for a in args if a != "--oracle"]
+    shipped = "run 2, 14.1M"
+    if "--shipped" in args:
+        i = args.index("--shipped")
+        if i + 1 >= len(args):
+            sys.exit("usage: --shipped needs a description, e.g. --shipped \"run 9, 15.6M\"")
+        shipped = args[i + 1]
+        del args[i : i + 2]
     if len(args) != 1 or not Path(args[0]).is_dir():
-        sys.exit(f"usage: python {sys.argv[0]} RESULTS_FOLDER [--oracle] (e.g. results/training/run4)")
+        sys.exit(f"usage: python {sys.argv[0]} RESULTS_FOLDER [--oracle] [--shipped TEXT] (e.g. results/training/run4)")
     folder = Path(args[0])
     run = folder.name.replace("run", "run ")
     lines = ["| candidate | seed | " + " | ".join(COLUMNS) + " |", "|---|---|" + "---|" * len(COLUMNS)]
-    for label, per_seed in candidates(folder, run, "oracle" if oracle else "det").items():
+    for label, per_seed in candidates(folder, run, "oracle" if oracle else "det", shipped).items():
         for seed, r in per_seed.items():
             lines.append(f"| {label} | {seed} | " + " | ".join(f"{r[c]:.3f}" for c in COLUMNS) + " |")
     how = ("with the oracle trigger (seeds 3 and 4)", "ratio = ours / the better of DPC and the crouch") if oracle else (
         "under the fall detector (seeds 3 and 4)", "ratio = ours@det / the better of dpc@det and crouch@det")
-    command = f"python results/training/selection_table.py {args[0]}" + (" --oracle" if oracle else "")
+    command = (f"python results/training/selection_table.py {args[0]}" + (" --oracle" if oracle else "")
+               + (f" --shipped \"{shipped}\"" if shipped != "run 2, 14.1M" else ""))
     text = (f"# {run.capitalize()} against the shipped policy {how[0]}\n\n"
             f"Written by `{command}` from the committed selection files; {how[1]}.\n\n" + "\n".join(lines) + "\n")
     (folder / "selection.md").write_text(text)
