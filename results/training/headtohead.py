@@ -67,6 +67,10 @@ def rival_table(folder: Path, a: str, b: str, rivals: list[str], pattern: str = 
         with rows_file.open() as f:
             for r in csv.DictReader(f):
                 values[(r["scenario"], r["config"])][r["algorithm"]] = {m: float(r[m]) for m, _ in METRICS[:2]}
+        names = {name for v in values.values() for name in v}
+        missing = [n for n in (a, b, *rivals) if n not in names]
+        if missing:
+            raise SystemExit(f"bad name(s) {', '.join(missing)} for {rows_file}; accepted: {', '.join(sorted(names))}")
         for sc in SCENARIOS:
             configs = [v for (s_, _), v in values.items() if s_ == sc]
             if not configs:
