@@ -17,9 +17,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from g1fall.bench.scenarios import SCENARIOS
+
+
+def fail(message: str) -> None:
+    """Bad input: one line on stderr, exit status 2."""
+    sys.stderr.write(f"error: {message}\n")
+    raise SystemExit(2)
+
 
 METRICS = (("contact_force", "CF"), ("motion_energy", "E"), ("actuation_impulse", "AI"))
 
@@ -42,7 +50,7 @@ def table(folder: Path, a: str, b: str, a_text: str, b_text: str, pattern: str =
                 cells.append(f"{p['diff'] / ref:+.1%} ({lo:+.1%} … {hi:+.1%}), {p['won']:.0%}")
             lines.append(f"| {sc} | {seed} | " + " | ".join(cells) + " |")
     if not seeds:
-        raise SystemExit(f"no {pattern} in {folder}")
+        fail(f"no {pattern} in {folder}")
     return (f"# {a_text} against {b_text}, seeds {', '.join(seeds)}\n\n"
             f"Written by `python results/training/headtohead.py` from the summaries here. A = {a_text} (`{a}`), "
             f"B = {b_text} (`{b}`); negative: A lower (less damage) than B on the same rollouts.\n\n"
@@ -62,7 +70,7 @@ def rival_table(folder: Path, a: str, b: str, rivals: list[str], pattern: str = 
         seed = path.stem.split("seed")[-1]
         rows_file = folder / f"configs_seed{seed}.csv"
         if not rows_file.is_file():
-            raise SystemExit(f"--rivals needs {rows_file} beside {path.name}")
+            fail(f"--rivals needs {rows_file} beside {path.name}")
         values: dict[tuple[str, str], dict[str, dict[str, float]]] = defaultdict(dict)
         with rows_file.open() as f:
             for r in csv.DictReader(f):
@@ -70,7 +78,7 @@ def rival_table(folder: Path, a: str, b: str, rivals: list[str], pattern: str = 
         names = {name for v in values.values() for name in v}
         missing = [n for n in (a, b, *rivals) if n not in names]
         if missing:
-            raise SystemExit(f"bad name(s) {', '.join(missing)} for {rows_file}; accepted: {', '.join(sorted(names))}")
+            fail(f"bad name(s) {', '.join(missing)} for {rows_file}; accepted: {', '.join(sorted(names))}")
         for sc in SCENARIOS:
             configs = [v for (s_, _), v in values.items() if s_ == sc]
             if not configs:
