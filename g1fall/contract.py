@@ -139,20 +139,20 @@ class Actuation:
     def nominal(self) -> np.ndarray:
         return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
 
+    def _legs_scaled(self, leg_scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """The fall-protection PD × ``pd_gain_scale`` with the leg joints' Kp × ``leg_scale`` and Kd × √``leg_scale``."""
+        kp, kd = fall_pd_gains(self.pd_gain_scale)
+        leg = np.where(LEGS, leg_scale, 1.0)
+        return kp * leg, kd * np.sqrt(leg)
+
     def gains(self) -> tuple[np.ndarray, np.ndarray]:
         """The soft mapping's gains (after the release; the only ones without a hold action)."""
-        kp, kd = fall_pd_gains(self.pd_gain_scale)
-        leg = np.where(LEGS, self.leg_gain_scale, 1.0)
-        return kp * leg, kd * np.sqrt(leg)
+        return self._legs_scaled(self.leg_gain_scale)
 
     def hold_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """The hold's gains: the fall-protection PD × ``pd_gain_scale``, legs × ``leg_gain_max`` (Kd × √); without a
         hold action, :meth:`gains` (nothing is ever held)."""
-        if not self.has_hold:
-            return self.gains()
-        kp, kd = fall_pd_gains(self.pd_gain_scale)
-        leg = np.where(LEGS, self.leg_gain_max, 1.0)
-        return kp * leg, kd * np.sqrt(leg)
+        return self._legs_scaled(self.leg_gain_max if self.has_hold else self.leg_gain_scale)
 
     def command(self, action: np.ndarray) -> np.ndarray:
         """The soft mapping's PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
