@@ -71,30 +71,14 @@ for a in actions[:500]:
 t0 = time.perf_counter()
 for a in actions:
     if any(env.step(a)[2:4]): env.reset()
-print({n} / (time.perf_counter() - t0), timer.seconds)
+print({n} / (time.perf_counter() - t0), watch.seconds["mj_step"])
 """
-
-
-class MjStepTimer:
-    """Wraps ``g1fall.sim.robot``'s ``mujoco.mj_step`` to add up the seconds spent inside it."""
-
-    def __init__(self, module) -> None:
-        import types
-
-        self.seconds = 0.0
-        inner = module.mujoco.mj_step
-
-        def timed(m, d):
-            t0 = time.perf_counter()
-            inner(m, d)
-            self.seconds += time.perf_counter() - t0
-
-        module.mujoco = types.SimpleNamespace(**{**vars(module.mujoco), "mj_step": timed})
 
 
 class Stopwatch:
     """Adds up the seconds spent in named functions of modules or classes while active (main process only: the
-    vec env's workers import their own, unwrapped copies)."""
+    vec env's workers import their own, unwrapped copies). Self-contained: ``old_env_rate`` hands its source to
+    an old tree's interpreter."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = {}
@@ -164,8 +148,8 @@ def env_rate(cfg: TrainConfig, n_steps: int = 3000) -> tuple[float, float]:
     for a in actions[:500]:
         if any(env.step(a)[2:4]):
             env.reset()
-    saved = robot.mujoco
-    timer = MjStepTimer(robot)
+    watch = Stopwatch()
+    watch.wrap(robot.mujoco, "mj_step", "mj_step")  # World.step calls it through the module
     try:
         t0 = time.perf_counter()
         for a in actions:
@@ -173,13 +157,13 @@ def env_rate(cfg: TrainConfig, n_steps: int = 3000) -> tuple[float, float]:
                 env.reset()
         wall = time.perf_counter() - t0
     finally:
-        robot.mujoco = saved
-    return n_steps / wall, timer.seconds
+        watch.restore()
+    return n_steps / wall, watch.seconds["mj_step"]
 
 
 def old_env_rate(ref: str, n_steps: int = 3000) -> tuple[float, float]:
     """:func:`env_rate` of the tree at git ``ref`` (its own env and hyperparams/ppo.yml), in a subprocess."""
-    timer = inspect.getsource(MjStepTimer) + "timer = MjStepTimer(robot)"
+    timer = inspect.getsource(Stopwatch) + "watch = Stopwatch()\nwatch.wrap(robot.mujoco, 'mj_step', 'mj_step')"
     code = _OLD_ENV_SNIPPET.format(root="{root}", hyper="{root}/hyperparams/ppo.yml", n=n_steps, timer=timer)
     rate, seconds = run_at_ref(ref, code)
     return float(rate), float(seconds)
@@ -249,9 +233,10 @@ def learner_times(cfg: TrainConfig, variants: list[tuple[float, int]], repeats: 
     return results
 
 
-def ppo_rate(cfg: TrainConfig, n_steps: int, main_share: float = 1.0, held: bool = False) -> float:
-    """PPO end to end on ``cfg``; ``held``: the hold action's mean set to 1 (std 0.5), as runs 15-17 started, so
-    that most episodes stay in DPC's stiff hold (runs 15-17 logged slower windows; this times the path itself)."""
+def warm_model(cfg: TrainConfig, main_share: float = 1.0, held: bool = False):
+    """(venv, model) on ``cfg``'s path after one warm-up update (processes, walker banks, the first update);
+    ``held``: the hold action's mean set to 1 (std 0.5), as runs 15-17 started, so that most episodes stay in DPC's
+    stiff hold (runs 15-17 logged slower windows; this times the path itself)."""
     venv = VecNormalize(make_venv(cfg.vec_env, cfg, cfg.n_envs, main_share), norm_obs_keys=NORM_KEYS)
     model = make_model(cfg, venv, seed=0)
     if held:
@@ -259,7 +244,13 @@ def ppo_rate(cfg: TrainConfig, n_steps: int, main_share: float = 1.0, held: bool
             model.policy.action_net.weight[-1] = 0.0
             model.policy.action_net.bias[-1] = 1.0
             model.policy.log_std[-1] = -0.7
-    model.learn(SAMPLES_PER_UPDATE)  # warm-up: processes, walker banks, first update
+    model.learn(SAMPLES_PER_UPDATE)
+    return venv, model
+
+
+def ppo_rate(cfg: TrainConfig, n_steps: int, main_share: float = 1.0, held: bool = False) -> float:
+    """PPO end to end on ``cfg``: env steps/s over ``n_steps`` after the warm-up (:func:`warm_model`)."""
+    venv, model = warm_model(cfg, main_share, held)
     t0 = time.perf_counter()
     model.learn(n_steps, reset_num_timesteps=False)
     rate = n_steps / (time.perf_counter() - t0)
@@ -274,9 +265,7 @@ def ppo_breakdown(cfg: TrainConfig, n_steps: int) -> tuple[float, dict[str, floa
 
     from g1fall.learn import algo, policy, vec_env
 
-    venv = VecNormalize(make_venv(cfg.vec_env, cfg, cfg.n_envs), norm_obs_keys=NORM_KEYS)
-    model = make_model(cfg, venv, seed=0)
-    model.learn(SAMPLES_PER_UPDATE)
+    venv, model = warm_model(cfg)
     watch = Stopwatch()
     watch.wrap(vec_env, "_step_slice", "main process's env slice")
     watch.wrap(vec_env, "_acquire", "waiting for the workers")
