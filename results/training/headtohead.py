@@ -57,6 +57,13 @@ def table(folder: Path, a: str, b: str, a_text: str, b_text: str, pattern: str =
             + "\n".join(lines) + "\n")
 
 
+def _share(configs: list[dict[str, dict[str, float]]], who: str, metric: str, beaten: list[str]) -> str:
+    """The share of ``configs`` (algorithm -> metric -> value) in which ``who`` has less ``metric`` than every one
+    of ``beaten``."""
+    won = sum(all(c[who][metric] < c[r][metric] for r in beaten) for c in configs)
+    return f"{won / len(configs):.0%}"
+
+
 def rival_table(folder: Path, a: str, b: str, rivals: list[str], pattern: str = "summary_seed*.json") -> str:
     """Per scenario and seed, the share of configs where A, and where B, is lower than each rival and than all
     of them (from the configs_seed<N>.csv beside each summary)."""
@@ -83,14 +90,8 @@ def rival_table(folder: Path, a: str, b: str, rivals: list[str], pattern: str = 
             configs = [v for (s_, _), v in values.items() if s_ == sc]
             if not configs:
                 continue
-            cells = []
-            share = lambda who, test: sum(test(c, who) for c in configs) / len(configs)  # noqa: E731
-            for m, _ in METRICS[:2]:
-                for r in rivals:
-                    cells.append(" / ".join(f"{share(x, lambda c, x=x: c[x][m] < c[r][m]):.0%}" for x in (a, b)))
-            for m, _ in METRICS[:2]:
-                cells.append(" / ".join(f"{share(x, lambda c, x=x: all(c[x][m] < c[r][m] for r in rivals)):.0%}"
-                                        for x in (a, b)))
+            cells = [f"{_share(configs, a, m, [r])} / {_share(configs, b, m, [r])}" for m, _ in METRICS[:2] for r in rivals]
+            cells += [f"{_share(configs, a, m, rivals)} / {_share(configs, b, m, rivals)}" for m, _ in METRICS[:2]]
             lines.append(f"| {sc} | {seed} | " + " | ".join(cells) + " |")
     return ("\nShare of configs in which A, and B, has less than each rival (same rollouts):\n\n" + "\n".join(lines)
             + "\n")
