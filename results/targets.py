@@ -158,14 +158,11 @@ def consistency_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
         for metric in ("contact_force", "motion_energy"):
             values = [config_values(rows, sc, metric) for _, _, rows in found]
             wins = {c: sum(ours_lowest(v[c]) for v in values) for c in configs}
-            kinds = {"every": lambda n: n == len(found), "some": lambda n: 0 < n < len(found), "none": lambda n: n == 0}
-
-            def count(group, kind, wins=wins):
-                return sum(1 for c in group if kinds[kind](wins[c]))
-
+            kind = {c: "every" if n == len(found) else "none" if n == 0 else "some" for c, n in wins.items()}
             rest = [c for c in configs if c not in stands]
-            cells = [" / ".join(str(count(g, k)) for k in ("every", "some", "none")) for g in (sorted(stands), rest)]
-            every = count(configs, "every") / len(configs)
+            cells = [" / ".join(str(sum(kind[c] == k for c in g)) for k in ("every", "some", "none"))
+                     for g in (sorted(stands), rest)]
+            every = sum(kind[c] == "every" for c in configs) / len(configs)
             ceiling = 1 - sum(1 for c in stands if wins[c] == 0) / len(configs)
             lines.append(f"| {sc} | {SHORT[metric]} | {cells[0]} | {cells[1]} | {100 * every:.0f} % "
                          f"| {100 * ceiling:.0f} % |")
