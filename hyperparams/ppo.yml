@@ -72,6 +72,7 @@ G1Fall-v0:
     walk_start_prob: 0.5
     late_takeover_prob: 0.0     # episodes taken over as deployed: the walker keeps control until the detector fires
     late_takeover_max: 1.0      # s; an event the walker rides out this long gives an ordinary episode
+    late_takeover_holder: walker  # walker (until the detector fires) | dpc (DPC's stiff hold until release.yml fires)
     friction: [0.5, 1.0]
     torso_mass_offset: [-1.0, 2.0]
     gain_scale: [0.9, 1.1]

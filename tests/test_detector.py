@@ -71,10 +71,12 @@ def test_under_the_detector_a_push_the_walker_rides_out_drops_no_one(tmp_path):
         assert s["dpc@det"][metric] == s["baseline"][metric]
 
 
-def test_under_the_hold_trigger_dpc_holds_until_the_detector_fires():
-    """ours@hold: DPC from the failure until the detector fires. Where it never fires the rollout is DPC's own
-    (same fall flag, same damage); where it fires, ours took over after the failure, not at it."""
+def test_under_the_hold_trigger_dpc_holds_until_the_release_rule_fires():
+    """ours@hold: DPC from the failure until the release rule (hyperparams/release.yml) fires. Where it never
+    fires the rollout is DPC's own (same fall flag, same damage); where it fires, ours took over after the
+    failure, not at it, and sooner than the deployment detector's thresholds would have let go."""
     from g1fall.bench.benchmark import run_config
+    from g1fall.bench.detector import load_config
 
     cfg = configs("walk-break", Grid(broken=("left_ankle_roll",), speeds=(0.15,)))[0]
     specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours", trigger="hold")]
@@ -85,3 +87,6 @@ def test_under_the_hold_trigger_dpc_holds_until_the_detector_fires():
     assert never.any() and not never.all()  # DPC keeps the robot up in some rollouts of this config (seed 7)
     assert not held["fell"][never].any() and np.array_equal(held["fell"], dpc["fell"])
     assert (held["trigger_time"][~never] > 0).all()
+    late = run_config(cfg, specs, 4, seed=7, release=load_config())["ours@hold"]  # detector.yml's thresholds
+    assert np.array_equal(np.isnan(late["trigger_time"]), never)
+    assert (held["trigger_time"][~never] < late["trigger_time"][~never]).all()

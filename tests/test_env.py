@@ -8,7 +8,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from g1fall.bench.detector import load_config, tilt_of
+from g1fall.bench.detector import RELEASE_FILE, load_config, tilt_of
 from g1fall.bench.metrics import motion_energy
 from g1fall.contract import HISTORY, N_OBS, actor_obs
 from g1fall.learn import config as config_mod
@@ -369,15 +369,21 @@ def test_import_g1fall_is_enough_for_gymnasium_make():
     assert proc.stdout.strip() == "G1FallEnv"
 
 
-def test_late_takeover_starts_the_policy_where_the_detector_fires():
-    """With late_takeover_prob 1 the walker keeps control through the event until the fall detector fires, as
-    in ``--trigger detector``: the policy's first observation is the tilted robot, the event began before its
-    first step, and the history is the walker's; an event the walker rides out gives an ordinary episode."""
-    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.0, late_takeover_prob=1.0, late_takeover_max=1.0)
+@pytest.mark.parametrize("holder", ["walker", "dpc"])
+def test_late_takeover_starts_the_policy_where_the_detector_fires(holder):
+    """With late_takeover_prob 1 the holder keeps control through the event until its rule fires — the walker
+    until the fall detector does, as in ``--trigger detector``, or DPC's stiff hold until the release rule does,
+    as in ``--trigger hold``: the policy's first observation is the tilted robot, the event began before its
+    first step, and the history is the holder's; an event the walker rides out gives an ordinary episode (DPC's
+    stiff hold rides out none of these pushes)."""
+    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.0, late_takeover_prob=1.0, late_takeover_max=1.0,
+                           late_takeover_holder=holder)
+    rule = load_config(RELEASE_FILE if holder == "dpc" else None)
     env = G1FallEnv(EnvConfig(walker_bank_seconds=1.0, curriculum=cur))
     names = privileged_names()
     env.set_progress(1.0)  # pushes up to 850 N (0.05-0.15 s): the walker rides out about two in three
     late = ordinary = 0
+    delays = []
     for seed in range(24):
         obs, info = env.reset(seed=seed)
         if info["takeover_delay"] == 0.0:  # the walker rode it out: an ordinary episode with its event ahead
@@ -387,12 +393,16 @@ def test_late_takeover_starts_the_policy_where_the_detector_fires():
         late += 1
         assert env.event_tick < 0 and info["takeover_delay"] == pytest.approx(-env.event_tick * env.tick)
         assert obs["privileged"][names.index("time_since_event")] == pytest.approx(info["takeover_delay"], rel=1e-5)
-        assert tilt_of(env.world.projected_gravity()) > load_config().tilt_min  # the detector fired here
+        assert tilt_of(env.world.projected_gravity()) > rule.tilt_min  # the detector fired here
         np.testing.assert_array_equal(obs["obs"], actor_obs(env.world, np.zeros(29)))  # a_{t-1} = 0
+        delays.append(info["takeover_delay"])
         for _ in range(3):
             *_, truncated, step_info = env.step(np.zeros(29, dtype=np.float32))
             assert not step_info["unstable"]
-    assert late >= 4 and ordinary >= 4, (late, ordinary)
+    if holder == "walker":
+        assert late >= 4 and ordinary >= 4, (late, ordinary)
+    else:  # the stiff hold falls under these pushes and its rule lets go within a fifth of a second
+        assert late >= 20 and np.median(delays) <= 0.2, (late, delays)
 
 
 def test_ankle_contact_weight_is_the_feet_share_of_body_contact():

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from g1fall.bench.controllers import DPC, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
-from g1fall.bench.detector import FallDetector
+from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, FallDetector
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import METRICS, upper_mean
 from g1fall.bench.rollout import Tick, from_event, pre_event, pre_event_holder
@@ -70,7 +70,8 @@ class AlgorithmSpec:
     # a run folder is exported to a file first (the command line does it, through g1fall.learn.export)
     policy: str | Path | Controller = ""
     # "oracle": take over at the event; "detector": when the fall detector fires, the walker holding until then;
-    # "hold": when the fall detector fires, DPC's stiff hold holding from the event until then
+    # "hold": when the hold's release rule (hyperparams/release.yml) fires, DPC's stiff hold holding from the event
+    # until then
     trigger: str = "oracle"
     kind: str = ""  # "" = the built-in algorithm ``name``; "learned": policy ``policy`` named ``name``;
     # "prior": the a = 0 controller of the learned policy ``policy``
@@ -88,7 +89,7 @@ class AlgorithmSpec:
     @property
     def label(self) -> str:
         """The name results are stored under: ``ours``, ``ours@det`` when triggered by the detector, ``ours@hold``
-        when DPC holds until the detector fires."""
+        when DPC holds until the hold's release rule fires."""
         if self.trigger == "oracle" or self.walks_through:
             return self.name
         return f"{self.name}@{TRIGGER_SUFFIX[self.trigger]}"
@@ -187,6 +188,7 @@ def replay(
 
 def run_config(
     cfg: Config, algorithms: Sequence[AlgorithmSpec], n_rollouts: int, seed: int, world: World | None = None,
+    release: DetectorConfig | None = None,
 ) -> dict[str, dict[str, np.ndarray]]:
     """All rollouts of one config for each algorithm: upper means, flags and per-step means.
 
@@ -195,8 +197,9 @@ def run_config(
     stiff PD snapping from the walker's stance to the default pose topples the robot unpushed. An
     algorithm that waits for the fall detector stands under the walker too, which keeps control until
     the detector fires (what a deployed robot does). With the "hold" trigger the pre-event phase is the
-    oracle's and DPC holds from the event until the detector fires: a fall controller that never drops a
-    robot the stiff hold keeps up. Algorithms that share a pre-event holder start from the same snapshot.
+    oracle's and DPC holds from the event until the hold's release rule (``hyperparams/release.yml``: the
+    detector's keys, with thresholds for a stiff hold) fires: a fall controller that does not drop a robot the
+    stiff hold keeps up (``release`` overrides the file's rule). Algorithms that share a pre-event holder start from the same snapshot.
     """
     world = world or World()
     world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
@@ -208,7 +211,9 @@ def run_config(
         return pre_event_holder(cfg, specs[label].walks_through, specs[label].trigger == "detector")
 
     holders = {"walker": walker, "dpc": DPC()}
-    detector = FallDetector(load_detector_config()) if any(a.trigger != "oracle" for a in algorithms) else None
+    triggers = {a.trigger for a in algorithms}
+    detectors = {"detector": FallDetector(load_detector_config()) if "detector" in triggers else None,
+                 "hold": FallDetector(release or load_detector_config(RELEASE_FILE)) if "hold" in triggers else None}
     per_alg: dict[str, dict[str, list]] = {a.label: {} for a in algorithms}
     speeds = []
     for r in range(n_rollouts):
@@ -228,7 +233,7 @@ def run_config(
                 after_event = holders["dpc" if spec.trigger == "hold" else holder]  # who holds until it fires
                 arrays, unstable = from_event(world, cfg, ctrl, state, history, takes_over=not spec.walks_through,
                                               holder=after_event if by_detector else None,
-                                              detector=detector if by_detector else None)
+                                              detector=detectors[spec.trigger] if by_detector else None)
                 arrays["unstable"] = np.array(unstable)
                 for key, value in arrays.items():
                     per_alg[name].setdefault(key, []).append(value)

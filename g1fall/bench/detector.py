@@ -17,6 +17,9 @@ from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 from g1fall.sim.robot import CONTROL_DT
 
 DEFAULT_FILE = HYPERPARAMS_DIR / "detector.yml"
+# The stiff hold's release rule (``--trigger hold``): the same keys, tuned for DPC's hold after the event rather
+# than for the walker, which tilts more under a push it rides out (benchmarks/release_probe.py)
+RELEASE_FILE = HYPERPARAMS_DIR / "release.yml"
 
 
 

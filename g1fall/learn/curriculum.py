@@ -35,6 +35,9 @@ class CurriculumConfig:
     # the walker rides out for late_takeover_max s gives an ordinary episode instead
     late_takeover_prob: float = 0.0
     late_takeover_max: float = 1.0  # s after the event
+    # who holds from the event until the takeover: "walker" (until the fall detector fires: --trigger detector) or
+    # "dpc", DPC's stiff hold until the hold's release rule (hyperparams/release.yml) fires: --trigger hold
+    late_takeover_holder: str = "walker"
     # the usual domain randomisation beside Table II
     friction: tuple[float, float] = (0.5, 1.0)
     torso_mass_offset: tuple[float, float] = (-1.0, 2.0)  # kg added to torso_link

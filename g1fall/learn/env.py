@@ -11,9 +11,10 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
-With ``late_takeover_prob`` an episode is taken over as deployed instead (``--trigger detector`` in the
+With ``late_takeover_prob`` an episode is taken over late instead (``--trigger detector`` in the
 benchmark): from a recorded walker state, standing or walking, the event comes at once and the walker keeps
-control until the fall detector fires; the policy's episode starts there, from the walker's last 10
+control until the fall detector fires (with ``late_takeover_holder: dpc``, DPC's stiff hold until the hold's
+release rule fires: ``--trigger hold``); the policy's episode starts there, from the walker's last 10
 observations (``info["takeover_delay"]`` of ``reset``: seconds after the event, 0 for ordinary episodes).
 
 Observations (a Dict): ``obs`` the actor's [ω torso (3), pelvis roll, pitch, q − q0 (29), q̇ (29),
@@ -30,8 +31,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from g1fall.bench.controllers import Walker
-from g1fall.bench.detector import FallDetector
+from g1fall.bench.controllers import DPC, Walker
+from g1fall.bench.detector import RELEASE_FILE, FallDetector
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
@@ -182,6 +183,7 @@ class G1FallEnv(gym.Env):
         self._bank = WalkerBank.shared(self.cfg.walker_bank_seconds) if self.cfg.curriculum.walk_start_prob > 0 else None
         self._late_bank: WalkerBank | None = None  # built at the first late takeover
         self._walker: Walker | None = None
+        self._holder: Walker | DPC | None = None  # who holds a late takeover until its rule fires
         self._detector: FallDetector | None = None
         self.takeover_delay = 0.0
         self.n_unstable = 0
@@ -251,18 +253,22 @@ class G1FallEnv(gym.Env):
         self._sample_event(rng)
 
     def _late_start(self, rng: np.random.Generator) -> bool:
-        """A takeover as deployed: from a walker state, the event at once, the walker in control until the fall
-        detector fires (as :func:`g1fall.bench.rollout.record_window` hands over). False, and the world reset,
-        when the walker rides the event out for ``late_takeover_max`` s."""
+        """A late takeover: from a walker state, the event at once, the holder in control until its rule fires
+        (as :func:`g1fall.bench.rollout.record_window` hands over): the walker until the fall detector fires
+        (``--trigger detector``), or DPC's stiff hold until the hold's release rule does (``--trigger hold``).
+        False, and the world reset, when the holder rides the event out for ``late_takeover_max`` s."""
         w, c = self.world, self.cfg.curriculum
         if self._late_bank is None:
             self._late_bank = WalkerBank.shared(self.cfg.walker_bank_seconds, LATE_SPEEDS)
-            self._walker, self._detector = Walker(WALKER), FallDetector(load_detector_config())
-        walker, detector = self._walker, self._detector
+            self._walker = Walker(WALKER)
+            by_dpc = c.late_takeover_holder == "dpc"
+            self._detector = FallDetector(load_detector_config(RELEASE_FILE if by_dpc else None))
+            self._holder = DPC() if by_dpc else self._walker
+        holder, detector = self._holder, self._detector
         state, hist, snap = self._late_bank.states[int(rng.integers(len(self._late_bank.states)))]
         w.reset()
         w.set_state(state)
-        walker.restore(snap)
+        self._walker.restore(snap)
         self._hist[:] = hist
         self.event = None
         self._sample_event(rng)
@@ -273,7 +279,7 @@ class G1FallEnv(gym.Env):
                 self.event_tick = -k  # the event began k ticks before the policy's first step
                 self.takeover_delay = k * self.tick
                 return True
-            tick(w, walker)
+            tick(w, holder)
             if w.unstable():
                 break
         w.reset()
