@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 from g1fall.bench.benchmark import AlgorithmSpec, replay
-from g1fall.bench.detector import DetectorConfig, FallDetector
+from g1fall.bench.detector import DEFAULT_FILE, RELEASE_FILE, DetectorConfig, FallDetector, load_config
 from g1fall.bench.scenarios import SCENARIOS, configs
 from g1fall.sim.robot import World
 
@@ -72,7 +72,8 @@ def main() -> None:
     ap.add_argument("--rollouts", type=int, default=4)
     ap.add_argument("--seeds", default="3,4")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--top", type=int, default=15, help="rules printed, fewest dropped robots then earliest")
+    ap.add_argument("--top", type=int, default=15, help="rules printed, fewest dropped robots then earliest (and the "
+                    "rules of hyperparams/release.yml and detector.yml wherever they rank)")
     args = ap.parse_args()
     scenarios = args.scenarios.split(",")
     bad = [s for s in scenarios if s not in SCENARIOS]
@@ -88,6 +89,8 @@ def main() -> None:
     with mp.Pool(args.workers) as pool:
         runs = [x for chunk in pool.imap(_record, tasks) for x in chunk]
     dt = 0.02
+    print(f"`python benchmarks/release_probe.py --scenarios {args.scenarios} --rollouts {args.rollouts} --seeds "
+          f"{args.seeds} --top {args.top}`\n")
     print(f"DPC from the event, {len(runs)} rollouts ({', '.join(scenarios)}; seeds {args.seeds}, {args.rollouts} "
           "each per config)")
     for sc in scenarios:
@@ -97,7 +100,8 @@ def main() -> None:
         print(f"- {sc}: DPC fell in {np.mean(fell):.0%} of {len(fell)}{peak}")
     rules = [DetectorConfig(tilt_max=mx, tilt_min=mn, tilt_rate_min=rt, consecutive=c)
              for mx, mn, rt, c in itertools.product(TILT_MAX, TILT_MIN, TILT_RATE_MIN, CONSECUTIVE) if mn <= mx]
-    rules.append(DetectorConfig())  # the deployment detector (hyperparams/detector.yml's defaults)
+    references = {load_config(RELEASE_FILE): "release.yml", load_config(DEFAULT_FILE): "detector.yml"}
+    rules += [r for r in references if r not in rules]
     rows = []
     for rule in rules:
         row = {"rule": rule}
@@ -109,17 +113,18 @@ def main() -> None:
                        sum(t is None for t in fell))
         rows.append(row)
     rows.sort(key=lambda r: (sum(r[sc][0] for sc in scenarios), sum(r[sc][2] for sc in scenarios)))
+    fewest = min(sum(r[sc][0] for sc in scenarios) for r in rows)
+    print(f"- the fewest standing rollouts any rule of the grid releases: {fewest}")
     head = " | ".join(f"{sc}: stood rollouts released / median release in falls (s) / falls never released"
                       for sc in scenarios)
     print(f"\n| tilt_max | tilt_min | tilt_rate_min | consecutive | {head} |")
     print(f"|---|---|---|---|{'---|' * len(scenarios)}")
-    default = rows.index(next(r for r in rows if r["rule"] == DetectorConfig()))
     for i, row in enumerate(rows):
-        if i >= args.top and i != default:
-            continue
         r = row["rule"]
+        if i >= args.top and r not in references:
+            continue
         cells = " | ".join(f"{row[sc][0]}/{row[sc][1]} / {row[sc][2]:.2f} / {row[sc][3]}" for sc in scenarios)
-        tag = " (detector.yml)" if i == default else ""
+        tag = f" ({references[r]})" if r in references else ""
         print(f"| {r.tilt_max:g} | {r.tilt_min:g} | {r.tilt_rate_min:g} | {r.consecutive}{tag} | {cells} |")
 
 
