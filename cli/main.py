@@ -235,7 +235,7 @@ def evaluate(
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector (when the fall detector "
                                                  "fires, the walker holding until then), both, or hold (DPC "
-                                                 "holding from the event until the detector fires)")] = "oracle",
+                                                 "holding from the event until hyperparams/release.yml fires)")] = "oracle",
     friction: Annotated[list[str] | None, typer.Option(help="floor friction (nominal 0.8); a list is one more factor")] = None,
     torso_mass_offset: Annotated[list[str] | None, typer.Option(help="kg added to the torso link")] = None,
     gain_scale: Annotated[list[str] | None, typer.Option(help="every PD gain: Kp ×S, Kd ×√S (all algorithms)")] = None,
