@@ -198,8 +198,9 @@ def run_config(
     algorithm that waits for the fall detector stands under the walker too, which keeps control until
     the detector fires (what a deployed robot does). With the "hold" trigger the pre-event phase is the
     oracle's and DPC holds from the event until the hold's release rule (``hyperparams/release.yml``: the
-    detector's keys, with thresholds for a stiff hold) fires: a fall controller that does not drop a robot the
-    stiff hold keeps up (``release`` overrides the file's rule). Algorithms that share a pre-event holder start from the same snapshot.
+    detector's keys, with thresholds for a stiff hold; ``release`` overrides it) fires: a fall controller that
+    does not drop a robot the stiff hold keeps up. Algorithms that share a pre-event holder start from the same
+    snapshot.
     """
     world = world or World()
     world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
