@@ -56,7 +56,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--trigger", choices=benchmark.TRIGGERS, default="oracle",
                     help="every algorithm takes over at the event (oracle) or when the fall detector fires (detector: "
-                         "as deployed; hold: DPC holding from the event until then)")
+                         "as deployed; hold: DPC holding from the event until hyperparams/release.yml fires)")
     ap.add_argument("--every", type=int, default=1, help="every N-th config of each scenario (1: all; for quick checks)")
     ap.add_argument("--out", type=Path, default=None, help="evaluation folders and selection.json (default: a temp dir)")
     args = ap.parse_args()
