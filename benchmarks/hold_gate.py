@@ -21,11 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from g1fall.bench.benchmark import AlgorithmSpec, BenchmarkError, check_policies, run_config
+from g1fall.bench.benchmark import AlgorithmSpec, check_policies, run_config
 from g1fall.bench.detector import RELEASE_FILE, load_config
 from g1fall.bench.scenarios import SCENARIOS, configs
-
-LABELS = ("dpc", "crouch", "ours", "crouch@hold", "ours@hold")
 
 
 def specs(policy: str = "") -> tuple[AlgorithmSpec, ...]:
@@ -33,6 +31,9 @@ def specs(policy: str = "") -> tuple[AlgorithmSpec, ...]:
     behind the hold."""
     return (AlgorithmSpec("dpc"), AlgorithmSpec("crouch"), AlgorithmSpec("ours", policy),
             AlgorithmSpec("crouch", trigger="hold"), AlgorithmSpec("ours", policy, trigger="hold"))
+
+
+LABELS = tuple(spec.label for spec in specs())  # dpc, crouch, ours, crouch@hold, ours@hold
 
 
 def _run(args: tuple) -> tuple[str, dict[str, tuple[float, float, float, float]]]:
@@ -56,23 +57,19 @@ def main() -> None:
     ap.add_argument("--release", type=Path, default=RELEASE_FILE, help="the hold's release rule (detector keys)")
     ap.add_argument("--policy", default="", help="ours: an exported .onnx (default: the shipped policy)")
     args = ap.parse_args()
-    if args.scenario not in SCENARIOS or args.rollouts < 1:
-        print(f"error: bad --scenario '{args.scenario}' or --rollouts {args.rollouts}; accepted: "
-              f"{', '.join(SCENARIOS)}, rollouts >= 1", file=sys.stderr)
-        sys.exit(2)
-    try:
+    try:  # bad input: one line, exit 2 (the release file's and the policy's errors are ValueErrors too)
+        if args.scenario not in SCENARIOS or args.rollouts < 1:
+            raise ValueError(f"bad --scenario '{args.scenario}' or --rollouts {args.rollouts}; accepted: "
+                             f"{', '.join(SCENARIOS)}, rollouts >= 1")
         release = load_config(args.release)
+        check_policies(specs(args.policy))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
-    try:
-        check_policies(specs(args.policy))
-    except BenchmarkError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
     cfgs = configs(args.scenario)
-    print(f"{args.scenario}, {len(cfgs)} configs x {args.rollouts} rollouts, seed {args.seed}, hold released by {args.release.name}, ours {args.policy or 'shipped'}: fall rate / contact force (N) "
-          "/ motion energy (J) per config")
+    print(f"{args.scenario}, {len(cfgs)} configs x {args.rollouts} rollouts, seed {args.seed}, hold released by "
+          f"{args.release.name}, ours {args.policy or 'shipped'}: fall rate / contact force (N) / motion energy (J) "
+          "per config")
     print(f"| config | {' | '.join(LABELS)} |\n|---|{'---|' * len(LABELS)}")
     rows = []
     with mp.Pool(args.workers) as pool:

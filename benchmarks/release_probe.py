@@ -20,9 +20,9 @@ import sys
 import numpy as np
 
 from g1fall.bench.benchmark import AlgorithmSpec, replay
-from g1fall.bench.detector import DEFAULT_FILE, RELEASE_FILE, DetectorConfig, FallDetector, load_config
+from g1fall.bench.detector import DEFAULT_FILE, RELEASE_FILE, DetectorConfig, FallDetector, load_config, tilt_of
 from g1fall.bench.scenarios import SCENARIOS, configs
-from g1fall.sim.robot import World
+from g1fall.sim.robot import CONTROL_DT, World
 
 TILT_MIN = (0.05, 0.075, 0.1, 0.15, 0.25)  # rad
 TILT_RATE_MIN = (0.2, 0.3, 0.5, 1.0)  # rad/s
@@ -45,11 +45,6 @@ def _record(args: tuple) -> list[tuple[str, str, np.ndarray, np.ndarray, bool]]:
         arrays = replay(cfg, AlgorithmSpec("dpc"), seed, r, world, on_tick=on_tick)
         out.append((cfg.scenario, cfg.id, np.array(grav), np.array(gyro), bool(arrays["fell"])))
     return out
-
-
-def tilt_of_run(grav: np.ndarray) -> float:
-    """The largest pelvis tilt (rad) of a rollout."""
-    return float(np.arccos(np.clip(-grav[:, 2], -1.0, 1.0)).max())
 
 
 def release_tick(rule: DetectorConfig, grav: np.ndarray, gyro: np.ndarray) -> int | None:
@@ -88,14 +83,13 @@ def main() -> None:
     tasks = [(c, args.rollouts, s) for s in seeds for sc in scenarios for c in configs(sc)]
     with mp.Pool(args.workers) as pool:
         runs = [x for chunk in pool.imap(_record, tasks) for x in chunk]
-    dt = 0.02
     print(f"`python benchmarks/release_probe.py --scenarios {args.scenarios} --rollouts {args.rollouts} --seeds "
           f"{args.seeds} --top {args.top}`\n")
     print(f"DPC from the event, {len(runs)} rollouts ({', '.join(scenarios)}; seeds {args.seeds}, {args.rollouts} "
           "each per config)")
     for sc in scenarios:
         fell = [r[4] for r in runs if r[0] == sc]
-        stood = [tilt_of_run(g) for s, _, g, _, f in runs if s == sc and not f]
+        stood = [max(map(tilt_of, g)) for s, _, g, _, f in runs if s == sc and not f]
         peak = f", the standing ones tilted at most {max(stood):.3f} rad" if stood else ""
         print(f"- {sc}: DPC fell in {np.mean(fell):.0%} of {len(fell)}{peak}")
     rules = [DetectorConfig(tilt_max=mx, tilt_min=mn, tilt_rate_min=rt, consecutive=c)
@@ -109,7 +103,7 @@ def main() -> None:
             stood = [release_tick(rule, g, w) for s, _, g, w, f in runs if s == sc and not f]
             fell = [release_tick(rule, g, w) for s, _, g, w, f in runs if s == sc and f]
             row[sc] = (sum(t is not None for t in stood), len(stood),
-                       np.median([dt * t if t is not None else np.inf for t in fell]) if fell else np.nan,
+                       np.median([CONTROL_DT * t if t is not None else np.inf for t in fell]) if fell else np.nan,
                        sum(t is None for t in fell))
         rows.append(row)
     rows.sort(key=lambda r: (sum(r[sc][0] for sc in scenarios), sum(r[sc][2] for sc in scenarios)))
