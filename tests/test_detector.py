@@ -76,7 +76,6 @@ def test_under_the_hold_trigger_dpc_holds_until_the_release_rule_fires():
     fires the rollout is DPC's own (same fall flag, same damage); where it fires, ours took over after the
     failure, not at it, and sooner than the deployment detector's thresholds would have let go."""
     from g1fall.bench.benchmark import run_config
-    from g1fall.bench.detector import load_config
 
     cfg = configs("walk-break", Grid(broken=("left_ankle_roll",), speeds=(0.15,)))[0]
     specs = [AlgorithmSpec("dpc"), AlgorithmSpec("ours", trigger="hold")]
