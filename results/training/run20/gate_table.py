@@ -13,6 +13,7 @@ from pathlib import Path
 
 GATE = Path(__file__).resolve().parent / "gate"
 COLUMNS = ("dpc", "crouch", "ours", "ours@hold")
+SCENARIO_ORDER = ("walk-break", "stance-push", "walk-push")
 NAME = re.compile(r"^(?P<policy>.+)_(?P<scenario>walk-break|stance-push|walk-push)_seed(?P<seed>\d+)\.md$")
 
 
@@ -27,18 +28,15 @@ def summary(path: Path) -> dict[str, str]:
 
 
 def main() -> None:
-    files = sorted(p for p in GATE.glob("*.md") if NAME.match(p.name))
-    if not files:
+    found = [(m, p) for p in GATE.glob("*.md") if (m := NAME.match(p.name))]
+    if not found:
         print(f"error: no gate files in {GATE}; run gate_eval.sh first", file=sys.stderr)
         sys.exit(2)
     print("fall rate / contact force (N) / motion energy (J); ours@hold: DPC's stiff hold until hyperparams/release.yml "
           "fires (median takeover after the event)\n")
     print(f"| policy | scenario | seed | {' | '.join(COLUMNS)} |\n|---|---|---|{'---|' * len(COLUMNS)}")
-    order = {"walk-break": 0, "stance-push": 1, "walk-push": 2}
-    keyed = sorted(files, key=lambda p: (order[NAME.match(p.name)["scenario"]], NAME.match(p.name)["seed"],
-                                         NAME.match(p.name)["policy"]))
-    for path in keyed:
-        m = NAME.match(path.name)
+    found.sort(key=lambda mp: (SCENARIO_ORDER.index(mp[0]["scenario"]), mp[0]["seed"], mp[0]["policy"]))
+    for m, path in found:
         rows = summary(path)
         print(f"| {m['policy']} | {m['scenario']} | {m['seed']} | {' | '.join(rows.get(c, '–') for c in COLUMNS)} |")
 
