@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from selection_table import COLUMNS  # this folder's: the selection files' ratio columns
 
 TRAINING = Path(__file__).resolve().parent
-COLUMNS = ("stance-push CF", "stance-push E", "walk-push CF", "walk-push E", "walk-break CF", "walk-break E", "worst")
 
 
 def checkpoints(run: int) -> dict[int, dict[str, dict[str, float]]]:
@@ -41,16 +41,16 @@ def main() -> None:
         print("usage: recipe_vs_seed.py RUN [RUN ...] (run numbers with results/training/runN/selection_oracle_*.json)",
               file=sys.stderr)
         sys.exit(2)
+    per_run = {run: checkpoints(run) for run in runs}
+    if missing := [run for run, found in per_run.items() if not found]:
+        print(f"error: no selection_oracle_*.json with checkpoints of run {missing[0]} in "
+              f"{TRAINING / f'run{missing[0]}'}", file=sys.stderr)
+        sys.exit(2)
     print("Selection ratios at seeds 3 / 4 (ours / the better of DPC and the crouch; < 1: ours lower), each run's "
           "checkpoints from 14.6M on: mean over checkpoints and seeds [range over checkpoints of the seed mean]. "
           f"Written by `python results/training/recipe_vs_seed.py {' '.join(map(str, runs))}`.\n")
     print(f"| run | training seed | checkpoints | {' | '.join(COLUMNS)} |\n|---|---|---|{'---|' * len(COLUMNS)}")
-    for run in runs:
-        found = checkpoints(run)
-        if not found:
-            print(f"error: no selection_oracle_*.json with checkpoints of run {run} in {TRAINING / f'run{run}'}",
-                  file=sys.stderr)
-            sys.exit(2)
+    for run, found in per_run.items():
         seed = json.loads((TRAINING / f"run{run}" / "run.json").read_text())["seed"]
         cells = []
         for col in COLUMNS:
@@ -58,7 +58,6 @@ def main() -> None:
             cells.append(f"{per_step.mean():.3f} [{per_step.min():.3f}, {per_step.max():.3f}]")
         span = f"{min(found) / 1e6:.1f}–{max(found) / 1e6:.1f}M ({len(found)})"
         print(f"| {run} | {seed} | {span} | {' | '.join(cells)} |")
-
 
 if __name__ == "__main__":
     main()
