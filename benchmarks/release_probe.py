@@ -7,7 +7,12 @@ probe records DPC's rollouts (projected gravity and gyro per 50 Hz tick, and whe
 a grid of detector thresholds over them offline: per rule, the share of DPC's standing rollouts it would release
 (each one a robot dropped) and the median release time in its falling ones.
 
-    python benchmarks/release_probe.py [--scenarios walk-break,walk-push] [--rollouts 4] [--seeds 3,4]
+``--holder walker`` asks the deployment detector's question instead: the walker's rollouts from the event
+(Baseline's), where a rule that fires in a rollout the walker rides out hands a standing robot to a fall controller
+(a false alarm), and the median time from the event to the rule firing in the walker's falls is the latency a fall
+controller takes over with (``benchmarks/ideal_gate.py``: what a shorter one could be worth).
+
+    python benchmarks/release_probe.py [--scenarios walk-break,walk-push] [--rollouts 4] [--seeds 3,4] [--holder dpc]
 """
 
 from __future__ import annotations
@@ -30,9 +35,12 @@ TILT_MAX = (0.3, 0.4, 0.6)  # rad
 CONSECUTIVE = (1, 2, 3)
 
 
+HOLDERS = {"dpc": "DPC", "walker": "the walker"}  # --holder: who holds from the event (the walker: Baseline's rollout)
+
+
 def _record(args: tuple) -> list[tuple[str, str, np.ndarray, np.ndarray, bool]]:
-    """DPC's rollouts of one config: (scenario, config id, projected gravity (T, 3), gyro (T, 3), fell)."""
-    cfg, n_rollouts, seed = args
+    """The holder's rollouts of one config: (scenario, config id, projected gravity (T, 3), gyro (T, 3), fell)."""
+    cfg, n_rollouts, seed, holder = args
     world = World()
     out = []
     for r in range(n_rollouts):
@@ -42,7 +50,8 @@ def _record(args: tuple) -> list[tuple[str, str, np.ndarray, np.ndarray, bool]]:
             grav.append(world.projected_gravity().copy())
             gyro.append(world.data.qvel[3:6].copy())
 
-        arrays = replay(cfg, AlgorithmSpec("dpc"), seed, r, world, on_tick=on_tick)
+        arrays = replay(cfg, AlgorithmSpec("baseline" if holder == "walker" else "dpc"), seed, r, world,
+                        on_tick=on_tick)
         out.append((cfg.scenario, cfg.id, np.array(grav), np.array(gyro), bool(arrays["fell"])))
     return out
 
@@ -67,6 +76,8 @@ def main() -> None:
     ap.add_argument("--rollouts", type=int, default=4)
     ap.add_argument("--seeds", default="3,4")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--holder", default="dpc", help="who holds from the event: dpc (the hold's release rule) or "
+                    "walker (the deployment detector)")
     ap.add_argument("--top", type=int, default=15, help="rules printed, fewest dropped robots then earliest (and the "
                     "rules of hyperparams/release.yml and detector.yml wherever they rank)")
     args = ap.parse_args()
@@ -74,24 +85,27 @@ def main() -> None:
     bad = [s for s in scenarios if s not in SCENARIOS]
     if bad:
         fail(f"bad --scenarios value '{','.join(bad)}'; accepted: {', '.join(SCENARIOS)}")
+    if args.holder not in HOLDERS:
+        fail(f"bad --holder '{args.holder}'; accepted: {', '.join(HOLDERS)}")
     if args.rollouts < 1:
         fail(f"bad --rollouts {args.rollouts}; accepted: an integer >= 1")
     try:
         seeds = [int(s) for s in args.seeds.split(",")]
     except ValueError:
         fail(f"bad --seeds '{args.seeds}'; accepted: comma-separated integers")
-    tasks = [(c, args.rollouts, s) for s in seeds for sc in scenarios for c in configs(sc)]
+    tasks = [(c, args.rollouts, s, args.holder) for s in seeds for sc in scenarios for c in configs(sc)]
     with mp.Pool(args.workers) as pool:
         runs = [x for chunk in pool.imap(_record, tasks) for x in chunk]
     print(f"`python benchmarks/release_probe.py --scenarios {args.scenarios} --rollouts {args.rollouts} --seeds "
-          f"{args.seeds} --top {args.top}`\n")
-    print(f"DPC from the event, {len(runs)} rollouts ({', '.join(scenarios)}; seeds {args.seeds}, {args.rollouts} "
+          f"{args.seeds} --top {args.top} --holder {args.holder}`\n")
+    who = HOLDERS[args.holder]
+    print(f"{who[0].upper() + who[1:]} from the event, {len(runs)} rollouts ({', '.join(scenarios)}; seeds {args.seeds}, {args.rollouts} "
           "each per config)")
     for sc in scenarios:
         fell = [r[4] for r in runs if r[0] == sc]
         stood = [max(map(tilt_of, g)) for s, _, g, _, f in runs if s == sc and not f]
         peak = f", the standing ones tilted at most {max(stood):.3f} rad" if stood else ""
-        print(f"- {sc}: DPC fell in {np.mean(fell):.0%} of {len(fell)}{peak}")
+        print(f"- {sc}: {who} fell in {np.mean(fell):.0%} of {len(fell)}{peak}")
     rules = [DetectorConfig(tilt_max=mx, tilt_min=mn, tilt_rate_min=rt, consecutive=c)
              for mx, mn, rt, c in itertools.product(TILT_MAX, TILT_MIN, TILT_RATE_MIN, CONSECUTIVE) if mn <= mx]
     references = {load_config(RELEASE_FILE): "release.yml", load_config(DEFAULT_FILE): "detector.yml"}
