@@ -110,6 +110,7 @@ def fire_tick(prob: np.ndarray, threshold: float, consecutive: int) -> int | Non
 
 
 def detector_tick(imu: np.ndarray) -> int | None:
+    """The first tick ``detector.yml``'s rule fires on over ``imu`` (T, 6: projected gravity, gyro); None: never."""
     det = FallDetector(load_config())
     for k, row in enumerate(imu):
         if det.update(row[:3], row[3:]):
@@ -169,6 +170,7 @@ def main() -> None:
             rows[i] = (*r, prob(r[1]), detector_tick(r[2]))
     # the threshold: the lowest at which the predictor fires in no more standing training rollouts than detector.yml
     budget = sum(r[5] is not None for r in train_rows if not r[3])
+
     def standing_fired(t: float) -> int:
         return sum(fire_tick(r[4], t, args.consecutive) is not None for r in train_rows if not r[3])
 

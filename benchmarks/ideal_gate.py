@@ -35,11 +35,10 @@ from g1fall.bench.benchmark import AlgorithmSpec, check_policies, run_config
 from g1fall.bench.scenarios import SCENARIOS, configs
 
 FALL_CONTROLLERS = ("ztc", "dpc", "crouch", "ours")
-METRICS = ("contact_force", "motion_energy")
 
 
 def specs(policy: str = "") -> tuple[AlgorithmSpec, ...]:
-    """Baseline, every fall controller at the event, and the two learned-or-scripted ones under the detector."""
+    """Baseline, every fall controller at the event, and the crouch and ours under the deployment detector."""
     return (AlgorithmSpec("baseline"), AlgorithmSpec("ztc"), AlgorithmSpec("dpc"), AlgorithmSpec("crouch"),
             AlgorithmSpec("ours", policy), AlgorithmSpec("crouch", trigger="detector"),
             AlgorithmSpec("ours", policy, trigger="detector"))
