@@ -20,11 +20,13 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import sys
+from typing import NamedTuple
 
 import numpy as np
+from release_probe import release_tick  # this folder's: the first tick a detector rule fires on
 
 from g1fall.bench.benchmark import AlgorithmSpec, replay
-from g1fall.bench.detector import FallDetector, load_config
+from g1fall.bench.detector import load_config
 from g1fall.bench.scenarios import PAPER_SPEEDS, SCENARIOS, Config, Grid, configs
 from g1fall.sim.robot import CONTROL_DT, World
 
@@ -38,21 +40,30 @@ TRAIN_GRIDS = {
 UNPUSHED = "unpushed"  # the test set's rollouts without an event: standing and walking at each paper speed
 
 
-def _record(args: tuple) -> list[tuple[str, np.ndarray, np.ndarray, bool]]:
-    """The walker's rollouts of one config from the event: (set, features (T, F), IMU (T, 6), fell)."""
+class Rollout(NamedTuple):
+    """One walker rollout from the event; ``prob`` and ``detector`` are filled in once the predictor is fitted."""
+
+    set: str  # its scenario, or UNPUSHED
+    feats: np.ndarray  # (T, F): projected gravity (3), gyro (3), joint positions, joint velocities
+    fell: bool
+    prob: np.ndarray | None = None  # (T,): the predictor's P(fall) per tick
+    detector: int | None = None  # the tick detector.yml's rule fires on (None: never)
+
+
+def _record(args: tuple) -> list[Rollout]:
+    """The walker's rollouts of one config from the event."""
     name, cfg, n_rollouts, seed = args
     world = World()
     out = []
     for r in range(n_rollouts):
-        feats, imu = [], []
+        feats = []
 
         def on_tick(k: int, ticks: int) -> None:
-            grav, gyro = world.projected_gravity().copy(), world.data.qvel[3:6].copy()
-            feats.append(np.concatenate([grav, gyro, world.data.qpos[7:], world.data.qvel[6:]]))
-            imu.append(np.concatenate([grav, gyro]))
+            feats.append(np.concatenate([world.projected_gravity(), world.data.qvel[3:6], world.data.qpos[7:],
+                                         world.data.qvel[6:]]))
 
         arrays = replay(cfg, AlgorithmSpec("baseline"), seed, r, world, on_tick=on_tick)
-        out.append((name, np.array(feats), np.array(imu), bool(arrays["fell"])))
+        out.append(Rollout(name, np.array(feats), bool(arrays["fell"])))
     return out
 
 
@@ -109,21 +120,12 @@ def fire_tick(prob: np.ndarray, threshold: float, consecutive: int) -> int | Non
     return None
 
 
-def detector_tick(imu: np.ndarray) -> int | None:
-    """The first tick ``detector.yml``'s rule fires on over ``imu`` (T, 6: projected gravity, gyro); None: never."""
-    det = FallDetector(load_config())
-    for k, row in enumerate(imu):
-        if det.update(row[:3], row[3:]):
-            return k
-    return None
-
-
-def report(rows: list, fire) -> dict[str, tuple[int, int, float]]:
+def report(rows: list[Rollout], fire) -> dict[str, tuple[int, int, float]]:
     """Per set: (standing rollouts fired on, standing rollouts, median latency in falls in s)."""
     out = {}
-    for name in dict.fromkeys(r[0] for r in rows):
-        stood = [fire(r) for r in rows if r[0] == name and not r[3]]
-        fell = [fire(r) for r in rows if r[0] == name and r[3]]
+    for name in dict.fromkeys(r.set for r in rows):
+        stood = [fire(r) for r in rows if r.set == name and not r.fell]
+        fell = [fire(r) for r in rows if r.set == name and r.fell]
         latency = np.median([CONTROL_DT * t if t is not None else np.inf for t in fell]) if fell else np.nan
         out[name] = (sum(t is not None for t in stood), len(stood), float(latency))
     return out
@@ -151,8 +153,8 @@ def main() -> None:
     with mp.Pool(args.workers) as pool:
         train_rows = [x for chunk in pool.imap(_record, train) for x in chunk]
         test_rows = [x for chunk in pool.imap(_record, test) for x in chunk]
-    x = np.concatenate([stacked(r[1]) for r in train_rows])
-    y = np.concatenate([np.full(len(r[1]), float(r[3])) for r in train_rows])
+    x = np.concatenate([stacked(r.feats) for r in train_rows])
+    y = np.concatenate([np.full(len(r.feats), float(r.fell)) for r in train_rows])
     if args.model == "mlp":
         predict = fit_mlp(x, y)
 
@@ -165,14 +167,15 @@ def main() -> None:
             z = (stacked(feats) - mean) / scale
             return 1.0 / (1.0 + np.exp(-(z @ w[:-1] + w[-1])))
 
+    rule = load_config()  # detector.yml
     for rows in (train_rows, test_rows):
         for i, r in enumerate(rows):
-            rows[i] = (*r, prob(r[1]), detector_tick(r[2]))
+            rows[i] = r._replace(prob=prob(r.feats), detector=release_tick(rule, r.feats[:, :3], r.feats[:, 3:6]))
     # the threshold: the lowest at which the predictor fires in no more standing training rollouts than detector.yml
-    budget = sum(r[5] is not None for r in train_rows if not r[3])
+    budget = sum(r.detector is not None for r in train_rows if not r.fell)
 
     def standing_fired(t: float) -> int:
-        return sum(fire_tick(r[4], t, args.consecutive) is not None for r in train_rows if not r[3])
+        return sum(fire_tick(r.prob, t, args.consecutive) is not None for r in train_rows if not r.fell)
 
     threshold = next((t for t in np.linspace(0.5, 0.999, 200) if standing_fired(t) <= budget), 0.999)
     print(f"`python benchmarks/fall_predictor_probe.py --rollouts {args.rollouts} --consecutive {args.consecutive} "
@@ -180,8 +183,8 @@ def main() -> None:
     print(f"Training: {len(train_rows)} walker rollouts off the grid (seeds {TRAIN_SEEDS}), {len(x)} ticks, "
           f"{x.shape[1]} features; threshold {threshold:.3f} (detector.yml fires in {budget} standing training "
           f"rollouts). Test: the paper's grid at seeds {TEST_SEEDS}, and unpushed standing / walking.\n")
-    det = report(test_rows, lambda r: r[5])
-    learned = report(test_rows, lambda r: fire_tick(r[4], threshold, args.consecutive))
+    det = report(test_rows, lambda r: r.detector)
+    learned = report(test_rows, lambda r: fire_tick(r.prob, threshold, args.consecutive))
     print("| test set | detector.yml: fired in standing rollouts / median latency in falls | "
           "learned: fired in standing rollouts / median latency in falls |\n|---|---|---|")
     for name in det:
@@ -194,7 +197,7 @@ def main() -> None:
     print(f"| threshold | {' | '.join(names)} | {UNPUSHED} |\n|---|{'---|' * (len(names) + 1)}")
     print(f"| detector.yml | {' | '.join(f'{det[n][0]} / {det[n][2]:.2f}' for n in names)} | {det[UNPUSHED][0]} |")
     for t in (0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 0.99, 0.995):
-        got = report(test_rows, lambda r, t=t: fire_tick(r[4], t, args.consecutive))
+        got = report(test_rows, lambda r, t=t: fire_tick(r.prob, t, args.consecutive))
         cells = []
         for n in names:
             cell = f"{got[n][0]} / {got[n][2]:.2f}"
