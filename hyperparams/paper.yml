@@ -55,11 +55,14 @@ G1Fall-v0:
     torques: -0.0029
     action_rate: -0.006666666666666666  # -(2/3)·10⁻², Table I
     dof_acc: -0.0002
+  break_reward_weights: {}      # replace reward_weights' in actuator-failure episodes (a term left out keeps
+                                # its weight); e.g. {contact_force_peak: 0.0} charges the peak in pushes only
   curriculum:                   # Table II ranges live in g1fall/curriculum.py; these shape the rest
     enabled: true
     progress_fraction: 0.8
     break_prob: 0.2
     push_duration: [0.05, 0.15]  # U(0.5, 1.5) x the benchmark push (half-sine, 0.1 s); the profile follows it
+    push_force: [150.0, 850.0]  # N, the push magnitude range at p = 1 (Table II's; from (50, 350) at p = 0)
     event_time: [0.1, 0.4]
     walk_start_prob: 0.3
     friction: [0.5, 1.0]

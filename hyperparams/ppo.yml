@@ -63,11 +63,14 @@ G1Fall-v0:
     action_rate: -0.0066667
     dof_acc: -0.0002
     motion_energy: -5.0         # not in the paper: the benchmark's motion energy as a penalty
+  break_reward_weights: {}      # replace reward_weights' in actuator-failure episodes (a term left out keeps
+                                # its weight); e.g. {contact_force_peak: 0.0} charges the peak in pushes only
   curriculum:                   # Table II ranges live in g1fall/curriculum.py; these shape the rest
     enabled: true
     progress_fraction: 0.5      # p reaches 1 halfway: the second half trains on the full ranges
     break_prob: 0.5             # actuator failures: half the episodes (walk-break contact force)
     push_duration: [0.05, 0.15]  # U(0.5, 1.5) x the benchmark push (half-sine, 0.1 s); the profile follows it
+    push_force: [150.0, 850.0]  # N, the push magnitude range at p = 1 (Table II's; from (50, 350) at p = 0)
     event_time: [0.1, 0.4]
     walk_start_prob: 0.5
     late_takeover_prob: 0.0     # episodes taken over as deployed: the walker keeps control until the detector fires

@@ -68,6 +68,11 @@ def test_defaults_live_in_one_place():
     ({"curriculum": {"push_profile": "constant"}}, "unknown key 'G1Fall-v0.curriculum.push_profile'"),
     ({"n_workers": "two"}, "G1Fall-v0.n_workers: expected int, got 'two'"),
     ({"env": {"ankle_contact_weight": -0.5}}, "bad G1Fall-v0.env.ankle_contact_weight -0.5; accepted: a number >= 0"),
+    ({"curriculum": {"push_force": [900, 800]}}, "bad G1Fall-v0.curriculum.push_force [900, 800]; accepted: a range"),
+    ({"curriculum": {"push_force": [-1, 800]}}, "bad G1Fall-v0.curriculum.push_force [-1, 800]; accepted: a number >= 0 "
+                                                "and <= 5000"),
+    ({"break_reward_weights": {"peak": 0.0}}, "unknown key 'G1Fall-v0.break_reward_weights.peak'; accepted: "
+                                              "root_velocity"),
 ])
 def test_bad_values_are_one_line_config_errors(block, message):
     with pytest.raises(ConfigError) as err:

@@ -158,6 +158,11 @@ def test_curriculum_table_at_p0_and_p1():
         assert knee.min() >= 0.8 * 0.669 - 1e-12 and knee.max() <= 1.2 * 0.669 + 1e-12
     bodies = {sample_push(rng, 0.5)[0] for _ in range(200)}
     assert bodies == {"head", "torso", "pelvis"}
+    # curriculum.push_force moves the p = 1 end of the push range; p = 0 stays Table II's
+    assert push_magnitude_range(0.0, (450.0, 850.0)) == (50.0, 350.0)
+    assert push_magnitude_range(0.5, (450.0, 850.0)) == (250.0, 600.0)
+    forces = np.array([sample_push(rng, 1.0, (450.0, 850.0))[1] for _ in range(500)])
+    assert forces.min() >= 450.0 and forces.max() <= 850.0 and forces.min() < 470.0 and forces.max() > 830.0
     assert {sample_broken(rng) for _ in range(500)} == set(BREAKABLE)
 
 
@@ -422,3 +427,31 @@ def test_ankle_contact_weight_is_the_feet_share_of_body_contact():
         assert e.event_tick > 0  # the first step comes before the event
         terms.append(e.step(np.zeros(29))[4]["reward_terms"]["body_contact"])
     assert terms[1] < -1.0 and terms[0] / terms[1] == pytest.approx(0.01, rel=1e-6)
+
+
+def test_break_reward_weights_replace_the_weights_in_actuator_failures_only():
+    """``break_reward_weights`` switch the peak term off in actuator-failure episodes and leave it on in pushes; the
+    per-body peak is still tracked there (the push episodes' term reads it)."""
+    weights = {**rewards.PAPER_WEIGHTS, "contact_force_peak": -1.0}
+    cfg = EnvConfig(walker_bank_seconds=1.0, reward_weights=weights,
+                    break_reward_weights={"contact_force_peak": 0.0, "torques": -1.0})
+    e = G1FallEnv(cfg, seed=0)
+    e.set_progress(1.0)
+    seen = set()
+    for seed in range(40):
+        e.reset(seed=seed)
+        kind = e.event[0]
+        for _ in range(20):
+            _, reward, _, _, info = e.step(np.zeros(29, dtype=np.float32))
+        terms = info["reward_terms"]
+        assert ("contact_force_peak" in terms) == (kind == "push")
+        assert reward == pytest.approx(sum(terms.values()))
+        own = -1.0 if kind == "break" else rewards.PAPER_WEIGHTS["torques"]
+        assert terms["torques"] == pytest.approx(0.02 * own * rewards.torques(e._reward_state))
+        assert e._contact_peak.max() > 0.0  # the feet's standing contact at least
+        seen.add(kind)
+        if seen == {"push", "break"}:
+            break
+    assert seen == {"push", "break"}
+    with pytest.raises(ValueError, match="unknown reward term 'peak'"):
+        G1FallEnv(EnvConfig(walker_bank_seconds=1.0, break_reward_weights={"peak": 0.0}))

@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from g1fall.bench.scenarios import MAX_FORCE
 from g1fall.contract import Actuation
 from g1fall.learn import rewards
 from g1fall.learn.algo import LCPParams, ROAParams
@@ -117,6 +118,9 @@ class TrainConfig:
     env: EnvParams = field(default_factory=EnvParams)
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS),
                                              metadata={"schema": {name: float for name in rewards.TERMS}})
+    # weights that replace reward_weights' in actuator-failure episodes (a term left out keeps its weight there)
+    break_reward_weights: dict[str, float] = field(default_factory=dict,
+                                                   metadata={"schema": {name: float for name in rewards.TERMS}})
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     train: RunParams = field(default_factory=RunParams)
 
@@ -133,6 +137,7 @@ class TrainConfig:
         return EnvConfig(episode_seconds=self.env.episode_seconds, actuation=self.env.actuation,
                          walker_bank_seconds=self.env.walker_bank_seconds,
                          ankle_contact_weight=self.env.ankle_contact_weight, reward_weights=dict(self.reward_weights),
+                         break_reward_weights=dict(self.break_reward_weights),
                          curriculum=copy.deepcopy(self.curriculum))
 
 
@@ -225,7 +230,8 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "env.leg_gain_max": _NON_NEGATIVE,
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
     "curriculum.late_takeover_prob": _UNIT, "curriculum.late_takeover_max": _POSITIVE,
-    "curriculum.push_duration": (0, 2, False), "curriculum.event_time": _NON_NEGATIVE,
+    "curriculum.push_duration": (0, 2, False), "curriculum.push_force": (0, MAX_FORCE, True),
+    "curriculum.event_time": _NON_NEGATIVE,
     "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
     "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,
     "train.torch_threads": _AT_LEAST_ONE, "train.learner_threads": _NON_NEGATIVE,

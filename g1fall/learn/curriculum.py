@@ -16,6 +16,8 @@ from g1fall.sim.robot import BREAKABLE, JOINT_NAMES, PUSH_BODIES
 
 # training pushes last U(0.5, 1.5) × the benchmark's push duration, with the benchmark's force profile
 PUSH_DURATION_RANGE = (round(0.5 * DEFAULT_PUSH_DURATION, 6), round(1.5 * DEFAULT_PUSH_DURATION, 6))
+PUSH_FORCE_START = (50.0, 350.0)  # N: Table II's push magnitude range at p = 0 ...
+PUSH_FORCE_END = (150.0, 850.0)  # ... and at p = 1
 
 
 @dataclass
@@ -26,6 +28,9 @@ class CurriculumConfig:
     progress_fraction: float = 0.8  # p reaches 1 after this fraction of the training steps
     break_prob: float = 0.2  # share of episodes whose event is an actuator failure instead of a push
     push_duration: tuple[float, float] = PUSH_DURATION_RANGE  # s, uniform, around the benchmark's duration
+    # N: the push magnitude range at p = 1 (the range runs linearly from Table II's p = 0 range to it); another range
+    # than Table II's trains more (or only) on the pushes a deployed walker cannot ride out
+    push_force: tuple[float, float] = PUSH_FORCE_END
     # the benchmark's push profile (g1fall.sim.robot.PUSH_PROFILES); not a YAML key: it follows the benchmark
     push_profile: str = DEFAULT_PUSH_PROFILE
     event_time: tuple[float, float] = (0.1, 0.4)  # s after the episode start, uniform
@@ -69,15 +74,19 @@ def root_velocity_range(p: float) -> tuple[float, float]:
     return -0.1 - 0.25 * p, 0.1 + 0.25 * p
 
 
-def push_magnitude_range(p: float) -> tuple[float, float]:
-    """U(50 + 100p, 350 + 500p) N."""
-    return 50.0 + 100.0 * p, 350.0 + 500.0 * p
+def push_magnitude_range(p: float, end: tuple[float, float] = PUSH_FORCE_END) -> tuple[float, float]:
+    """U(50 + 100p, 350 + 500p) N (Table II); with another ``end`` (the range at p = 1, ``push_force``) the range
+    runs linearly from Table II's (50, 350) at p = 0 to it."""
+    (lo0, hi0), (lo1, hi1) = PUSH_FORCE_START, end
+    return lo0 + (lo1 - lo0) * p, hi0 + (hi1 - hi0) * p
 
 
-def sample_push(rng: np.random.Generator, p: float) -> tuple[str, float, float]:
-    """(body, magnitude N, direction rad): body U{head, torso, pelvis}, direction U(−π, π)."""
+def sample_push(rng: np.random.Generator, p: float,
+                end: tuple[float, float] = PUSH_FORCE_END) -> tuple[str, float, float]:
+    """(body, magnitude N, direction rad): body U{head, torso, pelvis}, magnitude U(push_magnitude_range(p, end)),
+    direction U(−π, π)."""
     body = PUSH_BODIES[int(rng.integers(len(PUSH_BODIES)))]
-    return body, float(rng.uniform(*push_magnitude_range(p))), float(rng.uniform(-np.pi, np.pi))
+    return body, float(rng.uniform(*push_magnitude_range(p, end))), float(rng.uniform(-np.pi, np.pi))
 
 
 def sample_broken(rng: np.random.Generator) -> str:

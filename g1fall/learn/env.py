@@ -60,6 +60,9 @@ class EnvConfig:
     episode_seconds: float = 3.5
     actuation: Actuation = Actuation()  # action → PD target and gains (action_scale, gain scales, crouch)
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
+    # replace reward_weights' weights in actuator-failure episodes; a term left out keeps its weight there. A term
+    # that helps the push scenarios may cost the walk-break one (contact_force_peak: README, run 24)
+    break_reward_weights: dict[str, float] = field(default_factory=dict)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
     # weight of the ankle links in the all-bodies contact term (body_contact), against 1 for every other body: the
@@ -126,6 +129,7 @@ class G1FallEnv(gym.Env):
         super().__init__()
         self.cfg = config or EnvConfig()
         rewards.validate_weights(self.cfg.reward_weights)
+        rewards.validate_weights(self.cfg.break_reward_weights)
         self.world = World()
         w = self.world
         self.progress = 0.0
@@ -196,15 +200,21 @@ class G1FallEnv(gym.Env):
         self.progress = float(np.clip(p, 0.0, 1.0))
 
     def set_reward_weights(self, weights: dict[str, float]) -> None:
+        """New weights for every episode (``break_reward_weights`` still override them in actuator failures);
+        they apply from the next reset."""
         rewards.validate_weights(weights)
         self.cfg.reward_weights = dict(weights)
         self._set_terms()
 
     def _set_terms(self) -> None:
-        """Resolve the active reward terms once per weight change, not per step: which of them read the body
-        energies and the per-body peak."""
-        self._terms = rewards.active_terms(self.cfg.reward_weights)
-        active = {name for name, _, _ in self._terms}
+        """Resolve the active reward terms once per weight change, not per step, for push and for actuator-failure
+        episodes (:meth:`reset` picks one per episode); which of them read the body energies and the per-body
+        peaks (tracked when either kind's terms read them)."""
+        weights = self.cfg.reward_weights
+        self._terms_by_event = {"push": rewards.active_terms(weights),
+                                "break": rewards.active_terms({**weights, **self.cfg.break_reward_weights})}
+        self._terms = self._terms_by_event["push"]
+        active = {name for terms in self._terms_by_event.values() for name, _, _ in terms}
         self._tracks_peak = "motion_energy_peak" in active
         self._needs_energy = self._tracks_peak or "motion_energy" in active
         self._tracks_contact_peak = "contact_force_peak" in active
@@ -218,6 +228,7 @@ class G1FallEnv(gym.Env):
         late = c.late_takeover_prob > 0 and rng.random() < c.late_takeover_prob
         if not (late and self._late_start(rng)):
             self._start(rng)
+        self._terms = self._terms_by_event[self.event[0]]
         self._action_prev[:] = self._action
         self.latch.reset()
         self.kp, self.kd = self._hold if self.latch.held else self._soft
@@ -303,7 +314,7 @@ class G1FallEnv(gym.Env):
         if rng.random() < c.break_prob:
             self.event = ("break", sample_broken(rng))
         else:
-            body, force, direction = sample_push(rng, self.progress)
+            body, force, direction = sample_push(rng, self.progress, c.push_force)
             self.event = ("push", body, force, direction, float(rng.uniform(*c.push_duration)))
 
     def _start_event(self) -> None:
