@@ -200,8 +200,7 @@ class G1FallEnv(gym.Env):
         self.progress = float(np.clip(p, 0.0, 1.0))
 
     def set_reward_weights(self, weights: dict[str, float]) -> None:
-        """New weights for every episode (``break_reward_weights`` still override them in actuator failures);
-        they apply from the next reset."""
+        """New weights, from this step on (``break_reward_weights`` still override them in actuator failures)."""
         rewards.validate_weights(weights)
         self.cfg.reward_weights = dict(weights)
         self._set_terms()
@@ -213,7 +212,8 @@ class G1FallEnv(gym.Env):
         weights = self.cfg.reward_weights
         self._terms_by_event = {"push": rewards.active_terms(weights),
                                 "break": rewards.active_terms({**weights, **self.cfg.break_reward_weights})}
-        self._terms = self._terms_by_event["push"]
+        event = getattr(self, "event", None)  # None before the first reset
+        self._terms = self._terms_by_event[event[0] if event else "push"]
         active = {name for terms in self._terms_by_event.values() for name, _, _ in terms}
         self._tracks_peak = "motion_energy_peak" in active
         self._needs_energy = self._tracks_peak or "motion_energy" in active
