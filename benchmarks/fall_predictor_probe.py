@@ -73,7 +73,7 @@ def stacked(feats: np.ndarray) -> np.ndarray:
     return np.concatenate([feats, feats - before], axis=1)
 
 
-def fit(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, steps: int = 400) -> tuple[np.ndarray, np.ndarray, float]:
+def fit(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, steps: int = 400) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Standardised logistic regression by full-batch gradient descent: (mean, scale, weights with bias last)."""
     mean, scale = x.mean(axis=0), x.std(axis=0) + 1e-6
     z = np.concatenate([(x - mean) / scale, np.ones((len(x), 1))], axis=1)
@@ -82,6 +82,12 @@ def fit(x: np.ndarray, y: np.ndarray, l2: float = 1e-3, steps: int = 400) -> tup
         p = 1.0 / (1.0 + np.exp(-z @ w))
         w -= 0.5 * (z.T @ (p - y) / len(y) + l2 * np.r_[w[:-1], 0.0])
     return mean, scale, w
+
+
+def logistic(x: np.ndarray, model: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """P(fall) per row of ``x`` under ``model``, the (mean, scale, weights) that :func:`fit` returns."""
+    mean, scale, w = model
+    return 1.0 / (1.0 + np.exp(-(((x - mean) / scale) @ w[:-1] + w[-1])))
 
 
 def fit_mlp(x: np.ndarray, y: np.ndarray, seed: int = 0, epochs: int = 30):
@@ -161,11 +167,10 @@ def main() -> None:
         def prob(feats: np.ndarray) -> np.ndarray:
             return predict(stacked(feats))
     else:
-        mean, scale, w = fit(x, y)
+        model = fit(x, y)
 
         def prob(feats: np.ndarray) -> np.ndarray:
-            z = (stacked(feats) - mean) / scale
-            return 1.0 / (1.0 + np.exp(-(z @ w[:-1] + w[-1])))
+            return logistic(stacked(feats), model)
 
     rule = load_config()  # detector.yml
     for rows in (train_rows, test_rows):

@@ -33,6 +33,5 @@ def test_fit_separates_a_separable_set():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(400, 3))
     y = (x[:, 0] - 0.5 * x[:, 2] > 0).astype(float)
-    mean, scale, w = probe.fit(x, y)
-    p = 1.0 / (1.0 + np.exp(-(((x - mean) / scale) @ w[:-1] + w[-1])))
+    p = probe.logistic(x, probe.fit(x, y))
     assert ((p > 0.5) == (y > 0.5)).mean() > 0.95

@@ -102,6 +102,9 @@ class RunParams:
     lr_anneal_start: int = 0
 
 
+WEIGHTS_SCHEMA = {name: float for name in rewards.TERMS}  # reward_weights, break_reward_weights: term -> weight
+
+
 @dataclass
 class TrainConfig:
     """One ``G1Fall-v0:`` block, resolved: every key has its value."""
@@ -117,10 +120,10 @@ class TrainConfig:
     normalize: NormalizeParams = field(default_factory=NormalizeParams)
     env: EnvParams = field(default_factory=EnvParams)
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS),
-                                             metadata={"schema": {name: float for name in rewards.TERMS}})
+                                             metadata={"schema": WEIGHTS_SCHEMA})
     # weights that replace reward_weights' in actuator-failure episodes (a term left out keeps its weight there)
     break_reward_weights: dict[str, float] = field(default_factory=dict,
-                                                   metadata={"schema": {name: float for name in rewards.TERMS}})
+                                                   metadata={"schema": WEIGHTS_SCHEMA})
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     train: RunParams = field(default_factory=RunParams)
 

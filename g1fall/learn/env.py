@@ -176,6 +176,7 @@ class G1FallEnv(gym.Env):
         self._cfrc, self._xfrc = w.data.cfrc_ext[1:, 3:], w.data.xfrc_applied[1:, :3]
         self._new_target = np.zeros(NJ)
         self._qd_prev = np.zeros(NJ)
+        self.event: tuple | None = None  # ("push", body, force, direction, duration) or ("break", joint); set by reset
         self._set_terms()
         self._term_sums: dict[str, float] = {}
         self._reward_state = rewards.RewardState(
@@ -212,8 +213,7 @@ class G1FallEnv(gym.Env):
         weights = self.cfg.reward_weights
         self._terms_by_event = {"push": rewards.active_terms(weights),
                                 "break": rewards.active_terms({**weights, **self.cfg.break_reward_weights})}
-        event = getattr(self, "event", None)  # None before the first reset
-        self._terms = self._terms_by_event[event[0] if event else "push"]
+        self._terms = self._terms_by_event[self.event[0] if self.event else "push"]
         active = {name for terms in self._terms_by_event.values() for name, _, _ in terms}
         self._tracks_peak = "motion_energy_peak" in active
         self._needs_energy = self._tracks_peak or "motion_energy" in active
