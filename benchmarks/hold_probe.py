@@ -38,24 +38,24 @@ UPRIGHT = 0.55  # m: pelvis height that counts as still standing at the episode'
 
 def recording(run: Path, steps: int):
     """The checkpoint as a benchmark controller that appends, per rollout, the tick of its release (None: held to
-    the window's end) to the list returned beside it."""
+    the window's end) to the list returned beside it; by s, or by the release rule after a hold window."""
     ctrl = controller_of_module(load_run(run, steps), run_actuation(run))
-    net, reset, releases, tick = ctrl._run, ctrl.reset, [], [0]
+    act, reset, releases, tick = ctrl.act, ctrl.reset, [], [0]
 
     def on_reset(world):  # every takeover
         reset(world)
         releases.append(None)
         tick[0] = 0
 
-    def act(history):
+    def on_act(world):
         held = ctrl.latch.held
-        a = net(history)
-        if held and not a[NJ] > 0:
+        command = act(world)
+        if held and not ctrl.latch.held:
             releases[-1] = tick[0]
         tick[0] += 1
-        return a
+        return command
 
-    ctrl._run, ctrl.reset = act, on_reset
+    ctrl.act, ctrl.reset = on_act, on_reset
     return ctrl, releases
 
 

@@ -5,7 +5,8 @@ actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈
 :class:`Actuation` turns into a PD target with its gains; the 200 Hz PD law of :class:`g1fall.sim.robot.World`
 holds that command for four physics steps. With a hold action (``leg_gain_max`` > 0) a has a 30th entry s: the
 policy starts holding (DPC's stiff hold of the default pose) and the first tick with s ≤ 0 releases it into the soft
-mapping for good (:class:`HoldLatch`). An exported policy is an ONNX file with one
+mapping for good (:class:`HoldLatch`; with ``hold_window`` only in the takeover's first ticks, after which the
+hold's release rule lets go). An exported policy is an ONNX file with one
 input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the hold action);
 :func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface").
 
@@ -31,7 +32,9 @@ HISTORY = 10  # actor observations the adaptation module reads (the last is the 
 N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29), q̇ (29), a_{t−1} (29)
 ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
-ONNX_VERSION = "2"  # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action)
+# the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action), 3 hold_window and the
+# release rule (hold_release_rule)
+ONNX_VERSION = "3"
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -105,6 +108,12 @@ class Actuation:
     from that tick on the soft mapping above runs. Soft legs cannot keep a robot up, DPC's hold keeps some up: the
     latch lets the policy hold where that works and choose when to fall softly where it does not. A release sticks,
     so one sampled s ≤ 0 in training tries a whole soft fall (a per-tick blend did not explore: README, run 15).
+
+    ``hold_window`` > 0 (ticks) limits the policy's say to the first ``hold_window`` ticks after the takeover: a hold
+    that outlasts them is released by the hold's release rule (``hyperparams/release.yml``, the pelvis tilt rule of
+    ``--trigger hold``), never by s. Sampled per tick over a whole episode, s releases almost every hold long before
+    a survivable episode ends, so the policy never sees a hold stand (runs 16, 17); inside a short window the choice is
+    one decision, explored both ways, and the rule lets go of the holds that fall.
     """
 
     action_scale: float = 1.0
@@ -112,11 +121,16 @@ class Actuation:
     leg_gain_scale: float = 1.0
     crouch: float = 0.0
     leg_gain_max: float = 0.0  # 0: no hold action (29 actions)
+    hold_window: float = 0.0  # ticks in which s may release the hold; later only the release rule (0: s, always)
 
     def __post_init__(self) -> None:
         if self.leg_gain_max and not self.leg_gain_max >= self.leg_gain_scale:  # NaN included
             raise ValueError(f"bad leg_gain_max {self.leg_gain_max!r}; accepted: 0 (no hold action) or a "
                              f"number >= leg_gain_scale ({self.leg_gain_scale!r})")
+        w = self.hold_window
+        if not (w >= 0 and w == int(w)) or (w and not self.leg_gain_max):  # NaN included
+            raise ValueError(f"bad hold_window {w!r}; accepted: a whole number of ticks >= 0, and 0 without the "
+                             "hold action (leg_gain_max 0)")
 
     @classmethod
     def from_mapping(cls, values: Mapping) -> Actuation:
@@ -132,9 +146,14 @@ class Actuation:
     def n_actions(self) -> int:
         return NJ + int(self.has_hold)
 
+    @property
+    def releases_by_rule(self) -> bool:
+        """Whether a hold that outlasts ``hold_window`` is released by the release rule (else s releases it)."""
+        return self.has_hold and self.hold_window > 0
+
     def without_hold(self) -> Actuation:
         """The mapping released from the start: what the soft mapping alone commands (its a = 0 controller)."""
-        return replace(self, leg_gain_max=0.0)
+        return replace(self, leg_gain_max=0.0, hold_window=0.0)
 
     def nominal(self) -> np.ndarray:
         return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
@@ -167,19 +186,28 @@ HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
 
 class HoldLatch:
     """The hold action's state: held from :meth:`reset` (every takeover) until the first s ≤ 0 (or NaN), released
-    from then on. Without a hold action it is released from the start."""
+    from then on; with ``hold_window`` k > 0, s counts only in the takeover's first k ticks and the release rule
+    releases a hold that outlasts them. Without a hold action it is released from the start."""
 
     def __init__(self, actuation: Actuation):
         self.active = actuation.has_hold
+        self.window = int(actuation.hold_window)
         self.held = self.active
+        self.ticks = 0  # update() calls since the takeover
 
     def reset(self) -> None:
         self.held = self.active
+        self.ticks = 0
 
-    def update(self, s: float) -> bool:
-        """Whether the hold still holds after this tick's s (a release is for good)."""
-        if self.held and not s > 0:
-            self.held = False
+    def update(self, s: float, rule_fired: bool = False) -> bool:
+        """Whether the hold still holds after this tick's s and the release rule's verdict on this tick's state
+        (``rule_fired`` counts only after the window; a release is for good). Call once per tick from the takeover."""
+        if self.held:
+            if self.window and self.ticks >= self.window:
+                self.held = not rule_fired
+            elif not s > 0:
+                self.held = False
+        self.ticks += 1
         return self.held
 
 

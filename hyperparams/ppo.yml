@@ -50,6 +50,7 @@ G1Fall-v0:
     crouch: 1.2                 # nominal pose = default + a 1.2 crouch (knees +1.2 rad): a = 0 is a soft crouch,
     leg_gain_scale: 0.1         # with leg PD gains x0.1, which falls with less motion energy than DPC
     leg_gain_max: 0.0           # > 0: a 30th action, DPC's hold (legs x this) until s <= 0 (0: none; README)
+    hold_window: 0              # > 0 (ticks): s may release the hold only that long, then release.yml's rule (README)
     walker_bank_seconds: 4.0
     ankle_contact_weight: 0.1   # the ankle links' weight in body_contact (standing feet carry m.g); 1 elsewhere
   reward_weights:               # Table I of the paper plus motion_energy; 0 switches a term off

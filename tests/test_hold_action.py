@@ -8,6 +8,7 @@ import pytest
 from g1fall.bench import benchmark
 from g1fall.bench.benchmark import AlgorithmSpec
 from g1fall.bench.controllers import DPC, LearnedPolicy
+from g1fall.bench.detector import RELEASE_FILE, FallDetector, load_config
 from g1fall.bench.scenarios import Grid, configs
 from g1fall.contract import HOLD_TARGET, LEGS, SCRIPTED_CROUCH, Actuation, HoldLatch
 from g1fall.learn import config as config_mod
@@ -138,3 +139,62 @@ def test_leg_gain_max_below_the_soft_gain_is_a_one_line_config_error():
     with pytest.raises(config_mod.ConfigError, match="bad G1Fall-v0.env.leg_gain_max -1"):
         config_mod.parse({"env": {"leg_gain_max": -1}})
     assert LEGS.sum() == 12
+
+
+WINDOWED = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, crouch=1.2, leg_gain_max=1.0,
+                     hold_window=3.0)
+
+
+def test_with_a_hold_window_s_counts_only_in_it_and_the_release_rule_lets_go_after():
+    latch = HoldLatch(WINDOWED)
+    assert WINDOWED.releases_by_rule and not HOLD.releases_by_rule and WINDOWED.without_hold() == SCRIPTED_CROUCH
+    # in the window s decides and the rule does not; after it s does nothing and the rule's verdict does
+    assert [latch.update(s, fired) for s, fired in ((1.0, True), (0.5, True), (1.0, False), (-1.0, False),
+                                                     (-1.0, False), (1.0, True), (1.0, False))] == [True] * 5 + [False] * 2
+    latch.reset()
+    assert latch.update(1.0) and not latch.update(-0.1)  # s <= 0 inside the window releases, as without one
+    for bad in (1.5, -1.0, float("nan")):
+        with pytest.raises(ValueError, match=f"bad hold_window {bad!r}; accepted: a whole number of ticks >= 0"):
+            Actuation(leg_gain_scale=0.1, leg_gain_max=1.0, hold_window=bad)
+    with pytest.raises(ValueError, match="bad hold_window 3.0; .* 0 without the hold action"):
+        Actuation(hold_window=3.0)
+    with pytest.raises(config_mod.ConfigError, match=r"bad G1Fall-v0.env.hold_window 3; accepted: 0 without the "
+                                                     r"hold action \(env.leg_gain_max 0\)"):
+        config_mod.parse({"env": {"hold_window": 3}})
+    parsed = config_mod.parse({"env": {"leg_gain_scale": 0.1, "leg_gain_max": 1.0, "hold_window": 3}})
+    assert parsed.env.actuation.hold_window == 3 and parsed.env.actuation.releases_by_rule
+
+
+@pytest.mark.parametrize("scenario", ["walk-break", "stance-push"])
+def test_held_through_the_window_is_the_crouch_behind_dpcs_hold_released_by_the_rule(world, scenario):
+    """A policy that holds through its window and commands a = 0 after is ``crouch@hold`` (``--trigger hold``: DPC's
+    hold until the release rule fires, then the crouch) rollout for rollout: where DPC stands it stands (left hip
+    yaw at 0.15 m/s), under a 750 N push the rule lets go and it falls."""
+    ctrl = LearnedPolicy(lambda history: np.append(np.zeros(29), 1.0).astype(np.float32), WINDOWED)
+    if scenario == "walk-break":
+        cfg = next(c for c in configs("walk-break", Grid(speeds=(0.15,))) if c.broken == "left_hip_yaw")
+    else:
+        cfg = configs("stance-push", Grid(forces=(750.0,), directions=(0.0,), bodies=("torso",)))[0]
+    specs = [AlgorithmSpec("crouch", trigger="hold"), AlgorithmSpec("ours", ctrl)]
+    res = benchmark.run_config(cfg, specs, 2, seed=3, world=world)
+    for m in ("contact_force", "motion_energy", "actuation_impulse", "fell"):
+        np.testing.assert_array_equal(res["crouch@hold"][m], res["ours"][m])
+    assert res["ours"]["fell"].all() == (scenario == "stance-push") and res["ours"]["fell"].any() == res["ours"]["fell"].all()
+
+
+def test_env_with_a_hold_window_releases_where_the_rule_fires_on_its_states():
+    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.0, latency_steps=(0, 0), push_force=(700.0, 850.0))
+    env = G1FallEnv(EnvConfig(actuation=WINDOWED, walker_bank_seconds=1.0, curriculum=cur), seed=0)
+    env.set_progress(1.0)
+    env.reset(seed=5)
+    rule = FallDetector(load_config(RELEASE_FILE))
+    released = None
+    for t in range(env.n_ticks):
+        fired = rule.observe(env.world) if t >= env.event_tick else False
+        env.step(np.append(np.zeros(29), -1.0 if t >= env.event_tick + 3 else 1.0))  # s after the window: ignored
+        if not env.latch.held:
+            released = t - env.event_tick
+            break
+        assert not fired or t < env.event_tick + 3  # held past the window only while the rule is silent
+    assert fired is not None and 3 <= released <= 20  # the rule let go within 0.4 s of a strong push
+    np.testing.assert_allclose(env._target, WINDOWED.command(np.zeros(29)))

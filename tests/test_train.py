@@ -8,6 +8,7 @@ import sys
 import time
 
 import numpy as np
+import onnx
 import pytest
 import torch
 import yaml
@@ -15,6 +16,8 @@ from g1fall_cli.main import app
 from typer.testing import CliRunner
 
 from g1fall.bench.controllers import LearnedPolicy, PolicyError
+from g1fall.bench.detector import RELEASE_FILE, as_dict
+from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
 from g1fall.learn.export import controller_of_module, load_run
@@ -449,7 +452,7 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
     *_, (zip_path, pkl_path, steps) = checkpoints(run_dir)
     hp = tiny_yaml(tmp_path)
     cfg = yaml.safe_load(hp.read_text())
-    cfg["G1Fall-v0"]["env"]["leg_gain_max"] = 1.0
+    cfg["G1Fall-v0"]["env"].update(leg_gain_max=1.0, hold_window=3)  # s may release in 3 ticks, then the rule
     (tmp_path / "hold.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     hold = config_mod.load(tmp_path / "hold.yml")
     with pytest.raises(TrainError, match="its action has 29 entries, the config's 29"):
@@ -482,7 +485,17 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
 
     meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta()
     meta = meta.custom_metadata_map
-    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "2"
+    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "3" and meta["hold_window"] == "3.0"
+    # the release rule travels with the file (a runtime applies it after the window) and the benchmark reads it there
+    assert json.loads(meta["hold_release_rule"]) == as_dict(load_detector_config(RELEASE_FILE))
+    assert policy.release.cfg == load_detector_config(RELEASE_FILE)
+    doctored = onnx.load(str(onnx_file))
+    kept = [p for p in doctored.metadata_props if p.key != "hold_release_rule"]
+    del doctored.metadata_props[:]
+    doctored.metadata_props.extend(kept)
+    onnx.save(doctored, str(tmp_path / "no_rule.onnx"))
+    with pytest.raises(PolicyError, match="has hold_window 3 but no readable hold_release_rule metadata"):
+        LearnedPolicy.from_onnx(tmp_path / "no_rule.onnx")
     np.testing.assert_allclose(json.loads(meta["hold_kp"]), hold.env.actuation.hold_gains()[0])  # the runtime's hold
     np.testing.assert_allclose(json.loads(meta["hold_target"]), json.loads(meta["default_pose"]))
     out = tmp_path / "ev"

@@ -7,6 +7,7 @@ torque, so ZTC is a PD with kp = kd = 0.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import asdict
 from functools import lru_cache
@@ -16,6 +17,8 @@ from typing import Protocol
 import numpy as np
 import onnxruntime as ort
 
+from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, FallDetector
+from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import (
     HISTORY,
     HOLD_TARGET,
@@ -193,7 +196,7 @@ class LearnedPolicy:
 
     def __init__(
         self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation(),
-        history: np.ndarray | None = None,
+        history: np.ndarray | None = None, release_rule: DetectorConfig | None = None,
     ):
         self._run = run
         self.actuation = actuation
@@ -201,6 +204,9 @@ class LearnedPolicy:
         self.soft_gains = actuation.gains()
         self.hold_gains = actuation.hold_gains()
         self.latch = HoldLatch(actuation)  # held from each takeover until the first s <= 0 (with a hold action)
+        # the release rule that lets go of a hold outlasting the hold window (Actuation.hold_window)
+        self.release = FallDetector(release_rule or load_detector_config(RELEASE_FILE)) \
+            if actuation.releases_by_rule else None
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.action = np.zeros(actuation.n_actions)
@@ -252,6 +258,14 @@ class LearnedPolicy:
         if len(outputs) < 1 or list(outputs[0].shape[1:]) != [n_act]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
                               f"[1, {n_act}]" + (" (leg_gain_max > 0: with the hold action)" if n_act > NJ else ""))
+        rule = None
+        if actuation.releases_by_rule:
+            try:
+                rule = DetectorConfig(**json.loads(meta["hold_release_rule"]))
+            except (KeyError, TypeError, ValueError):
+                raise PolicyError(f"'{path}' has hold_window {actuation.hold_window:g} but no readable "
+                                  "hold_release_rule metadata; accepted: the release rule's keys as JSON, as g1fall "
+                                  "export writes them") from None
         net = BoundSession(sess, (1, HISTORY, N_OBS), n_act)
 
         def run(history: np.ndarray) -> np.ndarray:
@@ -259,7 +273,7 @@ class LearnedPolicy:
                 net.input[:] = history
             return net.run()[0]
 
-        return cls(run, actuation, history=net.input)
+        return cls(run, actuation, history=net.input, release_rule=rule)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -280,6 +294,8 @@ class LearnedPolicy:
     def reset(self, world: World) -> None:
         self.action[:] = 0.0
         self.latch.reset()
+        if self.release is not None:
+            self.release.reset()
         self.history[0, :] = actor_obs(world, self.last_action)
 
     def takeover(self, history: np.ndarray) -> None:
@@ -295,7 +311,9 @@ class LearnedPolicy:
         # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)
-        if self.latch.active and self.latch.update(a[NJ]):  # still held: DPC's command, whatever a[:29]
+        if self.latch.held:
+            self.latch.update(a[NJ], self.release is not None and self.release.observe(world))
+        if self.latch.held:  # still held: DPC's command, whatever a[:29]
             a[:] = 0.0  # the observation's a_{t-1} stays 0 until the release, as in training
             return HOLD_TARGET, self.hold_gains[0], self.hold_gains[1]
         return self.nominal + self.actuation.action_scale * self.last_action, self.soft_gains[0], self.soft_gains[1]

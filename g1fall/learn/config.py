@@ -78,12 +78,14 @@ class EnvParams:
     leg_gain_scale: float = Actuation.leg_gain_scale
     crouch: float = Actuation.crouch
     leg_gain_max: float = Actuation.leg_gain_max
+    hold_window: int = 0  # ticks (Actuation.hold_window)
     walker_bank_seconds: float = EnvConfig.walker_bank_seconds
     ankle_contact_weight: float = EnvConfig.ankle_contact_weight
 
     @property
     def actuation(self) -> Actuation:
-        return Actuation(self.action_scale, self.pd_gain_scale, self.leg_gain_scale, self.crouch, self.leg_gain_max)
+        return Actuation(self.action_scale, self.pd_gain_scale, self.leg_gain_scale, self.crouch, self.leg_gain_max,
+                         float(self.hold_window))
 
 
 @dataclass
@@ -230,7 +232,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
     "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
     "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
-    "env.leg_gain_max": _NON_NEGATIVE,
+    "env.leg_gain_max": _NON_NEGATIVE, "env.hold_window": _NON_NEGATIVE,
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
     "curriculum.late_takeover_prob": _UNIT, "curriculum.late_takeover_max": _POSITIVE,
     "curriculum.push_duration": (0, 2, False), "curriculum.push_force": (0, MAX_FORCE, True),
@@ -276,6 +278,9 @@ def validate(cfg: dict) -> dict:
     if top and top < soft:
         raise ConfigError(f"bad {ENV_ID}.env.leg_gain_max {top!r}; accepted: 0 (no hold action) or a number "
                           f">= env.leg_gain_scale ({soft!r})")
+    if _lookup(cfg, "env.hold_window") and not top:
+        raise ConfigError(f"bad {ENV_ID}.env.hold_window {_lookup(cfg, 'env.hold_window')!r}; accepted: 0 without the "
+                          "hold action (env.leg_gain_max 0)")
     return cfg
 
 

@@ -137,6 +137,8 @@ class G1FallEnv(gym.Env):
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
         self.nominal = self.cfg.actuation.nominal()
         self.latch = HoldLatch(self.cfg.actuation)  # the hold action's state (released from the start without one)
+        # the release rule that lets go of a hold outlasting the hold window (Actuation.hold_window)
+        self._release = FallDetector(load_detector_config(RELEASE_FILE)) if self.cfg.actuation.releases_by_rule else None
         self._soft, self._hold = self.cfg.actuation.gains(), self.cfg.actuation.hold_gains()  # x the episode's draw
         self.kp, self.kd = self._soft
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
@@ -231,6 +233,8 @@ class G1FallEnv(gym.Env):
         self._terms = self._terms_by_event[self.event[0]]
         self._action_prev[:] = self._action
         self.latch.reset()
+        if self._release is not None:
+            self._release.reset()
         self.kp, self.kd = self._hold if self.latch.held else self._soft
         self._target[:] = HOLD_TARGET if self.latch.held else self.nominal
         self._qd_prev[:] = w.qd
@@ -338,9 +342,12 @@ class G1FallEnv(gym.Env):
         gains = (self.kp, self.kd)
         if self.latch.active:
             # the benchmark hands over at the event: before it, s cannot release the hold (run 16, which could,
-            # learned to release at a standing start's first tick, before anything had happened)
-            s = self._action[NJ] if self.t >= self.event_tick else 1.0
-            if self.latch.update(s):  # still held: DPC's command, whatever a[:29]
+            # learned to release at a standing start's first tick, before anything had happened), and the hold
+            # window and the release rule start there
+            if self.t >= self.event_tick and self.latch.held:
+                fired = self._release is not None and self._release.observe(w)
+                self.latch.update(self._action[NJ], fired)
+            if self.latch.held:  # still held: DPC's command, whatever a[:29]
                 self._action[:NJ] = 0.0  # so the observation's a_{t-1} is 0 until the release, as at a takeover
                 self._new_target[:] = HOLD_TARGET
             else:

@@ -20,6 +20,8 @@ import torch
 from stable_baselines3.common.vec_env import VecNormalize
 
 from g1fall.bench.controllers import LearnedPolicy, PolicyError
+from g1fall.bench.detector import RELEASE_FILE, as_dict
+from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import HISTORY, N_OBS, ONNX_INPUT, Actuation, onnx_metadata
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.policy import DeploymentPolicy, deployment_module
@@ -158,7 +160,10 @@ def export(run_dir: Path, onnx_path: Path, steps: int | None = None, average: li
     else:
         module = load_run(run_dir, steps)
         provenance = _provenance(run_dir, steps)
-    metadata = {**onnx_metadata(run_actuation(run_dir)), **provenance}
+    actuation = run_actuation(run_dir)
+    metadata = {**onnx_metadata(actuation), **provenance}
+    if actuation.releases_by_rule:  # the rule a robot-side runtime applies after the hold window
+        metadata["hold_release_rule"] = json.dumps(as_dict(load_detector_config(RELEASE_FILE)))
     try:
         onnx_path.parent.mkdir(parents=True, exist_ok=True)
         # never a half-written policy under the final name
