@@ -198,3 +198,33 @@ def test_env_with_a_hold_window_releases_where_the_rule_fires_on_its_states():
         assert not fired or t < env.event_tick + 3  # held past the window only while the rule is silent
     assert fired is not None and 3 <= released <= 20  # the rule let go within 0.4 s of a strong push
     np.testing.assert_allclose(env._target, WINDOWED.command(np.zeros(29)))
+
+
+def test_hold_live_marks_the_steps_whose_s_can_release_and_only_they_count_in_the_log_probability():
+    """The env's ``hold_live`` is 1 from the event on, while held, inside the window; ROAPolicy's log-probability and
+    entropy leave s out everywhere else (there the env ignores it), and a 29-action env has no such key."""
+    import torch as th
+
+    from g1fall.learn.policy import ROAPolicy
+
+    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.0, latency_steps=(0, 0))
+    env = G1FallEnv(EnvConfig(actuation=WINDOWED, walker_bank_seconds=1.0, curriculum=cur), seed=0)
+    obs, _ = env.reset(seed=4)
+    assert "hold_live" not in _envs()[0].reset(seed=4)[0]
+    live = [obs["hold_live"][0]]
+    for t in range(env.event_tick + 6):
+        obs = env.step(np.append(np.zeros(29), 1.0))[0]  # never released by s
+        live.append(obs["hold_live"][0])
+    assert env.event_tick > 1 and live == [0.0] * env.event_tick + [1.0] * 3 + [0.0] * 4
+    policy = ROAPolicy(env.observation_space, env.action_space, lambda _: 1e-4)
+    batch = {k: th.as_tensor(np.stack([v, v])) for k, v in obs.items()}
+    batch["hold_live"] = th.tensor([[0.0], [1.0]])
+    actions = th.as_tensor(np.random.default_rng(0).uniform(-1, 1, (2, 30)), dtype=th.float32)
+    _, log_prob, entropy = policy.evaluate_actions(batch, actions)
+    full = policy.get_distribution(batch).distribution
+    per, ent = full.log_prob(actions), full.entropy()
+    th.testing.assert_close(log_prob, th.stack([per[0, :29].sum(), per[1].sum()]))
+    th.testing.assert_close(entropy, th.stack([ent[0, :29].sum(), ent[1].sum()]))
+    _, _, rollout_log_prob = policy(batch, deterministic=True)  # what collection stores: the same count
+    a = policy.get_distribution(batch).get_actions(deterministic=True)
+    th.testing.assert_close(rollout_log_prob, policy.evaluate_actions(batch, a)[1])

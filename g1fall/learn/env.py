@@ -157,6 +157,9 @@ class G1FallEnv(gym.Env):
             "obs": gym.spaces.Box(-np.inf, np.inf, (N_OBS,), np.float32),
             "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
             "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
+            # with the hold action: 1 where the next step's s can release the hold, else 0 (ROAPolicy leaves s out of
+            # the action's log-probability there: it does nothing, and its noise would drown the few steps it counts)
+            **({"hold_live": gym.spaces.Box(0.0, 1.0, (1,), np.float32)} if self.cfg.actuation.has_hold else {}),
         })
         n_act = self.cfg.actuation.n_actions  # 29 joints (+ the hold action)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
@@ -416,8 +419,16 @@ class G1FallEnv(gym.Env):
         e[o + 4 : o + 8] = (self.friction, self.mass_offset, self.gain_scale, self.latency)
         e[o + 8 : o + 8 + len(CONTACT_BODIES)] = self._cf_peak[self.contact_ids - 1] > 1.0
 
+    def hold_live(self) -> bool:
+        """Whether the next step's s can release the hold: held, from the event on, inside the hold window."""
+        latch = self.latch
+        return latch.held and self.t >= self.event_tick and (not latch.window or latch.ticks < latch.window)
+
     def _obs(self) -> dict[str, np.ndarray]:
-        return {"obs": self._hist[-1].copy(), "history": self._hist.copy(), "privileged": self._priv.copy()}
+        obs = {"obs": self._hist[-1].copy(), "history": self._hist.copy(), "privileged": self._priv.copy()}
+        if self.latch.active:
+            obs["hold_live"] = np.array([self.hold_live()], dtype=np.float32)
+        return obs
 
 
 def register() -> None:

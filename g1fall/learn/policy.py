@@ -216,8 +216,24 @@ class ROAPolicy(ActorCriticPolicy):
         values = self.value_net(self.mlp_extractor.forward_critic(self._critic_input(obs)))
         distribution = self._get_action_dist_from_latent(latent_pi)
         actions = distribution.get_actions(deterministic=deterministic)
-        log_prob = distribution.log_prob(actions)
+        log_prob = self._log_prob(distribution, actions, obs)
         return actions.reshape((-1, *self.action_space.shape)), values, log_prob
+
+    @staticmethod
+    def _log_prob(distribution: Distribution, actions: th.Tensor, obs: dict[str, th.Tensor]) -> th.Tensor:
+        """The action's log-probability; with the hold action (an observation ``hold_live``) s = a[29] counts only
+        where it can release the hold: elsewhere the env ignores it, so it is no part of the action taken."""
+        if "hold_live" not in obs:
+            return distribution.log_prob(actions)
+        per_entry = distribution.distribution.log_prob(actions)
+        return per_entry[:, :-1].sum(dim=1) + per_entry[:, -1] * obs["hold_live"][:, 0]
+
+    @staticmethod
+    def _entropy(distribution: Distribution, obs: dict[str, th.Tensor]) -> th.Tensor:
+        if "hold_live" not in obs:
+            return distribution.entropy()
+        per_entry = distribution.distribution.entropy()
+        return per_entry[:, :-1].sum(dim=1) + per_entry[:, -1] * obs["hold_live"][:, 0]
 
     def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """Training-time evaluation with the latent the rollout was acted with: z, or ẑ while
@@ -227,7 +243,7 @@ class ROAPolicy(ActorCriticPolicy):
         latent_pi = self.mlp_extractor.forward_actor(self._actor_input(obs, self.use_estimate))
         distribution = self._get_action_dist_from_latent(latent_pi)
         values = self.value_net(self.mlp_extractor.forward_critic(self._critic_input(obs)))
-        return values, distribution.log_prob(actions), distribution.entropy()
+        return values, self._log_prob(distribution, actions, obs), self._entropy(distribution, obs)
 
     def get_distribution(self, obs: PyTorchObs) -> Distribution:
         obs = self.extract_features(obs)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import pickle
 import re
 import shlex
 import shutil
@@ -172,8 +173,11 @@ def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir
     the new shapes); the step count, the VecNormalize statistics and φ's optimizer carry over. Returns the
     checkpoint's step count."""
     old = FallPPO.load(model_zip, device="cpu")
-    venv = VecNormalize.load(str(stats_pkl), DummyVecEnv([_make_env(cfg.env_config(), seed)]))
-    venv.action_space = venv.venv.action_space  # the pickle keeps the old action space; the resume checks it
+    inner = DummyVecEnv([_make_env(cfg.env_config(), seed)])
+    with open(stats_pkl, "rb") as f:  # VecNormalize.load, with the new spaces (the hold action adds an action and the
+        venv = pickle.load(f)  # observation hold_live, which is not normalised) before set_venv compares them
+    venv.action_space, venv.observation_space = inner.action_space, inner.observation_space
+    venv.set_venv(inner)
     try:
         with warnings.catch_warnings():  # SB3 warns that one env's rollout is shorter than a minibatch: unused here
             warnings.simplefilter("ignore", UserWarning)
