@@ -459,6 +459,7 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
         widen_checkpoint(zip_path, pkl_path, config_mod.load(hp), tmp_path / "same")
     run = tmp_path / "hold_run"
     assert widen_checkpoint(zip_path, pkl_path, hold, run, seed=1, new_log_std=-0.5) == steps
+    assert config_mod.load(run / "config.yml") == hold  # what the widened checkpoint keeps
     shutil.copy(run_dir / "config.yml", run / "config.yml")
     (run / "run.json").write_text(json.dumps({"seed": 1}))
     old = FallPPO.load(zip_path, device="cpu")

@@ -171,7 +171,7 @@ def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir
     ``log_std_init``). With the default mean 0 the deterministic policy releases the hold at the first tick it may
     and is the old policy from there; 1 starts it as DPC's hold. The optimizer starts afresh (its moments do not fit
     the new shapes); the step count, the VecNormalize statistics and φ's optimizer carry over. Returns the
-    checkpoint's step count."""
+    checkpoint's step count. The run's config.yml is ``cfg`` (a resume compares against it)."""
     old = FallPPO.load(model_zip, device="cpu")
     inner = DummyVecEnv([_make_env(cfg.env_config(), seed)])
     with open(stats_pkl, "rb") as f:  # VecNormalize.load, with the new spaces (the hold action adds an action and the
@@ -203,6 +203,7 @@ def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir
             model.adaptation_optimizer.load_state_dict(old.adaptation_optimizer.state_dict())
         model.num_timesteps, model._n_updates = old.num_timesteps, old._n_updates
         save_checkpoint(model, venv, run_dir, old.num_timesteps)
+        config_mod.dump(cfg, run_dir / "config.yml")  # what the new checkpoint keeps (its ppo block is cfg's)
     finally:
         venv.close()
     return old.num_timesteps

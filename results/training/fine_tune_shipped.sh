@@ -18,7 +18,8 @@ mkdir -p "$run/checkpoints"
 # and HOLD_LOG_STD, when set, start the hold action there: seed_checkpoint.py has the defaults)
 .venv/bin/python results/training/seed_checkpoint.py "$recipe" "$run" ${HOLD_MEAN:+--hold-mean "$HOLD_MEAN"} \
     ${HOLD_LOG_STD:+--hold-log-std "$HOLD_LOG_STD"}
-cp "$src/run.json" "$src/config.yml" "$run/"
+cp "$src/run.json" "$run/"
+[ -e "$run/config.yml" ] || cp "$src/config.yml" "$run/"  # a widened model comes with the recipe's config
 # another seed: the run trains with run.json's seed, not the one saved in the copied checkpoint (g1fall.learn.train)
 [ $# -eq 3 ] && echo "{\"seed\": $3}" > "$run/run.json"
 exec .venv/bin/g1fall train --resume "$run" --hyperparams "$recipe" --timesteps "$timesteps"
