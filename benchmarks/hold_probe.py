@@ -8,6 +8,8 @@ Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0 (t
    (benchmark rollouts, seed ``--seed``, ``--rollouts`` each).
 2. ``--episodes K``: how many of K training episodes (the run's recipe at p = 1, env seeds 1000...) end upright
    (pelvis above 0.55 m) under s = 1 for every step and under the first checkpoint of ``--steps`` as it is.
+3. ``--decisions K`` (a run with ``env.hold_window``): the checkpoint's s where it counts in K training episodes,
+   and their reward terms with s forced to hold and to release (``--no-benchmark`` skips read-out 1).
 
     python benchmarks/hold_probe.py logs/ppo/G1Fall-v0_17 --steps 15195808,16195808 --episodes 20
 
@@ -102,6 +104,50 @@ def probe_episodes(run: Path, steps: int, episodes: int) -> None:
         print(f"| {kind} | {n} / {episodes} |")
 
 
+def probe_decisions(run: Path, steps: int, episodes: int) -> None:
+    """Read-out 3: in K training episodes (p = 1, env seeds 3000...), the checkpoint's s on the steps where it can
+    release the hold (``hold_live``), and the episode's reward terms with s forced to hold (+1) and to release (−1)
+    at the first of them, the checkpoint's joint actions otherwise: what PPO's advantage of the decision is made of."""
+    cfg = config_mod.parse(run_config(run))
+    env = G1FallEnv(cfg.env_config(), seed=0)
+    env.set_progress(1.0)
+    module = load_run(run, steps).eval()
+    sums = {"hold": {}, "release": {}}
+    print(f"\n{run.name} at {steps}: s on the steps it counts (deterministic), training episodes (env seeds 3000-"
+          f"{2999 + episodes})\n")
+    print("| episode | event | own s per counted step | upright at the end (own / hold / release) |\n|---|---|---|---|")
+    for ep in range(episodes):
+        upright = []
+        for kind in ("own", "hold", "release"):
+            obs, _ = env.reset(seed=3000 + ep)
+            counted = []
+            for _ in range(env.n_ticks):
+                with torch.no_grad():
+                    a = module(torch.as_tensor(obs["history"][None])).numpy()[0].astype(np.float64)
+                if obs["hold_live"][0]:
+                    counted.append(a[NJ])
+                if kind != "own":
+                    a[NJ] = 1.0 if kind == "hold" else -1.0
+                obs, _, terminated, truncated, info = env.step(a)
+                if terminated or truncated:
+                    break
+            upright.append("up" if float(env.world.data.qpos[2]) > UPRIGHT else "fell")
+            if kind == "own":
+                own = " ".join(f"{v:+.2f}" for v in counted)
+            else:
+                for name, value in info["episode_reward_terms"].items():
+                    sums[kind][name] = sums[kind].get(name, 0.0) + value / episodes
+        ev = env.event
+        what = ev[1] if ev[0] == "break" else f"push {ev[2]:.0f} N"
+        print(f"| {ep} | {what} | {own} | {' / '.join(upright)} |")
+    print("\nmean episode reward terms (weighted), s forced:\n\n| term | hold | release | hold − release |\n|---|---|---|---|")
+    names = sorted(sums["hold"], key=lambda k: sums["hold"][k] - sums["release"][k])
+    for name in [*names, "total"]:
+        h = sum(sums["hold"].values()) if name == "total" else sums["hold"][name]
+        r = sum(sums["release"].values()) if name == "total" else sums["release"][name]
+        print(f"| {name} | {h:.2f} | {r:.2f} | {h - r:+.2f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path)
@@ -109,10 +155,15 @@ def main() -> None:
     ap.add_argument("--rollouts", type=int, default=2)
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--episodes", type=int, default=0, help="training episodes for read-out 2 (0: skip it)")
+    ap.add_argument("--decisions", type=int, default=0, help="training episodes for read-out 3 (0: skip it)")
+    ap.add_argument("--no-benchmark", action="store_true", help="skip read-out 1")
     args = ap.parse_args()
     steps = [int(s) for s in args.steps.split(",")]
     for n in steps:
-        probe_checkpoint(args.run, n, args.rollouts, args.seed)
+        if not args.no_benchmark:
+            probe_checkpoint(args.run, n, args.rollouts, args.seed)
+        if args.decisions:
+            probe_decisions(args.run, n, args.decisions)
     if args.episodes:
         probe_episodes(args.run, steps[0], args.episodes)
 
