@@ -7,7 +7,8 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
    target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
    nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action s latches a stiff hold
-   (DPC's) from the episode's start until the first s ≤ 0 at or after the event;
+   (DPC's) from the episode's start until the first s ≤ 0 at or after the event (with ``hold_window`` k: s
+   counts only in the k steps from the event, then the release rule ``release.yml`` lets go);
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -19,7 +20,8 @@ observations (``info["takeover_delay"]`` of ``reset``: seconds after the event, 
 
 Observations (a Dict): ``obs`` the actor's [ω torso (3), pelvis roll, pitch, q − q0 (29), q̇ (29),
 a_{t−1} (29)] = 92; ``history`` the last 10 of them (oldest first, the last is ``obs``);
-``privileged`` for the ROA encoder and the critic (see :func:`privileged_names`).
+``privileged`` for the ROA encoder and the critic (see :func:`privileged_names`); with the hold action
+``hold_live`` (1 where the next step's s can release the hold: the policy counts s's probability only there).
 A numerically unstable simulation ends the episode (truncated, ``info["unstable"] = True``).
 """
 
