@@ -212,7 +212,7 @@ def test_hold_live_marks_the_steps_whose_s_can_release_and_only_they_count_in_th
     obs, _ = env.reset(seed=4)
     assert "hold_live" not in _envs()[0].reset(seed=4)[0]
     live = [obs["hold_live"][0]]
-    for t in range(env.event_tick + 6):
+    for _ in range(env.event_tick + 6):
         obs = env.step(np.append(np.zeros(29), 1.0))[0]  # never released by s
         live.append(obs["hold_live"][0])
     assert env.event_tick > 1 and live == [0.0] * env.event_tick + [1.0] * 3 + [0.0] * 4
