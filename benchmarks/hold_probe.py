@@ -38,11 +38,21 @@ from g1fall.sim.robot import CONTROL_DT, World
 UPRIGHT = 0.55  # m: pelvis height that counts as still standing at the episode's end
 
 
-def recording(run: Path, steps: int):
+def recording(run: Path, steps: int, force_s: float | None = None):
     """The checkpoint as a benchmark controller that appends, per rollout, the tick of its release (None: held to
-    the window's end) to the list returned beside it; by s, or by the release rule after a hold window."""
+    the window's end) to the list returned beside it; by s, or by the release rule after a hold window. ``force_s``:
+    s replaced by this value on every tick (−1: released at the takeover, the checkpoint's joint actions from there)."""
     ctrl = controller_of_module(load_run(run, steps), run_actuation(run))
     act, reset, releases, tick = ctrl.act, ctrl.reset, [], [0]
+    if force_s is not None:
+        net = ctrl._run
+
+        def forced(history):
+            a = net(history)
+            a[NJ] = force_s
+            return a
+
+        ctrl._run = forced
 
     def on_reset(world):  # every takeover
         reset(world)
@@ -61,20 +71,22 @@ def recording(run: Path, steps: int):
     return ctrl, releases
 
 
-def probe_checkpoint(run: Path, steps: int, rollouts: int, seed: int) -> None:
+def probe_checkpoint(run: Path, steps: int, rollouts: int, seed: int, force_s: float | None = None,
+                     speeds: tuple[float, ...] = (0.15,)) -> None:
     world = World()
-    cfgs = configs("walk-break", Grid(speeds=(0.15,))) + configs(
+    cfgs = configs("walk-break", Grid(speeds=speeds)) + configs(
         "stance-push", Grid(forces=(350.0,), directions=(0.0, 90.0), bodies=("torso", "pelvis")))
-    print(f"\n{run.name} at {steps} steps (seed {seed}, {rollouts} rollouts per config)\n")
+    forced = "" if force_s is None else f", s forced to {force_s:g}"
+    print(f"\n{run.name} at {steps} steps (seed {seed}, {rollouts} rollouts per config{forced})\n")
     print("| config | DPC falls | ours falls | CF DPC / ours (N) | E DPC / ours (J) | ours released after (s), "
           "per rollout |\n|---|---|---|---|---|---|")
-    ctrl, releases = recording(run, steps)  # loaded once: run_config resets it at every takeover
+    ctrl, releases = recording(run, steps, force_s)  # loaded once: run_config resets it at every takeover
     for cfg in cfgs:
         releases.clear()
         res = benchmark.run_config(cfg, [AlgorithmSpec("dpc"), AlgorithmSpec("ours", ctrl)], rollouts, seed=seed,
                                    world=world)
         after = ", ".join("held" if r is None else f"{r * CONTROL_DT:.2f}" for r in releases)
-        name = cfg.broken or f"{cfg.force:g} N {cfg.direction:g} deg {cfg.body}"
+        name = f"{cfg.broken} {cfg.speed:g} m/s" if cfg.broken else f"{cfg.force:g} N {cfg.direction:g} deg {cfg.body}"
         d, o = res["dpc"], res["ours"]
         print(f"| {cfg.scenario} {name} | {np.mean(d['fell']):.0%} | {np.mean(o['fell']):.0%} | "
               f"{np.mean(d['contact_force']):.1f} / {np.mean(o['contact_force']):.1f} | "
@@ -157,11 +169,14 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=0, help="training episodes for read-out 2 (0: skip it)")
     ap.add_argument("--decisions", type=int, default=0, help="training episodes for read-out 3 (0: skip it)")
     ap.add_argument("--no-benchmark", action="store_true", help="skip read-out 1")
+    ap.add_argument("--force-s", type=float, default=None, help="read-out 1 with s replaced by this value")
+    ap.add_argument("--speeds", default="0.15", help="read-out 1's walk-break speeds, comma-separated")
     args = ap.parse_args()
     steps = [int(s) for s in args.steps.split(",")]
     for n in steps:
         if not args.no_benchmark:
-            probe_checkpoint(args.run, n, args.rollouts, args.seed)
+            probe_checkpoint(args.run, n, args.rollouts, args.seed, args.force_s,
+                             tuple(float(v) for v in args.speeds.split(",")))
         if args.decisions:
             probe_decisions(args.run, n, args.decisions)
     if args.episodes:
