@@ -199,14 +199,18 @@ class HoldLatch:
         self.held = self.active
         self.ticks = 0
 
+    @property
+    def reads_s(self) -> bool:
+        """Whether the next :meth:`update` reads s: held, and inside the hold window (or without one)."""
+        return self.held and not (self.window and self.ticks >= self.window)
+
     def update(self, s: float, rule_fired: bool = False) -> bool:
         """Whether the hold still holds after this tick's s and the release rule's verdict on this tick's state
         (``rule_fired`` counts only after the window; a release is for good). Call once per tick from the takeover."""
-        if self.held:
-            if self.window and self.ticks >= self.window:
-                self.held = not rule_fired
-            elif not s > 0:
-                self.held = False
+        if self.reads_s:
+            self.held = s > 0
+        elif self.held:
+            self.held = not rule_fired
         self.ticks += 1
         return self.held
 

@@ -311,9 +311,8 @@ class LearnedPolicy:
         # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)
-        if self.latch.held:
-            self.latch.update(a[NJ], self.release is not None and self.release.observe(world))
-        if self.latch.held:  # still held: DPC's command, whatever a[:29]
+        # still held: DPC's command, whatever a[:29] (the rule reads the IMU only while a hold may need it)
+        if self.latch.held and self.latch.update(a[NJ], self.release is not None and self.release.observe(world)):
             a[:] = 0.0  # the observation's a_{t-1} stays 0 until the release, as in training
             return HOLD_TARGET, self.hold_gains[0], self.hold_gains[1]
         return self.nominal + self.actuation.action_scale * self.last_action, self.soft_gains[0], self.soft_gains[1]

@@ -423,8 +423,7 @@ class G1FallEnv(gym.Env):
 
     def hold_live(self) -> bool:
         """Whether the next step's s can release the hold: held, from the event on, inside the hold window."""
-        latch = self.latch
-        return latch.held and self.t >= self.event_tick and (not latch.window or latch.ticks < latch.window)
+        return self.t >= self.event_tick and self.latch.reads_s
 
     def _obs(self) -> dict[str, np.ndarray]:
         obs = {"obs": self._hist[-1].copy(), "history": self._hist.copy(), "privileged": self._priv.copy()}

@@ -116,6 +116,11 @@ class PolicyParams:
     encoder_arch: list[int] = field(default_factory=lambda: [64])
 
 
+def _hold_masked_sum(per_entry: th.Tensor, hold_live: th.Tensor) -> th.Tensor:
+    """Per-entry log-probabilities (or entropies) summed over the action, s = the last entry only where live."""
+    return per_entry[:, :-1].sum(dim=1) + per_entry[:, -1] * hold_live[:, 0]
+
+
 class ROAPolicy(ActorCriticPolicy):
     """Actor-critic with a privileged encoder μ, an adaptation module φ and an asymmetric critic.
 
@@ -225,15 +230,13 @@ class ROAPolicy(ActorCriticPolicy):
         where it can release the hold: elsewhere the env ignores it, so it is no part of the action taken."""
         if "hold_live" not in obs:
             return distribution.log_prob(actions)
-        per_entry = distribution.distribution.log_prob(actions)
-        return per_entry[:, :-1].sum(dim=1) + per_entry[:, -1] * obs["hold_live"][:, 0]
+        return _hold_masked_sum(distribution.distribution.log_prob(actions), obs["hold_live"])
 
     @staticmethod
     def _entropy(distribution: Distribution, obs: dict[str, th.Tensor]) -> th.Tensor:
         if "hold_live" not in obs:
             return distribution.entropy()
-        per_entry = distribution.distribution.entropy()
-        return per_entry[:, :-1].sum(dim=1) + per_entry[:, -1] * obs["hold_live"][:, 0]
+        return _hold_masked_sum(distribution.distribution.entropy(), obs["hold_live"])
 
     def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """Training-time evaluation with the latent the rollout was acted with: z, or ẑ while
