@@ -379,9 +379,12 @@ def export(
     onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
     steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
     average: Annotated[str, typer.Option(help="A,B,...: the weight average of the checkpoints at these env steps")] = "",
+    hold_gate: Annotated[Path | None, typer.Option(help="a hold gate file (hyperparams/hold_gate.yml: the shipped "
+                                                   "policy's): faults at a slow walk meet DPC's stiff hold first")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError
+    from g1fall.contract import load_hold_gate
     from g1fall.learn.export import export as export_run
 
     if not run_dir.is_dir():
@@ -401,8 +404,14 @@ def export(
             averaged = None
         if averaged is None or any(n < 0 for n in averaged):  # two distinct ones: load_average checks
             fail(f"bad --average '{average}'; accepted: two or more distinct checkpoint steps, e.g. 1000000,1500000")
+    gate = None
+    if hold_gate is not None:
+        try:
+            gate = load_hold_gate(hold_gate)
+        except ValueError as exc:
+            fail(str(exc))
     try:
-        path = export_run(run_dir, onnx, steps, averaged)
+        path = export_run(run_dir, onnx, steps, averaged, hold_gate=gate)
     except PolicyError as exc:
         fail(str(exc))
     console.print(f"wrote {path}")

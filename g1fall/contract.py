@@ -6,7 +6,9 @@ actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈
 holds that command for four physics steps. With a hold action (``leg_gain_max`` > 0) a has a 30th entry s: the
 policy starts holding (DPC's stiff hold of the default pose) and the first tick with s ≤ 0 releases it into the soft
 mapping for good (:class:`HoldLatch`; with ``hold_window`` only in the takeover's first ticks, after which the
-hold's release rule lets go). An exported policy is an ONNX file with one
+hold's release rule lets go). A policy without a hold action may carry a :class:`HoldGate`: the events it names
+(an actuator fault at a slow walk) meet DPC's stiff hold first, until the release rule lets go. An exported policy is
+an ONNX file with one
 input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the hold action);
 :func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface").
 
@@ -25,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from g1fall.sim.assets import walker_onnx
+from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml, walker_onnx
 from g1fall.sim.robot import BREAKABLE, CONTROL_HZ, DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, PD_HZ, World
 
 HISTORY = 10  # actor observations the adaptation module reads (the last is the current one)
@@ -33,8 +35,8 @@ N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29)
 ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
 # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action), 3 hold_window and the
-# release rule (hold_release_rule)
-ONNX_VERSION = "3"
+# release rule (hold_release_rule), 4 the fault hold gate (hold_gate)
+ONNX_VERSION = "4"
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -183,6 +185,59 @@ class Actuation:
 
 HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
 
+GATE_FILE = HYPERPARAMS_DIR / "hold_gate.yml"  # the shipped policy's fault hold gate (g1fall export --hold-gate)
+
+
+@dataclass(frozen=True)
+class HoldGate:
+    """Which events a deployed policy meets with DPC's stiff hold before its network takes over.
+
+    A stiff hold of the default pose keeps a robot up only after an actuator failure at a slow walk; after every push
+    of the benchmark's forces and every failure at a faster walk it falls, and a held fall lands harder than a soft one
+    from the event (results/hold_gate/README.md). So: an actuator fault at a commanded walking speed ≤ ``max_speed``
+    is held (DPC's command: :data:`HOLD_TARGET` with the fall-protection gains) until the hold's release rule
+    (the policy's ``hold_release_rule``) fires on the pelvis IMU, and the network takes over from then, with the
+    history recorded under the hold (a_{t−1} = 0); any other event goes to the network at once. The robot knows both
+    inputs at the event: its motor drivers report the fault, its operator gave the command. The gate is scripted,
+    not learned (a learned hold decision held everywhere: README, runs 28–32), and a policy with its own hold action
+    s carries none.
+    """
+
+    max_speed: float = 0.2  # m/s: the commanded walking speed at or below which a fault is held
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_speed, (int, float)) and not isinstance(self.max_speed, bool)
+                and 0.0 <= self.max_speed <= 10.0):  # NaN included
+            raise ValueError(f"bad hold gate max_speed {self.max_speed!r}; accepted: a number of m/s, 0 <= max_speed "
+                             "<= 10")
+
+    def holds(self, fault: bool, speed: float) -> bool:
+        """Whether an event is held: an actuator fault (not a push) at a commanded speed ≤ ``max_speed`` (m/s)."""
+        return bool(fault) and abs(speed) <= self.max_speed
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> HoldGate:
+        """From the ``hold_gate`` metadata entry; ValueError for anything but an object of the gate's keys."""
+        try:
+            values = json.loads(text)
+        except (TypeError, ValueError):
+            raise ValueError(f"hold_gate {text!r} is not JSON") from None
+        if not isinstance(values, dict) or set(values) != {"max_speed"}:
+            raise ValueError(f"hold_gate {text!r}; accepted: {{\"max_speed\": m/s}}")
+        return cls(**values)
+
+
+def load_hold_gate(path: Path | str = GATE_FILE) -> HoldGate:
+    """The gate of a YAML file (key ``max_speed``, m/s); ValueError (one line) for a missing or malformed file."""
+    path = Path(path)
+    data = read_yaml(path, "hold gate file", ValueError)
+    if not isinstance(data, dict) or set(data) != {"max_speed"}:
+        raise ValueError(f"{path}: expected a mapping with the one key max_speed (m/s), got {data!r}")
+    return HoldGate(data["max_speed"])
+
 
 class HoldLatch:
     """The hold action's state: held from :meth:`reset` (every takeover) until the first s ≤ 0 (or NaN), released
@@ -241,3 +296,12 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
         "policy_rate_hz": str(CONTROL_HZ),
         "pd_rate_hz": str(PD_HZ),
     }
+
+
+def gate_metadata(gate: HoldGate, release_rule: Mapping) -> dict[str, str]:
+    """The metadata of a gated policy (:class:`HoldGate`): the gate, the rule that releases its hold (the detector's
+    keys) and the hold's command, DPC's (default pose, the fall-protection gains)."""
+    kp, kd = fall_pd_gains()
+    return {"hold_gate": gate.to_json(), "hold_release_rule": json.dumps(dict(release_rule)),
+            "hold_target": json.dumps(HOLD_TARGET.tolist()), "hold_kp": json.dumps(kp.tolist()),
+            "hold_kd": json.dumps(kd.tolist())}

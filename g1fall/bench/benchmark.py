@@ -126,12 +126,15 @@ def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSp
 
 
 def with_priors(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
-    """``specs`` plus, for each learned policy whose action mapping is not the scripted crouch, its own
-    a = 0 controller (``NAME-a0``), so that every table shows what learning adds beyond its prior."""
+    """``specs`` plus, for each learned policy whose action mapping is not the scripted crouch or that carries a
+    hold gate, its own a = 0 controller (``NAME-a0``: the crouch of its mapping, behind its gate), so that every
+    table shows what learning adds beyond its prior."""
     out = list(specs)
     for s in specs:
         if s.role in LEARNED and f"{s.name}{PRIOR_SUFFIX}" not in {o.name for o in out}:
-            if learned_policy(s).actuation.without_hold() != SCRIPTED_CROUCH:  # a = 0 releases any hold at once
+            policy = learned_policy(s)
+            # a = 0 releases a hold action's hold at once; a gate's hold is the gate's, whatever the network says
+            if policy.actuation.without_hold() != SCRIPTED_CROUCH or policy.hold_gate is not None:
                 out.append(AlgorithmSpec(f"{s.name}{PRIOR_SUFFIX}", s.policy, s.trigger, kind="prior"))
     return out
 
@@ -166,24 +169,54 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
     if role in LEARNED:
         return learned_policy(spec)
     if role == "prior":
-        return Crouch(learned_policy(spec).actuation.without_hold())
+        policy = learned_policy(spec)
+        return Crouch(policy.actuation.without_hold(), policy.hold_gate, policy.release_rule)
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
 
 # ---------------------------------------------------------------------------- one config
+def event_trigger(spec: AlgorithmSpec, ctrl: Controller, cfg: Config) -> str:
+    """``spec``'s trigger in ``cfg``: a gated policy (and its a = 0 controller) meets the events its
+    :class:`~g1fall.contract.HoldGate` names with DPC's stiff hold ("hold", released by the policy's own rule) and
+    every other one at the event; any other algorithm keeps ``spec.trigger``."""
+    gate = getattr(ctrl, "hold_gate", None)
+    if spec.trigger == "oracle" and gate is not None and gate.holds(fault=not cfg.is_push, speed=cfg.speed):
+        return "hold"
+    return spec.trigger
+
+
 def replay(
     cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, world: World,
     on_pre_tick: Tick | None = None, on_tick: Tick | None = None, window: float = WINDOW,
+    release: DetectorConfig | None = None,
 ) -> dict[str, np.ndarray]:
-    """One rollout of one algorithm, exactly as :func:`run_config` runs it (for rendering and checks)."""
+    """One rollout of one algorithm, exactly as :func:`run_config` runs it, its trigger included (for rendering
+    and checks)."""
     world.apply_shift(cfg.shift)
     walker = Walker(WALKER)
     ctrl = make_controller(spec, walker)
-    holder = walker if pre_event_holder(cfg, spec.walks_through) == "walker" else DPC()
+    trigger = event_trigger(spec, ctrl, cfg)
+    holder = walker if pre_event_holder(cfg, spec.walks_through, trigger == "detector") == "walker" else DPC()
     _, history = pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, rollout)), on_pre_tick)
+    watcher, detector = _watch(spec, ctrl, trigger, holder, release)
     arrays, _ = from_event(world, cfg, ctrl, world.get_state(), history, takes_over=not spec.walks_through,
-                           on_tick=on_tick, window=window)
+                           holder=watcher, detector=detector, on_tick=on_tick, window=window)
     return arrays
+
+
+def _watch(
+    spec: AlgorithmSpec, ctrl: Controller, trigger: str, holder: Controller, release: DetectorConfig | None,
+) -> tuple[Controller | None, FallDetector | None]:
+    """Who holds the robot after the event and what lets ``ctrl`` take over: (None, None) at the event; the
+    pre-event ``holder`` until the fall detector fires ("detector"); DPC until the hold's release rule fires
+    ("hold": ``release``, else the gated policy's own rule, else ``hyperparams/release.yml``)."""
+    if trigger == "oracle" or spec.walks_through:
+        return None, None
+    if trigger == "detector":
+        return holder, FallDetector(load_detector_config())
+    gated = spec.trigger == "oracle"  # held by the policy's gate, not by --trigger hold
+    rule = getattr(ctrl, "release_rule", None) if gated else release
+    return DPC(), FallDetector(rule or load_detector_config(RELEASE_FILE))
 
 
 def run_config(
@@ -207,14 +240,12 @@ def run_config(
     walker = Walker(WALKER)
     specs = {a.label: a for a in algorithms}
     controllers = {a.label: make_controller(a, walker) for a in algorithms}  # Baseline's is the walking holder
+    triggers = {name: event_trigger(specs[name], ctrl, cfg) for name, ctrl in controllers.items()}
 
     def holder_of(label: str) -> str:
-        return pre_event_holder(cfg, specs[label].walks_through, specs[label].trigger == "detector")
+        return pre_event_holder(cfg, specs[label].walks_through, triggers[label] == "detector")
 
     holders = {"walker": walker, "dpc": DPC()}
-    triggers = {a.trigger for a in algorithms}
-    detectors = {"detector": FallDetector(load_detector_config()) if "detector" in triggers else None,
-                 "hold": FallDetector(release or load_detector_config(RELEASE_FILE)) if "hold" in triggers else None}
     per_alg: dict[str, dict[str, list]] = {a.label: {} for a in algorithms}
     speeds = []
     for r in range(n_rollouts):
@@ -230,11 +261,9 @@ def run_config(
                     continue
                 walker.restore(walker_state)
                 spec = specs[name]
-                by_detector = spec.trigger != "oracle" and not spec.walks_through
-                after_event = holders["dpc" if spec.trigger == "hold" else holder]  # who holds until it fires
+                watcher, detector = _watch(spec, ctrl, triggers[name], holders[holder], release)
                 arrays, unstable = from_event(world, cfg, ctrl, state, history, takes_over=not spec.walks_through,
-                                              holder=after_event if by_detector else None,
-                                              detector=detectors[spec.trigger] if by_detector else None)
+                                              holder=watcher, detector=detector)
                 arrays["unstable"] = np.array(unstable)
                 for key, value in arrays.items():
                     per_alg[name].setdefault(key, []).append(value)

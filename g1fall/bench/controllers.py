@@ -26,6 +26,7 @@ from g1fall.contract import (
     ONNX_INPUT,
     SCRIPTED_CROUCH,
     Actuation,
+    HoldGate,
     HoldLatch,
     actor_obs,
     fall_pd_gains,
@@ -95,14 +96,18 @@ class BoundSession:
 
 class Crouch:
     """A scripted soft crouch: PD to the crouched nominal pose with soft legs, i.e. a learned policy's
-    action mapping held at a = 0 (default: :data:`SCRIPTED_CROUCH`)."""
+    action mapping held at a = 0 (default: :data:`SCRIPTED_CROUCH`). As a gated policy's a = 0 controller it
+    carries that policy's :class:`HoldGate` and release rule, which the benchmark applies to both alike."""
 
     name = "crouch"
 
-    def __init__(self, actuation: Actuation = SCRIPTED_CROUCH):
+    def __init__(self, actuation: Actuation = SCRIPTED_CROUCH, hold_gate: HoldGate | None = None,
+                 release_rule: DetectorConfig | None = None):
         self.actuation = actuation
         self.target = actuation.nominal()
         self.kp, self.kd = actuation.gains()
+        self.hold_gate = hold_gate
+        self.release_rule = release_rule
 
     def reset(self, world: World) -> None:
         pass
@@ -197,16 +202,23 @@ class LearnedPolicy:
     def __init__(
         self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation(),
         history: np.ndarray | None = None, release_rule: DetectorConfig | None = None,
+        hold_gate: HoldGate | None = None,
     ):
+        if hold_gate is not None and actuation.has_hold:
+            raise PolicyError("a policy with a hold action (leg_gain_max > 0) carries no hold gate; accepted: one of "
+                              "the two")
         self._run = run
         self.actuation = actuation
+        # the events met with DPC's stiff hold first (the benchmark runs that hold: ``--trigger hold`` for them),
+        # and the rule that releases it, the window's and the gate's alike
+        self.hold_gate = hold_gate
+        self.release_rule = release_rule or load_detector_config(RELEASE_FILE)
         self.nominal = actuation.nominal()
         self.soft_gains = actuation.gains()
         self.hold_gains = actuation.hold_gains()
         self.latch = HoldLatch(actuation)  # held from each takeover until the first s <= 0 (with a hold action)
         # the release rule that lets go of a hold outlasting the hold window (Actuation.hold_window)
-        self.release = FallDetector(release_rule or load_detector_config(RELEASE_FILE)) \
-            if actuation.releases_by_rule else None
+        self.release = FallDetector(self.release_rule) if actuation.releases_by_rule else None
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.action = np.zeros(actuation.n_actions)
@@ -258,14 +270,23 @@ class LearnedPolicy:
         if len(outputs) < 1 or list(outputs[0].shape[1:]) != [n_act]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
                               f"[1, {n_act}]" + (" (leg_gain_max > 0: with the hold action)" if n_act > NJ else ""))
+        gate = None
+        if "hold_gate" in meta:
+            if actuation.has_hold:
+                raise PolicyError(f"'{path}' has both a hold action (leg_gain_max {actuation.leg_gain_max:g}) and a "
+                                  "hold_gate; accepted: one of the two, as g1fall export writes them")
+            try:
+                gate = HoldGate.from_json(meta["hold_gate"])
+            except ValueError as exc:
+                raise PolicyError(f"'{path}': bad metadata: {exc}") from None
         rule = None
-        if actuation.releases_by_rule:
+        if actuation.releases_by_rule or gate is not None:
+            why = f"hold_window {actuation.hold_window:g}" if gate is None else "a hold_gate"
             try:
                 rule = DetectorConfig(**json.loads(meta["hold_release_rule"]))
             except (KeyError, TypeError, ValueError):
-                raise PolicyError(f"'{path}' has hold_window {actuation.hold_window:g} but no readable "
-                                  "hold_release_rule metadata; accepted: the release rule's keys as JSON, as g1fall "
-                                  "export writes them") from None
+                raise PolicyError(f"'{path}' has {why} but no readable hold_release_rule metadata; accepted: the "
+                                  "release rule's keys as JSON, as g1fall export writes them") from None
         net = BoundSession(sess, (1, HISTORY, N_OBS), n_act)
 
         def run(history: np.ndarray) -> np.ndarray:
@@ -273,7 +294,7 @@ class LearnedPolicy:
                 net.input[:] = history
             return net.run()[0]
 
-        return cls(run, actuation, history=net.input, release_rule=rule)
+        return cls(run, actuation, history=net.input, release_rule=rule, hold_gate=gate)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
