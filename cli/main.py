@@ -379,12 +379,13 @@ def export(
     onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
     steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
     average: Annotated[str, typer.Option(help="A,B,...: the weight average of the checkpoints at these env steps")] = "",
-    hold_gate: Annotated[Path | None, typer.Option(help="a hold gate file (hyperparams/hold_gate.yml: the shipped "
-                                                   "policy's): faults at a slow walk meet DPC's stiff hold first")] = None,
+    hold_gate: Annotated[Path | None, typer.Option(help="a hold gate file (hyperparams/hold_gate.yml, the shipped "
+                                                   "policy's): faults at a slow walk meet DPC's stiff hold until its "
+                                                   "release rule fires")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError
-    from g1fall.contract import load_hold_gate
+    from g1fall.bench.detector import load_gate
     from g1fall.learn.export import export as export_run
 
     if not run_dir.is_dir():
@@ -407,7 +408,7 @@ def export(
     gate = None
     if hold_gate is not None:
         try:
-            gate = load_hold_gate(hold_gate)
+            gate = load_gate(hold_gate)
         except ValueError as exc:
             fail(str(exc))
     try:

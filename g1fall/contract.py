@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml, walker_onnx
+from g1fall.sim.assets import walker_onnx
 from g1fall.sim.robot import BREAKABLE, CONTROL_HZ, DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, PD_HZ, World
 
 HISTORY = 10  # actor observations the adaptation module reads (the last is the current one)
@@ -185,9 +185,6 @@ class Actuation:
 
 HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
 
-GATE_FILE = HYPERPARAMS_DIR / "hold_gate.yml"  # the shipped policy's fault hold gate (g1fall export --hold-gate)
-
-
 @dataclass(frozen=True)
 class HoldGate:
     """Which events a deployed policy meets with DPC's stiff hold before its network takes over.
@@ -195,8 +192,9 @@ class HoldGate:
     A stiff hold of the default pose keeps a robot up only after an actuator failure at a slow walk; after every push
     of the benchmark's forces and every failure at a faster walk it falls, and a held fall lands harder than a soft one
     from the event (results/hold_gate/README.md). So: an actuator fault at a commanded walking speed ≤ ``max_speed``
-    is held (DPC's command: :data:`HOLD_TARGET` with the fall-protection gains) until the hold's release rule
-    (the policy's ``hold_release_rule``) fires on the pelvis IMU, and the network takes over from then, with the
+    is held (DPC's command: :data:`HOLD_TARGET` with the fall-protection gains) until the gate's release rule
+    (the policy's ``hold_release_rule``: the fall detector's keys) fires on the pelvis IMU, and the network takes
+    over from then, with the
     history recorded under the hold (a_{t−1} = 0); any other event goes to the network at once. The robot knows both
     inputs at the event: its motor drivers report the fault, its operator gave the command. The gate is scripted,
     not learned (a learned hold decision held everywhere: README, runs 28–32), and a policy with its own hold action
@@ -229,14 +227,6 @@ class HoldGate:
             raise ValueError(f"hold_gate {text!r}; accepted: {{\"max_speed\": m/s}}")
         return cls(**values)
 
-
-def load_hold_gate(path: Path | str = GATE_FILE) -> HoldGate:
-    """The gate of a YAML file (key ``max_speed``, m/s); ValueError (one line) for a missing or malformed file."""
-    path = Path(path)
-    data = read_yaml(path, "hold gate file", ValueError)
-    if not isinstance(data, dict) or set(data) != {"max_speed"}:
-        raise ValueError(f"{path}: expected a mapping with the one key max_speed (m/s), got {data!r}")
-    return HoldGate(data["max_speed"])
 
 
 class HoldLatch:

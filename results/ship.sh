@@ -4,6 +4,8 @@
 #
 #   results/ship.sh RUN_DIR STEPS      e.g. results/ship.sh logs/ppo/G1Fall-v0_2 12606272
 #   results/ship.sh RUN_DIR best       the run's best_model.zip
+#   GATE=none results/ship.sh ...      without the fault hold gate (default: hyperparams/hold_gate.yml; a run with
+#                                      its own hold action, env.leg_gain_max > 0, needs GATE=none)
 #
 # Choose RUN_DIR/STEPS first with benchmarks/select_checkpoints.py (held-out seeds 3 and 4, never 0-2). The
 # README prose outside the generated sections (robustness findings, detector and deployment figures, the
@@ -13,11 +15,14 @@ cd "$(dirname "$0")/.."
 run=${1:?usage: results/ship.sh RUN_DIR STEPS}
 steps=${2:?usage: results/ship.sh RUN_DIR STEPS}
 g1fall=.venv/bin/g1fall
+gate=${GATE:-hyperparams/hold_gate.yml}
+gate_args=()
+[ "$gate" = none ] || gate_args=(--hold-gate "$gate")
 
 if [ "$steps" = best ]; then
-    $g1fall export "$run" --onnx g1fall/data/ours.onnx
+    $g1fall export "$run" --onnx g1fall/data/ours.onnx "${gate_args[@]}"
 else
-    $g1fall export "$run" --steps "$steps" --onnx g1fall/data/ours.onnx
+    $g1fall export "$run" --steps "$steps" --onnx g1fall/data/ours.onnx "${gate_args[@]}"
 fi
 # the README's tables: seed 0; seeds 1 and 2 check that its claims hold at other seeds (summaries only)
 rm -rf results/shipped
@@ -40,7 +45,7 @@ $g1fall evaluate --scenario all --robustness --rollouts 4 --seed 0 --out results
 $g1fall report results/robustness
 cp results/robustness/report/{robustness.png,summary.md} results/robustness/
 rm -rf eval/standing
-$g1fall evaluate --scenario walk-break --speeds 0.15 --trigger both -a baseline -a dpc -a crouch -a ours \
+$g1fall evaluate --scenario walk-break --speeds 0.15 --trigger both -a baseline -a dpc -a crouch -a ours -a ours-a0 \
     --rollouts 4 --seed 0 --out eval/standing --workers 1
 cp eval/standing/{configs.csv,run.json,summary.json} results/standing/  # its README.md table: reread by hand
 # every algorithm with the oracle trigger and under the fall detector (README "Deployment": its prose is reread by

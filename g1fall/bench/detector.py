@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from g1fall.contract import HoldGate
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 from g1fall.sim.robot import CONTROL_DT
 
@@ -20,6 +21,8 @@ DEFAULT_FILE = HYPERPARAMS_DIR / "detector.yml"
 # The stiff hold's release rule (``--trigger hold``): the same keys, tuned for DPC's hold after the event rather
 # than for the walker, which tilts more under a push it rides out (benchmarks/release_probe.py)
 RELEASE_FILE = HYPERPARAMS_DIR / "release.yml"
+# The shipped policy's fault hold gate and the rule that ends its hold (g1fall export --hold-gate)
+GATE_FILE = HYPERPARAMS_DIR / "hold_gate.yml"
 
 
 
@@ -41,7 +44,11 @@ def load_config(path: Path | str | None = None) -> DetectorConfig:
     """The thresholds of ``path`` (default: hyperparams/detector.yml); ValueError (one line) for a file that is
     not a YAML mapping of known keys to numbers in their :data:`LIMITS` (``consecutive`` an integer)."""
     path = Path(path) if path else DEFAULT_FILE
-    data = read_yaml(path, "detector config", ValueError) or {}
+    return config_of(read_yaml(path, "detector config", ValueError) or {}, path)
+
+
+def config_of(data: object, path: Path | str) -> DetectorConfig:
+    """The thresholds of a mapping read from ``path`` (named in the one-line ValueError for a bad one)."""
     names = [f.name for f in fields(DetectorConfig)]
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of detector keys ({', '.join(names)}), got "
@@ -62,6 +69,17 @@ def load_config(path: Path | str | None = None) -> DetectorConfig:
         raise ValueError(f"bad detector keys in {path}: tilt_min {cfg.tilt_min:g} > tilt_max {cfg.tilt_max:g}; "
                          "accepted: tilt_min <= tilt_max")
     return cfg
+
+
+def load_gate(path: Path | str = GATE_FILE) -> tuple[HoldGate, DetectorConfig]:
+    """The hold gate of a YAML file and its release rule: keys ``max_speed`` (m/s) and ``release`` (a mapping of
+    the detector's keys); ValueError (one line) for a missing or malformed file."""
+    path = Path(path)
+    data = read_yaml(path, "hold gate file", ValueError)
+    if not isinstance(data, dict) or set(data) != {"max_speed", "release"}:
+        got = sorted(data) if isinstance(data, dict) else type(data).__name__
+        raise ValueError(f"{path}: expected a mapping of max_speed (m/s) and release (the detector's keys), got {got}")
+    return HoldGate(data["max_speed"]), config_of(data["release"] or {}, f"{path} (release)")
 
 
 def tilt_of(projected_gravity: np.ndarray) -> float:

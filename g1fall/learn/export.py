@@ -20,7 +20,7 @@ import torch
 from stable_baselines3.common.vec_env import VecNormalize
 
 from g1fall.bench.controllers import LearnedPolicy, PolicyError
-from g1fall.bench.detector import RELEASE_FILE, as_dict
+from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, as_dict
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import HISTORY, N_OBS, ONNX_INPUT, Actuation, HoldGate, gate_metadata, onnx_metadata
 from g1fall.learn.algo import FallPPO
@@ -153,11 +153,12 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
 
 def export(
     run_dir: Path, onnx_path: Path, steps: int | None = None, average: list[int] | None = None,
-    hold_gate: HoldGate | None = None,
+    hold_gate: tuple[HoldGate, DetectorConfig] | None = None,
 ) -> Path:
     """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``, or the average of its
     checkpoints at ``average``: :func:`load_average`) as ONNX, with its interface and provenance in the metadata;
-    with ``hold_gate`` the file carries that gate and the hold's release rule (``hyperparams/release.yml``)."""
+    with ``hold_gate`` (a gate and the rule that ends its hold: :func:`g1fall.bench.detector.load_gate`) the file
+    carries both."""
     if average:
         module = load_average(run_dir, average)
         provenance = {**_provenance(run_dir, max(average)), "averaged_checkpoints": ",".join(map(str, average))}
@@ -169,11 +170,10 @@ def export(
         raise PolicyError(f"run '{run_dir}' has a hold action (env.leg_gain_max {actuation.leg_gain_max:g}); a "
                           "hold gate is for policies without one; accepted: no --hold-gate for this run")
     metadata = {**onnx_metadata(actuation), **provenance}
-    rule = as_dict(load_detector_config(RELEASE_FILE))
     if actuation.releases_by_rule:  # the rule a robot-side runtime applies after the hold window
-        metadata["hold_release_rule"] = json.dumps(rule)
+        metadata["hold_release_rule"] = json.dumps(as_dict(load_detector_config(RELEASE_FILE)))
     if hold_gate is not None:  # the gate, its release rule and the hold's command
-        metadata.update(gate_metadata(hold_gate, rule))
+        metadata.update(gate_metadata(hold_gate[0], as_dict(hold_gate[1])))
     try:
         onnx_path.parent.mkdir(parents=True, exist_ok=True)
         # never a half-written policy under the final name

@@ -1,0 +1,15 @@
+# The fault hold gate of the shipped policy (g1fall export --hold-gate; HoldGate in g1fall/contract.py): an actuator
+# fault at a commanded walking speed at or below max_speed is met with DPC's stiff hold until the release rule below
+# fires on the pelvis IMU, then the network takes over; every other event goes to the network at once.
+# DPC's hold stood after failures at 0.1 and 0.15 m/s, never at 0.25 m/s or faster nor after a push of the
+# benchmark's forces: 0.2 lies between (results/hold_gate/README.md).
+max_speed: 0.2   # m/s
+# The rule that ends the gate's hold: the fall detector's keys (g1fall/bench/detector.py). Faster than
+# hyperparams/release.yml (--trigger hold): a slow walker's failure topples slowly, and a late takeover lands hard.
+# Of benchmarks/release_probe.py's grid, it releases no standing DPC rollout at seeds 3, 4 (walk-break); chosen behind
+# the gate there (results/hold_gate/selection_rule.md, candidate B).
+release:
+  tilt_max: 0.3        # rad
+  tilt_min: 0.075      # rad
+  tilt_rate_min: 0.3   # rad/s
+  consecutive: 1       # ticks

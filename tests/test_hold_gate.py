@@ -1,0 +1,141 @@
+"""The fault hold gate (:class:`g1fall.contract.HoldGate`): a policy file that carries one meets an actuator fault at a
+slow walk with DPC's stiff hold until the release rule fires, and every other event with its network at once; its
+a = 0 controller (the crouch) sits behind the same gate; the file's metadata and ``g1fall export --hold-gate``."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+
+from g1fall.bench import benchmark
+from g1fall.bench.benchmark import AlgorithmSpec
+from g1fall.bench.controllers import LearnedPolicy, PolicyError
+from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, DetectorConfig, as_dict, load_config, load_gate
+from g1fall.bench.scenarios import find_config
+from g1fall.contract import HoldGate, gate_metadata
+from g1fall.sim.assets import shipped_policy
+
+GATE_KEYS = ("hold_gate", "hold_release_rule", "hold_target", "hold_kp", "hold_kd")
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _rewrite(dst: Path, add: dict[str, str] | None = None, drop: tuple[str, ...] = GATE_KEYS) -> str:
+    """The shipped network with its metadata edited: the ``drop`` keys gone, the ``add`` keys set."""
+    model = onnx.load(str(shipped_policy()))
+    keep = [(p.key, p.value) for p in model.metadata_props if p.key not in drop and p.key not in (add or {})]
+    del model.metadata_props[:]
+    for key, value in [*keep, *(add or {}).items()]:
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.save(model, str(dst))
+    return str(dst)
+
+
+def _shipped_gate() -> tuple[HoldGate, dict]:
+    gate, rule = load_gate()
+    return gate, as_dict(rule)
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> tuple[str, str]:
+    """(the shipped network without a gate, the same network with a 0.2 m/s gate)."""
+    folder = tmp_path_factory.mktemp("gate")
+    gate = gate_metadata(*_shipped_gate())
+    return _rewrite(folder / "plain.onnx"), _rewrite(folder / "gated.onnx", add=gate)
+
+
+def test_the_gate_holds_faults_at_a_slow_walk_only():
+    gate, rule = load_gate()  # hyperparams/hold_gate.yml, the shipped policy's
+    assert gate == HoldGate(0.2) and GATE_FILE.name == "hold_gate.yml"
+    assert rule == DetectorConfig(tilt_max=0.3, tilt_min=0.075, tilt_rate_min=0.3, consecutive=1)
+    assert gate.holds(fault=True, speed=0.15) and gate.holds(fault=True, speed=0.2) and gate.holds(True, 0.0)
+    assert not gate.holds(fault=True, speed=0.25) and not gate.holds(fault=True, speed=0.75)
+    assert not gate.holds(fault=False, speed=0.15) and not gate.holds(fault=False, speed=0.0)  # pushes never
+    assert HoldGate.from_json(gate.to_json()) == gate
+    for text in ("{", "[0.2]", '{"max_speed": -0.1}', '{"max_speed": 0.2, "x": 1}', '{"max_speed": "fast"}'):
+        with pytest.raises(ValueError, match="hold_gate|max_speed"):
+            HoldGate.from_json(text)
+
+
+def test_gate_files_and_metadata_are_checked(tmp_path, files):
+    bad = tmp_path / "gate.yml"
+    release = "release: {tilt_max: 0.3}\n"
+    for text, message in (("max_speed: -1\n" + release, "bad hold gate max_speed -1"),
+                          ("speed: 0.2\n" + release, r"expected a mapping of max_speed .* got \['release', 'speed'\]"),
+                          ("max_speed: 0.2\nrelease: {tilt_max: -2}\n", r"bad detector key 'tilt_max' -2 in .*\(release\)"),
+                          ("max_speed: [1\n", "not valid YAML")):
+        bad.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            load_gate(bad)
+    plain, gated = (LearnedPolicy.from_onnx(f) for f in files)
+    assert plain.hold_gate is None and gated.hold_gate == HoldGate(0.2)
+    assert gated.release_rule == load_gate()[1] != load_config(RELEASE_FILE)  # the gate's own rule
+    rule_missing = _rewrite(tmp_path / "norule.onnx", add={"hold_gate": HoldGate(0.2).to_json()})
+    with pytest.raises(PolicyError, match="has a hold_gate but no readable hold_release_rule"):
+        LearnedPolicy.from_onnx(rule_missing)
+    broken = _rewrite(tmp_path / "broken.onnx", add={**gate_metadata(HoldGate(0.2), {}), "hold_gate": "{}"})
+    with pytest.raises(PolicyError, match="bad metadata: hold_gate"):
+        LearnedPolicy.from_onnx(broken)
+
+
+def _rollouts(cfg_id: str, scenario: str, specs: list[AlgorithmSpec], n: int = 2) -> dict[str, dict[str, np.ndarray]]:
+    """``--trigger hold`` released by the gate's rule, so that its rollouts are the gated ones."""
+    return benchmark.run_config(find_config(scenario, cfg_id), specs, n, seed=3, release=load_gate()[1])
+
+
+def test_a_gated_policy_holds_a_slow_fault_where_dpc_stands_and_meets_the_rest_at_once(files):
+    """Left hip yaw at 0.15 m/s, seed 3: DPC's hold keeps both rollouts up and the network taking over at the failure
+    drops both; the gated file is the ungated one behind ``--trigger hold`` there, rollout for rollout, and the
+    ungated one at the event after a faster fault and after a push (``--trigger hold`` here with the gate's rule)."""
+    plain, gated = files
+    specs = benchmark.with_priors([AlgorithmSpec("ours", plain), AlgorithmSpec("ours", plain, trigger="hold"),
+                                   AlgorithmSpec("gated", gated, kind="learned"), AlgorithmSpec("dpc"),
+                                   AlgorithmSpec("crouch"), AlgorithmSpec("crouch", trigger="hold")])
+    assert [s.label for s in specs][-1] == "gated-a0"  # the crouch behind the same gate joins every table
+    slow = _rollouts("left_hip_yaw_0.15mps", "walk-break", specs)
+    assert not slow["dpc"]["fell"].any() and slow["ours"]["fell"].all()
+    assert not slow["gated"]["fell"].any() and not slow["gated-a0"]["fell"].any()
+    for held, plain_held in (("gated", "ours@hold"), ("gated-a0", "crouch@hold")):
+        for key in ("contact_force", "motion_energy", "actuation_impulse", "fell", "trigger_time"):
+            np.testing.assert_array_equal(slow[held][key], slow[plain_held][key])
+    fast = _rollouts("left_knee_0.4mps", "walk-break", specs, n=1)
+    push = _rollouts("550N_90deg_head", "stance-push", specs, n=1)
+    for res in (fast, push):
+        for held, at_event in (("gated", "ours"), ("gated-a0", "crouch")):
+            for key in ("contact_force", "motion_energy", "fell", "trigger_time"):
+                np.testing.assert_array_equal(res[held][key], res[at_event][key])
+    assert np.isfinite(fast["ours@hold"]["trigger_time"]).all()  # --trigger hold would have held this fault
+
+
+def test_replay_runs_the_gate_as_the_benchmark_does(world, files):
+    _, gated = files
+    cfg = find_config("walk-break", "left_hip_yaw_0.15mps")
+    spec = AlgorithmSpec("gated", gated, kind="learned")
+    arrays = benchmark.replay(cfg, spec, 3, 0, world)
+    ref = benchmark.run_config(cfg, [spec], 1, seed=3)["gated"]
+    assert not arrays["fell"] and not ref["fell"][0]
+
+
+def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):
+    run9 = REPO / "results" / "training" / "run9"
+    out = tmp_path / "gated.onnx"
+    cmd = [sys.executable, "-c", "from g1fall_cli.main import main; main()", "export", str(run9), "--steps", "15606272",
+           "--onnx"]
+    done = subprocess.run([*cmd, str(out), "--hold-gate", str(GATE_FILE)], cwd=REPO, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert json.loads(meta["hold_gate"]) == {"max_speed": 0.2} and meta["g1fall_version"] == "4"
+    assert json.loads(meta["hold_release_rule"]) == as_dict(load_gate()[1])
+    policy, shipped = LearnedPolicy.from_onnx(out), LearnedPolicy.from_onnx(shipped_policy())
+    history = np.random.default_rng(0).normal(size=(1, 10, 92)).astype(np.float32)
+    np.testing.assert_array_equal(policy._run(history), shipped._run(history))  # the same network
+    bad = tmp_path / "bad.yml"
+    bad.write_text("max_speed: fast\n")
+    done = subprocess.run([*cmd, str(tmp_path / "x.onnx"), "--hold-gate", str(bad)], cwd=REPO, capture_output=True,
+                          text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.strip().count("\n") == 0 and "max_speed" in done.stderr
