@@ -1,8 +1,8 @@
 # The fault hold gate of the shipped policy (g1fall export --hold-gate; HoldGate in g1fall/contract.py): an actuator
 # fault at a commanded walking speed at or below max_speed is met with DPC's stiff hold until the release rule below
 # fires on the pelvis IMU, then the network takes over; every other event goes to the network at once.
-# DPC's hold stood after failures at 0.1 and 0.15 m/s, never at 0.25 m/s or faster nor after a push of the
-# benchmark's forces: 0.2 lies between (results/hold_gate/README.md).
+# DPC's hold stood after failures at 0.1, 0.15 and 0.2 m/s (28, 18 and 5 of 48 rollouts), never at 0.25 or 0.3 m/s
+# (0 of 96) nor after a push of the benchmark's forces (results/hold_gate/README.md).
 max_speed: 0.2   # m/s
 # The rule that ends the gate's hold: the fall detector's keys (g1fall/bench/detector.py). Faster than
 # hyperparams/release.yml (--trigger hold): a slow walker's failure topples slowly, and a late takeover lands hard.

@@ -267,7 +267,10 @@ def table(folder: Path = SHIPPED) -> str:
                                                                for b in worse)) + " |")
     lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
               "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
-              "|---|---|---|---|---|", *falls]
+              "|---|---|---|---|---|", *falls,
+              "", "The window is 3 s: a rollout DPC rides out to its end may be a slow topple that lies on the floor a "
+              "moment later. `benchmarks/late_falls.py` replays DPC, with a longer window, in every rollout that ours "
+              "falls in and DPC does not ([`results/hold_gate/late_falls.md`](../hold_gate/late_falls.md))."]
     lines += standing_split_table(found)
     lines += consistency_table(found)
     lines += factor_table(found)

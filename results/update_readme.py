@@ -111,11 +111,15 @@ def findings(summary: dict) -> str:
     """Where ours loses and how thin its margins are: every number from results/shipped/summary.json."""
     scen = [s for s in SCENARIOS if s in summary and "ours" in summary[s]]
     lines = ["<!-- findings:start (filled from results/shipped/) -->"]
-    prior = [s for s in scen if "crouch" in summary[s]["ours"].get("paired", {})]
+    # the policy's own a = 0 controller: ours-a0 where the file has one (a gated policy: the crouch behind its gate)
+    own = "ours-a0" if any("ours-a0" in summary[s]["ours"].get("paired", {}) for s in scen) else "crouch"
+    what = ("the crouch behind the same hold gate, ours-a0" if own == "ours-a0" else
+            "the policy's own action mapping at a = 0")
+    prior = [s for s in scen if own in summary[s]["ours"].get("paired", {})]
     if prior:
-        lines.append("- **What learning adds beyond the crouch** (the policy's own action mapping at a = 0): " + "; ".join(
-            f"{s}: contact force {_against(summary[s]['ours'], 'crouch', 'contact_force')}, motion energy "
-            f"{_against(summary[s]['ours'], 'crouch', 'motion_energy')}" for s in prior) + ".")
+        lines.append(f"- **What learning adds beyond the crouch** ({what}): " + "; ".join(
+            f"{s}: contact force {_against(summary[s]['ours'], own, 'contact_force')}, motion energy "
+            f"{_against(summary[s]['ours'], own, 'motion_energy')}" for s in prior) + ".")
     for metric in ("contact_force", "motion_energy"):
         lines.append(f"- **{SHORT[metric].capitalize()} against the best other algorithm** per scenario: " + "; ".join(
             f"{s}: {_against(summary[s]['ours'], _best_other(summary[s], metric), metric)}" for s in scen) + ".")

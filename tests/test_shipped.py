@@ -8,7 +8,8 @@ import numpy as np
 from g1fall.bench import controllers
 from g1fall.bench.benchmark import AlgorithmSpec, make_controller, run_config
 from g1fall.bench.controllers import LearnedPolicy, Walker
-from g1fall.bench.scenarios import WALKER, Grid, configs
+from g1fall.bench.detector import load_gate
+from g1fall.bench.scenarios import WALKER, Grid, configs, find_config
 from g1fall.contract import ONNX_INPUT, onnx_session
 from g1fall.sim.assets import shipped_policy
 
@@ -57,6 +58,18 @@ def test_shipped_policy_falls_softly_after_a_walking_failure(world):
     m = _mean_metrics(world, configs("walk-break", Grid(speeds=(0.4,))))
     assert m["ours"]["motion_energy"] < 0.6 * m["dpc"]["motion_energy"], m
     assert m["ours"]["contact_force"] < m["dpc"]["contact_force"], m
+
+
+def test_shipped_policy_stands_where_dpc_stands_after_a_slow_failure(world):
+    """The shipped file carries the fault hold gate of hyperparams/hold_gate.yml: after a left hip yaw failure at
+    0.15 m/s (seed 3) DPC's stiff hold keeps both rollouts up, and so does ours (its network alone at the failure
+    drops both: tests/test_hold_gate.py)."""
+    policy = LearnedPolicy.from_onnx(shipped_policy())
+    assert (policy.hold_gate, policy.release_rule) == load_gate()
+    res = run_config(find_config("walk-break", "left_hip_yaw_0.15mps"), [AlgorithmSpec("dpc"), AlgorithmSpec("ours")],
+                     n_rollouts=2, seed=3, world=world)
+    assert not res["dpc"]["fell"].any() and not res["ours"]["fell"].any()
+    assert np.isnan(res["ours"]["trigger_time"]).all()  # held for the whole window: the rule never let go
 
 
 def test_a_policy_file_is_opened_once_per_process_and_again_once_rewritten(tmp_path):

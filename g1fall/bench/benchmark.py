@@ -31,12 +31,13 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from g1fall.bench.controllers import DPC, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
-from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, FallDetector
+from g1fall.bench.detector import DEFAULT_FILE, RELEASE_FILE, DetectorConfig, FallDetector
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import METRICS, upper_mean
 from g1fall.bench.rollout import Tick, from_event, pre_event, pre_event_holder
@@ -213,10 +214,16 @@ def _watch(
     if trigger == "oracle" or spec.walks_through:
         return None, None
     if trigger == "detector":
-        return holder, FallDetector(load_detector_config())
+        return holder, FallDetector(_rule_file(DEFAULT_FILE))
     gated = spec.trigger == "oracle"  # held by the policy's gate, not by --trigger hold
     rule = getattr(ctrl, "release_rule", None) if gated else release
-    return DPC(), FallDetector(rule or load_detector_config(RELEASE_FILE))
+    return DPC(), FallDetector(rule or _rule_file(RELEASE_FILE))
+
+
+@lru_cache(maxsize=4)
+def _rule_file(path: Path) -> DetectorConfig:
+    """hyperparams/detector.yml or release.yml, read once per process (a rollout builds its detector from it)."""
+    return load_detector_config(path)
 
 
 def run_config(

@@ -210,15 +210,16 @@ class LearnedPolicy:
         self._run = run
         self.actuation = actuation
         # the events met with DPC's stiff hold first (the benchmark runs that hold: ``--trigger hold`` for them),
-        # and the rule that releases it, the window's and the gate's alike
+        # and the rule that releases it (the gate's; or the window's, which defaults to hyperparams/release.yml)
         self.hold_gate = hold_gate
-        self.release_rule = release_rule or load_detector_config(RELEASE_FILE)
+        self.release_rule = release_rule
         self.nominal = actuation.nominal()
         self.soft_gains = actuation.gains()
         self.hold_gains = actuation.hold_gains()
         self.latch = HoldLatch(actuation)  # held from each takeover until the first s <= 0 (with a hold action)
         # the release rule that lets go of a hold outlasting the hold window (Actuation.hold_window)
-        self.release = FallDetector(self.release_rule) if actuation.releases_by_rule else None
+        self.release = FallDetector(release_rule or load_detector_config(RELEASE_FILE)) \
+            if actuation.releases_by_rule else None
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.action = np.zeros(actuation.n_actions)
