@@ -244,8 +244,9 @@ def test_named_learned_policies_and_their_priors(tmp_path):
     specs = benchmark.parse_algorithms(["dpc", f"mine={path}", "mine-a0", "ours"])
     assert [(s.label, s.role) for s in specs] == [("dpc", "dpc"), ("mine", "learned"), ("mine-a0", "prior"),
                                                   ("ours", "ours")]
-    # the shipped mapping is the scripted crouch: no extra prior is added by default
-    assert [s.label for s in benchmark.with_priors(specs)] == ["dpc", "mine", "mine-a0", "ours"]
+    # the shipped mapping is the scripted crouch, but the file carries a hold gate: its prior is the crouch behind
+    # that gate, added by default (mine's is there already)
+    assert [s.label for s in benchmark.with_priors(specs)] == ["dpc", "mine", "mine-a0", "ours", "ours-a0"]
     cfgs = configs("stance-push", Grid(forces=(550.0,), directions=(90.0,), bodies=("torso",)))
     s = evaluate(cfgs, specs, 1, seed=0, out=tmp_path, workers=1)["stance-push"]
     assert s["mine"]["contact_force"] == s["ours"]["contact_force"]  # the same file, the same rollouts

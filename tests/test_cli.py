@@ -91,8 +91,8 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
     assert result.exit_code == 0, result.output
     assert all(a in result.output for a in ("dpc", "ztc", "baseline", "crouch", "ours"))
     summary = json.loads((out / "summary.json").read_text())
-    # the default: the five built-ins (the shipped policy's a = 0 mapping is the scripted crouch: no ours-a0)
-    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "crouch", "ours"}
+    # the default: the five built-ins and ours-a0, the crouch behind the shipped file's hold gate
+    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "crouch", "ours", "ours-a0"}
     for entry in summary["stance-push"].values():
         assert set(entry) >= {"contact_force", "motion_energy", "actuation_impulse", "fall_rate", "inverted_rate",
                               "n_rollouts"}

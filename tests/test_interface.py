@@ -53,7 +53,7 @@ def test_readme_results_table_is_the_committed_evaluation():
     summary = json.loads((Path(__file__).resolve().parent.parent / "results/shipped/summary.json").read_text())
     assert summary_markdown(summary) in README
     assert set(summary) == {"stance-push", "walk-push", "walk-break"}
-    assert all(set(algs) == {"baseline", "ztc", "dpc", "crouch", "ours"} for algs in summary.values())
+    assert all(set(algs) == {"baseline", "ztc", "dpc", "crouch", "ours", "ours-a0"} for algs in summary.values())
     assert paired_markdown(summary) in README  # and its paired differences
 
 

@@ -486,7 +486,12 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
 
     meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta()
     meta = meta.custom_metadata_map
-    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "3" and meta["hold_window"] == "3.0"
+    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "4" and meta["hold_window"] == "3.0"
+    assert "hold_gate" not in meta  # a hold action and a gate exclude each other
+    from g1fall.bench.detector import GATE_FILE
+
+    gated = runner.invoke(app, ["export", str(run), "--onnx", str(tmp_path / "g.onnx"), "--hold-gate", str(GATE_FILE)])
+    assert gated.exit_code == 2 and "has a hold action" in gated.output and not (tmp_path / "g.onnx").exists()
     # the release rule travels with the file (a runtime applies it after the window) and the benchmark reads it there
     assert json.loads(meta["hold_release_rule"]) == as_dict(load_detector_config(RELEASE_FILE))
     assert policy.release.cfg == load_detector_config(RELEASE_FILE)
