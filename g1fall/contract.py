@@ -185,6 +185,7 @@ class Actuation:
 
 HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
 
+
 @dataclass(frozen=True)
 class HoldGate:
     """Which events a deployed policy meets with DPC's stiff hold before its network takes over.
@@ -194,11 +195,10 @@ class HoldGate:
     from the event (results/hold_gate/README.md). So: an actuator fault at a commanded walking speed ≤ ``max_speed``
     is held (DPC's command: :data:`HOLD_TARGET` with the fall-protection gains) until the gate's release rule
     (the policy's ``hold_release_rule``: the fall detector's keys) fires on the pelvis IMU, and the network takes
-    over from then, with the
-    history recorded under the hold (a_{t−1} = 0); any other event goes to the network at once. The robot knows both
-    inputs at the event: its motor drivers report the fault, its operator gave the command. The gate is scripted,
-    not learned (a learned hold decision held everywhere: README, runs 28–32), and a policy with its own hold action
-    s carries none.
+    over from then, with the history recorded under the hold (a_{t−1} = 0); any other event goes to the network at
+    once. The robot knows both inputs at the event: its motor drivers report the fault, its operator gave the
+    command. The gate is scripted, not learned (a learned hold decision held everywhere: README, runs 28–32), and a
+    policy with its own hold action s carries none.
     """
 
     max_speed: float = 0.2  # m/s: the commanded walking speed at or below which a fault is held
@@ -226,7 +226,6 @@ class HoldGate:
         if not isinstance(values, dict) or set(values) != {"max_speed"}:
             raise ValueError(f"hold_gate {text!r}; accepted: {{\"max_speed\": m/s}}")
         return cls(**values)
-
 
 
 class HoldLatch:
