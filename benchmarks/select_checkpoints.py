@@ -10,6 +10,11 @@ those ratios (< 1: lowest on everything), and the walk-break fall rates of the c
     python benchmarks/select_checkpoints.py logs/ppo/G1Fall-v0_2 --steps 8000000,9000000 \\
         --candidate shipped=g1fall/data/ours.onnx [--seeds 3,4] [--rollouts 1] [--workers 2] [--out DIR] \\
         [--trigger detector]   # every algorithm takes over when the fall detector fires, as deployed
+        [--hold-gate hyperparams/hold_gate.yml]   # checkpoints exported behind the shipped file's fault hold gate
+
+The shipped file carries a fault hold gate: to compare a run's checkpoints with it like for like, export them
+behind the same gate (``--hold-gate``); the crouch behind that gate (``gated-crouch``) then joins DPC and the crouch
+as a rival.
 """
 
 from __future__ import annotations
@@ -27,8 +32,9 @@ SCRIPTED = ("dpc", "crouch")
 HEADLINE = ("contact_force", "motion_energy")
 
 
-def ratios(summary: dict, name: str, label: dict[str, str] | None = None) -> dict[str, float]:
-    """{"<scenario> CF|E": ours / best scripted} and "worst"; ``label``: the name each algorithm's results are
+def ratios(summary: dict, name: str, label: dict[str, str] | None = None,
+           rivals: tuple[str, ...] = SCRIPTED) -> dict[str, float]:
+    """{"<scenario> CF|E": ours / best of ``rivals``} and "worst"; ``label``: the name each algorithm's results are
     stored under (``AlgorithmSpec.label``: ``dpc@det`` when triggered by the detector), default its name."""
     label = label or {}
     out = {}
@@ -36,7 +42,7 @@ def ratios(summary: dict, name: str, label: dict[str, str] | None = None) -> dic
         if sc not in summary:
             continue
         for m, short in zip(HEADLINE, ("CF", "E")):
-            best = min(summary[sc][label.get(a, a)][m] for a in SCRIPTED)
+            best = min(summary[sc][label.get(a, a)][m] for a in rivals)
             out[f"{sc} {short}"] = summary[sc][label.get(name, name)][m] / best
     out["worst"] = max(out.values())
     # not a ratio, and not in "worst": how often ours falls where DPC's hold may keep the robot up (issue #13)
@@ -59,7 +65,18 @@ def main() -> None:
                          "as deployed; hold: DPC holding from the event until hyperparams/release.yml fires)")
     ap.add_argument("--every", type=int, default=1, help="every N-th config of each scenario (1: all; for quick checks)")
     ap.add_argument("--out", type=Path, default=None, help="evaluation folders and selection.json (default: a temp dir)")
+    ap.add_argument("--hold-gate", type=Path, default=None, help="export RUN's checkpoints behind this hold gate file")
     args = ap.parse_args()
+    gate = None
+    if args.hold_gate:
+        from g1fall.bench.detector import load_gate
+
+        try:
+            gate = load_gate(args.hold_gate)
+        except ValueError as exc:
+            raise SystemExit(f"error: {exc}") from None
+        if not args.run:
+            raise SystemExit("error: --hold-gate applies to RUN's checkpoints; accepted: RUN with --hold-gate")
     out = args.out or Path(tempfile.mkdtemp(prefix="g1fall-select-"))
     out.mkdir(parents=True, exist_ok=True)
     candidates = dict(c.split("=", 1) for c in args.candidate)
@@ -71,18 +88,25 @@ def main() -> None:
         for n in wanted:
             if n not in have:
                 raise SystemExit(f"no checkpoint at {n} steps in {args.run}; available: {have}")
-            candidates[f"{args.run.name}_{n}"] = str(export(args.run, out / "onnx" / f"{args.run.name}_{n}.onnx", n))
+            candidates[f"{args.run.name}_{n}"] = str(export(args.run, out / "onnx" / f"{args.run.name}_{n}.onnx", n,
+                                                            hold_gate=gate))
     if not candidates:
         raise SystemExit("nothing to select: give RUN and/or --candidate NAME=FILE.onnx")
     cfgs = [c for s in scenarios.SCENARIOS for c in scenarios.configs(s)[:: args.every]]
-    specs = [dataclasses.replace(spec, trigger=args.trigger)
-             for spec in benchmark.parse_algorithms([*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())])]
+    rivals = SCRIPTED
+    names = [*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())]
+    if gate:  # the crouch behind the same gate, as the a = 0 controller of the first gated checkpoint
+        names.append(f"gated-crouch={next(v for k, v in candidates.items() if k.startswith(args.run.name))}")
+        rivals = (*SCRIPTED, "gated-crouch")
+    specs = [dataclasses.replace(spec, trigger=args.trigger) for spec in benchmark.parse_algorithms(names)]
+    if gate:  # NAME=PATH is a learned policy: the gated crouch is that file's a = 0 controller
+        specs = [dataclasses.replace(s, kind="prior") if s.name == "gated-crouch" else s for s in specs]
     label = {spec.name: spec.label for spec in specs}
     table = {}
     for seed in (int(s) for s in args.seeds.split(",")):
         summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers)
         for name in candidates:
-            table.setdefault(name, {})[seed] = ratios(summary, name, label)
+            table.setdefault(name, {})[seed] = ratios(summary, name, label, rivals)
     (out / "selection.json").write_text(json.dumps(table, indent=1))
     cols = [k for k in next(iter(next(iter(table.values())).values()))]
     print("| candidate | seed | " + " | ".join(cols) + " |\n|---|---|" + "---|" * len(cols))
