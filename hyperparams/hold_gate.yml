@@ -6,10 +6,11 @@
 max_speed: 0.2   # m/s
 # The rule that ends the gate's hold: the fall detector's keys (g1fall/bench/detector.py). Faster than
 # hyperparams/release.yml (--trigger hold): a slow walker's failure topples slowly, and a late takeover lands hard.
-# Of benchmarks/release_probe.py's grid, it releases no standing DPC rollout at seeds 3, 4 (walk-break); chosen behind
-# the gate there (results/hold_gate/selection_rule.md, candidate B).
+# Chosen among five rules behind the gate at seeds 11, 12 and confirmed at 13, 14 (results/hold_gate/rule_study.md):
+# it drops no robot that DPC's hold keeps up for 10 s in 672 rollouts at 0.15 m/s, where the faster rule shipped
+# before it (tilt_min 0.075) dropped 8.
 release:
   tilt_max: 0.3        # rad
-  tilt_min: 0.075      # rad
+  tilt_min: 0.1        # rad
   tilt_rate_min: 0.3   # rad/s
   consecutive: 1       # ticks

@@ -51,7 +51,7 @@ def files(tmp_path_factory) -> tuple[str, str]:
 def test_the_gate_holds_faults_at_a_slow_walk_only():
     gate, rule = load_gate()  # hyperparams/hold_gate.yml, the shipped policy's
     assert gate == HoldGate(0.2) and GATE_FILE.name == "hold_gate.yml"
-    assert rule == DetectorConfig(tilt_max=0.3, tilt_min=0.075, tilt_rate_min=0.3, consecutive=1)
+    assert rule == DetectorConfig(tilt_max=0.3, tilt_min=0.1, tilt_rate_min=0.3, consecutive=1)
     assert gate.holds(fault=True, speed=0.15) and gate.holds(fault=True, speed=0.2) and gate.holds(True, 0.0)
     assert not gate.holds(fault=True, speed=0.25) and not gate.holds(fault=True, speed=0.75)
     assert not gate.holds(fault=False, speed=0.15) and not gate.holds(fault=False, speed=0.0)  # pushes never

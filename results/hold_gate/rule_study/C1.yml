@@ -1,0 +1,6 @@
+max_speed: 0.2
+release:
+  tilt_max: 0.3
+  tilt_min: 0.075
+  tilt_rate_min: 0.3
+  consecutive: 2
