@@ -19,10 +19,9 @@ import sys
 import numpy as np
 
 from g1fall.bench.benchmark import AlgorithmSpec, check_policies, replay
+from g1fall.bench.metrics import FALLEN_PELVIS_Z
 from g1fall.bench.scenarios import WINDOW, Grid, configs
 from g1fall.sim.robot import World
-
-FALLEN_Z = 0.45  # m: the pelvis height below which a rollout counts as a fall (g1fall.bench.metrics)
 
 
 def _config(args: tuple) -> list[tuple]:
@@ -37,7 +36,7 @@ def _config(args: tuple) -> list[tuple]:
         heights: list[float] = []
         long = bool(replay(cfg, AlgorithmSpec("dpc"), seed, r, world, window=window,
                            on_tick=lambda k, ticks: heights.append(float(world.data.qpos[2])))["fell"])
-        below = np.flatnonzero(np.array(heights) < FALLEN_Z)
+        below = np.flatnonzero(np.array(heights) < FALLEN_PELVIS_Z)
         drop = float(below[0] * world.control_dt) if below.size else float("nan")
         out.append((seed, cfg.id, r, ours, dpc, long, drop))
     return out
@@ -75,7 +74,7 @@ def main() -> None:
           f"--window {args.window:g}`{' (ours: ' + args.policy + ')' if args.policy else ''}\n")
     print(f"Walk-break at {args.speeds} m/s, {len(cfgs)} configs x {args.rollouts} rollouts per seed: the rollouts in "
           f"which ours falls and DPC rides out the {WINDOW:g} s window, with DPC replayed for {args.window:g} s.\n")
-    print(f"| seed | config | rollout | DPC falls within {args.window:g} s | DPC's pelvis below {FALLEN_Z} m at (s) |")
+    print(f"| seed | config | rollout | DPC falls within {args.window:g} s | DPC's pelvis below {FALLEN_PELVIS_Z} m at (s) |")
     print("|---|---|---|---|---|")
     for seed, cid, r, _, _, long, drop in rows:
         print(f"| {seed} | {cid} | {r} | {'yes' if long else '**no**'} | {drop:.2f} |")

@@ -13,8 +13,8 @@ those ratios (< 1: lowest on everything), and the walk-break fall rates of the c
         [--hold-gate hyperparams/hold_gate.yml]   # checkpoints exported behind the shipped file's fault hold gate
 
 The shipped file carries a fault hold gate: to compare a run's checkpoints with it like for like, export them
-behind the same gate (``--hold-gate``); the crouch behind that gate (``gated-crouch``) then joins DPC and the crouch
-as a rival.
+behind the same gate (``--hold-gate``); the crouch behind that gate (``RUN_STEPS-a0``, the a = 0 controller of the
+first checkpoint) then joins DPC and the crouch as a rival.
 """
 
 from __future__ import annotations
@@ -93,14 +93,12 @@ def main() -> None:
     if not candidates:
         raise SystemExit("nothing to select: give RUN and/or --candidate NAME=FILE.onnx")
     cfgs = [c for s in scenarios.SCENARIOS for c in scenarios.configs(s)[:: args.every]]
-    rivals = SCRIPTED
     names = [*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())]
-    if gate:  # the crouch behind the same gate, as the a = 0 controller of the first gated checkpoint
-        names.append(f"gated-crouch={next(v for k, v in candidates.items() if k.startswith(args.run.name))}")
-        rivals = (*SCRIPTED, "gated-crouch")
+    rivals = SCRIPTED
+    if gate:  # the crouch behind the same gate: the first gated checkpoint's a = 0 controller
+        rivals = (*SCRIPTED, f"{next(k for k in candidates if k.startswith(args.run.name))}{benchmark.PRIOR_SUFFIX}")
+        names.append(rivals[-1])
     specs = [dataclasses.replace(spec, trigger=args.trigger) for spec in benchmark.parse_algorithms(names)]
-    if gate:  # NAME=PATH is a learned policy: the gated crouch is that file's a = 0 controller
-        specs = [dataclasses.replace(s, kind="prior") if s.name == "gated-crouch" else s for s in specs]
     label = {spec.name: spec.label for spec in specs}
     table = {}
     for seed in (int(s) for s in args.seeds.split(",")):

@@ -32,6 +32,7 @@ UPPER_FRACTION = 0.05
 # a rollout is "inverted" (a somersault rather than a fall) when torso_link's up axis points below this
 # world z at any recorded step, i.e. the torso is turned more than 120° from upright
 INVERTED_UP_Z = -0.5
+FALLEN_PELVIS_Z = 0.45  # m: a rollout that ends with the pelvis lower than this fell, whatever touched the floor
 
 
 # ---------------------------------------------------------------------------- pure functions
@@ -277,7 +278,7 @@ class Recorder:
             "contact_force_self": norm3(cf - floor),
             "motion_energy": motion_energy(w.body_mass, self.cvel[:T], self.xipos[:T], self.com[:T]),
             "actuation_impulse": actuation_impulse(self.q[:T], self.qd[:T], w.joint_range),
-            "fell": np.array(bool(touched.any() or pelvis_z[-1] < 0.45)),
+            "fell": np.array(bool(touched.any() or pelvis_z[-1] < FALLEN_PELVIS_Z)),
             "critical_touch_time": np.array(first * w.dt if first >= 0 else np.nan),
             "hand_touch_time": np.array(first_hand * w.dt if first_hand >= 0 else np.nan),
             "inverted": np.array(bool(upside_down.any())),
