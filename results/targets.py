@@ -179,28 +179,48 @@ def _level_order(level: str):
         return (1, 0.0, level)
 
 
-def level_ratios(rows: list[dict], scenario: str, factor: str, metric: str) -> dict[str, tuple[float, str]]:
-    """{level: (ours' mean / the lowest other algorithm's mean over the level's configs, that algorithm)}."""
+def level_ratios(
+    rows: list[dict], scenario: str, factor: str, metric: str, skip: tuple[str, ...] = (),
+) -> dict[str, tuple[float, str, float]]:
+    """{level: (ours' mean / the lowest other algorithm's mean over the level's configs, that algorithm, the share
+    of the level's configs in which ours is the strictly lowest of all)}; the algorithms in ``skip`` left out."""
     sums: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    won: dict[str, list[bool]] = defaultdict(list)
+    levels = {r["config"]: r[factor] for r in rows if r["scenario"] == scenario}
     for r in rows:
-        if r["scenario"] == scenario:
+        if r["scenario"] == scenario and r["algorithm"] not in skip:
             sums[r[factor]][r["algorithm"]].append(float(r[metric]))
+    for config, vals in config_values(rows, scenario, metric).items():
+        won[levels[config]].append(ours_lowest({a: v for a, v in vals.items() if a not in skip}))
     out = {}
     for level, algs in sums.items():
         means = {a: sum(v) / len(v) for a, v in algs.items()}
         best = min((a for a in means if a != "ours"), key=means.get)
-        out[level] = (means["ours"] / means[best], best)
+        out[level] = (means["ours"] / means[best], best, sum(won[level]) / len(won[level]))
     return out
 
 
+def _range(values: list[float], fmt: str) -> str:
+    low, high = f"{min(values):{fmt}}", f"{max(values):{fmt}}"
+    return low if low == high else f"{low}–{high}"
+
+
 def factor_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
-    """Per scenario, factor and level: ours / the lowest other, the range over seeds; bold where ours is not
-    the lowest at some seed."""
+    """Per scenario, factor and level: ours / the lowest other and the share of configs ours wins, the range over
+    seeds; bold where ours is not the lowest at some seed. Beside them the same ratio for the pelvis and torso
+    alone (``critical_contact_force``) against the fall controllers (Baseline left out: where the walker stands its
+    pelvis and torso touch nothing): a level lost on the all-body mean may be one where ours moves the force off
+    the critical bodies onto the hands and feet."""
     names = ", ".join(str(s) for s, _, _ in found)
-    lines = ["", f"Per factor (ours' mean over a level's configs / the lowest other algorithm's mean there; range over "
-             f"seeds {names}; **bold**: ours is not the lowest at some seed; the rival is the one lowest most often):", "",
-             "| scenario | factor | level | CF: ours / lowest other | E: ours / lowest other | rival (CF, E) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["", f"Per factor (ours' mean over a level's configs / the lowest other algorithm's mean there, and the "
+             f"share of the level's configs in which ours is the lowest of all; range over seeds {names}; **bold**: "
+             "ours is not the lowest at some seed; the rival is the one lowest most often; \"pelvis + torso\": the "
+             "same ratio for the contact force of the critical bodies alone, the head included, against the fall "
+             "controllers only, since Baseline's pelvis and torso touch nothing where the walker stands):", "",
+             "| scenario | factor | level | CF: ours / lowest other | configs won (CF) | E: ours / lowest other "
+             "| configs won (E) | rival (CF, E) | pelvis + torso CF: ours / lowest other |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    metrics = ("contact_force", "motion_energy", "critical_contact_force")
     for sc in SCENARIOS:
         if not any(r["scenario"] == sc for _, _, rows in found for r in rows):
             continue
@@ -209,17 +229,20 @@ def factor_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
             levels = sorted({r[factor] for r in first}, key=_level_order)
             if len(levels) < 2:
                 continue
-            per_seed = {m: [level_ratios(rows, sc, factor, m) for _, _, rows in found]
-                        for m in ("contact_force", "motion_energy")}
+            per_seed = {m: [level_ratios(rows, sc, factor, m, ("baseline",) if m == "critical_contact_force" else ())
+                            for _, _, rows in found] for m in metrics}
             for level in levels:
                 cells, rivals = [], []
-                for m in ("contact_force", "motion_energy"):
+                for m in metrics:
                     ratios = [seed[level][0] for seed in per_seed[m]]
-                    names_ = [seed[level][1] for seed in per_seed[m]]
-                    text = f"{min(ratios):.3f}–{max(ratios):.3f}"
+                    text = _range(ratios, ".3f")
                     cells.append(f"**{text}**" if max(ratios) >= 1 else text)
-                    rivals.append(max(set(names_), key=names_.count))
-                lines.append(f"| {sc} | {factor} | {level} | {cells[0]} | {cells[1]} | {rivals[0]}, {rivals[1]} |")
+                    if m != "critical_contact_force":
+                        cells.append(_range([100 * seed[level][2] for seed in per_seed[m]], ".0f") + " %")
+                        names_ = [seed[level][1] for seed in per_seed[m]]
+                        rivals.append(max(set(names_), key=names_.count))
+                lines.append(f"| {sc} | {factor} | {level} | {' | '.join(cells[:4])} | {rivals[0]}, {rivals[1]} "
+                             f"| {cells[4]} |")
     return lines
 
 
