@@ -232,6 +232,8 @@ def evaluate(
     broken: Annotated[list[str] | None, typer.Option(help="broken actuators, e.g. right_knee")] = None,
     push_duration: Annotated[float | None, typer.Option(help="push duration in s (default 0.1; the old default: 0.2 with --push-profile constant)")] = None,
     push_profile: Annotated[str | None, typer.Option(help="push force over time: half-sine (default; peak = --forces) or constant")] = None,
+    window: Annotated[float | None, typer.Option(help="seconds recorded from the event (default 3; longer records "
+                                                      "the same rollouts for longer, 1 to 20)")] = None,
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
     trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector (when the fall detector "
                                                  "fires, the walker holding until then), both, or hold (DPC "
@@ -273,8 +275,10 @@ def evaluate(
             bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken)).items() if v}
         push = dict(push_duration=scenarios.DEFAULT_PUSH_DURATION if push_duration is None else push_duration,
                     push_profile=scenarios.DEFAULT_PUSH_PROFILE if push_profile is None else push_profile)
+        recorded = scenarios.WINDOW if window is None else window
         cfgs = [c for s in names for c in scenarios.configs(s, scenarios.Grid(
-            **{**(scenarios.ROBUSTNESS_GRID[s] if robustness else {}), **overrides}, **push, shifts=shifts))]
+            **{**(scenarios.ROBUSTNESS_GRID[s] if robustness else {}), **overrides}, **push, shifts=shifts,
+            window=recorded))]
         walker_onnx(scenarios.WALKER)
     except (ValueError, AssetError) as exc:
         fail(str(exc))
@@ -296,7 +300,8 @@ def evaluate(
              if t == "oracle" or not a.walks_through]
 
     console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(base_specs)} algorithms, "
-                  f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}")
+                  f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}"
+                  + (f" ({recorded:g} s recorded from the event)" if recorded != scenarios.WINDOW else ""))
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
     n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts

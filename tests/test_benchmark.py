@@ -131,12 +131,16 @@ def test_resume_refuses_another_grid_push_or_policy(one_finished_config, tmp_pat
     out, cfgs, specs, policy = one_finished_config
     run = json.loads((out / "run.json").read_text())
     assert len(run["algorithms"]["mine"]["policy_sha256"]) == 64 and run["algorithms"]["ztc"]["trigger"] == "oracle"
-    # the same command resumes (nothing left to run)
+    # the same command resumes (nothing left to run), also from a run.json written before the window was recorded
+    evaluate(cfgs, specs, 1, seed=0, out=out, workers=1, resume=True)
+    assert run["window"] == 3.0
+    (out / "run.json").write_text(json.dumps({k: v for k, v in run.items() if k != "window"}))
     evaluate(cfgs, specs, 1, seed=0, out=out, workers=1, resume=True)
     other_grid = configs("stance-push", Grid(forces=(550.0,), directions=(90.0, 180.0), bodies=("torso",)))
     _resume_refused(out, other_grid, specs, "different settings: .* holds grid 1 configs")
     longer = [replace(c, push_duration=0.3) for c in cfgs]
     _resume_refused(out, longer, specs, "holds push_duration 0.1, this run asks 0.3")
+    _resume_refused(out, [replace(c, window=5.0) for c in cfgs], specs, "holds window 3.0, this run asks 5.0")
     # an algorithm may be added to a finished run (same seeded rollouts) or left out; the summary keeps them all
     before = load_result(out, cfgs[0], "ztc")["contact_force"]
     s = evaluate(cfgs, [specs[0], AlgorithmSpec("dpc")], 1, seed=0, out=out, workers=1, resume=True)
@@ -152,6 +156,25 @@ def test_resume_refuses_another_grid_push_or_policy(one_finished_config, tmp_pat
     _resume_refused(out, cfgs, specs, "older g1fall")
     (out / "run.json").unlink()
     _resume_refused(out, cfgs, specs, "no run.json")
+
+
+def test_a_longer_window_records_the_same_rollouts_for_longer():
+    """--window: the seed does not depend on it, so the first 3 s of a 4.5 s rollout are the 3 s rollout's; a
+    run.json written before the window was recorded resumes as a 3 s run."""
+    from dataclasses import replace
+
+    from g1fall.bench.benchmark import replay, run_settings
+
+    cfg = configs("walk-break", Grid(broken=("left_knee",), speeds=(0.15,)))[0]
+    world = World()
+    short = replay(cfg, AlgorithmSpec("dpc"), 0, 0, world)
+    long = replay(replace(cfg, window=4.5), AlgorithmSpec("dpc"), 0, 0, world)
+    assert short["contact_force"].shape[0] == 600 and long["contact_force"].shape[0] == 900
+    for key in ("contact_force", "motion_energy", "actuation_impulse"):
+        np.testing.assert_array_equal(long[key][:600], short[key])
+    assert run_settings([cfg], ALGS, {"walk-break": 1}, 0)["window"] == 3.0
+    with pytest.raises(ValueError, match="bad window 0.5 s; accepted: 1 <= window <= 20"):
+        configs("walk-break", Grid(window=0.5))
 
 
 def test_a_killed_worker_ends_the_run_with_one_line_and_resume_finishes(tmp_path):

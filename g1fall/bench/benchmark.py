@@ -188,11 +188,11 @@ def event_trigger(spec: AlgorithmSpec, ctrl: Controller, cfg: Config) -> str:
 
 def replay(
     cfg: Config, spec: AlgorithmSpec, seed: int, rollout: int, world: World,
-    on_pre_tick: Tick | None = None, on_tick: Tick | None = None, window: float = WINDOW,
+    on_pre_tick: Tick | None = None, on_tick: Tick | None = None, window: float | None = None,
     release: DetectorConfig | None = None,
 ) -> dict[str, np.ndarray]:
     """One rollout of one algorithm, exactly as :func:`run_config` runs it, its trigger included (for rendering
-    and checks)."""
+    and checks); recorded for ``window`` s from the event (default: the config's window)."""
     world.apply_shift(cfg.shift)
     walker = Walker(WALKER)
     ctrl = make_controller(spec, walker)
@@ -201,7 +201,8 @@ def replay(
     _, history = pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, rollout)), on_pre_tick)
     watcher, detector = _watch(spec, ctrl, trigger, holder, release)
     arrays, _ = from_event(world, cfg, ctrl, world.get_state(), history, takes_over=not spec.walks_through,
-                           holder=watcher, detector=detector, on_tick=on_tick, window=window)
+                           holder=watcher, detector=detector, on_tick=on_tick,
+                           window=cfg.window if window is None else window)
     return arrays
 
 
@@ -270,7 +271,7 @@ def run_config(
                 spec = specs[name]
                 watcher, detector = _watch(spec, ctrl, triggers[name], holders[holder], release)
                 arrays, unstable = from_event(world, cfg, ctrl, state, history, takes_over=not spec.walks_through,
-                                              holder=watcher, detector=detector)
+                                              holder=watcher, detector=detector, window=cfg.window)
                 arrays["unstable"] = np.array(unstable)
                 for key, value in arrays.items():
                     per_alg[name].setdefault(key, []).append(value)
@@ -288,7 +289,7 @@ def run_config(
             else:
                 full = max(lists[key], key=len)
                 out[key] = np.full(full.shape[-1], np.nan)
-                out[f"{key}_per_step"] = np.full((int(round(WINDOW / world.dt)), full.shape[-1]), np.nan, np.float32)
+                out[f"{key}_per_step"] = np.full((int(round(cfg.window / world.dt)), full.shape[-1]), np.nan, np.float32)
         for key in ("fell", "inverted", "inverted_time", "critical_touch_time", "hand_touch_time", "unstable",
                     "trigger_time"):
             out[key] = np.array(lists[key])
@@ -359,7 +360,7 @@ def policy_sha256(spec: AlgorithmSpec) -> str | None:
 def run_settings(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], per_scenario: dict[str, int],
                  seed: int) -> dict:
     """What ``run.json`` records: everything a resume must match for the finished results to belong to this run
-    (rollouts, seed, push model, the grid's config ids, and per algorithm label its trigger, role and policy hash)."""
+    (rollouts, seed, push model, recorded window, the grid's config ids, and per algorithm label its trigger, role and policy hash)."""
     scen = sorted({c.scenario for c in configs})
     settings: dict = {"n_rollouts": {s: per_scenario[s] for s in scen}, "seed": seed}
     pushes = sorted({(c.push_duration, c.push_profile) for c in configs if c.is_push})
@@ -367,13 +368,15 @@ def run_settings(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec],
         settings["push_duration"], settings["push_profile"] = pushes[0]
     elif pushes:
         settings["pushes"] = [list(p) for p in pushes]
+    windows = sorted({c.window for c in configs})
+    settings["window"] = windows[0] if len(windows) == 1 else windows
     settings["configs"] = [f"{c.scenario}/{c.id}" for c in configs]
     settings["algorithms"] = {a.label: {"trigger": a.trigger, "role": a.role, "policy_sha256": policy_sha256(a)}
                               for a in algorithms}
     return settings
 
 
-RESUME_KEYS = ("n_rollouts", "seed", "push_duration", "push_profile", "pushes", "configs", "algorithms")
+RESUME_KEYS = ("n_rollouts", "seed", "push_duration", "push_profile", "pushes", "window", "configs", "algorithms")
 
 
 def _describe(key: str, value) -> str:
@@ -408,6 +411,8 @@ def check_resume(out: Path, settings: dict) -> dict:
                              "algorithms; accepted: rerun without --resume into a new --out")
     for key in RESUME_KEYS:
         old, new = previous.get(key), settings.get(key)
+        if key == "window" and old is None:
+            old = WINDOW  # run.json before the window was recorded: every run recorded 3 s
         if key == "configs" and old is not None and new is not None and sorted(old) == sorted(new):
             continue
         if key == "algorithms" and any(v.get("policy_sha256") is None for v in (new or {}).values()):

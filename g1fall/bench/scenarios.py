@@ -33,7 +33,8 @@ PAPER_ROLLOUTS = {"stance-push": 98, "walk-push": 98, "walk-break": 112}
 DEFAULT_PUSH_DURATION = 0.1
 DEFAULT_PUSH_PROFILE = "half-sine"
 LEGACY_PUSH_DURATION = 0.2  # the seeds of walk-break configs (no push) keep the key of this duration
-WINDOW = 3.0  # s recorded from the event
+WINDOW = 3.0  # s recorded from the event (the default; a config may record longer: Config.window)
+MAX_WINDOW = 20.0  # s
 PRE_EVENT = {"stance-push": 1.0, "walk-push": 2.5, "walk-break": 2.5}  # s before the earliest event
 EVENT_JITTER = 0.5  # s: the event tick is uniform in [pre, pre + jitter]
 JOINT_NOISE = 0.05  # rad: initial joint positions default ± U(−0.05, 0.05)
@@ -66,6 +67,9 @@ class Config:
     push_duration: float = DEFAULT_PUSH_DURATION
     push_profile: str = DEFAULT_PUSH_PROFILE
     shift: PhysicsShift = PhysicsShift()  # robustness benchmark: the robot differs from the nominal model
+    # s recorded from the event. Not part of the seed: a longer window records the same rollouts for longer (a
+    # slow topple that the 3 s window counts as a stand can show as a fall), so its first 3 s are the default's.
+    window: float = WINDOW
 
     @property
     def is_push(self) -> bool:
@@ -126,6 +130,7 @@ class Grid:
     push_duration: float = DEFAULT_PUSH_DURATION
     push_profile: str = DEFAULT_PUSH_PROFILE
     shifts: tuple[PhysicsShift, ...] = (PhysicsShift(),)  # one more factor: the robot's physics
+    window: float = WINDOW  # s recorded from the event
 
 
 # the robustness preset (`g1fall evaluate --robustness`): one shift at a time, beside the nominal robot
@@ -188,6 +193,8 @@ def validate_grid(grid: Grid) -> None:
         raise ValueError(f"bad push duration {grid.push_duration:g} s; accepted: 0 < duration <= 2")
     if grid.push_profile not in PUSH_PROFILES:
         raise ValueError(f"unknown push profile '{grid.push_profile}'; accepted: {', '.join(PUSH_PROFILES)}")
+    if not 1.0 <= grid.window <= MAX_WINDOW:  # NaN included
+        raise ValueError(f"bad window {grid.window:g} s; accepted: 1 <= window <= {MAX_WINDOW:g} (default {WINDOW:g})")
 
 
 def configs(scenario: str, grid: Grid = Grid()) -> list[Config]:
@@ -198,7 +205,7 @@ def configs(scenario: str, grid: Grid = Grid()) -> list[Config]:
     dirs = grid.directions or PAPER_DIRECTIONS
     bodies = grid.bodies or PUSH_BODIES
     speeds = grid.speeds or PAPER_SPEEDS
-    base = Config(scenario, push_duration=grid.push_duration, push_profile=grid.push_profile)
+    base = Config(scenario, push_duration=grid.push_duration, push_profile=grid.push_profile, window=grid.window)
     if scenario == "stance-push":
         forces = grid.forces or PAPER_FORCES
         nominal = [replace(base, force=f, direction=d, body=b) for f in forces for d in dirs for b in bodies]
