@@ -29,6 +29,7 @@ from collections import defaultdict
 from pathlib import Path
 
 SHIPPED = Path(__file__).resolve().parent / "shipped"
+WINDOW_RUNS = Path(__file__).resolve().parent / "window"
 SCENARIOS = ("stance-push", "walk-push", "walk-break")
 TARGET = {"contact_force": (0.10, 0.80), "motion_energy": (0.05, 0.70)}  # (margin, share of configs)
 SHORT = {"contact_force": "CF", "motion_energy": "E"}
@@ -68,6 +69,36 @@ def falls_at_slow_walk(rows: list[dict]) -> dict[str, tuple[float, float]]:
         if r["scenario"] == "walk-break" and abs(float(r["speed"]) - 0.15) < 1e-6:
             rates[r["broken"]][r["algorithm"]] = float(r["fall_rate"])
     return {b: (v["ours"], v["dpc"]) for b, v in sorted(rates.items())}
+
+
+def falls_row(seed: int, summary: dict, rows: list[dict]) -> str:
+    """One row of the walk-break falls table: ours and DPC overall, and the actuators at 0.15 m/s where ours falls
+    more often than DPC."""
+    wb = summary["walk-break"]
+    slow = falls_at_slow_walk(rows)
+    worse = [b for b, (o, d) in slow.items() if o > d]
+    return (f"| {seed} | {100 * wb['ours']['fall_rate']:.0f} % | {100 * wb['dpc']['fall_rate']:.0f} % "
+            f"| {mark(wb['ours']['fall_rate'] <= wb['dpc']['fall_rate'])} | "
+            + ("none" if not worse else ", ".join(f"{b} ({100 * slow[b][0]:.0f} vs {100 * slow[b][1]:.0f} %)"
+                                                  for b in worse)) + " |")
+
+
+def window_falls_table(folder: Path = WINDOW_RUNS) -> list[str]:
+    """The walk-break falls table again for the runs recorded longer (``g1fall evaluate --scenario walk-break
+    --window 6``, one folder per seed: ``walk-break_<W>s_seed<S>/``), the same rollouts as the 3 s ones."""
+    runs = []
+    for run in sorted(folder.glob("walk-break_*s_seed*")):
+        m = re.fullmatch(r"walk-break_([\d.]+)s_seed(\d+)", run.name)
+        if m and (run / "summary.json").is_file() and (run / "configs.csv").is_file():
+            with (run / "configs.csv").open() as f:
+                runs.append((float(m[1]), int(m[2]), json.loads((run / "summary.json").read_text()), list(csv.DictReader(f))))
+    if not runs:
+        return []
+    windows = ", ".join(sorted({f"{w:g} s" for w, _, _, _ in runs}))
+    return ["", f"The same rollouts recorded for {windows} (`g1fall evaluate --scenario walk-break --window 6 "
+            "--rollouts 4 --seed S`, [`results/window/`](../window/README.md)):", "",
+            "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
+            "|---|---|---|---|---|", *(falls_row(seed, summary, rows) for _, seed, summary, rows in sorted(runs, key=lambda r: r[1]))]
 
 
 def config_values(rows: list[dict], scenario: str, metric: str) -> dict[str, dict[str, float]]:
@@ -281,19 +312,15 @@ def table(folder: Path = SHIPPED) -> str:
             cells.append(f"{100 * below_ztc:.1f} % {mark(below_ztc >= 0.6)}")
             lines.append(f"| {seed} | {sc} | " + " | ".join(cells) + " |")
         if "walk-break" in summary and "ours" in summary["walk-break"]:
-            wb = summary["walk-break"]
-            slow = falls_at_slow_walk(rows)
-            worse = [b for b, (o, d) in slow.items() if o > d]
-            falls.append(f"| {seed} | {100 * wb['ours']['fall_rate']:.0f} % | {100 * wb['dpc']['fall_rate']:.0f} % "
-                         f"| {mark(wb['ours']['fall_rate'] <= wb['dpc']['fall_rate'])} | "
-                         + ("none" if not worse else ", ".join(f"{b} ({100 * slow[b][0]:.0f} vs {100 * slow[b][1]:.0f} %)"
-                                                               for b in worse)) + " |")
+            falls.append(falls_row(seed, summary, rows))
     lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
               "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
               "|---|---|---|---|---|", *falls,
               "", "The window is 3 s: a rollout DPC rides out to its end may be a slow topple that lies on the floor a "
               "moment later. `benchmarks/late_falls.py` replays DPC, with a longer window, in every rollout that ours "
               "falls in and DPC does not ([`results/hold_gate/late_falls.md`](../hold_gate/late_falls.md))."]
+    if folder == SHIPPED:
+        lines += window_falls_table()
     lines += standing_split_table(found)
     lines += consistency_table(found)
     lines += factor_table(found)

@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from g1fall.bench.metrics import METRICS  # noqa: E402
-from g1fall.bench.scenarios import SCENARIOS  # noqa: E402
+from g1fall.bench.scenarios import SCENARIOS, WINDOW  # noqa: E402
 
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
           "actuation_impulse": "Actuation impulse (rad/s)"}
@@ -461,6 +461,15 @@ def bracing_markdown(table: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _recorded_window(eval_dir: Path) -> str:
+    """The seconds recorded from the event, as ``run.json`` has them (3 when it predates the key or is missing)."""
+    try:
+        window = json.loads((eval_dir / "run.json").read_text()).get("window", WINDOW)
+    except (OSError, ValueError, AttributeError):
+        window = WINDOW
+    return ", ".join(f"{w:g}" for w in window) if isinstance(window, list) else f"{window:g}"
+
+
 def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | None = None) -> Path:
     """Draw every figure into ``out`` (default ``EVAL_DIR/report``) and write ``report.html``."""
     summary, rows = load(eval_dir)
@@ -505,13 +514,14 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
         f"{base64.b64encode(path.read_bytes()).decode()}' alt='{html.escape(title)}'>"
         for title, path in figures
     )
+    window = _recorded_window(eval_dir)
     page = (
         "<!doctype html><html><head><meta charset='utf-8'><title>g1fall report</title><style>"
         "body{font-family:sans-serif;max-width:1500px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}img{max-width:100%}</style></head><body>"
         f"<h1>g1fall report: {html.escape(str(eval_dir))}</h1>"
-        "<p>Upper mean = mean of the top 5 % of an object's values over rollouts × time (200 Hz, 3 s after the "
-        "event); scenario figures average over objects and configs.</p>"
+        "<p>Upper mean = mean of the top 5 % of an object's values over rollouts × time (200 Hz, "
+        f"{window} s after the event); scenario figures average over objects and configs.</p>"
         f"{summary_table_html(summary)}{paired_table_html(summary)}{sections}</body></html>"
     )
     brace = bracing(eval_dir)
