@@ -29,6 +29,7 @@ from collections import defaultdict
 from pathlib import Path
 
 SHIPPED = Path(__file__).resolve().parent / "shipped"
+PAPER_SIZE = Path(__file__).resolve().parent / "paper-size"
 WINDOW_RUNS = Path(__file__).resolve().parent / "window"
 SCENARIOS = ("stance-push", "walk-push", "walk-break")
 TARGET = {"contact_force": (0.10, 0.80), "motion_energy": (0.05, 0.70)}  # (margin, share of configs)
@@ -142,12 +143,12 @@ def deployed_table(folder: Path, name: str = "ours@det") -> list[str]:
     return lines
 
 
-def standing_split_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
+def standing_split_table(found: list[tuple], intro: str = "") -> list[str]:
     """Where the per-config shares are lost: the configs split by how often Baseline (the walker, which keeps
     control through the event) stays up in them, and in how many of each group ours is the lowest."""
-    lines = ["", "Per-config shares by Baseline's fall rate in the config: the walker keeps control through the event "
-             "and stays up in some configs, where every fall controller that takes over at the event falls. Configs "
-             "in the group, and in how many of them ours is the lowest of all (CF / E):", "",
+    lines = ["", intro or "Per-config shares by Baseline's fall rate in the config: the walker keeps control through "
+             "the event and stays up in some configs, where every fall controller that takes over at the event falls. "
+             "Configs in the group, and in how many of them ours is the lowest of all (CF / E):", "",
              "| seed | scenario | Baseline never falls | Baseline falls in some rollouts | Baseline always falls |",
              "|---|---|---|---|---|"]
     for seed, _, rows in found:
@@ -322,6 +323,13 @@ def table(folder: Path = SHIPPED) -> str:
     if folder == SHIPPED:
         lines += window_falls_table()
     lines += standing_split_table(found)
+    if folder == SHIPPED and (PAPER_SIZE / "configs.csv").is_file():
+        with (PAPER_SIZE / "configs.csv").open() as f:
+            paper = list(csv.DictReader(f))
+        lines += standing_split_table([("0, paper size", None, paper)], intro=(
+            "The same split at paper size (`results/paper-size/`, 98 / 98 / 112 rollouts per config, seed 0): with "
+            "25–28 times the rollouts of the tables above a config's win or loss is far less noisy. Configs in the group, "
+            "and in how many of them ours is the lowest of all (CF / E):"))
     lines += consistency_table(found)
     lines += factor_table(found)
     if (folder / "deployed" / "summary.json").is_file():
