@@ -86,3 +86,28 @@ def test_committed_targets_file_is_what_targets_py_writes():
     text = targets.table()
     assert text == (root / "results/shipped/targets.md").read_text()
     assert "seed 0, seed 1, seed 2" in text and "The deployed system, ours@det" in text
+
+
+def test_targets_level_ratios_on_a_hand_made_grid():
+    """results/targets.py's per-level figures on four made-up configs (two levels of one factor): ours' mean over a
+    level's configs against the lowest other's mean, the share of the level's configs ours wins outright, and the
+    algorithms left out (Baseline, for the pelvis + torso column)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("targets", root / "results" / "targets.py")
+    targets = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(targets)
+    values = {  # config: (force level, {algorithm: contact force})
+        "a": ("350", {"ours": 50.0, "crouch": 60.0, "baseline": 20.0}),
+        "b": ("350", {"ours": 70.0, "crouch": 60.0, "baseline": 90.0}),
+        "c": ("750", {"ours": 80.0, "crouch": 90.0, "baseline": 100.0}),
+        "d": ("750", {"ours": 60.0, "crouch": 60.0, "baseline": 100.0}),  # a tie is not a win
+    }
+    rows = [{"scenario": "stance-push", "config": c, "force": level, "algorithm": a, "contact_force": str(v)}
+            for c, (level, algs) in values.items() for a, v in algs.items()]
+    got = targets.level_ratios(rows, "stance-push", "force", "contact_force")
+    assert got["350"] == (60.0 / 55.0, "baseline", 0.0)  # ours 60 against Baseline's 55; wins neither config
+    assert got["750"] == (70.0 / 75.0, "crouch", 0.5)  # wins c, ties d
+    no_walker = targets.level_ratios(rows, "stance-push", "force", "contact_force", skip=("baseline",))
+    assert no_walker["350"] == (1.0, "crouch", 0.5)  # against the crouch alone ours wins a
