@@ -4,7 +4,7 @@ a = 0 (the group commands the crouch's targets, the rest of the body follows the
 The copies are ONNX files with the original's metadata (its actuation, gate and history contract) and one more
 node, ``action ← action × mask``; run them beside the original in the benchmark:
 
-    python benchmarks/action_mask.py [--policy g1fall/data/ours.onnx] [--out /tmp/masked]
+    python benchmarks/action_mask.py [--policy FILE.onnx] [--out /tmp/masked]
     g1fall evaluate --scenario stance-push -a ours -a crouch -a legs0=/tmp/masked/legs0.onnx \\
         -a arms0=/tmp/masked/arms0.onnx --rollouts 4 --seed 3
 
@@ -23,6 +23,7 @@ import onnx
 from onnx import helper, numpy_helper
 
 from g1fall.bench.controllers import LearnedPolicy
+from g1fall.sim.assets import shipped_policy
 from g1fall.sim.robot import JOINT_NAMES
 
 GROUPS = {  # joint-name tests: the legs (hips, knees, ankles), the waist, the arms (shoulders, elbows, wrists)
@@ -53,9 +54,10 @@ def masked(model: onnx.ModelProto, zeroed: tuple[str, ...]) -> onnx.ModelProto:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", type=Path, default=Path("g1fall/data/ours.onnx"))
+    ap.add_argument("--policy", type=Path, default=None, help="an exported .onnx (default: the shipped policy)")
     ap.add_argument("--out", type=Path, default=Path("/tmp/masked"))
     args = ap.parse_args()
+    args.policy = args.policy or shipped_policy()
     try:  # the policy contract's own checks first: one line naming the file and what is wrong
         LearnedPolicy.from_onnx(args.policy)
     except (OSError, ValueError) as exc:
