@@ -1,6 +1,7 @@
 """Issue #13's targets for the shipped policy, checked on the committed evaluations of results/shipped/.
 
     python results/targets.py            # prints the table; results/ship.sh writes it to results/shipped/targets.md
+    python results/targets.py results/heldout > results/heldout/targets.md   # the same checks at held-out seeds
 
 Reads ``summary.json`` + ``configs.csv`` (seed 0) and ``summary_seed<N>.json`` + ``configs_seed<N>.csv`` (the
 other seeds). Per seed and scenario: ours' margin below the best other algorithm (every algorithm in the file,
@@ -320,8 +321,7 @@ def table(folder: Path = SHIPPED) -> str:
               "", "The window is 3 s: a rollout DPC rides out to its end may be a slow topple that lies on the floor a "
               "moment later. `benchmarks/late_falls.py` replays DPC, with a longer window, in every rollout that ours "
               "falls in and DPC does not ([`results/hold_gate/late_falls.md`](../hold_gate/late_falls.md))."]
-    if folder == SHIPPED:
-        lines += window_falls_table()
+    lines += window_falls_table(WINDOW_RUNS if folder == SHIPPED else folder)
     lines += standing_split_table(found)
     if folder == SHIPPED and (PAPER_SIZE / "configs.csv").is_file():
         with (PAPER_SIZE / "configs.csv").open() as f:
