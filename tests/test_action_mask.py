@@ -40,3 +40,14 @@ def test_masked_copy_zeroes_its_group_only_and_keeps_the_metadata(tmp_path):
 def test_groups_split_the_joints():
     owners = [[g for g, test in action_mask.GROUPS.items() if test(n)] for n in JOINT_NAMES]
     assert all(len(o) == 1 for o in owners)  # every joint in exactly one group
+
+
+def test_constant_copy_commands_its_pose_whatever_it_sees(tmp_path):
+    model = onnx.load(str(SHIPPED))
+    pose = np.linspace(-0.5, 0.5, 29)
+    path = tmp_path / "pose.onnx"
+    onnx.save(action_mask.constant(model, pose), str(path))
+    history = np.random.default_rng(1).normal(size=(3, 10, 92)).astype(np.float32)
+    out = ort.InferenceSession(str(path)).run(None, {"history": history})[0]
+    np.testing.assert_allclose(out, np.broadcast_to(pose, out.shape), atol=1e-6)
+    assert LearnedPolicy.from_onnx(path).hold_gate == LearnedPolicy.from_onnx(SHIPPED).hold_gate
