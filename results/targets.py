@@ -73,6 +73,28 @@ def falls_at_slow_walk(rows: list[dict]) -> dict[str, tuple[float, float]]:
     return {b: (v["ours"], v["dpc"]) for b, v in sorted(rates.items())}
 
 
+def seed_run_json(folder: Path) -> Path:
+    """The run.json of the tables' first seed in ``folder`` (``run.json``, or ``run_seed<N>.json``)."""
+    if (folder / "run.json").is_file():
+        return folder / "run.json"
+    found = sorted(folder.glob("run_seed*.json"))
+    return found[0] if found else folder / "run.json"
+
+
+def policy_hash(run_file: Path) -> str | None:
+    """The sha256 of the file ``ours`` ran in a run (its ``run.json``), None where it is not recorded."""
+    try:
+        return json.loads(run_file.read_text())["algorithms"]["ours"]["policy_sha256"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def same_policy(run_file: Path, reference: Path) -> bool:
+    """Whether a run beside the tables evaluated the same ``ours`` file as the tables' own run: after a new policy
+    is shipped, a longer-window or paper-size run of the old one must not be read as the new one's."""
+    return policy_hash(run_file) is not None and policy_hash(run_file) == policy_hash(reference)
+
+
 def falls_row(seed: int, summary: dict, rows: list[dict]) -> str:
     """One row of the walk-break falls table: ours and DPC overall, and the actuators at 0.15 m/s where ours falls
     more often than DPC."""
@@ -85,22 +107,29 @@ def falls_row(seed: int, summary: dict, rows: list[dict]) -> str:
                                                   for b in worse)) + " |")
 
 
-def window_falls_table(folder: Path = WINDOW_RUNS) -> list[str]:
+def window_falls_table(folder: Path = WINDOW_RUNS, reference: Path | None = None) -> list[str]:
     """The walk-break falls table again for the runs recorded longer (``g1fall evaluate --scenario walk-break
-    --window 6``, one folder per seed: ``walk-break_<W>s_seed<S>/``), the same rollouts as the 3 s ones."""
-    runs = []
+    --window 6``, one folder per seed: ``walk-break_<W>s_seed<S>/``), the same rollouts as the 3 s ones; with a
+    ``reference`` run.json, only the runs of the same policy file (a line says how many others were left out)."""
+    runs, stale = [], 0
     for run in sorted(folder.glob("walk-break_*s_seed*")):
+        if reference is not None and not same_policy(run / "run.json", reference):
+            stale += 1
+            continue
         m = re.fullmatch(r"walk-break_([\d.]+)s_seed(\d+)", run.name)
         if m and (run / "summary.json").is_file() and (run / "configs.csv").is_file():
             with (run / "configs.csv").open() as f:
                 runs.append((float(m[1]), int(m[2]), json.loads((run / "summary.json").read_text()), list(csv.DictReader(f))))
+    note = (["", f"({stale} longer-window run(s) in `{folder.name}/` evaluated another policy file and are left out: "
+             "rerun them for the shipped one.)"] if stale else [])
     if not runs:
-        return []
+        return note
     windows = ", ".join(sorted({f"{w:g} s" for w, _, _, _ in runs}))
     return ["", f"The same rollouts recorded for {windows} (`g1fall evaluate --scenario walk-break --window 6 "
             "--rollouts 4 --seed S`, [`results/window/`](../window/README.md)):", "",
             "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
-            "|---|---|---|---|---|", *(falls_row(seed, summary, rows) for _, seed, summary, rows in sorted(runs, key=lambda r: r[1]))]
+            "|---|---|---|---|---|", *(falls_row(seed, summary, rows) for _, seed, summary, rows in sorted(runs, key=lambda r: r[1])),
+            *note]
 
 
 def config_values(rows: list[dict], scenario: str, metric: str) -> dict[str, dict[str, float]]:
@@ -247,7 +276,8 @@ def factor_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
     names = ", ".join(str(s) for s, _, _ in found)
     lines = ["", f"Per factor (ours' mean over a level's configs / the lowest other algorithm's mean there, and the "
              f"share of the level's configs in which ours is the lowest of all; range over seeds {names}; **bold**: "
-             "ours is not the lowest at some seed; the rival is the one lowest most often; \"pelvis + torso\": the "
+             "ours is not the lowest at some seed; the rival is the one lowest most often, ties to the lowest seed's; "
+             "\"pelvis + torso\": the "
              "same ratio for the contact force of the critical bodies alone, the head included, against the fall "
              "controllers only, since Baseline's pelvis and torso touch nothing where the walker stands):", "",
              "| scenario | factor | level | CF: ours / lowest other | configs won (CF) | E: ours / lowest other "
@@ -273,7 +303,7 @@ def factor_table(found: list[tuple[int, dict, list[dict]]]) -> list[str]:
                     if m != "critical_contact_force":
                         cells.append(_range([100 * seed[level][2] for seed in per_seed[m]], ".0f") + " %")
                         names_ = [seed[level][1] for seed in per_seed[m]]
-                        rivals.append(max(set(names_), key=names_.count))
+                        rivals.append(max(names_, key=names_.count))  # ties: the lowest seed's
                 lines.append(f"| {sc} | {factor} | {level} | {' | '.join(cells[:4])} | {rivals[0]}, {rivals[1]} "
                              f"| {cells[4]} |")
     return lines
@@ -321,9 +351,10 @@ def table(folder: Path = SHIPPED) -> str:
               "", "The window is 3 s: a rollout DPC rides out to its end may be a slow topple that lies on the floor a "
               "moment later. `benchmarks/late_falls.py` replays DPC, with a longer window, in every rollout that ours "
               "falls in and DPC does not ([`results/hold_gate/late_falls.md`](../hold_gate/late_falls.md))."]
-    lines += window_falls_table(WINDOW_RUNS if folder == SHIPPED else folder)
+    lines += window_falls_table(WINDOW_RUNS if folder == SHIPPED else folder, reference=seed_run_json(folder))
     lines += standing_split_table(found)
-    if folder == SHIPPED and (PAPER_SIZE / "configs.csv").is_file():
+    if folder == SHIPPED and (PAPER_SIZE / "configs.csv").is_file() \
+            and same_policy(PAPER_SIZE / "run.json", seed_run_json(folder)):
         with (PAPER_SIZE / "configs.csv").open() as f:
             paper = list(csv.DictReader(f))
         lines += standing_split_table([("0, paper size", None, paper)], intro=(

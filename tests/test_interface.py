@@ -111,3 +111,28 @@ def test_targets_level_ratios_on_a_hand_made_grid():
     assert got["750"] == (70.0 / 75.0, "crouch", 0.5)  # wins c, ties d
     no_walker = targets.level_ratios(rows, "stance-push", "force", "contact_force", skip=("baseline",))
     assert no_walker["350"] == (1.0, "crouch", 0.5)  # against the crouch alone ours wins a
+
+
+def test_targets_leave_out_longer_window_runs_of_another_policy(tmp_path):
+    """targets.py reads a folder's walk-break runs recorded for 6 s only when they evaluated the same ``ours`` file as
+    the folder's tables: after a new policy is shipped, the old one's runs are named and left out, not mixed in."""
+    import importlib.util
+    import json
+    import shutil
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("targets", root / "results" / "targets.py")
+    targets = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(targets)
+    held = root / "results" / "heldout"
+    for name in ("summary_seed15.json", "configs_seed15.csv", "run_seed15.json"):
+        shutil.copy(held / name, tmp_path / name)
+    shutil.copytree(held / "walk-break_6s_seed15", tmp_path / "walk-break_6s_seed15")
+    assert "The same rollouts recorded for 6 s" in targets.table(tmp_path)
+    run_file = tmp_path / "walk-break_6s_seed15" / "run.json"
+    run = json.loads(run_file.read_text())
+    run["algorithms"]["ours"]["policy_sha256"] = "0" * 64  # recorded for another policy file
+    run_file.write_text(json.dumps(run))
+    text = targets.table(tmp_path)
+    assert "The same rollouts recorded for 6 s" not in text
+    assert "1 longer-window run(s) in" in text and "evaluated another policy file" in text
