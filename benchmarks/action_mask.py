@@ -27,9 +27,9 @@ import numpy as np
 import onnx
 from onnx import helper, numpy_helper
 
-from g1fall.bench.controllers import DPC, LearnedPolicy, Walker
-from g1fall.bench.rollout import from_event, pre_event, pre_event_holder
-from g1fall.bench.scenarios import WALKER, configs
+from g1fall.bench.benchmark import AlgorithmSpec, replay
+from g1fall.bench.controllers import LearnedPolicy
+from g1fall.bench.scenarios import configs
 from g1fall.sim.assets import shipped_policy
 from g1fall.sim.robot import JOINT_NAMES, World
 
@@ -90,12 +90,10 @@ def mean_action(policy_file: Path, seed: int) -> np.ndarray:
         return a
 
     policy._run = recording
-    world = World()
+    spec, world = AlgorithmSpec("ours", policy), World()  # replay takes an in-memory policy as well as a file
     for scenario in ("stance-push", "walk-push"):
         for cfg in configs(scenario):
-            holder = Walker(WALKER) if pre_event_holder(cfg, False) == "walker" else DPC()
-            _, history = pre_event(world, holder, cfg, np.random.default_rng(cfg.seed(seed, 0)))
-            from_event(world, cfg, policy, world.get_state(), history)
+            replay(cfg, spec, seed, 0, world)
     return np.mean(actions, axis=0)
 
 
