@@ -37,6 +37,12 @@ TARGET = {"contact_force": (0.10, 0.80), "motion_energy": (0.05, 0.70)}  # (marg
 SHORT = {"contact_force": "CF", "motion_energy": "E"}
 
 
+def csv_rows(path: Path) -> list[dict]:
+    """The rows of a ``configs.csv`` (one per scenario × config × algorithm)."""
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
 def seeds(folder: Path) -> list[tuple[int, dict, list[dict]]]:
     """[(seed, summary, config rows)] for every seed whose summary and configs.csv are both in ``folder``."""
     found = []
@@ -47,9 +53,7 @@ def seeds(folder: Path) -> list[tuple[int, dict, list[dict]]]:
         csv_file = folder / ("configs.csv" if m[1] is None else f"configs_seed{m[1]}.csv")
         if not csv_file.is_file():
             continue
-        with csv_file.open() as f:
-            rows = list(csv.DictReader(f))
-        found.append((int(m[1] or 0), json.loads(summary_file.read_text()), rows))
+        found.append((int(m[1] or 0), json.loads(summary_file.read_text()), csv_rows(csv_file)))
     return sorted(found, key=lambda s: s[0])
 
 
@@ -92,7 +96,8 @@ def policy_hash(run_file: Path) -> str | None:
 def same_policy(run_file: Path, reference: Path) -> bool:
     """Whether a run beside the tables evaluated the same ``ours`` file as the tables' own run: after a new policy
     is shipped, a longer-window or paper-size run of the old one must not be read as the new one's."""
-    return policy_hash(run_file) is not None and policy_hash(run_file) == policy_hash(reference)
+    found = policy_hash(run_file)
+    return found is not None and found == policy_hash(reference)
 
 
 def falls_row(seed: int, summary: dict, rows: list[dict]) -> str:
@@ -118,8 +123,8 @@ def window_falls_table(folder: Path = WINDOW_RUNS, reference: Path | None = None
             continue
         m = re.fullmatch(r"walk-break_([\d.]+)s_seed(\d+)", run.name)
         if m and (run / "summary.json").is_file() and (run / "configs.csv").is_file():
-            with (run / "configs.csv").open() as f:
-                runs.append((float(m[1]), int(m[2]), json.loads((run / "summary.json").read_text()), list(csv.DictReader(f))))
+            runs.append((float(m[1]), int(m[2]), json.loads((run / "summary.json").read_text()),
+                         csv_rows(run / "configs.csv")))
     note = (["", f"({stale} longer-window run(s) in `{folder.name}/` evaluated another policy file and are left out: "
              "rerun them for the shipped one.)"] if stale else [])
     if not runs:
@@ -143,8 +148,7 @@ def config_values(rows: list[dict], scenario: str, metric: str) -> dict[str, dic
 def deployed_table(folder: Path, name: str = "ours@det") -> list[str]:
     """Ours with the detector trigger against every other entry of a ``--trigger both`` run."""
     summary = json.loads((folder / "summary.json").read_text())
-    with (folder / "configs.csv").open() as f:
-        rows = list(csv.DictReader(f))
+    rows = csv_rows(folder / "configs.csv")
     run = json.loads((folder / "run.json").read_text())
     own = name.split("@")[0]  # ours with the oracle trigger is the same policy: not a rival
     lines = ["", f"The deployed system, {name}, against every other algorithm's entries in `{folder.name}/` (seed "
@@ -355,9 +359,7 @@ def table(folder: Path = SHIPPED) -> str:
     lines += standing_split_table(found)
     if folder == SHIPPED and (PAPER_SIZE / "configs.csv").is_file() \
             and same_policy(PAPER_SIZE / "run.json", seed_run_json(folder)):
-        with (PAPER_SIZE / "configs.csv").open() as f:
-            paper = list(csv.DictReader(f))
-        lines += standing_split_table([("0, paper size", None, paper)], intro=(
+        lines += standing_split_table([("0, paper size", None, csv_rows(PAPER_SIZE / "configs.csv"))], intro=(
             "The same split at paper size (`results/paper-size/`, 98 / 98 / 112 rollouts per config, seed 0): with "
             "25–28 times the rollouts of the tables above a config's win or loss is far less noisy. Configs in the group, "
             "and in how many of them ours is the lowest of all (CF / E):"))

@@ -8,8 +8,19 @@ import numpy as np
 from g1fall.contract import HISTORY, N_OBS, actor_obs, fall_pd_gains
 from g1fall.sim.robot import DEFAULT_POSE, JOINT_NAMES, NJ, World
 
-README = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
 SECTION = README[README.index("### Robot-side interface") :]
+
+
+def _results_script(name: str):
+    """A script of ``results/`` (not a package) loaded as a module."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "results" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_joint_table_matches_the_code():
@@ -60,14 +71,10 @@ def test_readme_results_table_is_the_committed_evaluation():
 def test_readme_sentences_about_the_shipped_policy_are_generated():
     """The first-screen sentence and the "where ours still loses" list are what ``results/update_readme.py``
     writes from ``results/shipped/summary.json``: no number about the shipped policy there is typed by hand."""
-    import importlib.util
     import json
 
-    root = Path(__file__).resolve().parent.parent
-    spec = importlib.util.spec_from_file_location("update_readme", root / "results" / "update_readme.py")
-    update_readme = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(update_readme)
-    summary = json.loads((root / "results/shipped/summary.json").read_text())
+    update_readme = _results_script("update_readme")
+    summary = json.loads((ROOT / "results/shipped/summary.json").read_text())
     assert update_readme.headline(summary) in README
     assert update_readme.findings(summary) in README
     assert update_readme.deployed_section() in README  # the oracle-against-detector table
@@ -77,14 +84,9 @@ def test_readme_sentences_about_the_shipped_policy_are_generated():
 def test_committed_targets_file_is_what_targets_py_writes():
     """results/shipped/targets.md (issue #13's targets at three seeds, the deployed system) is the output of
     ``python results/targets.py`` on the committed files beside it."""
-    import importlib.util
-
-    root = Path(__file__).resolve().parent.parent
-    spec = importlib.util.spec_from_file_location("targets", root / "results" / "targets.py")
-    targets = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(targets)
+    targets = _results_script("targets")
     text = targets.table()
-    assert text == (root / "results/shipped/targets.md").read_text()
+    assert text == (ROOT / "results/shipped/targets.md").read_text()
     assert "seed 0, seed 1, seed 2" in text and "The deployed system, ours@det" in text
 
 
@@ -92,12 +94,7 @@ def test_targets_level_ratios_on_a_hand_made_grid():
     """results/targets.py's per-level figures on four made-up configs (two levels of one factor): ours' mean over a
     level's configs against the lowest other's mean, the share of the level's configs ours wins outright, and the
     algorithms left out (Baseline, for the pelvis + torso column)."""
-    import importlib.util
-
-    root = Path(__file__).resolve().parent.parent
-    spec = importlib.util.spec_from_file_location("targets", root / "results" / "targets.py")
-    targets = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(targets)
+    targets = _results_script("targets")
     values = {  # config: (force level, {algorithm: contact force})
         "a": ("350", {"ours": 50.0, "crouch": 60.0, "baseline": 20.0}),
         "b": ("350", {"ours": 70.0, "crouch": 60.0, "baseline": 90.0}),
@@ -116,15 +113,11 @@ def test_targets_level_ratios_on_a_hand_made_grid():
 def test_targets_leave_out_longer_window_runs_of_another_policy(tmp_path):
     """targets.py reads a folder's walk-break runs recorded for 6 s only when they evaluated the same ``ours`` file as
     the folder's tables: after a new policy is shipped, the old one's runs are named and left out, not mixed in."""
-    import importlib.util
     import json
     import shutil
 
-    root = Path(__file__).resolve().parent.parent
-    spec = importlib.util.spec_from_file_location("targets", root / "results" / "targets.py")
-    targets = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(targets)
-    held = root / "results" / "heldout"
+    targets = _results_script("targets")
+    held = ROOT / "results" / "heldout"
     for name in ("summary_seed15.json", "configs_seed15.csv", "run_seed15.json"):
         shutil.copy(held / name, tmp_path / name)
     shutil.copytree(held / "walk-break_6s_seed15", tmp_path / "walk-break_6s_seed15")
