@@ -80,6 +80,15 @@ def test_gate_files_and_metadata_are_checked(tmp_path, files):
     broken = _rewrite(tmp_path / "broken.onnx", add={**gate_metadata(HoldGate(0.2), {}), "hold_gate": "{}"})
     with pytest.raises(PolicyError, match="bad metadata: hold_gate"):
         LearnedPolicy.from_onnx(broken)
+    # the rule in the metadata is held to the limits of a rule file: one line naming the key and the accepted range
+    for rule, message in (({"tilt_max": -2.0}, r"bad detector key 'tilt_max' -2.0 in .*hold_release_rule metadata"),
+                          ({"speed": 1.0}, r"unknown detector key 'speed' in .*; accepted: tilt_max"),
+                          ({"tilt_max": 0.1, "tilt_min": 0.3}, "tilt_min 0.3 > tilt_max 0.1"),
+                          ([0.3], "expected a mapping of detector keys")):
+        out = _rewrite(tmp_path / "badrule.onnx", add=gate_metadata(HoldGate(0.2), {}) | {
+            "hold_release_rule": json.dumps(rule)})
+        with pytest.raises(PolicyError, match=message):
+            LearnedPolicy.from_onnx(out)
 
 
 def _rollouts(cfg_id: str, scenario: str, specs: list[AlgorithmSpec], n: int = 2) -> dict[str, dict[str, np.ndarray]]:

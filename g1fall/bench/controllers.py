@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 import onnxruntime as ort
 
-from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, FallDetector
+from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, FallDetector, config_of
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import (
     HISTORY,
@@ -284,10 +284,14 @@ class LearnedPolicy:
         if actuation.releases_by_rule or gate is not None:
             why = f"hold_window {actuation.hold_window:g}" if gate is None else "a hold_gate"
             try:
-                rule = DetectorConfig(**json.loads(meta["hold_release_rule"]))
+                rule_json = json.loads(meta["hold_release_rule"])
             except (KeyError, TypeError, ValueError):
                 raise PolicyError(f"'{path}' has {why} but no readable hold_release_rule metadata; accepted: the "
                                   "release rule's keys as JSON, as g1fall export writes them") from None
+            try:  # the limits a rule file is held to (export writes only rules read from such files)
+                rule = config_of(rule_json, f"'{path}' (hold_release_rule metadata)")
+            except ValueError as exc:
+                raise PolicyError(str(exc)) from None
         net = BoundSession(sess, (1, HISTORY, N_OBS), n_act)
 
         def run(history: np.ndarray) -> np.ndarray:
