@@ -35,8 +35,9 @@ N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29)
 ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
 # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action), 3 hold_window and the
-# release rule (hold_release_rule), 4 the fault hold gate (hold_gate)
-ONNX_VERSION = "4"
+# release rule (hold_release_rule), 4 the fault hold gate (hold_gate), 5 the gate's walker route (hold_gate's
+# walker_faults)
+ONNX_VERSION = "5"
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -188,33 +189,60 @@ HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
 
 @dataclass(frozen=True)
 class HoldGate:
-    """Which events a deployed policy meets with DPC's stiff hold before its network takes over.
+    """Which events a deployed policy's network meets at once, and which it meets later, through another controller.
 
     A stiff hold of the default pose keeps a robot up only after an actuator failure at a slow walk; after every push
     of the benchmark's forces and every failure at a faster walk it falls, and a held fall lands harder than a soft one
-    from the event (results/hold_gate/README.md). So: an actuator fault at a commanded walking speed ≤ ``max_speed``
-    is held (DPC's command: :data:`HOLD_TARGET` with the fall-protection gains) until the gate's release rule
-    (the policy's ``hold_release_rule``: the fall detector's keys) fires on the pelvis IMU, and the network takes
-    over from then, with the history recorded under the hold (a_{t−1} = 0); any other event goes to the network at
-    once. The robot knows both inputs at the event: its motor drivers report the fault, its operator gave the
+    from the event (results/hold_gate/README.md). And the walker itself walks on after an ankle actuator fails, at
+    every speed, where every fall controller that takes over drops the robot (results/walker_gate/README.md). So
+    :meth:`route` sends an event
+    - "walker" for a fault of one of ``walker_faults``: the walker keeps control and the network takes over when the
+      deployed fall detector fires, as on a robot without the gate;
+    - "hold" for any other fault at a commanded walking speed ≤ ``max_speed``: DPC's command (:data:`HOLD_TARGET` with
+      the fall-protection gains) until the gate's release rule (the policy's ``hold_release_rule``: the fall
+      detector's keys) fires on the pelvis IMU, and then the network, with the history recorded under the hold
+      (a_{t−1} = 0);
+    - "network" for everything else (every push): the network at once.
+    The robot knows the inputs at the event: its motor drivers report which actuator failed, its operator gave the
     command. The gate is scripted, not learned (a learned hold decision held everywhere: README, runs 28–32), and a
     policy with its own hold action s carries none.
     """
 
     max_speed: float = 0.2  # m/s: the commanded walking speed at or below which a fault is held
+    walker_faults: tuple[str, ...] = ()  # actuators (BREAKABLE names) whose fault leaves the walker in control
 
     def __post_init__(self) -> None:
         if not (isinstance(self.max_speed, (int, float)) and not isinstance(self.max_speed, bool)
                 and 0.0 <= self.max_speed <= 10.0):  # NaN included
             raise ValueError(f"bad hold gate max_speed {self.max_speed!r}; accepted: a number of m/s, 0 <= max_speed "
                              "<= 10")
+        faults = self.walker_faults
+        if isinstance(faults, str) or not isinstance(faults, (list, tuple)):
+            raise ValueError(f"bad hold gate walker_faults {faults!r}; accepted: a list of actuator names "
+                             f"({', '.join(BREAKABLE)})")
+        for name in faults:
+            if name not in BREAKABLE:
+                raise ValueError(f"bad hold gate walker_faults entry {name!r}; accepted: {', '.join(BREAKABLE)}")
+        if len(set(faults)) != len(faults):
+            raise ValueError(f"hold gate walker_faults {list(faults)} names an actuator twice; accepted: each once")
+        object.__setattr__(self, "walker_faults", tuple(faults))
 
-    def holds(self, fault: bool, speed: float) -> bool:
-        """Whether an event is held: an actuator fault (not a push) at a commanded speed ≤ ``max_speed`` (m/s)."""
-        return bool(fault) and abs(speed) <= self.max_speed
+    def route(self, broken: str, speed: float) -> str:
+        """"walker", "hold" or "network" for an event: ``broken`` the failed actuator ("" for a push), ``speed`` the
+        commanded walking speed (m/s)."""
+        if not broken:
+            return "network"
+        if broken in self.walker_faults:
+            return "walker"
+        return "hold" if abs(speed) <= self.max_speed else "network"
 
     def to_json(self) -> str:
-        return json.dumps(asdict(self))
+        """The ``hold_gate`` metadata entry (``walker_faults`` only when there are some: a gate without them writes
+        what version 4 wrote)."""
+        values: dict = {"max_speed": self.max_speed}
+        if self.walker_faults:
+            values["walker_faults"] = list(self.walker_faults)
+        return json.dumps(values)
 
     @classmethod
     def from_json(cls, text: str) -> HoldGate:
@@ -223,8 +251,9 @@ class HoldGate:
             values = json.loads(text)
         except (TypeError, ValueError):
             raise ValueError(f"hold_gate {text!r} is not JSON") from None
-        if not isinstance(values, dict) or set(values) != {"max_speed"}:
-            raise ValueError(f"hold_gate {text!r}; accepted: {{\"max_speed\": m/s}}")
+        if not isinstance(values, dict) or not {"max_speed"} <= set(values) <= {"max_speed", "walker_faults"}:
+            raise ValueError(f"hold_gate {text!r}; accepted: {{\"max_speed\": m/s, \"walker_faults\": [actuator "
+                             "names] (optional)}")
         return cls(**values)
 
 

@@ -1,6 +1,7 @@
-"""The fault hold gate (:class:`g1fall.contract.HoldGate`): a policy file that carries one meets an actuator fault at a
-slow walk with DPC's stiff hold until the release rule fires, and every other event with its network at once; its
-a = 0 controller (the crouch) sits behind the same gate; the file's metadata and ``g1fall export --hold-gate``."""
+"""The fault gate (:class:`g1fall.contract.HoldGate`): a policy file that carries one leaves the walker in control after
+a fault it names (until the fall detector fires), meets another actuator fault at a slow walk with DPC's stiff hold
+until the release rule fires, and every other event with its network at once; its a = 0 controller (the crouch) sits
+behind the same gate; the file's metadata and ``g1fall export --hold-gate``."""
 
 import json
 import subprocess
@@ -50,15 +51,31 @@ def files(tmp_path_factory) -> tuple[str, str]:
 
 def test_the_gate_holds_faults_at_a_slow_walk_only():
     gate, rule = load_gate()  # hyperparams/hold_gate.yml, the shipped policy's
-    assert gate == HoldGate(0.2) and GATE_FILE.name == "hold_gate.yml"
+    ankles = ("left_ankle_pitch", "left_ankle_roll", "right_ankle_pitch", "right_ankle_roll")
+    assert gate == HoldGate(0.2, ankles) and GATE_FILE.name == "hold_gate.yml"
     assert rule == DetectorConfig(tilt_max=0.3, tilt_min=0.1, tilt_rate_min=0.3, consecutive=1)
-    assert gate.holds(fault=True, speed=0.15) and gate.holds(fault=True, speed=0.2) and gate.holds(True, 0.0)
-    assert not gate.holds(fault=True, speed=0.25) and not gate.holds(fault=True, speed=0.75)
-    assert not gate.holds(fault=False, speed=0.15) and not gate.holds(fault=False, speed=0.0)  # pushes never
+    plain = HoldGate(0.2)
+    assert [plain.route("left_knee", v) for v in (0.0, 0.15, 0.2)] == ["hold"] * 3
+    assert [plain.route("left_knee", v) for v in (0.25, 0.75)] == ["network"] * 2
+    assert plain.route("", 0.15) == plain.route("", 0.0) == "network"  # pushes never
     assert HoldGate.from_json(gate.to_json()) == gate
-    for text in ("{", "[0.2]", '{"max_speed": -0.1}', '{"max_speed": 0.2, "x": 1}', '{"max_speed": "fast"}'):
-        with pytest.raises(ValueError, match="hold_gate|max_speed"):
+    assert plain.to_json() == '{"max_speed": 0.2}'  # what a version-4 file carries
+    for text in ("{", "[0.2]", '{"max_speed": -0.1}', '{"max_speed": 0.2, "x": 1}', '{"max_speed": "fast"}',
+                 '{"walker_faults": []}', '{"max_speed": 0.2, "walker_faults": ["left_elbow"]}',
+                 '{"max_speed": 0.2, "walker_faults": "left_knee"}'):
+        with pytest.raises(ValueError, match="hold_gate|max_speed|walker_faults"):
             HoldGate.from_json(text)
+
+
+def test_the_walker_route_comes_before_the_hold_and_leaves_pushes_alone():
+    gate = HoldGate(0.2, ("left_ankle_pitch", "right_ankle_roll"))
+    assert [gate.route("left_ankle_pitch", v) for v in (0.1, 0.4, 0.75)] == ["walker"] * 3
+    assert gate.route("right_ankle_roll", 0.15) == "walker" and gate.route("left_ankle_roll", 0.15) == "hold"
+    assert gate.route("right_knee", 0.75) == "network" and gate.route("", 0.0) == "network"
+    assert HoldGate.from_json(gate.to_json()) == gate
+    assert json.loads(gate.to_json()) == {"max_speed": 0.2, "walker_faults": ["left_ankle_pitch", "right_ankle_roll"]}
+    with pytest.raises(ValueError, match="names an actuator twice"):
+        HoldGate(0.2, ("left_knee", "left_knee"))
 
 
 def test_gate_files_and_metadata_are_checked(tmp_path, files):
@@ -67,12 +84,15 @@ def test_gate_files_and_metadata_are_checked(tmp_path, files):
     for text, message in (("max_speed: -1\n" + release, "bad hold gate max_speed -1"),
                           ("speed: 0.2\n" + release, r"expected a mapping of max_speed .* got \['release', 'speed'\]"),
                           ("max_speed: 0.2\nrelease: {tilt_max: -2}\n", r"bad detector key 'tilt_max' -2 in .*\(release\)"),
+                          (release + "max_speed: 0.2\nwalker_faults: [left_wrist]\n",
+                           r"gate.yml: bad hold gate walker_faults entry 'left_wrist'; accepted: left_hip_pitch"),
+                          (release + "max_speed: 0.2\nwalker: [left_knee]\n", r"got \['max_speed', 'release', 'walker'\]"),
                           ("max_speed: [1\n", "not valid YAML")):
         bad.write_text(text)
         with pytest.raises(ValueError, match=message):
             load_gate(bad)
     plain, gated = (LearnedPolicy.from_onnx(f) for f in files)
-    assert plain.hold_gate is None and gated.hold_gate == HoldGate(0.2)
+    assert plain.hold_gate is None and gated.hold_gate == load_gate()[0]
     assert gated.release_rule == load_gate()[1] != load_config(RELEASE_FILE)  # the gate's own rule
     rule_missing = _rewrite(tmp_path / "norule.onnx", add={"hold_gate": HoldGate(0.2).to_json()})
     with pytest.raises(PolicyError, match="has a hold_gate but no readable hold_release_rule"):
@@ -137,7 +157,8 @@ def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):
     done = subprocess.run([*cmd, str(out), "--hold-gate", str(GATE_FILE)], cwd=REPO, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
-    assert json.loads(meta["hold_gate"]) == {"max_speed": 0.2} and meta["g1fall_version"] == "4"
+    assert json.loads(meta["hold_gate"]) == json.loads(load_gate()[0].to_json()) and meta["g1fall_version"] == "5"
+    assert json.loads(meta["hold_gate"])["walker_faults"] == list(load_gate()[0].walker_faults)
     assert json.loads(meta["hold_release_rule"]) == as_dict(load_gate()[1])
     policy, shipped = LearnedPolicy.from_onnx(out), LearnedPolicy.from_onnx(shipped_policy())
     history = np.random.default_rng(0).normal(size=(1, 10, 92)).astype(np.float32)
@@ -148,3 +169,32 @@ def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):
                           text=True)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.strip().count("\n") == 0 and "max_speed" in done.stderr
+
+
+@pytest.fixture(scope="module")
+def walker_gated(tmp_path_factory) -> str:
+    """The shipped network behind a gate that leaves the walker in control after a left ankle-pitch failure."""
+    gate, rule = _shipped_gate()
+    meta = gate_metadata(HoldGate(gate.max_speed, ("left_ankle_pitch",)), rule)
+    return _rewrite(tmp_path_factory.mktemp("walker") / "walker.onnx", add=meta)
+
+
+def test_a_walker_routed_fault_keeps_the_walker_up_where_the_network_at_the_event_falls(files, walker_gated):
+    """Left ankle pitch at 0.4 m/s, seed 3: the walker walks on; the network taking over at the failure drops the
+    robot. Behind the walker route the gated file and its a = 0 controller are the walker's rollout until the
+    detector fires (here: never), i.e. ``--trigger detector``'s; a fault off the route is the gate's as before."""
+    plain, _ = files
+    specs = benchmark.with_priors([AlgorithmSpec("baseline"), AlgorithmSpec("ours", plain),
+                                   AlgorithmSpec("ours", plain, trigger="detector"),
+                                   AlgorithmSpec("routed", walker_gated, kind="learned")])
+    assert [s.label for s in specs][-1] == "routed-a0"
+    ankle = _rollouts("left_ankle_pitch_0.4mps", "walk-break", specs, n=1)
+    assert ankle["ours"]["fell"].all() and not ankle["baseline"]["fell"].any()
+    for routed in ("routed", "routed-a0"):
+        assert not ankle[routed]["fell"].any() and np.isnan(ankle[routed]["trigger_time"]).all()
+        for key in ("contact_force", "motion_energy", "actuation_impulse", "fell"):
+            np.testing.assert_array_equal(ankle[routed][key], ankle["ours@det"][key])
+            np.testing.assert_array_equal(ankle[routed][key], ankle["baseline"][key])
+    knee = _rollouts("left_knee_0.4mps", "walk-break", specs, n=1)  # not on the route: the network at the event
+    for key in ("contact_force", "motion_energy", "fell"):
+        np.testing.assert_array_equal(knee["routed"][key], knee["ours"][key])

@@ -9,7 +9,7 @@ from g1fall.bench import controllers
 from g1fall.bench.benchmark import AlgorithmSpec, make_controller, run_config
 from g1fall.bench.controllers import LearnedPolicy, Walker
 from g1fall.bench.detector import load_gate
-from g1fall.bench.scenarios import WALKER, Grid, configs, find_config
+from g1fall.bench.scenarios import WALKER, Config, Grid, configs, find_config
 from g1fall.contract import ONNX_INPUT, onnx_session
 from g1fall.sim.assets import shipped_policy
 
@@ -70,6 +70,18 @@ def test_shipped_policy_stands_where_dpc_stands_after_a_slow_failure(world):
                      n_rollouts=2, seed=3, world=world)
     assert not res["dpc"]["fell"].any() and not res["ours"]["fell"].any()
     assert np.isnan(res["ours"]["trigger_time"]).all()  # held for the whole window: the rule never let go
+
+
+def test_shipped_policy_walks_on_where_the_walker_walks_on_after_an_ankle_failure(world):
+    """The gate's walker route: after a right ankle-roll failure at 0.75 m/s (seed 3, not in the README's grid) the
+    walker walks on in both rollouts, DPC's stiff hold falls in both, and ours is the walker's rollout: up, the
+    detector never fired."""
+    res = run_config(Config("walk-break", speed=0.75, broken="right_ankle_roll"),
+                     [AlgorithmSpec("baseline"), AlgorithmSpec("dpc"), AlgorithmSpec("ours")], n_rollouts=2, seed=3,
+                     world=world)
+    assert res["dpc"]["fell"].all() and not res["baseline"]["fell"].any() and not res["ours"]["fell"].any()
+    np.testing.assert_array_equal(res["ours"]["contact_force"], res["baseline"]["contact_force"])
+    assert np.isnan(res["ours"]["trigger_time"]).all()
 
 
 def test_a_policy_file_is_opened_once_per_process_and_again_once_rewritten(tmp_path):

@@ -176,13 +176,17 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
 
 
 # ---------------------------------------------------------------------------- one config
+GATE_TRIGGER = {"walker": "detector", "hold": "hold", "network": "oracle"}  # HoldGate.route → the trigger run
+
+
 def event_trigger(spec: AlgorithmSpec, ctrl: Controller, cfg: Config) -> str:
     """``spec``'s trigger in ``cfg``: a gated policy (and its a = 0 controller) meets the events its
-    :class:`~g1fall.contract.HoldGate` names with DPC's stiff hold ("hold", released by the policy's own rule) and
-    every other one at the event; any other algorithm keeps ``spec.trigger``."""
+    :class:`~g1fall.contract.HoldGate` routes to the walker as ``--trigger detector`` does (the walker keeps control
+    until the deployed fall detector fires), those it holds with DPC's stiff hold ("hold", released by the policy's
+    own rule) and every other one at the event; any other algorithm keeps ``spec.trigger``."""
     gate = getattr(ctrl, "hold_gate", None)
-    if spec.trigger == "oracle" and gate is not None and gate.holds(fault=not cfg.is_push, speed=cfg.speed):
-        return "hold"
+    if spec.trigger == "oracle" and gate is not None:
+        return GATE_TRIGGER[gate.route(cfg.broken, cfg.speed)]
     return spec.trigger
 
 

@@ -72,14 +72,21 @@ def config_of(data: object, path: Path | str) -> DetectorConfig:
 
 
 def load_gate(path: Path | str = GATE_FILE) -> tuple[HoldGate, DetectorConfig]:
-    """The hold gate of a YAML file and its release rule: keys ``max_speed`` (m/s) and ``release`` (a mapping of
-    the detector's keys); ValueError (one line) for a missing or malformed file."""
+    """The hold gate of a YAML file and its release rule: keys ``max_speed`` (m/s), ``release`` (a mapping of the
+    detector's keys) and, optionally, ``walker_faults`` (actuator names); ValueError (one line) for a missing or
+    malformed file."""
     path = Path(path)
     data = read_yaml(path, "hold gate file", ValueError)
-    if not isinstance(data, dict) or set(data) != {"max_speed", "release"}:
+    if not isinstance(data, dict) or not {"max_speed", "release"} <= set(data) <= {"max_speed", "release",
+                                                                                   "walker_faults"}:
         got = sorted(data) if isinstance(data, dict) else type(data).__name__
-        raise ValueError(f"{path}: expected a mapping of max_speed (m/s) and release (the detector's keys), got {got}")
-    return HoldGate(data["max_speed"]), config_of(data["release"] or {}, f"{path} (release)")
+        raise ValueError(f"{path}: expected a mapping of max_speed (m/s), release (the detector's keys) and "
+                         f"optionally walker_faults (actuator names), got {got}")
+    try:
+        gate = HoldGate(data["max_speed"], data.get("walker_faults") or ())
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return gate, config_of(data["release"] or {}, f"{path} (release)")
 
 
 def tilt_of(projected_gravity: np.ndarray) -> float:
