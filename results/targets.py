@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import re
 import sys
 from collections import defaultdict
@@ -100,16 +101,33 @@ def same_policy(run_file: Path, reference: Path) -> bool:
     return found is not None and found == policy_hash(reference)
 
 
+FALLS_HEADER = ("| seed | ours | DPC | Baseline | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs "
+                "DPC) | configs where the walker never falls and ours does |")
+
+
+def walker_stands_ours_falls(rows: list[dict]) -> list[str]:
+    """The walk-break configs in which Baseline (the walker left in control) never falls and ours falls at least once:
+    the robots that ours drops and the robot's own walking policy keeps up."""
+    rates: dict[str, dict[str, float]] = defaultdict(dict)
+    for r in rows:
+        if r["scenario"] == "walk-break":
+            rates[r["config"]][r["algorithm"]] = float(r["fall_rate"])
+    return [c for c, v in rates.items() if v.get("baseline") == 0 and v.get("ours", 0) > 0]  # no Baseline: none
+
+
 def falls_row(seed: int, summary: dict, rows: list[dict]) -> str:
-    """One row of the walk-break falls table: ours and DPC overall, and the actuators at 0.15 m/s where ours falls
-    more often than DPC."""
+    """One row of the walk-break falls table: ours, DPC and Baseline overall, the actuators at 0.15 m/s where ours
+    falls more often than DPC, and the configs where the walker never falls and ours does."""
     wb = summary["walk-break"]
     slow = falls_at_slow_walk(rows)
     worse = [b for b, (o, d) in slow.items() if o > d]
+    dropped = walker_stands_ours_falls(rows)
+    base = f"{100 * wb['baseline']['fall_rate']:.0f} %" if "baseline" in wb else "–"
     return (f"| {seed} | {100 * wb['ours']['fall_rate']:.0f} % | {100 * wb['dpc']['fall_rate']:.0f} % "
-            f"| {mark(wb['ours']['fall_rate'] <= wb['dpc']['fall_rate'])} | "
+            f"| {base} | {mark(wb['ours']['fall_rate'] <= wb['dpc']['fall_rate'])} | "
             + ("none" if not worse else ", ".join(f"{b} ({100 * slow[b][0]:.0f} vs {100 * slow[b][1]:.0f} %)"
-                                                  for b in worse)) + " |")
+                                                  for b in worse))
+            + f" | {len(dropped)}" + (f": {', '.join(dropped)}" if dropped else "") + " |")
 
 
 def window_falls_table(folder: Path = WINDOW_RUNS, reference: Path | None = None) -> list[str]:
@@ -132,8 +150,7 @@ def window_falls_table(folder: Path = WINDOW_RUNS, reference: Path | None = None
     windows = ", ".join(sorted({f"{w:g} s" for w, _, _, _ in runs}))
     return ["", f"The same rollouts recorded for {windows} (`g1fall evaluate --scenario walk-break --window 6 "
             "--rollouts 4 --seed S`, [`results/window/`](../window/README.md)):", "",
-            "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
-            "|---|---|---|---|---|", *(falls_row(seed, summary, rows) for _, seed, summary, rows in sorted(runs, key=lambda r: r[1])),
+            FALLS_HEADER, "|---|---|---|---|---|---|---|", *(falls_row(seed, summary, rows) for _, seed, summary, rows in sorted(runs, key=lambda r: r[1])),
             *note]
 
 
@@ -262,7 +279,9 @@ def level_ratios(
     for level, algs in sums.items():
         means = {a: sum(v) / len(v) for a, v in algs.items()}
         best = min((a for a in means if a != "ours"), key=means.get)
-        out[level] = (means["ours"] / means[best], best, sum(won[level]) / len(won[level]))
+        # nothing on the critical bodies for the best (a walker that walks on): a tie if ours has nothing either
+        ratio = means["ours"] / means[best] if means[best] > 0 else (1.0 if means["ours"] == 0 else math.inf)
+        out[level] = (ratio, best, sum(won[level]) / len(won[level]))
     return out
 
 
@@ -350,8 +369,7 @@ def table(folder: Path = SHIPPED) -> str:
         if "walk-break" in summary and "ours" in summary["walk-break"]:
             falls.append(falls_row(seed, summary, rows))
     lines += ["", "Walk-break falls (target: ours ≤ DPC overall and for every broken actuator at 0.15 m/s):", "",
-              "| seed | ours | DPC | overall ≤ DPC | actuators at 0.15 m/s where ours falls more (ours vs DPC) |",
-              "|---|---|---|---|---|", *falls,
+              FALLS_HEADER, "|---|---|---|---|---|---|---|", *falls,
               "", "The window is 3 s: a rollout DPC rides out to its end may be a slow topple that lies on the floor a "
               "moment later. `benchmarks/late_falls.py` replays DPC, with a longer window, in every rollout that ours "
               "falls in and DPC does not ([`results/hold_gate/late_falls.md`](../hold_gate/late_falls.md))."]

@@ -110,6 +110,17 @@ def test_targets_level_ratios_on_a_hand_made_grid():
     assert no_walker["350"] == (1.0, "crouch", 0.5)  # against the crouch alone ours wins a
 
 
+def test_targets_name_the_configs_where_ours_drops_a_robot_the_walker_keeps_up():
+    """The walk-break falls table lists the configs in which Baseline (the walker left in control) never falls and ours
+    falls at least once; a config where both fall, or where ours stands, is not one."""
+    targets = _results_script("targets")
+    rates = {"a_0.4mps": (0.0, 0.25), "b_0.4mps": (0.0, 0.0), "c_0.4mps": (0.5, 1.0), "d_0.4mps": (0.0, 1.0)}
+    rows = [{"scenario": "walk-break", "config": c, "algorithm": a, "fall_rate": str(v)}
+            for c, (base, ours) in rates.items() for a, v in (("baseline", base), ("ours", ours))]
+    rows.append({"scenario": "stance-push", "config": "350N", "algorithm": "ours", "fall_rate": "1"})
+    assert targets.walker_stands_ours_falls(rows) == ["a_0.4mps", "d_0.4mps"]
+
+
 def test_targets_leave_out_longer_window_runs_of_another_policy(tmp_path):
     """targets.py reads a folder's walk-break runs recorded for 6 s only when they evaluated the same ``ours`` file as
     the folder's tables: after a new policy is shipped, the old one's runs are named and left out, not mixed in."""
