@@ -87,6 +87,7 @@ def test_gate_files_and_metadata_are_checked(tmp_path, files):
                           (release + "max_speed: 0.2\nwalker_faults: [left_wrist]\n",
                            r"gate.yml: bad hold gate walker_faults entry 'left_wrist'; accepted: left_hip_pitch"),
                           (release + "max_speed: 0.2\nwalker: [left_knee]\n", r"got \['max_speed', 'release', 'walker'\]"),
+                          (release + "max_speed: 0.2\nwalker_faults: 0\n", "bad hold gate walker_faults 0; accepted: a list"),
                           ("max_speed: [1\n", "not valid YAML")):
         bad.write_text(text)
         with pytest.raises(ValueError, match=message):

@@ -83,7 +83,8 @@ def load_gate(path: Path | str = GATE_FILE) -> tuple[HoldGate, DetectorConfig]:
         raise ValueError(f"{path}: expected a mapping of max_speed (m/s), release (the detector's keys) and "
                          f"optionally walker_faults (actuator names), got {got}")
     try:
-        gate = HoldGate(data["max_speed"], data.get("walker_faults") or ())
+        faults = data.get("walker_faults")
+        gate = HoldGate(data["max_speed"], () if faults is None else faults)  # an empty key: no walker route
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
     return gate, config_of(data["release"] or {}, f"{path} (release)")
