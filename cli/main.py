@@ -384,9 +384,10 @@ def export(
     onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
     steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
     average: Annotated[str, typer.Option(help="A,B,...: the weight average of the checkpoints at these env steps")] = "",
-    hold_gate: Annotated[Path | None, typer.Option(help="a hold gate file (hyperparams/hold_gate.yml, the shipped "
-                                                   "policy's): faults at a slow walk meet DPC's stiff hold until its "
-                                                   "release rule fires")] = None,
+    hold_gate: Annotated[Path | None, typer.Option(help="a fault gate file (hyperparams/hold_gate.yml, the shipped "
+                                                   "policy's): faults of its walker_faults leave the walker in control "
+                                                   "until the fall detector fires, other faults at a slow walk meet "
+                                                   "DPC's stiff hold until its release rule fires")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError

@@ -1,7 +1,7 @@
 # g1fall training hyperparameters, keyed by env id (rl-zoo3 style). Every key is validated on load.
 # Run 33: the shipped policy's recipe (hyperparams/ppo.yml with run 8/9's motion energy -10 and a learning-rate
-# anneal) trained FROM SCRATCH for 30M env steps, the budget issue #13 aims at: every run since run 2 fine-tuned
-# run 2's 14.1M, so the shipped network has seen 15.6M steps and all later recipes one basin. p reaches 1 at 10M
+# anneal) trained FROM SCRATCH for 30M env steps, the budget issue #13 aims at: runs 4-32 all fine-tuned run 2's
+# 14.1M, so the shipped network has seen 15.6M steps and all later recipes one basin. p reaches 1 at 10M
 # (as in run 2); the rate is 1e-4 until 24M and falls linearly to 0 at 30M. Training seed 3 (no earlier run used
 # it). Started by start.sh; spans sessions through results/training/snapshot.py.
 G1Fall-v0:
