@@ -69,6 +69,14 @@ def lowest_share(rows: list[dict], scenario: str, metric: str) -> float:
     return sum(won) / len(won)
 
 
+def not_beaten_share(rows: list[dict], scenario: str, metric: str) -> float:
+    """Share of the scenario's configs in which no algorithm has a lower value than ours: the strict wins plus the
+    ties (where the gate leaves the robot to the walker, ours is Baseline's rollout, bit for bit)."""
+    kept = [vals["ours"] <= min(v for a, v in vals.items() if a != "ours")
+            for vals in config_values(rows, scenario, metric).values()]
+    return sum(kept) / len(kept)
+
+
 def falls_at_slow_walk(rows: list[dict]) -> dict[str, tuple[float, float]]:
     """{broken actuator: (ours' fall rate, DPC's)} in the walk-break configs at 0.15 m/s."""
     rates: dict[str, dict[str, float]] = defaultdict(dict)
@@ -343,7 +351,8 @@ def table(folder: Path = SHIPPED) -> str:
     lines = [f"# Issue #13's targets for the shipped policy ({', '.join(f'seed {s}' for s, _, _ in found)})", "",
              "Written by `python results/targets.py` from the files beside it (4 rollouts per config, all 162 "
              "configs). Margin = 1 − ours / the lowest other algorithm's value (every algorithm of the file, "
-             "Baseline and crouch included); share = configs in which ours is the lowest of all.", "",
+             "Baseline and crouch included); share = configs in which ours is the strictly lowest of all (in brackets: "
+             "configs in which no algorithm is lower, ties included).", "",
              "| seed | scenario | CF margin (≥ 10 %) | E margin (≥ 5 %) | lowest CF in configs (≥ 80 %) "
              "| lowest E in configs (≥ 70 %) | AI / DPC's (stretch ≤ 1) | CF below ZTC (stretch ≥ 60 %) |",
              "|---|---|---|---|---|---|---|---|"]
@@ -360,7 +369,8 @@ def table(folder: Path = SHIPPED) -> str:
                 cells.append(f"{100 * margin:+.2f} % vs {best_name} {mark(margin >= TARGET[metric][0])}")
             for metric in ("contact_force", "motion_energy"):
                 share = lowest_share(rows, sc, metric)
-                cells.append(f"{100 * share:.0f} % {mark(share >= TARGET[metric][1])}")
+                cells.append(f"{100 * share:.0f} % {mark(share >= TARGET[metric][1])} "
+                             f"({100 * not_beaten_share(rows, sc, metric):.0f} %)")
             ai = algs["ours"]["actuation_impulse"] / algs["dpc"]["actuation_impulse"]
             below_ztc = 1 - algs["ours"]["contact_force"] / algs["ztc"]["contact_force"]
             cells.append(f"{ai:.1f} {mark(ai <= 1)}")

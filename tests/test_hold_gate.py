@@ -148,6 +148,11 @@ def test_replay_runs_the_gate_as_the_benchmark_does(world, files):
     arrays = benchmark.replay(cfg, spec, 3, 0, world)
     ref = benchmark.run_config(cfg, [spec], 1, seed=3)["gated"]
     assert not arrays["fell"] and not ref["fell"][0]
+    ankle = find_config("walk-break", "left_ankle_pitch_0.4mps")  # the walker route: the walker's rollout, up
+    arrays = benchmark.replay(ankle, spec, 3, 0, world)
+    ref = benchmark.run_config(ankle, [spec], 1, seed=3)["gated"]
+    assert not arrays["fell"] and not ref["fell"][0]
+    np.testing.assert_allclose(arrays["contact_force"], ref["contact_force_per_step"], rtol=1e-6, atol=1e-4)
 
 
 def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):

@@ -121,6 +121,17 @@ def test_targets_name_the_configs_where_ours_drops_a_robot_the_walker_keeps_up()
     assert targets.walker_stands_ours_falls(rows) == ["a_0.4mps", "d_0.4mps"]
 
 
+def test_targets_count_ties_apart_from_wins():
+    """The share of configs ours wins counts strict wins; the bracketed one, configs no algorithm beats, adds ties."""
+    targets = _results_script("targets")
+    values = {"a": {"ours": 40.0, "baseline": 40.0, "dpc": 60.0}, "b": {"ours": 50.0, "baseline": 70.0, "dpc": 60.0},
+              "c": {"ours": 80.0, "baseline": 70.0, "dpc": 60.0}, "d": {"ours": 30.0, "baseline": 30.0, "dpc": 30.0}}
+    rows = [{"scenario": "walk-break", "config": c, "algorithm": a, "contact_force": str(v)}
+            for c, algs in values.items() for a, v in algs.items()]
+    assert targets.lowest_share(rows, "walk-break", "contact_force") == 0.25  # b
+    assert targets.not_beaten_share(rows, "walk-break", "contact_force") == 0.75  # a, b, d
+
+
 def test_targets_leave_out_longer_window_runs_of_another_policy(tmp_path):
     """targets.py reads a folder's walk-break runs recorded for 6 s only when they evaluated the same ``ours`` file as
     the folder's tables: after a new policy is shipped, the old one's runs are named and left out, not mixed in."""
