@@ -63,18 +63,18 @@ def ours_lowest(vals: dict[str, float]) -> bool:
     return vals["ours"] < min(v for a, v in vals.items() if a != "ours")
 
 
-def lowest_share(rows: list[dict], scenario: str, metric: str) -> float:
-    """Share of the scenario's configs in which ours has the strictly lowest value of all algorithms."""
-    won = [ours_lowest(vals) for vals in config_values(rows, scenario, metric).values()]
-    return sum(won) / len(won)
-
-
-def not_beaten_share(rows: list[dict], scenario: str, metric: str) -> float:
-    """Share of the scenario's configs in which no algorithm has a lower value than ours: the strict wins plus the
-    ties (where the gate leaves the robot to the walker, ours is Baseline's rollout, bit for bit)."""
-    kept = [vals["ours"] <= min(v for a, v in vals.items() if a != "ours")
-            for vals in config_values(rows, scenario, metric).values()]
-    return sum(kept) / len(kept)
+def config_shares(rows: list[dict], scenario: str, metric: str, name: str = "ours", rivals: list[str] | None = None,
+                  tol: float = 0.0) -> tuple[float, float]:
+    """(not beaten, strictly lowest): the shares of the scenario's configs in which no rival has a lower value than
+    ``name`` (ties included: where the gate leaves the robot to the walker, ours is Baseline's rollout, bit for bit)
+    and in which ``name``'s is below every rival's. ``rivals``: every other algorithm unless given; ``tol``: the
+    relative margin a difference must exceed to count."""
+    vals = list(config_values(rows, scenario, metric).values())
+    best = [min(v for a, v in c.items() if a != name and (rivals is None or a in rivals)) for c in vals]
+    mine = [c[name] for c in vals]
+    not_beaten = sum(o <= b * (1 + tol) for o, b in zip(mine, best)) / len(mine)
+    lowest = sum(o < b * (1 - tol) for o, b in zip(mine, best)) / len(mine)
+    return not_beaten, lowest
 
 
 def falls_at_slow_walk(rows: list[dict]) -> dict[str, tuple[float, float]]:
@@ -191,11 +191,7 @@ def deployed_table(folder: Path, name: str = "ours@det") -> list[str]:
             best = min(rivals, key=lambda a: algs[a][metric])
             cells.append(f"{100 * (1 - algs[name][metric] / algs[best][metric]):+.1f} % vs {best}")
         for metric in ("contact_force", "motion_energy"):
-            vals = config_values(rows, sc, metric).values()
-            others = [min(v for a, v in c.items() if a in rivals) for c in vals]
-            ours = [c[name] for c in vals]
-            le = sum(o <= b * (1 + 1e-9) for o, b in zip(ours, others)) / len(ours)
-            lt = sum(o < b * (1 - 1e-9) for o, b in zip(ours, others)) / len(ours)
+            le, lt = config_shares(rows, sc, metric, name, rivals, tol=1e-9)
             cells.append(f"{100 * le:.0f} % / {100 * lt:.0f} %")
         cells.append(" / ".join(f"{100 * algs[a]['fall_rate']:.0f} %" for a in (name, "dpc", "dpc@det", "baseline")))
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
@@ -368,9 +364,8 @@ def table(folder: Path = SHIPPED) -> str:
                 margin = 1 - algs["ours"][metric] / algs[best_name][metric]
                 cells.append(f"{100 * margin:+.2f} % vs {best_name} {mark(margin >= TARGET[metric][0])}")
             for metric in ("contact_force", "motion_energy"):
-                share = lowest_share(rows, sc, metric)
-                cells.append(f"{100 * share:.0f} % {mark(share >= TARGET[metric][1])} "
-                             f"({100 * not_beaten_share(rows, sc, metric):.0f} %)")
+                not_beaten, share = config_shares(rows, sc, metric)
+                cells.append(f"{100 * share:.0f} % {mark(share >= TARGET[metric][1])} ({100 * not_beaten:.0f} %)")
             ai = algs["ours"]["actuation_impulse"] / algs["dpc"]["actuation_impulse"]
             below_ztc = 1 - algs["ours"]["contact_force"] / algs["ztc"]["contact_force"]
             cells.append(f"{ai:.1f} {mark(ai <= 1)}")

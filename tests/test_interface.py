@@ -128,8 +128,9 @@ def test_targets_count_ties_apart_from_wins():
               "c": {"ours": 80.0, "baseline": 70.0, "dpc": 60.0}, "d": {"ours": 30.0, "baseline": 30.0, "dpc": 30.0}}
     rows = [{"scenario": "walk-break", "config": c, "algorithm": a, "contact_force": str(v)}
             for c, algs in values.items() for a, v in algs.items()]
-    assert targets.lowest_share(rows, "walk-break", "contact_force") == 0.25  # b
-    assert targets.not_beaten_share(rows, "walk-break", "contact_force") == 0.75  # a, b, d
+    not_beaten, lowest = targets.config_shares(rows, "walk-break", "contact_force")
+    assert lowest == 0.25  # b
+    assert not_beaten == 0.75  # a, b, d
 
 
 def test_targets_leave_out_longer_window_runs_of_another_policy(tmp_path):
