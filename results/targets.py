@@ -116,10 +116,7 @@ FALLS_HEADER = ("| seed | ours | DPC | Baseline | overall ≤ DPC | actuators at
 def walker_stands_ours_falls(rows: list[dict]) -> list[str]:
     """The walk-break configs in which Baseline (the walker left in control) never falls and ours falls at least once:
     the robots that ours drops and the robot's own walking policy keeps up."""
-    rates: dict[str, dict[str, float]] = defaultdict(dict)
-    for r in rows:
-        if r["scenario"] == "walk-break":
-            rates[r["config"]][r["algorithm"]] = float(r["fall_rate"])
+    rates = config_values(rows, "walk-break", "fall_rate")
     return [c for c, v in rates.items() if v.get("baseline") == 0 and v.get("ours", 0) > 0]  # no Baseline: none
 
 
