@@ -11,6 +11,7 @@ those ratios (< 1: lowest on everything), and the walk-break fall rates of the c
         --candidate shipped=g1fall/data/ours.onnx [--seeds 3,4] [--rollouts 1] [--workers 2] [--out DIR] \\
         [--trigger detector]   # every algorithm takes over when the fall detector fires, as deployed
         [--hold-gate hyperparams/hold_gate.yml]   # checkpoints exported behind the shipped file's fault hold gate
+        [--resume --out DIR]   # add candidates to an earlier screen in DIR; its rollouts are not run again
 
 The shipped file carries a fault hold gate: to compare a run's checkpoints with it like for like, export them
 behind the same gate (``--hold-gate``); the crouch behind that gate (``RUN_STEPS-a0``, the a = 0 controller of the
@@ -66,7 +67,12 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=1, help="every N-th config of each scenario (1: all; for quick checks)")
     ap.add_argument("--out", type=Path, default=None, help="evaluation folders and selection.json (default: a temp dir)")
     ap.add_argument("--hold-gate", type=Path, default=None, help="export RUN's checkpoints behind this hold gate file")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the rollouts already in --out (the same seeds, rollouts and grid; candidates may be "
+                         "added): screen a run's checkpoints as they are written, each rollout run once")
     args = ap.parse_args()
+    if args.resume and not args.out:
+        raise SystemExit("error: --resume needs the --out folder of the earlier screen; accepted: --resume --out DIR")
     gate = None
     if args.hold_gate:
         from g1fall.bench.detector import load_gate
@@ -102,7 +108,11 @@ def main() -> None:
     label = {spec.name: spec.label for spec in specs}
     table = {}
     for seed in (int(s) for s in args.seeds.split(",")):
-        summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers)
+        try:
+            summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers,
+                                         resume=args.resume)
+        except benchmark.BenchmarkError as exc:
+            raise SystemExit(f"error: {exc}") from None
         for name in candidates:
             table.setdefault(name, {})[seed] = ratios(summary, name, label, rivals)
     (out / "selection.json").write_text(json.dumps(table, indent=1))
