@@ -511,3 +511,28 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())["walk-break"]
     assert np.isfinite(summary["ours"]["contact_force"])
+
+
+def test_a_resumed_run_checkpoints_and_evaluates_at_the_steps_an_uninterrupted_run_would(monkeypatch, tmp_path):
+    """Checkpoints and selection evaluations fall on multiples of their intervals, counted in env steps since the
+    run began, not since the resume: run 33, resumed at 8,152,144 with SB3's call counter, wrote 8,652,144,
+    9,152,144, … and no checkpoint at the 12M its selection rule named."""
+    from types import SimpleNamespace
+
+    from g1fall.learn import train as train_mod
+
+    saved, evaluated = [], []
+    monkeypatch.setattr(train_mod, "save_checkpoint", lambda model, venv, run_dir, steps: saved.append(steps))
+    model = SimpleNamespace(num_timesteps=8_152_144, get_vec_normalize_env=lambda: None)
+    ckpt = train_mod.AtomicCheckpointCallback(500_000, tmp_path)
+    ev = train_mod.BenchmarkEvalCallback(tmp_path, 250_000, 1, Actuation())
+    monkeypatch.setattr(ev, "evaluate", lambda: evaluated.append(model.num_timesteps))
+    for cb in (ckpt, ev):
+        cb.model = model
+        cb.on_training_start({}, {})
+    while model.num_timesteps < 9_600_000:
+        model.num_timesteps += 16
+        for cb in (ckpt, ev):
+            cb.on_step()
+    assert saved == [8_500_000, 9_000_000, 9_500_000]
+    assert evaluated == [8_250_000, 8_500_000, 8_750_000, 9_000_000, 9_250_000, 9_500_000]

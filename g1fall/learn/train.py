@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, TensorBoardOutputFormat, make_output_format
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import FloatSchedule, set_random_seed
@@ -150,15 +150,23 @@ def save_checkpoint(model, venv: VecEnv | None, run_dir: Path, steps: int) -> No
     save_model(model, venv, folder / f"model_{steps}_steps.zip", folder / f"model_vecnormalize_{steps}_steps.pkl")
 
 
-class AtomicCheckpointCallback(CheckpointCallback):
-    """SB3's CheckpointCallback (same files, same schedule) with atomic writes (:func:`save_checkpoint`)."""
+class AtomicCheckpointCallback(BaseCallback):
+    """SB3's CheckpointCallback files, written atomically (:func:`save_checkpoint`), at the first step at or past
+    each multiple of ``every`` env steps: a resumed run checkpoints at the steps an uninterrupted one would (SB3
+    counts calls since the start of ``learn``, so a run resumed at 8,152,144 wrote 8,652,144, 9,152,144, …, and a
+    selection rule's "12M" was no checkpoint of it)."""
 
-    def __init__(self, save_freq: int, run_dir: Path):
-        super().__init__(save_freq, str(run_dir / "checkpoints"), name_prefix="model", save_vecnormalize=True)
-        self.run_dir = run_dir
+    def __init__(self, every: int, run_dir: Path):
+        super().__init__()
+        self.every, self.run_dir = every, run_dir
+        self._mark = 0
+
+    def _on_training_start(self) -> None:
+        self._mark = self.num_timesteps // self.every
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.save_freq == 0:
+        if self.num_timesteps // self.every > self._mark:
+            self._mark = self.num_timesteps // self.every
             save_checkpoint(self.model, self.model.get_vec_normalize_env(), self.run_dir, self.num_timesteps)
         return True
 
@@ -369,7 +377,7 @@ class BenchmarkEvalCallback(BaseCallback):
         super().__init__()
         self.run_dir, self.every, self.n_rollouts, self.actuation = run_dir, every, n_rollouts, actuation
         self.seed = TRAIN_SELECTION_SEED if seed is None else seed
-        self._last = -1
+        self._mark = 0
         self.best = np.inf
         self.reference: dict[str, float] | None = None
 
@@ -377,13 +385,13 @@ class BenchmarkEvalCallback(BaseCallback):
         best_file = self.run_dir / "best_score.txt"
         if best_file.is_file():
             self.best = float(best_file.read_text())
-        self._last = self.num_timesteps
+        self._mark = self.num_timesteps // self.every  # at multiples of every, as in an uninterrupted run
         if self.num_timesteps == 0:
             self.evaluate()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps - self._last >= self.every:
-            self._last = self.num_timesteps
+        if self.num_timesteps // self.every > self._mark:
+            self._mark = self.num_timesteps // self.every
             self.evaluate()
         return True
 
@@ -485,7 +493,6 @@ def train(
     model.lr_schedule = (FloatSchedule(cfg.ppo.learning_rate) if lr_final is None else
                          LinearDecay(cfg.ppo.learning_rate, lr_final, lr_start, total))
     model.set_logger(_logger(run_dir, model.num_timesteps if resume else 0))
-    every_env = max(1, cfg.train.checkpoint_every // n_envs)
     eval_every = cfg.train.eval_every
     curriculum = CurriculumCallback(total, cfg.curriculum)
     bar = progress_bar and sys.stdout.isatty()  # a log file gets lines instead (ProgressLines)
@@ -493,7 +500,7 @@ def train(
         curriculum,
         RewardTermsCallback(),
         *([ProgressLines(total, curriculum, run_dir)] if progress_bar and not bar else []),
-        AtomicCheckpointCallback(every_env, run_dir),
+        AtomicCheckpointCallback(cfg.train.checkpoint_every, run_dir),
         *([BenchmarkEvalCallback(run_dir, eval_every, cfg.train.eval_rollouts, cfg.env.actuation)]
           if eval_every > 0 else []),
         *(extra_callbacks or []),
