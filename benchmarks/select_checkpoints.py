@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import tempfile
 from pathlib import Path
 
@@ -117,10 +118,19 @@ def main() -> None:
             table.setdefault(name, {})[seed] = ratios(summary, name, label, rivals)
     (out / "selection.json").write_text(json.dumps(table, indent=1))
     cols = [k for k in next(iter(next(iter(table.values())).values()))]
-    print("| candidate | seed | " + " | ".join(cols) + " |\n|---|---|" + "---|" * len(cols))
+    lines = ["| candidate | seed | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
     for name, per_seed in sorted(table.items(), key=lambda kv: max(r["worst"] for r in kv[1].values())):
         for seed, r in per_seed.items():
-            print(f"| {name} | {seed} | " + " | ".join(f"{r[c]:.3f}" for c in cols) + " |")
+            lines.append(f"| {name} | {seed} | " + " | ".join(f"{r[c]:.3f}" for c in cols) + " |")
+    print("\n".join(lines))
+    # the table beside selection.json, with what wrote it (a run folder's results outlive the terminal)
+    rivals_text = ", ".join(rivals)
+    (out / "selection.md").write_text(
+        "# Checkpoint selection (`benchmarks/select_checkpoints.py`)\n\n"
+        f"    python benchmarks/select_checkpoints.py {' '.join(sys.argv[1:])}\n\n"
+        f"Ratio = the candidate / the lowest of {rivals_text} (per scenario and metric; < 1: the candidate is "
+        f"lower); `worst` = the largest of the six; {args.rollouts} rollout(s) per config, seeds {args.seeds}, "
+        "lowest worst first.\n\n" + "\n".join(lines) + "\n")
     print(f"files: {out}")
 
 
