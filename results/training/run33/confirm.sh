@@ -13,6 +13,9 @@ for S in 5 6; do
   cp $DIR/seed$S/summary.json $DIR/summary_seed$S.json
   cp $DIR/seed$S/configs.csv $DIR/configs_seed$S.csv
   cp $DIR/seed$S/run.json $DIR/run_seed$S.json
+  # rule 2 counts a DPC "stand" that falls within 6 s as a fall: the same walk-break rollouts recorded for 6 s
+  .venv/bin/g1fall evaluate --scenario walk-break --window 6 --rollouts 4 --seed $S --workers 2 --resume \
+      --out $DIR/walk-break_6s_seed$S -a baseline -a dpc -a ours -a ours-a0 -a "$NAME=$PICK"
 done
 # targets_shipped.md was written before the pick joined these folders (targets.py judges "ours" against every
 # algorithm in the files, and the shipped file is judged against the defaults)
