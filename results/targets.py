@@ -153,8 +153,10 @@ def window_falls_table(folder: Path = WINDOW_RUNS, reference: Path | None = None
     if not runs:
         return note
     windows = ", ".join(sorted({f"{w:g} s" for w, _, _, _ in runs}))
+    where = ("[`results/window/`](../window/README.md)" if folder == WINDOW_RUNS else
+             "the `walk-break_<W>s_seed<S>/` folders beside this file")
     return ["", f"The same rollouts recorded for {windows} (`g1fall evaluate --scenario walk-break --window 6 "
-            "--rollouts 4 --seed S`, [`results/window/`](../window/README.md)):", "",
+            f"--rollouts 4 --seed S`, {where}):", "",
             FALLS_HEADER, "|---|---|---|---|---|---|---|", *(falls_row(seed, summary, rows) for _, seed, summary, rows in sorted(runs, key=lambda r: r[1])),
             *note]
 
