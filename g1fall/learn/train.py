@@ -150,23 +150,40 @@ def save_checkpoint(model, venv: VecEnv | None, run_dir: Path, steps: int) -> No
     save_model(model, venv, folder / f"model_{steps}_steps.zip", folder / f"model_vecnormalize_{steps}_steps.pkl")
 
 
+class StepSchedule:
+    """Due at the first step at or past each multiple of ``every`` env steps since the run began, so that a resumed
+    run checkpoints and evaluates at the steps an uninterrupted one would (SB3's CheckpointCallback counts calls
+    since the start of ``learn``: a run resumed at 8,152,144 wrote 8,652,144, 9,152,144, …, and a selection rule's
+    "12M" was no checkpoint of it)."""
+
+    def __init__(self, every: int):
+        self.every = every
+        self._mark = 0
+
+    def start(self, steps: int) -> None:
+        self._mark = steps // self.every
+
+    def due(self, steps: int) -> bool:
+        mark = steps // self.every
+        if mark <= self._mark:
+            return False
+        self._mark = mark
+        return True
+
+
 class AtomicCheckpointCallback(BaseCallback):
-    """SB3's CheckpointCallback files, written atomically (:func:`save_checkpoint`), at the first step at or past
-    each multiple of ``every`` env steps: a resumed run checkpoints at the steps an uninterrupted one would (SB3
-    counts calls since the start of ``learn``, so a run resumed at 8,152,144 wrote 8,652,144, 9,152,144, …, and a
-    selection rule's "12M" was no checkpoint of it)."""
+    """SB3's CheckpointCallback files, written atomically (:func:`save_checkpoint`), every ``every`` env steps of
+    the run (:class:`StepSchedule`)."""
 
     def __init__(self, every: int, run_dir: Path):
         super().__init__()
-        self.every, self.run_dir = every, run_dir
-        self._mark = 0
+        self.schedule, self.run_dir = StepSchedule(every), run_dir
 
     def _on_training_start(self) -> None:
-        self._mark = self.num_timesteps // self.every
+        self.schedule.start(self.num_timesteps)
 
     def _on_step(self) -> bool:
-        if self.num_timesteps // self.every > self._mark:
-            self._mark = self.num_timesteps // self.every
+        if self.schedule.due(self.num_timesteps):
             save_checkpoint(self.model, self.model.get_vec_normalize_env(), self.run_dir, self.num_timesteps)
         return True
 
@@ -369,15 +386,15 @@ class ProgressLines(BaseCallback):
 
 
 class BenchmarkEvalCallback(BaseCallback):
-    """Every ``every`` env steps: the deployment policy (adaptation module only) on the training selection
+    """Every ``every`` env steps of the run (:class:`StepSchedule`): the deployment policy (adaptation module only) on the training selection
     subset (off the README's grids and seeds); logs eval/* and keeps the best model by contact force + motion
     energy relative to the best scripted controller (the lower of DPC and the crouch, per metric)."""
 
     def __init__(self, run_dir: Path, every: int, n_rollouts: int, actuation: Actuation, seed: int | None = None):
         super().__init__()
-        self.run_dir, self.every, self.n_rollouts, self.actuation = run_dir, every, n_rollouts, actuation
+        self.run_dir, self.n_rollouts, self.actuation = run_dir, n_rollouts, actuation
+        self.schedule = StepSchedule(every)
         self.seed = TRAIN_SELECTION_SEED if seed is None else seed
-        self._mark = 0
         self.best = np.inf
         self.reference: dict[str, float] | None = None
 
@@ -385,13 +402,12 @@ class BenchmarkEvalCallback(BaseCallback):
         best_file = self.run_dir / "best_score.txt"
         if best_file.is_file():
             self.best = float(best_file.read_text())
-        self._mark = self.num_timesteps // self.every  # at multiples of every, as in an uninterrupted run
+        self.schedule.start(self.num_timesteps)
         if self.num_timesteps == 0:
             self.evaluate()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps // self.every > self._mark:
-            self._mark = self.num_timesteps // self.every
+        if self.schedule.due(self.num_timesteps):
             self.evaluate()
         return True
 
