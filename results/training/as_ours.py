@@ -59,8 +59,7 @@ def copy_run(summary_file: Path, configs_file: Path, run_file: Path, candidate: 
             if new is not None:
                 writer.writerow({**row, "algorithm": new})
     run = json.loads(run_file.read_text())
-    run["algorithms"] = {rename(k, candidate): v for k, v in run["algorithms"].items()
-                         if rename(k, candidate) is not None}
+    run["algorithms"] = {new: v for k, v in run["algorithms"].items() if (new := rename(k, candidate)) is not None}
     (dest / run_file.name).write_text(json.dumps(run, indent=1))
 
 
