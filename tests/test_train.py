@@ -277,7 +277,7 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
         np.testing.assert_allclose(policy.kp, actuation.gains()[0])
         np.testing.assert_allclose(policy.kp, json.loads(meta["kp"]))
         np.testing.assert_allclose(policy.nominal, json.loads(meta["nominal_pose"]))
-    assert meta["train_command"] == (run_dir / "command.txt").read_text().strip() and "reward_weights" in meta
+    assert meta["train_command"] == (run_dir / "command.txt").read_text().splitlines()[0] and "reward_weights" in meta
     out = tmp_path / "ev"
     result = runner.invoke(app, ["evaluate", "-a", "ours", "-a", "dpc", "--policy", str(onnx_file), "--rollouts", "1",
                                  "--forces", "550", "--directions", "0", "--bodies", "torso", "--workers", "1",
@@ -285,6 +285,17 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())["stance-push"]
     assert summary["ours"]["n_rollouts"] == 1 and np.isfinite(summary["ours"]["contact_force"])
+
+
+def test_a_checkpoint_exports_to_the_same_file_after_its_run_is_resumed(run_dir, tmp_path):
+    # a screen's --resume identifies a candidate by its file's hash: a resume must not change an earlier export
+    resumed = tmp_path / "run"
+    shutil.copytree(run_dir, resumed)
+    with open(resumed / "command.txt", "a") as f:
+        f.write(f"g1fall train --resume {resumed}\n")
+    for src, name in ((run_dir, "a.onnx"), (resumed, "b.onnx")):
+        assert runner.invoke(app, ["export", str(src), "--onnx", str(tmp_path / name)]).exit_code == 0
+    assert (tmp_path / "a.onnx").read_bytes() == (tmp_path / "b.onnx").read_bytes()
 
 
 def test_a_run_folder_is_evaluated_as_its_exported_file(run_dir, tmp_path):

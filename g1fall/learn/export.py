@@ -135,7 +135,9 @@ def export_onnx(
 
 
 def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
-    """Where the policy came from: the model file, its env steps, the training command and reward weights."""
+    """Where the policy came from: the model file, its env steps, the command that started the run and its reward
+    weights. Only the first line of ``command.txt``: the resumes appended after it would make the same checkpoint
+    export to a different file each time its run is resumed (and a screen's ``--resume`` refuse the new hash)."""
     out = {}
     try:
         model_file, _ = run_files(run_dir, steps)
@@ -145,7 +147,7 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     except (PolicyError, OSError, KeyError, ValueError, zipfile.BadZipFile):
         pass
     if (run_dir / "command.txt").is_file():
-        out["train_command"] = (run_dir / "command.txt").read_text().strip()
+        out["train_command"] = (run_dir / "command.txt").read_text().strip().splitlines()[0]
     if (run_dir / "config.yml").is_file():
         out["reward_weights"] = json.dumps(run_config(run_dir).get("reward_weights", {}))
     return out
