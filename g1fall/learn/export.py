@@ -146,8 +146,9 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
             out["num_timesteps"] = str(json.loads(z.read("data")).get("num_timesteps", ""))
     except (PolicyError, OSError, KeyError, ValueError, zipfile.BadZipFile):
         pass
-    if (run_dir / "command.txt").is_file():
-        out["train_command"] = (run_dir / "command.txt").read_text().strip().splitlines()[0]
+    first = (run_dir / "command.txt").read_text().strip().splitlines()[:1] if (run_dir / "command.txt").is_file() else []
+    if first:
+        out["train_command"] = first[0]
     if (run_dir / "config.yml").is_file():
         out["reward_weights"] = json.dumps(run_config(run_dir).get("reward_weights", {}))
     return out
