@@ -25,7 +25,7 @@ from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import HISTORY, N_OBS, ONNX_INPUT, Actuation, HoldGate, gate_metadata, onnx_metadata
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.policy import DeploymentPolicy, deployment_module
-from g1fall.learn.runs import run_actuation, run_config, run_files, write_atomic
+from g1fall.learn.runs import run_actuation, run_config, run_files, start_command, write_atomic
 
 
 def _load_checkpoint(run_dir: Path, steps: int | None) -> tuple[FallPPO, dict | None, float]:
@@ -136,8 +136,8 @@ def export_onnx(
 
 def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     """Where the policy came from: the model file, its env steps, the command that started the run and its reward
-    weights. Only the first line of ``command.txt``: the resumes appended after it would make the same checkpoint
-    export to a different file each time its run is resumed (and a screen's ``--resume`` refuse the new hash)."""
+    weights. Not the resumes appended to ``command.txt``: they would make the same checkpoint export to a different
+    file each time its run is resumed (and a screen's ``--resume`` refuse the new hash)."""
     out = {}
     try:
         model_file, _ = run_files(run_dir, steps)
@@ -146,9 +146,9 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
             out["num_timesteps"] = str(json.loads(z.read("data")).get("num_timesteps", ""))
     except (PolicyError, OSError, KeyError, ValueError, zipfile.BadZipFile):
         pass
-    first = (run_dir / "command.txt").read_text().strip().splitlines()[:1] if (run_dir / "command.txt").is_file() else []
-    if first:
-        out["train_command"] = first[0]
+    command = start_command(run_dir)
+    if command:
+        out["train_command"] = command
     if (run_dir / "config.yml").is_file():
         out["reward_weights"] = json.dumps(run_config(run_dir).get("reward_weights", {}))
     return out

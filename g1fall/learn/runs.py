@@ -87,6 +87,16 @@ def run_files(run_dir: Path, steps: int | None = None) -> tuple[Path, Path | Non
     raise PolicyError(f"no model in '{run_dir}'; expected best_model.zip, final_model.zip or checkpoints/")
 
 
+def start_command(run_dir: Path) -> str | None:
+    """The command that started the run: the first line of its ``command.txt`` (each resume appends one), None
+    without the file or with an empty first line."""
+    try:
+        lines = (run_dir / "command.txt").read_text().splitlines()
+    except OSError:
+        return None
+    return (lines[0].strip() or None) if lines else None
+
+
 def run_config(run_dir: Path) -> dict:
     """The run's resolved hyperparameters (its config.yml's one block), {} without the file; :class:`PolicyError`
     (one line) for a file that is not such YAML."""

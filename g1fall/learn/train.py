@@ -52,7 +52,7 @@ from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
 from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
-from g1fall.learn.runs import checkpoints, write_atomic
+from g1fall.learn.runs import checkpoints, start_command, write_atomic
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_promptly
 
 ENV_ID = config_mod.ENV_ID
@@ -245,9 +245,8 @@ def recorded_seed(run_dir: Path) -> int:
     except (OSError, ValueError, KeyError, TypeError):
         pass
     try:
-        first = (run_dir / "command.txt").read_text().splitlines()[0]
-        words = shlex.split(first)
-    except (OSError, IndexError, ValueError):
+        words = shlex.split(start_command(run_dir) or "")
+    except ValueError:
         return 0
     for i, word in enumerate(words):
         if word == "--seed" and i + 1 < len(words) and words[i + 1].lstrip("-").isdigit():
@@ -386,9 +385,10 @@ class ProgressLines(BaseCallback):
 
 
 class BenchmarkEvalCallback(BaseCallback):
-    """Every ``every`` env steps of the run (:class:`StepSchedule`): the deployment policy (adaptation module only) on the training selection
-    subset (off the README's grids and seeds); logs eval/* and keeps the best model by contact force + motion
-    energy relative to the best scripted controller (the lower of DPC and the crouch, per metric)."""
+    """Every ``every`` env steps of the run (:class:`StepSchedule`): the deployment policy (adaptation module only)
+    on the training selection subset (off the README's grids and seeds); logs eval/* and keeps the best model by
+    contact force + motion energy relative to the best scripted controller (the lower of DPC and the crouch, per
+    metric)."""
 
     def __init__(self, run_dir: Path, every: int, n_rollouts: int, actuation: Actuation, seed: int | None = None):
         super().__init__()
