@@ -8,7 +8,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from g1fall.bench.detector import RELEASE_FILE, load_config, tilt_of
+from g1fall.bench.detector import RELEASE_FILE, load_config, load_gate, tilt_of
 from g1fall.bench.metrics import motion_energy
 from g1fall.contract import HISTORY, N_OBS, actor_obs
 from g1fall.learn import config as config_mod
@@ -22,7 +22,7 @@ from g1fall.learn.curriculum import (
     sample_broken,
     sample_push,
 )
-from g1fall.learn.env import N_PRIV, EnvConfig, G1FallEnv, privileged_names
+from g1fall.learn.env import N_PRIV, EnvConfig, G1FallEnv, WalkerBank, privileged_names
 from g1fall.sim.robot import BREAKABLE, DEFAULT_POSE, JOINT_NAMES
 
 
@@ -408,6 +408,32 @@ def test_late_takeover_starts_the_policy_where_the_detector_fires(holder):
         assert late >= 4 and ordinary >= 4, (late, ordinary)
     else:  # the stiff hold falls under these pushes and its rule lets go within a fifth of a second
         assert late >= 20 and np.median(delays) <= 0.2, (late, delays)
+
+
+def test_gate_late_takeovers_are_the_failures_the_fault_gate_holds():
+    """With ``late_takeover_holder: gate`` a late episode is what the shipped gate hands its network: a failure of
+    an actuator outside ``walker_faults`` at a walk it holds at (standing or 0.15 m/s, not 0.4), DPC's stiff hold
+    in control until the gate's own release rule fires; a robot the hold keeps up for ``late_takeover_max`` gives
+    an ordinary episode (standing and slow walking, the hold keeps up some)."""
+    gate, rule = load_gate()
+    cur = CurriculumConfig(walk_start_prob=0.0, break_prob=0.0, late_takeover_prob=1.0, late_takeover_max=2.0,
+                           late_takeover_holder="gate")
+    env = G1FallEnv(EnvConfig(walker_bank_seconds=1.0, curriculum=cur))
+    env.set_progress(1.0)
+    late = ordinary = 0
+    for seed in range(30):
+        obs, info = env.reset(seed=seed)
+        if info["takeover_delay"] == 0.0:
+            ordinary += 1
+            continue
+        late += 1
+        assert env.event[0] == "break" and env.event[1] not in gate.walker_faults, env.event
+        assert env.world.alive[JOINT_NAMES.index(env.event[1])] == 0.0  # the policy takes over the broken robot
+        assert tilt_of(env.world.projected_gravity()) > rule.tilt_min  # the gate's rule fired here
+        np.testing.assert_array_equal(obs["obs"], actor_obs(env.world, np.zeros(29)))  # a_{t-1} = 0
+    assert late >= 6 and ordinary >= 3, (late, ordinary)
+    assert set(env._late_faults) == {j for j in BREAKABLE if j not in gate.walker_faults}
+    assert env._late_bank is WalkerBank.shared(1.0, (0.0, 0.15))  # gate.max_speed 0.2: standing and 0.15 m/s
 
 
 def test_ankle_contact_weight_is_the_feet_share_of_body_contact():

@@ -242,7 +242,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "train.torch_threads": _AT_LEAST_ONE, "train.learner_threads": _NON_NEGATIVE,
     "train.lr_final": _NON_NEGATIVE, "train.lr_anneal_start": _NON_NEGATIVE,
 }
-LATE_HOLDERS = ("walker", "dpc")  # curriculum.late_takeover_holder
+LATE_HOLDERS = ("walker", "dpc", "gate")  # curriculum.late_takeover_holder
 CHOICES: dict[str, tuple[str, ...]] = {"policy_kwargs.activation_fn": ACTIVATIONS, "vec_env": VEC_ENVS,
                                        "curriculum.late_takeover_holder": LATE_HOLDERS}
 

@@ -41,7 +41,9 @@ class CurriculumConfig:
     late_takeover_prob: float = 0.0
     late_takeover_max: float = 1.0  # s after the event
     # who holds from the event until the takeover: "walker" (until the fall detector fires: --trigger detector) or
-    # "dpc", DPC's stiff hold until the hold's release rule (hyperparams/release.yml) fires: --trigger hold
+    # "dpc", DPC's stiff hold until the hold's release rule (hyperparams/release.yml) fires: --trigger hold; or
+    # "gate", the fault gate's hold (hyperparams/hold_gate.yml): only the failures it holds, at the walks it holds
+    # at, DPC's stiff hold until the gate's release rule fires, as a gated policy meets them in the benchmark
     late_takeover_holder: str = "walker"
     # the usual domain randomisation beside Table II
     friction: tuple[float, float] = (0.5, 1.0)

@@ -15,8 +15,10 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
 With ``late_takeover_prob`` an episode is taken over late instead (``--trigger detector`` in the
 benchmark): from a recorded walker state, standing or walking, the event comes at once and the walker keeps
 control until the fall detector fires (with ``late_takeover_holder: dpc``, DPC's stiff hold until the hold's
-release rule fires: ``--trigger hold``); the policy's episode starts there, from the walker's last 10
-observations (``info["takeover_delay"]`` of ``reset``: seconds after the event, 0 for ordinary episodes).
+release rule fires: ``--trigger hold``; with ``gate``, the shipped fault gate's hold: a failure it holds, at a walk
+it holds, under DPC's stiff hold until the gate's own release rule fires); the policy's episode starts there, from
+the walker's last 10 observations (``info["takeover_delay"]`` of ``reset``: seconds after the event, 0 for
+ordinary episodes).
 
 Observations (a Dict): ``obs`` the actor's [ω torso (3), pelvis roll, pitch, q − q0 (29), q̇ (29),
 a_{t−1} (29)] = 92; ``history`` the last 10 of them (oldest first, the last is ``obs``);
@@ -34,7 +36,7 @@ import mujoco
 import numpy as np
 
 from g1fall.bench.controllers import DPC, Walker
-from g1fall.bench.detector import RELEASE_FILE, FallDetector
+from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, FallDetector, load_gate
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
@@ -196,6 +198,7 @@ class G1FallEnv(gym.Env):
         self._late_bank: WalkerBank | None = None  # built at the first late takeover
         self._walker: Walker | None = None
         self._holder: Walker | DPC | None = None  # who holds a late takeover until its rule fires
+        self._late_faults: tuple[str, ...] = ()  # with the gate as holder: the failures it holds (else any event)
         self._detector: FallDetector | None = None
         self.takeover_delay = 0.0
         self.n_unstable = 0
@@ -275,15 +278,14 @@ class G1FallEnv(gym.Env):
     def _late_start(self, rng: np.random.Generator) -> bool:
         """A late takeover: from a walker state, the event at once, the holder in control until its rule fires
         (as :func:`g1fall.bench.rollout.record_window` hands over): the walker until the fall detector fires
-        (``--trigger detector``), or DPC's stiff hold until the hold's release rule does (``--trigger hold``).
+        (``--trigger detector``), DPC's stiff hold until the hold's release rule does (``--trigger hold``), or the
+        fault gate's hold (``hyperparams/hold_gate.yml``): a failure of an actuator outside its ``walker_faults``
+        from a walk at or below its ``max_speed``, DPC's stiff hold until the gate's release rule fires — the
+        states the shipped policy's network takes over in, which the ordinary episodes never reach.
         False, and the world reset, when the holder rides the event out for ``late_takeover_max`` s."""
         w, c = self.world, self.cfg.curriculum
         if self._late_bank is None:
-            self._late_bank = WalkerBank.shared(self.cfg.walker_bank_seconds, LATE_SPEEDS)
-            self._walker = Walker(WALKER)
-            by_dpc = c.late_takeover_holder == "dpc"
-            self._detector = FallDetector(load_detector_config(RELEASE_FILE if by_dpc else None))
-            self._holder = DPC() if by_dpc else self._walker
+            self._build_late_holder()
         holder, detector = self._holder, self._detector
         state, hist, snap = self._late_bank.states[int(rng.integers(len(self._late_bank.states)))]
         w.reset()
@@ -291,7 +293,10 @@ class G1FallEnv(gym.Env):
         self._walker.restore(snap)
         self._hist[:] = hist
         self.event = None
-        self._sample_event(rng)
+        if self._late_faults:
+            self.event = ("break", self._late_faults[int(rng.integers(len(self._late_faults)))])
+        else:
+            self._sample_event(rng)
         self._start_event()
         detector.reset()
         for k in range(int(round(c.late_takeover_max / self.tick)) + 1):
@@ -304,6 +309,25 @@ class G1FallEnv(gym.Env):
                 break
         w.reset()
         return False
+
+    def _build_late_holder(self) -> None:
+        """The late takeovers' walker bank, holder and rule, at the first late takeover."""
+        holder = self.cfg.curriculum.late_takeover_holder
+        speeds = LATE_SPEEDS
+        if holder == "gate":
+            gate, rule = load_gate(GATE_FILE)
+            speeds = tuple(s for s in LATE_SPEEDS if s <= gate.max_speed)  # the walks it holds at
+            self._late_faults = tuple(j for j in BREAKABLE if gate.route(j, 0.0) == "hold")
+            if not speeds or not self._late_faults:
+                raise ValueError(f"{GATE_FILE}: the gate holds no failure at the late takeovers' speeds "
+                                 f"{', '.join(f'{s:g}' for s in LATE_SPEEDS)} m/s; accepted for "
+                                 "late_takeover_holder gate: max_speed >= 0 and an actuator outside walker_faults")
+        else:
+            rule = load_detector_config(RELEASE_FILE if holder == "dpc" else None)
+        self._late_bank = WalkerBank.shared(self.cfg.walker_bank_seconds, speeds)
+        self._walker = Walker(WALKER)
+        self._detector = FallDetector(rule)
+        self._holder = self._walker if holder == "walker" else DPC()
 
     def _randomise_physics(self, rng: np.random.Generator) -> None:
         c, m = self.cfg.curriculum, self.world.model
