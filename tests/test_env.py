@@ -436,6 +436,23 @@ def test_gate_late_takeovers_are_the_failures_the_fault_gate_holds():
     assert env._late_bank is WalkerBank.shared(1.0, (0.0, 0.15))  # gate.max_speed 0.2: standing and 0.15 m/s
 
 
+def test_a_gate_that_holds_nothing_stops_the_config_before_a_run(tmp_path, monkeypatch):
+    """``late_takeover_holder: gate`` reads the gate file when the config is loaded: a malformed file, or one whose
+    walker_faults leave no failure to hold, is one ConfigError line naming the file, not a worker's traceback."""
+    import g1fall.learn.env as env_mod
+    block = {"curriculum": {"late_takeover_holder": "gate", "late_takeover_prob": 0.3}}
+    assert config_mod.parse(block).curriculum.late_takeover_holder == "gate"  # the shipped gate holds some
+    every = tmp_path / "every.yml"
+    every.write_text("max_speed: 0.2\nrelease: {}\nwalker_faults: [" + ", ".join(BREAKABLE) + "]\n")
+    broken = tmp_path / "broken.yml"
+    broken.write_text("max_speed: fast\nrelease: {}\n")
+    for path, words in ((every, "holds no failure"), (broken, "max_speed")):
+        monkeypatch.setattr(env_mod, "GATE_FILE", path)
+        with pytest.raises(config_mod.ConfigError, match=words) as info:
+            config_mod.parse(block)
+        assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
 def test_ankle_contact_weight_is_the_feet_share_of_body_contact():
     """Standing, the feet carry the robot: body_contact at the first step (before the event) comes from the ankle
     links alone, so the default weight 0.1 charges it 1 % of what weight 1 does; the config key reaches the env."""

@@ -27,7 +27,7 @@ from g1fall.contract import Actuation
 from g1fall.learn import rewards
 from g1fall.learn.algo import LCPParams, ROAParams
 from g1fall.learn.curriculum import CurriculumConfig
-from g1fall.learn.env import EnvConfig
+from g1fall.learn.env import EnvConfig, gate_late_takeovers
 from g1fall.learn.policy import ACTIVATION_FNS, PolicyParams
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 
@@ -281,6 +281,11 @@ def validate(cfg: dict) -> dict:
     if _lookup(cfg, "env.hold_window") and not top:
         raise ConfigError(f"bad {ENV_ID}.env.hold_window {_lookup(cfg, 'env.hold_window')!r}; accepted: 0 without the "
                           "hold action (env.leg_gain_max 0)")
+    if _lookup(cfg, "curriculum.late_takeover_holder") == "gate":
+        try:
+            gate_late_takeovers()  # the gate file it trains on, read now rather than in a worker mid-run
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     return cfg
 
 

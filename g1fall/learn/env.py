@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from g1fall.bench.controllers import DPC, Walker
-from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, FallDetector, load_gate
+from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, DetectorConfig, FallDetector, load_gate
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
@@ -85,6 +85,18 @@ def privileged_names() -> list[str]:
 
 
 N_PRIV = len(privileged_names())
+
+
+def gate_late_takeovers() -> tuple[tuple[float, ...], tuple[str, ...], DetectorConfig]:
+    """What ``late_takeover_holder: gate`` trains on, from ``hyperparams/hold_gate.yml``: the late speeds the gate
+    holds at (standing always), the failures it holds and its release rule; ValueError (one line) for a bad gate
+    file or one that holds no failure (checked when a config is loaded, before a run starts)."""
+    gate, rule = load_gate(GATE_FILE)
+    faults = tuple(j for j in BREAKABLE if gate.route(j, 0.0) == "hold")
+    if not faults:
+        raise ValueError(f"{GATE_FILE}: walker_faults names every actuator, so the gate holds no failure; accepted "
+                         "for curriculum.late_takeover_holder gate: a gate with an actuator outside walker_faults")
+    return tuple(s for s in LATE_SPEEDS if s <= gate.max_speed), faults, rule
 
 
 class WalkerBank:
@@ -198,7 +210,9 @@ class G1FallEnv(gym.Env):
         self._late_bank: WalkerBank | None = None  # built at the first late takeover
         self._walker: Walker | None = None
         self._holder: Walker | DPC | None = None  # who holds a late takeover until its rule fires
-        self._late_faults: tuple[str, ...] = ()  # with the gate as holder: the failures it holds (else any event)
+        # with the gate as holder: the speeds and failures it holds (else any event) and its release rule
+        self._late_speeds, self._late_faults, self._gate_rule = (
+            gate_late_takeovers() if self.cfg.curriculum.late_takeover_holder == "gate" else (LATE_SPEEDS, (), None))
         self._detector: FallDetector | None = None
         self.takeover_delay = 0.0
         self.n_unstable = 0
@@ -313,18 +327,8 @@ class G1FallEnv(gym.Env):
     def _build_late_holder(self) -> None:
         """The late takeovers' walker bank, holder and rule, at the first late takeover."""
         holder = self.cfg.curriculum.late_takeover_holder
-        speeds = LATE_SPEEDS
-        if holder == "gate":
-            gate, rule = load_gate(GATE_FILE)
-            speeds = tuple(s for s in LATE_SPEEDS if s <= gate.max_speed)  # the walks it holds at
-            self._late_faults = tuple(j for j in BREAKABLE if gate.route(j, 0.0) == "hold")
-            if not speeds or not self._late_faults:
-                raise ValueError(f"{GATE_FILE}: the gate holds no failure at the late takeovers' speeds "
-                                 f"{', '.join(f'{s:g}' for s in LATE_SPEEDS)} m/s; accepted for "
-                                 "late_takeover_holder gate: max_speed >= 0 and an actuator outside walker_faults")
-        else:
-            rule = load_detector_config(RELEASE_FILE if holder == "dpc" else None)
-        self._late_bank = WalkerBank.shared(self.cfg.walker_bank_seconds, speeds)
+        rule = self._gate_rule or load_detector_config(RELEASE_FILE if holder == "dpc" else None)
+        self._late_bank = WalkerBank.shared(self.cfg.walker_bank_seconds, self._late_speeds)
         self._walker = Walker(WALKER)
         self._detector = FallDetector(rule)
         self._holder = self._walker if holder == "walker" else DPC()
