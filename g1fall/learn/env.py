@@ -96,7 +96,7 @@ def gate_late_takeovers() -> tuple[tuple[float, ...], tuple[str, ...], DetectorC
     if not faults:
         raise ValueError(f"{GATE_FILE}: walker_faults names every actuator, so the gate holds no failure; accepted "
                          "for curriculum.late_takeover_holder gate: a gate with an actuator outside walker_faults")
-    return tuple(s for s in LATE_SPEEDS if s <= gate.max_speed), faults, rule
+    return tuple(s for s in LATE_SPEEDS if gate.route(faults[0], s) == "hold"), faults, rule
 
 
 class WalkerBank:

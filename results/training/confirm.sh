@@ -10,19 +10,23 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 DIR=$1; PICK=$2; NAME=$3
 [ -f "$PICK" ] || { echo "error: no policy file $PICK" >&2; exit 2; }
-for S in 5 6; do
-  .venv/bin/g1fall evaluate --scenario all --rollouts 4 --seed $S --workers 2 --resume --out $DIR/seed$S \
-      -a baseline -a ztc -a dpc -a crouch -a ours -a ours-a0
-  .venv/bin/g1fall evaluate --scenario walk-break --window 6 --rollouts 4 --seed $S --workers 2 --resume \
-      --out $DIR/walk-break_6s_seed$S -a baseline -a dpc -a ours -a ours-a0
-done
 copy_seed() {
   cp $DIR/seed$1/summary.json $DIR/summary_seed$1.json
   cp $DIR/seed$1/configs.csv $DIR/configs_seed$1.csv
   cp $DIR/seed$1/run.json $DIR/run_seed$1.json
 }
-# the shipped file's targets, before any pick joins the folders (targets.py judges "ours" against every algorithm)
-[ -f $DIR/targets_shipped.md ] || { copy_seed 5; copy_seed 6; .venv/bin/python results/targets.py $DIR > $DIR/targets_shipped.md; }
+# the shipped file's targets, before any pick joins the folders (targets.py judges "ours" against every algorithm);
+# a folder that has them already holds the defaults' rollouts, which the pick's runs below resume
+if [ ! -f $DIR/targets_shipped.md ]; then
+  for S in 5 6; do
+    .venv/bin/g1fall evaluate --scenario all --rollouts 4 --seed $S --workers 2 --resume --out $DIR/seed$S \
+        -a baseline -a ztc -a dpc -a crouch -a ours -a ours-a0
+    .venv/bin/g1fall evaluate --scenario walk-break --window 6 --rollouts 4 --seed $S --workers 2 --resume \
+        --out $DIR/walk-break_6s_seed$S -a baseline -a dpc -a ours -a ours-a0
+    copy_seed $S
+  done
+  .venv/bin/python results/targets.py $DIR > $DIR/targets_shipped.md
+fi
 for S in 5 6; do
   .venv/bin/g1fall evaluate --scenario all --rollouts 4 --seed $S --workers 2 --resume --out $DIR/seed$S \
       -a baseline -a ztc -a dpc -a crouch -a ours -a ours-a0 -a "$NAME=$PICK"
