@@ -4,12 +4,14 @@
 # the pick added to the same folders with --resume (the same seeded rollouts: only the pick runs) and its targets
 # as if it were shipped (as_ours.py):
 #   results/training/confirm.sh DIR PICK.onnx NAME      e.g. DIR=results/training/run34/confirm
+#   results/training/confirm.sh DIR                     the shipped file's part only (before a pick exists)
+#   SEEDS="21 22" results/training/confirm.sh ...       other seeds (default "5 6")
 # Folders that already hold the defaults' rollouts are resumed, not rerun. The raw rollouts are not committed.
 set -euo pipefail
-[ $# -eq 3 ] || { echo "usage: $0 DIR PICK.onnx NAME" >&2; exit 2; }
+[ $# -eq 3 ] || [ $# -eq 1 ] || { echo "usage: $0 DIR [PICK.onnx NAME]" >&2; exit 2; }
 cd "$(dirname "$0")/../.."
-DIR=$1; PICK=$2; NAME=$3
-[ -f "$PICK" ] || { echo "error: no policy file $PICK" >&2; exit 2; }
+DIR=$1; PICK=${2:-}; NAME=${3:-}; SEEDS=${SEEDS:-5 6}
+[ -z "$PICK" ] || [ -f "$PICK" ] || { echo "error: no policy file $PICK" >&2; exit 2; }
 copy_seed() {
   cp $DIR/seed$1/summary.json $DIR/summary_seed$1.json
   cp $DIR/seed$1/configs.csv $DIR/configs_seed$1.csv
@@ -18,7 +20,7 @@ copy_seed() {
 # the shipped file's targets, before any pick joins the folders (targets.py judges "ours" against every algorithm);
 # a folder that has them already holds the defaults' rollouts, which the pick's runs below resume
 if [ ! -f $DIR/targets_shipped.md ]; then
-  for S in 5 6; do
+  for S in $SEEDS; do
     .venv/bin/g1fall evaluate --scenario all --rollouts 4 --seed $S --workers 2 --resume --out $DIR/seed$S \
         -a baseline -a ztc -a dpc -a crouch -a ours -a ours-a0
     .venv/bin/g1fall evaluate --scenario walk-break --window 6 --rollouts 4 --seed $S --workers 2 --resume \
@@ -27,7 +29,8 @@ if [ ! -f $DIR/targets_shipped.md ]; then
   done
   .venv/bin/python results/targets.py $DIR > $DIR/targets_shipped.md
 fi
-for S in 5 6; do
+[ -n "$PICK" ] || { echo "written: $DIR/targets_shipped.md"; exit 0; }
+for S in $SEEDS; do
   .venv/bin/g1fall evaluate --scenario all --rollouts 4 --seed $S --workers 2 --resume --out $DIR/seed$S \
       -a baseline -a ztc -a dpc -a crouch -a ours -a ours-a0 -a "$NAME=$PICK"
   copy_seed $S
