@@ -388,6 +388,11 @@ def export(
                                                    "policy's): faults of its walker_faults leave the walker in control "
                                                    "until the fall detector fires, other faults at a slow walk meet "
                                                    "DPC's stiff hold until its release rule fires")] = None,
+    fault_run: Annotated[Path | None, typer.Option(help="a second run folder: its network acts instead once an "
+                                                   "actuator has failed (the fault network; the same action mapping "
+                                                   "as RUN_DIR's)")] = None,
+    fault_steps: Annotated[int | None, typer.Option(help="the fault run's checkpoint at these env steps (default: "
+                                                    "its best model)")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError
@@ -411,6 +416,16 @@ def export(
             averaged = None
         if averaged is None or any(n < 0 for n in averaged):  # two distinct ones: load_average checks
             fail(f"bad --average '{average}'; accepted: two or more distinct checkpoint steps, e.g. 1000000,1500000")
+    fault = None
+    if fault_run is not None:
+        if not fault_run.is_dir():
+            fail(f"--fault-run '{fault_run}' not found" if not fault_run.exists() else
+                 f"bad --fault-run '{fault_run}': a file; accepted: a g1fall train run folder")
+        if fault_steps is not None and fault_steps < 0:
+            fail(f"bad --fault-steps {fault_steps}; accepted: an integer >= 0, the env steps of a checkpoint")
+        fault = (fault_run, fault_steps)
+    elif fault_steps is not None:
+        fail("--fault-steps without --fault-run; accepted: --fault-run RUN_DIR [--fault-steps N]")
     gate = None
     if hold_gate is not None:
         try:
@@ -418,7 +433,7 @@ def export(
         except ValueError as exc:
             fail(str(exc))
     try:
-        path = export_run(run_dir, onnx, steps, averaged, hold_gate=gate)
+        path = export_run(run_dir, onnx, steps, averaged, hold_gate=gate, fault=fault)
     except PolicyError as exc:
         fail(str(exc))
     console.print(f"wrote {path}")

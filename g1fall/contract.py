@@ -10,7 +10,9 @@ hold's release rule lets go). A policy without a hold action may carry a :class:
 (an actuator fault at a slow walk) meet DPC's stiff hold first, until the release rule lets go. An exported policy is
 an ONNX file with one
 input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the hold action);
-:func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface").
+:func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface"). A file may carry a second
+network for actuator faults: a second output, :data:`FAULT_OUTPUT`, whose action the runtime applies instead from the
+first tick at which one of the robot's actuators has failed (its motor drivers report it, as the gate's route needs).
 
 This floor sits on the simulated world (``g1fall.sim``) and below both the benchmark (``g1fall.bench``) and
 the learning stack (``g1fall.learn``): training, evaluation and deployment read the same functions.
@@ -36,8 +38,9 @@ ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
 # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action), 3 hold_window and the
 # release rule (hold_release_rule), 4 the fault hold gate (hold_gate), 5 the gate's walker route (hold_gate's
-# walker_faults)
-ONNX_VERSION = "5"
+# walker_faults), 6 the fault network (fault_output: a second output, the action once an actuator has failed)
+ONNX_VERSION = "6"
+FAULT_OUTPUT = "action_fault"  # the fault network's output, in a file that carries one (metadata fault_output)
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

@@ -163,7 +163,7 @@ def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):
     done = subprocess.run([*cmd, str(out), "--hold-gate", str(GATE_FILE)], cwd=REPO, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
-    assert json.loads(meta["hold_gate"]) == json.loads(load_gate()[0].to_json()) and meta["g1fall_version"] == "5"
+    assert json.loads(meta["hold_gate"]) == json.loads(load_gate()[0].to_json()) and meta["g1fall_version"] == "6"
     assert json.loads(meta["hold_gate"])["walker_faults"] == list(load_gate()[0].walker_faults)
     assert json.loads(meta["hold_release_rule"]) == as_dict(load_gate()[1])
     policy, shipped = LearnedPolicy.from_onnx(out), LearnedPolicy.from_onnx(shipped_policy())

@@ -497,7 +497,7 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
 
     meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta()
     meta = meta.custom_metadata_map
-    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "5" and meta["hold_window"] == "3.0"
+    assert meta["n_actions"] == "30" and meta["g1fall_version"] == "6" and meta["hold_window"] == "3.0"
     assert "hold_gate" not in meta  # a hold action and a gate exclude each other
     from g1fall.bench.detector import GATE_FILE
 

@@ -80,16 +80,21 @@ class BoundSession:
     (``sess.run`` builds its feed and output per call, about half of the walker's per-tick cost) and returns
     the same numbers as ``sess.run``."""
 
-    def __init__(self, sess: ort.InferenceSession, input_shape: tuple[int, ...], n_out: int = NJ):
+    def __init__(self, sess: ort.InferenceSession, input_shape: tuple[int, ...], n_out: int = NJ,
+                 outputs: tuple[str, ...] | None = None):
         self.input = np.zeros(input_shape, dtype=np.float32)  # fill this, then run()
-        self.output = np.zeros((input_shape[0], n_out), dtype=np.float32)
+        names = outputs or (sess.get_outputs()[0].name,)  # default: the first output only
+        self.outputs = [np.zeros((input_shape[0], n_out), dtype=np.float32) for _ in names]  # in the order of names
+        self.output = self.outputs[0]
         self._binding = sess.io_binding()
         # CPU OrtValues over numpy arrays share their memory: writing self.input is writing the bound input
         self._binding.bind_ortvalue_input(sess.get_inputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.input))
-        self._binding.bind_ortvalue_output(sess.get_outputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.output))
+        for name, out in zip(names, self.outputs):
+            self._binding.bind_ortvalue_output(name, ort.OrtValue.ortvalue_from_numpy(out))
         self.sess = sess
 
     def run(self) -> np.ndarray:
+        """Run the network; every bound output is refreshed, the first is returned."""
         self.sess.run_with_iobinding(self._binding)
         return self.output
 
@@ -195,6 +200,8 @@ class LearnedPolicy:
     Sees proprioception only (the adaptation module, never privileged input). ``run`` maps the history
     [1, 10, 92] to an action [29] ([30] with a hold action): an exported ONNX file (:meth:`from_onnx`, what
     the benchmark evaluates), or an in-memory network while training (``g1fall.learn.export.policy_of_model``).
+    ``run_fault``, when given, is the fault network: it acts instead from the first tick at which an actuator of the
+    robot has failed (a push never meets it; the robot's motor drivers report a failure, as the gate's route needs).
     """
 
     name = "ours"
@@ -202,12 +209,16 @@ class LearnedPolicy:
     def __init__(
         self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation(),
         history: np.ndarray | None = None, release_rule: DetectorConfig | None = None,
-        hold_gate: HoldGate | None = None,
+        hold_gate: HoldGate | None = None, run_fault: Callable[[np.ndarray], np.ndarray] | None = None,
     ):
         if hold_gate is not None and actuation.has_hold:
             raise PolicyError("a policy with a hold action (leg_gain_max > 0) carries no hold gate; accepted: one of "
                               "the two")
+        if run_fault is not None and actuation.has_hold:
+            raise PolicyError("a policy with a hold action (leg_gain_max > 0) carries no fault network; accepted: one "
+                              "network")
         self._run = run
+        self._run_fault = run_fault
         self.actuation = actuation
         # the events met with DPC's stiff hold first (the benchmark runs that hold: ``--trigger hold`` for them),
         # and the rule that releases it (the gate's; or the window's, which defaults to hyperparams/release.yml)
@@ -224,6 +235,10 @@ class LearnedPolicy:
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.action = np.zeros(actuation.n_actions)
         self.last_action = self.action[:NJ]  # a view: the observation's a_{t-1}
+
+    @property
+    def has_fault_network(self) -> bool:
+        return self._run_fault is not None
 
     @property
     def kp(self) -> np.ndarray:
@@ -271,6 +286,16 @@ class LearnedPolicy:
         if len(outputs) < 1 or list(outputs[0].shape[1:]) != [n_act]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
                               f"[1, {n_act}]" + (" (leg_gain_max > 0: with the hold action)" if n_act > NJ else ""))
+        fault_output = meta.get("fault_output")
+        names = [o.name for o in outputs]
+        if fault_output is not None:
+            if actuation.has_hold:
+                raise PolicyError(f"'{path}' has both a hold action (leg_gain_max {actuation.leg_gain_max:g}) and a "
+                                  "fault network; accepted: one network, as g1fall export writes it")
+            if fault_output not in names[1:] or list(outputs[names.index(fault_output)].shape[1:]) != [n_act]:
+                raise PolicyError(f"'{path}' names fault_output {fault_output!r} but returns "
+                                  f"{[(o.name, o.shape) for o in outputs]}; accepted: a second output of that name, "
+                                  f"[1, {n_act}], as g1fall export writes it")
         gate = None
         if "hold_gate" in meta:
             if actuation.has_hold:
@@ -292,14 +317,20 @@ class LearnedPolicy:
                 rule = config_of(rule_json, f"'{path}' (hold_release_rule metadata)")
             except ValueError as exc:
                 raise PolicyError(str(exc)) from None
-        net = BoundSession(sess, (1, HISTORY, N_OBS), n_act)
+        net = BoundSession(sess, (1, HISTORY, N_OBS), n_act,
+                           outputs=(names[0], fault_output) if fault_output is not None else None)
 
         def run(history: np.ndarray) -> np.ndarray:
             if history is not net.input:  # the policy's own history is the bound input itself
                 net.input[:] = history
             return net.run()[0]
 
-        return cls(run, actuation, history=net.input, release_rule=rule, hold_gate=gate)
+        def run_fault(history: np.ndarray) -> np.ndarray:
+            run(history)  # one session run computes both outputs
+            return net.outputs[1][0]
+
+        return cls(run, actuation, history=net.input, release_rule=rule, hold_gate=gate,
+                   run_fault=run_fault if fault_output is not None else None)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -333,7 +364,9 @@ class LearnedPolicy:
         h[:-1] = h[1:]
         actor_obs(world, self.last_action, h[-1])
         a = self.action
-        a[:] = self._run(self.history)
+        # the fault network once an actuator has failed (world.alive: 0 for a broken joint), else the push network
+        faulted = self._run_fault is not None and world.alive.min() < 1.0
+        a[:] = (self._run_fault if faulted else self._run)(self.history)
         # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
         np.minimum(a, 1.0, out=a)
         np.maximum(a, -1.0, out=a)

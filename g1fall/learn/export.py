@@ -3,7 +3,8 @@
 The exported ONNX file takes ``history`` float32 [batch, 10, 92] (raw, unnormalised actor observations,
 oldest first) and returns ``action`` [batch, 29] in [−1, 1]; PD target = nominal pose + action_scale · a with the
 run's gains (:class:`g1fall.contract.Actuation`). The metadata carries all of that (:func:`g1fall.contract.onnx_metadata`;
-README, "Robot-side interface"). The benchmark evaluates such files only: a run folder is exported first.
+README, "Robot-side interface"). The benchmark evaluates such files only: a run folder is exported first. A file
+may carry a second network, for actuator faults (:data:`g1fall.contract.FAULT_OUTPUT`): :func:`export`'s ``fault``.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import json
 import pickle
 import warnings
 import zipfile
+from dataclasses import asdict
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -22,7 +24,16 @@ from stable_baselines3.common.vec_env import VecNormalize
 from g1fall.bench.controllers import LearnedPolicy, PolicyError
 from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, as_dict
 from g1fall.bench.detector import load_config as load_detector_config
-from g1fall.contract import HISTORY, N_OBS, ONNX_INPUT, Actuation, HoldGate, gate_metadata, onnx_metadata
+from g1fall.contract import (
+    FAULT_OUTPUT,
+    HISTORY,
+    N_OBS,
+    ONNX_INPUT,
+    Actuation,
+    HoldGate,
+    gate_metadata,
+    onnx_metadata,
+)
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.policy import DeploymentPolicy, deployment_module
 from g1fall.learn.runs import run_actuation, run_config, run_files, start_command, write_atomic
@@ -105,10 +116,25 @@ def policy_of_model(model: FallPPO, actuation: Actuation) -> LearnedPolicy:
     return controller_of_module(module, actuation)
 
 
+class TwoNetworks(torch.nn.Module):
+    """Two deployment networks on one history, exported as one graph with two outputs: (``action``, the push
+    network's; :data:`~g1fall.contract.FAULT_OUTPUT`, the fault network's). One file, one input, one history
+    buffer on the robot: the runtime reads the second output once an actuator has failed."""
+
+    def __init__(self, push: torch.nn.Module, fault: torch.nn.Module):
+        super().__init__()
+        self.push, self.fault = push, fault
+
+    def forward(self, history: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.push(history), self.fault(history)
+
+
 def export_onnx(
-    module: torch.nn.Module, path: str | Path, n_obs: int, history_len: int = 10, metadata: dict[str, str] | None = None
+    module: torch.nn.Module, path: str | Path, n_obs: int, history_len: int = 10, metadata: dict[str, str] | None = None,
+    outputs: tuple[str, ...] = ("action",),
 ) -> Path:
-    """Export a deployment network to ONNX (input ``history`` (B, H, n_obs), output ``action``), with metadata."""
+    """Export a deployment network to ONNX (input ``history`` (B, H, n_obs), output ``action``; a module that
+    returns several actions: one output each, named by ``outputs``), with metadata."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     dummy = torch.zeros(1, history_len, n_obs, dtype=torch.float32)
@@ -120,8 +146,8 @@ def export_onnx(
             (dummy,),
             str(path),
             input_names=[ONNX_INPUT],
-            output_names=["action"],
-            dynamic_axes={ONNX_INPUT: {0: "batch"}, "action": {0: "batch"}},
+            output_names=list(outputs),
+            dynamic_axes={ONNX_INPUT: {0: "batch"}, **{name: {0: "batch"} for name in outputs}},
             opset_version=17,
             dynamo=False,
         )
@@ -156,12 +182,14 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
 
 def export(
     run_dir: Path, onnx_path: Path, steps: int | None = None, average: list[int] | None = None,
-    hold_gate: tuple[HoldGate, DetectorConfig] | None = None,
+    hold_gate: tuple[HoldGate, DetectorConfig] | None = None, fault: tuple[Path, int | None] | None = None,
 ) -> Path:
     """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``, or the average of its
     checkpoints at ``average``: :func:`load_average`) as ONNX, with its interface and provenance in the metadata;
     with ``hold_gate`` (a gate and the rule that ends its hold: :func:`g1fall.bench.detector.load_gate`) the file
-    carries both."""
+    carries both. With ``fault`` (a run folder and its checkpoint's steps, None: its best model) the file carries
+    that run's network too, as the fault network (:class:`TwoNetworks`): the action once an actuator has failed,
+    whatever the gate's route; both runs must map actions alike (one :class:`Actuation` per file)."""
     if average:
         module = load_average(run_dir, average)
         provenance = {**_provenance(run_dir, max(average)), "averaged_checkpoints": ",".join(map(str, average))}
@@ -177,11 +205,27 @@ def export(
         metadata["hold_release_rule"] = json.dumps(as_dict(load_detector_config(RELEASE_FILE)))
     if hold_gate is not None:  # the gate, its release rule and the hold's command
         metadata.update(gate_metadata(hold_gate[0], as_dict(hold_gate[1])))
+    outputs: tuple[str, ...] = ("action",)
+    if fault is not None:
+        fault_dir, fault_steps = fault
+        if actuation.has_hold:
+            raise PolicyError(f"run '{run_dir}' has a hold action (env.leg_gain_max {actuation.leg_gain_max:g}); a "
+                              "fault network is for policies without one; accepted: no fault network for this run")
+        fault_actuation = run_actuation(fault_dir)
+        if fault_actuation != actuation:
+            ours, theirs = asdict(actuation), asdict(fault_actuation)
+            differ = ", ".join(f"{k} {ours[k]:g} vs {theirs[k]:g}" for k in ours if ours[k] != theirs[k])
+            raise PolicyError(f"fault run '{fault_dir}' maps actions otherwise than '{run_dir}' ({differ}); "
+                              "accepted: a fault network with the same action mapping (env keys)")
+        module = TwoNetworks(module, load_run(fault_dir, fault_steps))
+        outputs = ("action", FAULT_OUTPUT)
+        metadata["fault_output"] = FAULT_OUTPUT
+        metadata.update({f"fault_{key}": value for key, value in _provenance(fault_dir, fault_steps).items()})
     try:
         onnx_path.parent.mkdir(parents=True, exist_ok=True)
         # never a half-written policy under the final name
         write_atomic(onnx_path, lambda tmp: export_onnx(module, tmp, n_obs=N_OBS, history_len=HISTORY,
-                                                        metadata=metadata))
+                                                        metadata=metadata, outputs=outputs))
     except OSError as exc:
         raise PolicyError(f"cannot write '{onnx_path}': {exc.strerror or exc}") from None
     return onnx_path
