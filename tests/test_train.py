@@ -201,6 +201,28 @@ def test_a_fine_tune_can_anneal_the_learning_rate_from_its_first_step(run_dir, t
     assert [g["lr"] for g in model.policy.optimizer.param_groups] == [0.0]
 
 
+def test_the_last_step_is_a_checkpoint_when_it_is_no_multiple_of_checkpoint_every(run_dir, tmp_path):
+    """A selection names checkpoints by steps (``--steps``): the run's last step is written there too, the same
+    weights as final_model.zip."""
+    from g1fall.learn.algo import FallPPO
+    from g1fall.learn.runs import checkpoints
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    *_, (_, _, prev) = checkpoints(run)
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    cfg["G1Fall-v0"]["train"]["checkpoint_every"] = 100_000
+    (tmp_path / "rare.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    result = runner.invoke(app, ["train", "--resume", str(run), "--hyperparams", str(tmp_path / "rare.yml"),
+                                 "--timesteps", str(prev + 256)])
+    assert result.exit_code == 0, result.output
+    *_, (last_zip, last_pkl, last) = checkpoints(run)
+    assert last == prev + 256 and last_pkl is not None and last_pkl.is_file()
+    final, checkpoint = (FallPPO.load(f, device="cpu") for f in (run / "final_model.zip", last_zip))
+    for a, b in zip(final.policy.parameters(), checkpoint.policy.parameters()):
+        assert torch.equal(a, b)
+
+
 def test_truncated_newest_checkpoint_resumes_from_the_previous_one(run_dir, tmp_path):
     from g1fall.learn.runs import checkpoints
 

@@ -6,8 +6,9 @@ Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
     run.json                        the run's seed (a resume goes on with it)
     events.out.tfevents.*, progress.csv   TensorBoard / CSV: PPO, rewards/<term>, curriculum/p, eval/*
                                     (a resumed run adds progress_<steps>.csv)
-    checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl   every checkpoint_every
-                                    (written atomically: a kill mid-write leaves the previous one newest)
+    checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl   every checkpoint_every and at
+                                    the last step (written atomically: a kill mid-write leaves the previous one
+                                    newest)
     best_model.zip, best_vecnormalize.pkl      best by the damage metrics on the evaluation subset
     final_model.zip, vecnormalize.pkl          at the end (or on Ctrl-C)
     eval.csv                        the evaluation subset's metrics at every evaluation
@@ -526,6 +527,10 @@ def train(
         if remaining > 0:
             model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, progress_bar=bar)
         save_model(model, venv, run_dir / "final_model.zip", run_dir / "vecnormalize.pkl")
+        # the last step as a checkpoint too: selections name checkpoints by their steps, and a run's last step is
+        # rarely a multiple of checkpoint_every (run 34's 17,106,272 had to be copied there by hand)
+        if not (run_dir / "checkpoints" / f"model_{model.num_timesteps}_steps.zip").is_file():
+            save_checkpoint(model, venv, run_dir, model.num_timesteps)
     except (KeyboardInterrupt, WorkerDied) as exc:
         # the learner's state is intact when an env worker dies: keep it, so that --resume goes on from here
         save_checkpoint(model, venv, run_dir, model.num_timesteps)
