@@ -6,6 +6,8 @@
 #   results/ship.sh RUN_DIR best       the run's best_model.zip
 #   GATE=none results/ship.sh ...      without the fault hold gate (default: hyperparams/hold_gate.yml; a run with
 #                                      its own hold action, env.leg_gain_max > 0, needs GATE=none)
+#   FAULT_RUN=DIR [FAULT_STEPS=N] results/ship.sh ...   with DIR's network (its best model, or its checkpoint at
+#                                      N) as the fault network: it acts once an actuator has failed
 #
 # Choose RUN_DIR/STEPS first with benchmarks/select_checkpoints.py (held-out seeds 3 and 4, never 0-2). The
 # README prose outside the generated sections (robustness findings, detector and deployment figures, the
@@ -18,6 +20,7 @@ g1fall=.venv/bin/g1fall
 gate=${GATE:-hyperparams/hold_gate.yml}
 gate_args=()
 [ "$gate" = none ] || gate_args=(--hold-gate "$gate")
+[ -z "${FAULT_RUN:-}" ] || gate_args+=(--fault-run "$FAULT_RUN" ${FAULT_STEPS:+--fault-steps "$FAULT_STEPS"})
 
 if [ "$steps" = best ]; then
     $g1fall export "$run" --onnx g1fall/data/ours.onnx "${gate_args[@]}"
