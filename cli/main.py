@@ -224,6 +224,9 @@ def evaluate(
     workers: Annotated[int, typer.Option(help="processes (default: all cores)")] = 0,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("eval/latest"),
     resume: Annotated[bool, typer.Option(help="keep finished configs in --out and run the rest")] = False,
+    replace: Annotated[list[str] | None, typer.Option(help="with --resume: rerun this algorithm (and its a = 0 "
+                                                      "controller) afresh, e.g. a new --policy for ours beside "
+                                                      "the baselines' kept results")] = None,
     paper_size: Annotated[bool, typer.Option(help="the paper's rollouts per scenario (98 / 98 / 112)")] = False,
     forces: Annotated[list[str] | None, typer.Option(help="push forces in N (0 = unperturbed run)")] = None,
     directions: Annotated[list[str] | None, typer.Option(help="push directions in degrees")] = None,
@@ -311,7 +314,7 @@ def evaluate(
         with bar:
             task = bar.add_task("configs", total=len(cfgs))
             summary = benchmark.evaluate(cfgs, specs, n_rollouts, seed, out, workers=workers, resume=resume,
-                                         progress=lambda _c: bar.advance(task))
+                                         progress=lambda _c: bar.advance(task), replace=replace or ())
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     except KeyboardInterrupt:

@@ -116,6 +116,39 @@ def one_finished_config(tmp_path):
     return tmp_path / "ev", cfgs, specs, policy
 
 
+def test_resume_with_replace_reruns_one_policy_beside_the_results_it_keeps(one_finished_config, tmp_path,
+                                                                           monkeypatch):
+    """--resume --replace NAME: a new file for NAME (a new shipped policy) runs afresh, the others' results stay;
+    without --resume, or for a name the command does not run, one line."""
+    import onnx
+
+    out, cfgs, specs, policy = one_finished_config
+    model = onnx.load(str(policy))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "note", "another file"
+    other = tmp_path / "other.onnx"
+    onnx.save(model, str(other))
+    new = [specs[0], AlgorithmSpec("mine", str(other), kind="learned")]
+    with pytest.raises(benchmark.BenchmarkError, match="--replace needs --resume"):
+        evaluate(cfgs, new, 1, seed=0, out=out, workers=1, replace=["mine"])
+    _resume_refused(out, cfgs, new, "bad --replace 'nope'; accepted: an algorithm of this command: ztc, mine",
+                    replace=["nope"])
+    _resume_refused(out, cfgs, new, "holds algorithms")  # without --replace: refused, as before
+    before = load_result(out, cfgs[0], "ztc")["contact_force"]
+    ran = []
+    real = benchmark.run_config
+    monkeypatch.setattr(benchmark, "run_config",
+                        lambda cfg, algs, *a, **k: ran.extend(x.label for x in algs) or real(cfg, algs, *a, **k))
+    summary = evaluate(cfgs, new, 1, seed=0, out=out, workers=1, resume=True, replace=["mine"])
+    assert ran == ["mine"] and set(summary["stance-push"]) == {"ztc", "mine"}
+    np.testing.assert_array_equal(load_result(out, cfgs[0], "ztc")["contact_force"], before)
+    run = json.loads((out / "run.json").read_text())
+    assert run["algorithms"]["mine"]["policy_sha256"] == benchmark.policy_sha256(new[1])
+    ran.clear()
+    evaluate(cfgs, new, 1, seed=0, out=out, workers=1, resume=True)  # the new file's results are the run's now
+    assert ran == []
+
+
 def _resume_refused(out, cfgs, specs, match, **kw):
     before = sorted(p.name for p in (out / "raw" / "stance-push").iterdir())
     with pytest.raises(benchmark.BenchmarkError, match=match) as info:

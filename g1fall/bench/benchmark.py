@@ -443,15 +443,30 @@ def evaluate(
     workers: int = 1,
     resume: bool = False,
     progress: Callable[[Config], None] | None = None,
+    replace: Sequence[str] = (),
 ) -> dict:
     """Run every (config, algorithm) not yet in ``out`` and write the summary files; returns the summary.
 
-    ``n_rollouts`` is one count for all configs or a count per scenario.
+    ``n_rollouts`` is one count for all configs or a count per scenario. With ``resume``, the labels in ``replace``
+    (and their a = 0 controllers) are run afresh: their results in ``out`` are dropped first (:func:`forget`), so
+    that a new policy file takes an old one's place beside results that stay (a shipped policy's paper-size run
+    reruns the policy, not the baselines).
     """
     scen = sorted({c.scenario for c in configs})
     per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
     settings = run_settings(configs, algorithms, per_scenario, seed)
     run_file = out / "run.json"
+    if replace:
+        if not resume:
+            raise BenchmarkError("--replace needs --resume (it replaces an algorithm's results in a finished run); "
+                                 "accepted: --resume --replace LABEL")
+        names = list(dict.fromkeys(a.name for a in algorithms))
+        for name in replace:
+            if name not in names:
+                raise BenchmarkError(f"bad --replace '{name}'; accepted: an algorithm of this command: "
+                                     f"{', '.join(names)}")
+        # every trigger's results of the name, and its a = 0 controller's (the same policy file)
+        forget(out, [a.label for a in algorithms if a.name in replace or a.name.removesuffix(PRIOR_SUFFIX) in replace])
     if resume:  # keep the algorithms of the earlier run in run.json and in the summary
         settings["algorithms"] = {**check_resume(out, settings).get("algorithms", {}), **settings["algorithms"]}
     out.mkdir(parents=True, exist_ok=True)
@@ -468,6 +483,25 @@ def evaluate(
             progress(cfg)
     labels = settings["algorithms"]
     return write_summary(out, configs, list(labels), learned=[k for k, v in labels.items() if v["role"] in LEARNED])
+
+
+def forget(out: Path, labels: Sequence[str]) -> None:
+    """Drop ``labels``' results from a finished run in ``out``: their raw files first, then their run.json entries
+    (a kill between the two leaves run.json naming the old policy, which a resume with a new file refuses, never
+    a run.json that lets a new file pick up the old results)."""
+    for label in labels:
+        for path in (out / "raw").glob(f"*/*/{label}.npz"):
+            path.unlink()
+    run_file = out / "run.json"
+    try:
+        settings = json.loads(run_file.read_text())
+    except (OSError, ValueError):
+        return  # no run (or an unreadable run.json: check_resume says so)
+    if isinstance(settings, dict) and isinstance(settings.get("algorithms"), dict):
+        settings["algorithms"] = {k: v for k, v in settings["algorithms"].items() if k not in labels}
+        tmp = run_file.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(settings, indent=1))
+        os.replace(tmp, run_file)
 
 
 def _run_tasks(todo: list[tuple], workers: int, out: Path) -> Iterable[Config]:
