@@ -17,7 +17,6 @@ from g1fall.bench.detector import load_gate
 from g1fall.bench.scenarios import find_config
 from g1fall.contract import FAULT_OUTPUT
 from g1fall.learn.export import export
-from g1fall.sim.assets import shipped_policy
 
 REPO = Path(__file__).resolve().parents[1]
 RUN9, RUN34 = REPO / "results" / "training" / "run9", REPO / "results" / "training" / "run34"
@@ -89,8 +88,8 @@ def test_export_refuses_a_bad_fault_run_in_one_line(tmp_path):
     assert not Path(out).exists()
 
 
-def test_a_file_that_names_a_missing_fault_output_is_refused(tmp_path):
-    model = onnx.load(str(shipped_policy()))  # one output only
+def test_a_file_that_names_a_missing_fault_output_is_refused(files, tmp_path):
+    model = onnx.load(str(files["push"]))  # one output only
     entry = model.metadata_props.add()
     entry.key, entry.value = "fault_output", FAULT_OUTPUT
     bad = tmp_path / "bad.onnx"

@@ -238,6 +238,7 @@ class LearnedPolicy:
 
     @property
     def has_fault_network(self) -> bool:
+        """Whether a second network acts once an actuator has failed (a file with ``fault_output``)."""
         return self._run_fault is not None
 
     @property
