@@ -52,8 +52,9 @@ def test_shipped_policy_beats_dpc_on_contact_force_and_motion_energy(world):
 
 
 def test_shipped_policy_falls_softly_after_a_walking_failure(world):
-    """The six left-leg failures at 0.4 m/s: ours falls with about half of DPC's motion energy (measured
-    0.49 at seed 123) and no more contact force. Baseline's lower energy at this speed is the walker
+    """The six left-leg failures at 0.4 m/s: ours falls with about half of DPC's motion energy (measured 0.49 at
+    seed 123 with run 9's network; 0.24, and 0.62 × DPC's contact force, with the fault network shipped since
+    session 27) and no more contact force. Baseline's lower energy at this speed is the walker
     staying up in half of them; over all three speeds ours is lower (README table)."""
     m = _mean_metrics(world, configs("walk-break", Grid(speeds=(0.4,))))
     assert m["ours"]["motion_energy"] < 0.6 * m["dpc"]["motion_energy"], m
