@@ -47,7 +47,6 @@ def shares(configs: list[dict], who: str, rivals: set[str], scenario: str) -> di
 def falls(folder: Path, who: str) -> tuple[float, float, list[str]]:
     """(who's walk-break fall rate, DPC's, the actuators at 0.15 m/s where who falls more often than DPC) over 6 s."""
     summary = json.loads((folder / "summary.json").read_text())["walk-break"]
-    worse = []
     per: dict[str, dict[str, float]] = defaultdict(dict)
     for r in rows(folder / "configs.csv"):
         if abs(float(r["speed"]) - 0.15) < 1e-9:
