@@ -1,10 +1,14 @@
-# The paper's recipe as first run here (run 1, README "Training experiments"): Table I weights only, the
-# default pose as the action's centre, the stiff fall-protection PD. `g1fall train --hyperparams hyperparams/paper.yml`.
-# g1fall training hyperparameters, keyed by env id (rl-zoo3 style). Every key is validated on load.
+# The paper's method as the paper states it (the benchmark algorithm `paper`): Table I's reward weights and no
+# other term, actions around the default pose with the fall-protection PD (no crouch, no leg-gain change), one
+# network, no gate; the Table II curriculum reaching p = 1 at half the budget; ROA encoder and adaptation module;
+# LCP on the deployed path (history -> phi -> actor). `g1fall train --hyperparams hyperparams/paper.yml`.
+# Keyed by env id (rl-zoo3 style); every key is validated on load.
 G1Fall-v0:
-  n_envs: 4
-  n_timesteps: 3000000          # ~50 min on 2 cores (~1,000 steps/s)
-  vec_env: shared               # shared | subproc | dummy (README "Speed"); 4 envs x 1024 steps as run 1 had
+  n_envs: 16                    # x n_steps 256 = 4096 samples per update
+  n_timesteps: 20000000         # run 2 (README "Training runs"): the curriculum reaches p = 1 at 10M
+  vec_env: shared               # shared | subproc | dummy: shared-memory workers + a slice in the main process
+                                # (README "Speed", benchmarks/train_speed.py); n_workers: default one per core
+                                # beside the main process
   policy_kwargs:
     net_arch: {pi: [256, 256], vf: [256, 256]}
     activation_fn: elu
@@ -14,7 +18,7 @@ G1Fall-v0:
     encoder_arch: [64]
   ppo:
     learning_rate: 1.0e-4       # 3e-4 moved the policy too far per update in the pre-study (KL 0.1-0.17)
-    n_steps: 1024               # per env: 4096 samples per update
+    n_steps: 256                # per env: 4096 samples per update
     batch_size: 1024
     n_epochs: 5
     gamma: 0.99
@@ -35,6 +39,8 @@ G1Fall-v0:
   lcp:                          # Lipschitz-Constrained Policies gradient penalty (Chen et al. 2024)
     enabled: true
     coef: 0.002
+    subsample: 1.0              # share of each minibatch the penalty is estimated on
+    path: deployed              # deployed: history -> phi -> actor on every rollout, its gradient reaching phi
   normalize:
     norm_obs: true
     norm_reward: true
@@ -42,10 +48,15 @@ G1Fall-v0:
     clip_reward: 10.0
   env:
     episode_seconds: 3.5        # fixed length, 175 policy steps
-    action_scale: 1.0           # PD target = default pose + action_scale * a, a in [-1, 1]
+    action_scale: 1.0           # PD target = nominal pose + action_scale * a, a in [-1, 1]
+    pd_gain_scale: 1.0          # x the fall-protection PD (walker gains x10)
+    crouch: 0.0                 # the paper: PD target = default pose + action_scale * a
+    leg_gain_scale: 1.0         # the fall-protection PD gains as they are
+    leg_gain_max: 0.0           # > 0: a 30th action, DPC's hold (legs x this) until s <= 0 (0: none; README)
+    hold_window: 0              # > 0 (ticks): s may release the hold only that long, then release.yml's rule (README)
     walker_bank_seconds: 4.0
     ankle_contact_weight: 0.1   # the ankle links' weight in body_contact (standing feet carry m.g); 1 elsewhere
-  reward_weights:               # Table I of the paper; 0 switches a term off
+  reward_weights:               # Table I of the paper, and nothing else
     root_velocity: -1.03125
     critical_contact: -0.02
     body_contact: -0.001
@@ -59,20 +70,25 @@ G1Fall-v0:
                                 # its weight); e.g. {contact_force_peak: 0.0} charges the peak in pushes only
   curriculum:                   # Table II ranges live in g1fall/curriculum.py; these shape the rest
     enabled: true
-    progress_fraction: 0.8
-    break_prob: 0.2
+    progress_fraction: 0.5      # p reaches 1 halfway: the second half trains on the full ranges
+    break_prob: 0.5             # actuator failures: half the episodes (walk-break contact force)
     push_duration: [0.05, 0.15]  # U(0.5, 1.5) x the benchmark push (half-sine, 0.1 s); the profile follows it
     push_force: [150.0, 850.0]  # N, the push magnitude range at p = 1 (Table II's; from (50, 350) at p = 0)
     event_time: [0.1, 0.4]
-    walk_start_prob: 0.3
+    walk_start_prob: 0.5
+    late_takeover_prob: 0.0     # episodes taken over as deployed: the walker keeps control until the detector fires
+    late_takeover_max: 1.0      # s; an event the walker rides out this long gives an ordinary episode
+    late_takeover_holder: walker  # walker (until the detector fires) | dpc (DPC's stiff hold until release.yml fires)
     friction: [0.5, 1.0]
     torso_mass_offset: [-1.0, 2.0]
     gain_scale: [0.9, 1.1]
     latency_steps: [0, 2]
   train:
-    checkpoint_every: 200000    # env steps
-    eval_every: 250000          # env steps; damage metrics on a fixed benchmark subset (0: off)
-    eval_rollouts: 1
-    torch_threads: 1            # during collection
-    learner_threads: 0          # during the update: one per core
+    checkpoint_every: 500000    # env steps; results/paper_method/selection_rule.md judges these
+    eval_every: 250000          # env steps; damage metrics on the training selection subset (0: off)
+    eval_rollouts: 4            # 16 off-grid configs x 4 rollouts, ~7 s per evaluation
+    torch_threads: 1            # during collection (more threads only slow small batches)
+    learner_threads: 0          # during the update, when the envs idle: 0 = one per core
     freeze_normalization: false  # true: VecNormalize statistics stay as loaded (fine-tunes)
+    lr_anneal_start: 0          # with lr_final: X (unset: a constant rate), the learning rate falls linearly
+                                # from ppo.learning_rate at this env step to X at the last step

@@ -38,6 +38,7 @@ G1Fall-v0:
     enabled: true
     coef: 0.002
     subsample: 1.0              # share of each minibatch the penalty is estimated on
+    path: deployed              # deployed: history -> phi -> actor on every rollout, its gradient reaching phi
   normalize:
     norm_obs: true
     norm_reward: true

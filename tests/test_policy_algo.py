@@ -128,10 +128,43 @@ def test_loss_gradients_reach_only_their_modules() -> None:
     assert touched(policy) == {"adaptation"}
 
     policy.zero_grad(set_to_none=True)
-    _, _, _, gp = evaluate_with_lcp(policy, obs, actions)
+    _, _, _, gp = evaluate_with_lcp(policy, obs, actions, path="acting")
     assert th.isfinite(gp) and gp > 0
     gp.backward()
     assert "actor" in touched(policy) and not {"critic", "adaptation"} & touched(policy)
+
+    # on the deployed path the penalty constrains φ too: the history → φ → actor path is what deploys
+    policy.zero_grad(set_to_none=True)
+    _, _, _, gp = evaluate_with_lcp(policy, obs, actions, path="deployed")
+    gp.backward()
+    assert {"actor", "adaptation"} <= touched(policy) and "critic" not in touched(policy)
+
+
+def test_deployed_lcp_penalty_depends_on_phi_alone_changed() -> None:
+    """Changing only φ's weights changes the deployed-path penalty (on a rollout acted with z), not the acting one."""
+    policy = make_model().policy
+    obs = batch(policy.observation_space)
+    actions = th.rand(16, N_ACT) * 2 - 1
+    before = {path: evaluate_with_lcp(policy, obs, actions, path=path)[3].item() for path in ("deployed", "acting")}
+    with th.no_grad():
+        for param in policy.adaptation.parameters():
+            param.mul_(1.5)
+    after = {path: evaluate_with_lcp(policy, obs, actions, path=path)[3].item() for path in ("deployed", "acting")}
+    assert after["acting"] == pytest.approx(before["acting"], rel=1e-6)
+    assert abs(after["deployed"] - before["deployed"]) > 1e-3 * before["deployed"]
+
+
+@pytest.mark.parametrize("path", ["deployed", "acting"])
+def test_phi_step_carries_the_deployed_lcp_gradient(path: str) -> None:
+    """One update from the same start and the same rollout: φ moves differently only when the penalty is taken on
+    the deployed path (its gradient reaches φ's own step); the PPO loss never trains φ."""
+    phis = {}
+    for coef in (0.0, 10.0):
+        model = make_model(lcp_coef=coef, lcp_path=path, n_epochs=1, batch_size=128)  # one minibatch
+        model.learn(64)  # one rollout, one update: φ's step = the adaptation loss (+ the penalty's share)
+        phis[coef] = th.cat([p.detach().flatten() for p in model.policy.adaptation.parameters()])
+    moved = not th.allclose(phis[0.0], phis[10.0])
+    assert moved == (path == "deployed")
 
 
 def test_estimate_rollouts_are_evaluated_with_the_estimate() -> None:
@@ -159,8 +192,8 @@ def test_lcp_subsample_is_the_penalty_of_the_first_samples() -> None:
     assert th.allclose(v_sub, values) and th.allclose(lp_sub, log_prob)
     assert th.allclose(gp_sub, gp_first4) and not th.allclose(gp_sub, gp_full)
     policy.zero_grad(set_to_none=True)
-    gp_sub.backward()  # it is minimised like the full penalty: through the actor only
-    assert "actor" in touched(policy) and not {"critic", "adaptation"} & touched(policy)
+    gp_sub.backward()  # it is minimised like the full penalty: through the deployed path (actor and φ)
+    assert {"actor", "adaptation"} <= touched(policy) and "critic" not in touched(policy)
 
 
 def test_train_threads_apply_during_the_update_only() -> None:

@@ -3,8 +3,11 @@
 Per minibatch, on top of PPO's loss:
 - ROA regulariser ``λ · mean ‖z − sg(ẑ)‖₂``: pulls the privileged latent towards what φ can estimate (encoder only);
 - adaptation loss ``mean ‖sg(z) − ẑ‖₂``: trains φ with its own Adam optimizer, separate from the PPO step;
-- LCP penalty ``lcp_coef · mean ‖∇_obs log π(a|o)‖²`` over the actor's ``obs`` and ``history`` inputs, which
-  bounds the policy's Lipschitz constant and so keeps actions smooth.
+- LCP penalty ``lcp_coef · mean ‖∇_o log π(a|o)‖²`` over the actor's ``obs`` and ``history`` inputs, which
+  bounds the policy's Lipschitz constant and so keeps actions smooth. With ``lcp.path: deployed`` it is taken on
+  the path that deploys, history → φ → ẑ → actor, on every rollout, and its gradient trains φ as well as the
+  actor (φ's own step adds it to the adaptation loss); ``acting`` takes it on the path the rollout was acted
+  with, where on the z rollouts the history is never read and φ is never constrained.
 Every ``estimate_every``-th iteration the next rollout is acted with ẑ so the policy learns to use the estimate.
 """
 
@@ -47,6 +50,10 @@ class LCPParams:
     enabled: bool = True
     coef: float = 0.002
     subsample: float = 1.0  # share of each minibatch the penalty is estimated on
+    path: str = "deployed"  # deployed: history → φ → actor on every rollout | acting: the path the rollout acted on
+
+
+LCP_PATHS = ("deployed", "acting")
 
 
 def roa_lambda(progress: float, start: float, end: float, delay: float, ramp: float) -> float:
@@ -98,27 +105,34 @@ def _gradient_penalty(log_prob: th.Tensor, inputs: list[th.Tensor]) -> th.Tensor
 
 
 def evaluate_with_lcp(
-    policy: ROAPolicy, obs: PyTorchObs, actions: th.Tensor, enabled: bool = True, subsample: float = 1.0
+    policy: ROAPolicy, obs: PyTorchObs, actions: th.Tensor, enabled: bool = True, subsample: float = 1.0,
+    path: str = LCPParams.path,
 ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor]:
     """``policy.evaluate_actions`` plus the LCP penalty.
 
     Returns (values, log_prob, entropy, gp), gp = mean over the batch of ‖∇ log π(a|o)‖² summed over the
-    actor's ``obs`` and ``history`` inputs (zero, without graph, when disabled). With ``subsample`` < 1 gp
-    is estimated on the first ``ceil(subsample · batch)`` samples of the minibatch, itself a random draw
-    from the rollout: the same expectation for less double-backward work (measured by
-    benchmarks/train_speed.py: ×1.16 per update at 0.25, README "Speed"; off by default).
+    actor's ``obs`` and ``history`` inputs (zero, without graph, when disabled). ``path`` picks the policy the
+    penalty is taken on: ``deployed`` (the actor on φ's estimate ẑ, what the exported network computes) or
+    ``acting`` (the latent the rollout was acted with). Where both are one path (a ẑ rollout, or no ROA) one
+    forward pass serves the PPO loss and the penalty. With ``subsample`` < 1 gp is estimated on the first
+    ``ceil(subsample · batch)`` samples of the minibatch, itself a random draw from the rollout: the same
+    expectation for less double-backward work (benchmarks/train_speed.py measures it; off by default).
     """
+    if path not in LCP_PATHS:
+        raise ValueError(f"unknown LCP path '{path}'; accepted: {', '.join(LCP_PATHS)}")
     if not enabled:
         values, log_prob, entropy = policy.evaluate_actions(obs, actions)
         return values, log_prob, entropy, th.zeros((), device=log_prob.device)
     k = max(1, math.ceil(subsample * actions.shape[0]))
-    if k >= actions.shape[0]:  # one forward pass serves the PPO loss and the penalty
+    separate = path == "deployed" and policy.use_roa and not policy.use_estimate
+    if k >= actions.shape[0] and not separate:  # one forward pass serves the PPO loss and the penalty
         obs, inputs = _with_input_grads(obs)
         values, log_prob, entropy = policy.evaluate_actions(obs, actions)
         return values, log_prob, entropy, _gradient_penalty(log_prob, inputs)
     values, log_prob, entropy = policy.evaluate_actions(obs, actions)
     sub, inputs = _with_input_grads({key: value[:k] for key, value in obs.items()})
-    _, sub_log_prob, _ = policy.evaluate_actions(sub, actions[:k])
+    sub_log_prob = policy.deployed_log_prob(sub, actions[:k]) if separate else policy.evaluate_actions(
+        sub, actions[:k])[1]
     return values, log_prob, entropy, _gradient_penalty(sub_log_prob, inputs)
 
 
@@ -132,6 +146,7 @@ class FallPPO(PPO):
     :param estimate_every: after every Nth iteration the next rollout acts with ẑ (0 disables).
     :param lcp_enabled, lcp_coef: LCP gradient penalty switch and weight.
     :param lcp_subsample: share of each minibatch the LCP penalty is estimated on (1: all of it).
+    :param lcp_path: ``deployed`` (history → φ → actor, on every rollout; its gradient reaches φ) or ``acting``.
     :param train_threads: torch threads during :meth:`train` (0: one per core). The envs idle while the
         learner updates, so the update may use every core; collection keeps the process's own setting.
     """
@@ -154,6 +169,7 @@ class FallPPO(PPO):
         lcp_enabled: bool = LCPParams.enabled,
         lcp_coef: float = LCPParams.coef,
         lcp_subsample: float = LCPParams.subsample,
+        lcp_path: str = LCPParams.path,
         train_threads: int = 1,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -169,6 +185,9 @@ class FallPPO(PPO):
         self.lcp_enabled = bool(lcp_enabled)
         self.lcp_coef = float(lcp_coef)
         self.lcp_subsample = float(lcp_subsample)
+        if lcp_path not in LCP_PATHS:
+            raise ValueError(f"unknown LCP path '{lcp_path}'; accepted: {', '.join(LCP_PATHS)}")
+        self.lcp_path = str(lcp_path)
         self.train_threads = int(train_threads)
         self._train_iterations = 0
         self.adaptation_optimizer: th.optim.Optimizer | None = None
@@ -239,7 +258,7 @@ class FallPPO(PPO):
 
                 values, log_prob, entropy, gp = evaluate_with_lcp(
                     self.policy, rollout_data.observations, actions, enabled=self.lcp_enabled,
-                    subsample=self.lcp_subsample,
+                    subsample=self.lcp_subsample, path=self.lcp_path,
                 )
                 values = values.flatten()
                 advantages = rollout_data.advantages
@@ -288,6 +307,12 @@ class FallPPO(PPO):
                         print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
                     break
 
+                # The penalty's share of φ's gradient, taken apart so that the PPO loss itself never trains φ.
+                lcp_phi_grads = None
+                if self.lcp_enabled and self.lcp_path == "deployed" and adapt_loss is not None and gp.requires_grad:
+                    lcp_phi_grads = th.autograd.grad(self.lcp_coef * gp, adapt_params, retain_graph=True,
+                                                     allow_unused=True)
+
                 # PPO step over everything but φ (the main optimizer does not hold φ's parameters).
                 self.policy.optimizer.zero_grad()
                 loss.backward()
@@ -298,6 +323,9 @@ class FallPPO(PPO):
                 if adapt_loss is not None and self.adaptation_optimizer is not None:
                     self.adaptation_optimizer.zero_grad()
                     adapt_loss.backward()
+                    for param, grad in zip(adapt_params, lcp_phi_grads or ()):
+                        if grad is not None:
+                            param.grad = grad if param.grad is None else param.grad + grad
                     th.nn.utils.clip_grad_norm_(adapt_params, self.max_grad_norm)
                     self.adaptation_optimizer.step()
 

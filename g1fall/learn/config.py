@@ -25,7 +25,7 @@ import yaml
 from g1fall.bench.scenarios import MAX_FORCE
 from g1fall.contract import Actuation
 from g1fall.learn import rewards
-from g1fall.learn.algo import LCPParams, ROAParams
+from g1fall.learn.algo import LCP_PATHS, LCPParams, ROAParams
 from g1fall.learn.curriculum import CurriculumConfig
 from g1fall.learn.env import EnvConfig, gate_late_takeovers
 from g1fall.learn.policy import ACTIVATION_FNS, PolicyParams
@@ -46,7 +46,7 @@ class PPOParams:
     """``ppo:``: SB3 PPO's arguments (our defaults, not SB3's)."""
 
     learning_rate: float = 1e-4  # 3e-4 moved the policy too far per update in the pre-study (KL 0.1-0.17)
-    n_steps: int = 1024  # per env
+    n_steps: int = 256  # per env
     batch_size: int = 1024
     n_epochs: int = 5
     gamma: float = 0.99
@@ -92,9 +92,9 @@ class EnvParams:
 class RunParams:
     """``train:``: checkpoints, the selection evaluation and threads."""
 
-    checkpoint_every: int = 200_000  # env steps
+    checkpoint_every: int = 500_000  # env steps
     eval_every: int = 250_000  # env steps; damage metrics on the training selection subset (0: off)
-    eval_rollouts: int = 1
+    eval_rollouts: int = 4
     torch_threads: int = 1  # during collection (more threads only slow small batches)
     learner_threads: int = 0  # during the update, when the envs idle: 0 = one per core
     freeze_normalization: bool = False  # VecNormalize's statistics stay as started or loaded (for fine-tunes)
@@ -111,8 +111,8 @@ WEIGHTS_SCHEMA = {name: float for name in rewards.TERMS}  # reward_weights, brea
 class TrainConfig:
     """One ``G1Fall-v0:`` block, resolved: every key has its value."""
 
-    n_envs: int = 4
-    n_timesteps: int = 3_000_000
+    n_envs: int = 16
+    n_timesteps: int = 20_000_000
     vec_env: str = "shared"  # shared | subproc | dummy (g1fall.learn.train.make_vec_env)
     n_workers: int | None = None  # processes of the shared vec env (None: one per core beside the main process)
     policy_kwargs: PolicyParams = field(default_factory=PolicyParams)
@@ -244,7 +244,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
 }
 LATE_HOLDERS = ("walker", "dpc", "gate")  # curriculum.late_takeover_holder
 CHOICES: dict[str, tuple[str, ...]] = {"policy_kwargs.activation_fn": ACTIVATIONS, "vec_env": VEC_ENVS,
-                                       "curriculum.late_takeover_holder": LATE_HOLDERS}
+                                       "curriculum.late_takeover_holder": LATE_HOLDERS, "lcp.path": LCP_PATHS}
 
 
 def _accepted(low: float, high: float | None, low_ok: bool) -> str:

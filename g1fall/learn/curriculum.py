@@ -25,8 +25,8 @@ class CurriculumConfig:
     """Settings of the task distribution (from the YAML ``curriculum:`` block)."""
 
     enabled: bool = True  # False: p stays at 1 (the hardest distribution) from the start
-    progress_fraction: float = 0.8  # p reaches 1 after this fraction of the training steps
-    break_prob: float = 0.2  # share of episodes whose event is an actuator failure instead of a push
+    progress_fraction: float = 0.5  # p reaches 1 after this fraction of the training steps
+    break_prob: float = 0.5  # share of episodes whose event is an actuator failure instead of a push
     push_duration: tuple[float, float] = PUSH_DURATION_RANGE  # s, uniform, around the benchmark's duration
     # N: the push magnitude range at p = 1 (the range runs linearly from Table II's p = 0 range to it); another range
     # than Table II's trains more (or only) on the pushes a deployed walker cannot ride out
@@ -34,7 +34,7 @@ class CurriculumConfig:
     # the benchmark's push profile (g1fall.sim.robot.PUSH_PROFILES); not a YAML key: it follows the benchmark
     push_profile: str = DEFAULT_PUSH_PROFILE
     event_time: tuple[float, float] = (0.1, 0.4)  # s after the episode start, uniform
-    walk_start_prob: float = 0.3  # share of episodes starting from recorded walker states
+    walk_start_prob: float = 0.5  # share of episodes starting from recorded walker states
     # share of episodes taken over as deployed: the walker (standing or walking) keeps control through the event
     # until the fall detector fires, then the policy takes over with the walker's last 10 observations; an event
     # the walker rides out for late_takeover_max s gives an ordinary episode instead

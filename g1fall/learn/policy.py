@@ -248,6 +248,13 @@ class ROAPolicy(ActorCriticPolicy):
         values = self.value_net(self.mlp_extractor.forward_critic(self._critic_input(obs)))
         return values, self._log_prob(distribution, actions, obs), self._entropy(distribution, obs)
 
+    def deployed_log_prob(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
+        """log π(a | obs, ẑ = φ(history)): the policy as it deploys, whatever latent the rollout acted with (the LCP
+        penalty on the deployed path; gradients reach φ)."""
+        obs = self.extract_features(obs)
+        distribution = self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(self._actor_input(obs, True)))
+        return self._log_prob(distribution, actions, obs)
+
     def get_distribution(self, obs: PyTorchObs) -> Distribution:
         obs = self.extract_features(obs)
         latent_pi = self.mlp_extractor.forward_actor(self._actor_input(obs, self.use_estimate))

@@ -91,7 +91,7 @@ def make_model(cfg: TrainConfig, venv: VecEnv, seed: int, device: str = "cpu") -
         ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
         roa_enabled=roa.enabled, roa_lambda_start=roa.lambda_start, roa_lambda_end=roa.lambda_end,
         roa_delay=roa.delay, roa_ramp=roa.ramp, adaptation_lr=roa.adaptation_lr, estimate_every=roa.estimate_every,
-        lcp_enabled=lcp.enabled, lcp_coef=lcp.coef, lcp_subsample=lcp.subsample,
+        lcp_enabled=lcp.enabled, lcp_coef=lcp.coef, lcp_subsample=lcp.subsample, lcp_path=lcp.path,
         train_threads=cfg.train.learner_threads, **dataclasses.asdict(cfg.ppo),
     )
 
