@@ -8,6 +8,8 @@
 #                                      its own hold action, env.leg_gain_max > 0, needs GATE=none)
 #   FAULT_RUN=DIR [FAULT_STEPS=N] results/ship.sh ...   with DIR's network (its best model, or its checkpoint at
 #                                      N) as the fault network: it acts once an actuator has failed
+#   FAULT_RUN=results/lineage/run34 results/ship.sh results/lineage/run9 15606272
+#                                      the shipped file (results/lineage/ holds the checkpoints it is made from)
 #
 # Choose RUN_DIR/STEPS first with benchmarks/select_checkpoints.py (held-out seeds 3 and 4, never 0-2). The
 # README prose outside the generated sections (robustness findings, detector and deployment figures, the

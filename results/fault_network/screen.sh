@@ -14,7 +14,7 @@ mkdir -p logs/fault_network
 for c in "$@"; do
   [ -f "$run/checkpoints/model_${c}_steps.zip" ] || continue
   f=logs/fault_network/run${n}_$c.onnx
-  [ -f "$f" ] || .venv/bin/g1fall export results/training/run9 --steps 15606272 --fault-run "$run" --fault-steps "$c" \
+  [ -f "$f" ] || .venv/bin/g1fall export results/lineage/run9 --steps 15606272 --fault-run "$run" --fault-steps "$c" \
       --hold-gate hyperparams/hold_gate.yml --onnx "$f"
   args+=(-a "run${n}_$c=$f")
 done

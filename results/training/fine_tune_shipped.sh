@@ -1,16 +1,15 @@
 #!/usr/bin/env bash
-# Fine-tune run 2's best model (14,106,272 steps; the policy run 9 started from) with results/training/run<N>/recipe.yml:
+# Fine-tune run 2's best model (14,106,272 steps in results/lineage/run2; the policy run 9 started from) with results/training/run<N>/recipe.yml:
 # a new run folder logs/ppo/G1Fall-v0_<N> holds that model as its checkpoint, then training resumes from it with
 # the recipe up to TIMESTEPS (p = 1 throughout: the curriculum already reached it).
 #
 #   results/training/fine_tune_shipped.sh N TIMESTEPS [SEED]   # SEED: default the shipped run's own (0)
 #   .venv/bin/g1fall train --resume logs/ppo/G1Fall-v0_<N> --hyperparams results/training/run<N>/recipe.yml --timesteps TIMESTEPS
-#                     to go on (from a committed snapshot: cp -r results/training/run<N> logs/ppo/G1Fall-v0_<N>)
 set -euo pipefail
 [ $# -eq 2 ] || [ $# -eq 3 ] || { echo "usage: $0 RUN_NUMBER TIMESTEPS [SEED]" >&2; exit 2; }
 cd "$(dirname "$0")/../.."
 n=$1 timesteps=$2
-run=logs/ppo/G1Fall-v0_$n recipe=results/training/run$n/recipe.yml src=results/training/run2
+run=logs/ppo/G1Fall-v0_$n recipe=results/training/run$n/recipe.yml src=results/lineage/run2
 [ -f "$recipe" ] || { echo "error: no recipe $recipe" >&2; exit 2; }
 [ -e "$run" ] && { echo "error: $run exists; resume it instead (see the header of $0)" >&2; exit 2; }
 mkdir -p "$run/checkpoints"

@@ -1,4 +1,4 @@
-"""Put run 2's best model (14,106,272 steps) into a new run folder as its first checkpoint, for fine_tune_shipped.sh.
+"""Put run 2's best model (14,106,272 steps, results/lineage/run2) into a new run folder as its first checkpoint, for fine_tune_shipped.sh.
 
     python results/training/seed_checkpoint.py RECIPE RUN_DIR [--hold-mean M] [--hold-log-std L]
 
@@ -18,7 +18,7 @@ from pathlib import Path
 from g1fall.learn import config as config_mod
 from g1fall.learn.train import TrainError, widen_checkpoint
 
-SRC = Path(__file__).resolve().parent / "run2"
+SRC = Path(__file__).resolve().parents[1] / "lineage" / "run2"
 STEPS = 14106272
 
 

@@ -4,7 +4,7 @@
 #   .venv/bin/g1fall train --resume logs/ppo/G1Fall-v0_38 --hyperparams results/training/run38/recipe.yml --timesteps 17750000
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-run=logs/ppo/G1Fall-v0_38 src=results/training/run34
+run=logs/ppo/G1Fall-v0_38 src=results/lineage/run34
 [ -e "$run" ] && { echo "error: $run exists; resume it instead (see the header of $0)" >&2; exit 2; }
 mkdir -p "$run/checkpoints"
 cp "$src/best_model.zip" "$run/checkpoints/model_16250000_steps.zip"
