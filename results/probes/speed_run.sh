@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
+# Probe: trained the runs behind results/training/speed/ (the new training path learns as much per sample as the old).
 # Learning per sample, old path against new (issue #12): two seeds each, one run at a time (timings are
 # not compared here, only the evaluation-subset curves; each run's own steps/s is in its progress.csv).
 # FROZEN=DIR runs the code of another checkout (a git worktree of the commit under test), so that edits
 # to this tree while the runs go on cannot change what they measure. TIMESTEPS=N trains N steps instead of the
 # files' 500k (the curriculum then reaches p = 1 at N / 2); LOGS=DIR writes the runs there (default logs/speedcmp).
 #
-#   TIMESTEPS=1000000 LOGS=logs/speedcmp_1m results/training/speed/run.sh
+#   TIMESTEPS=1000000 LOGS=logs/speedcmp_1m results/probes/speed_run.sh
 set -euo pipefail
-cd "$(dirname "$0")/../../.."
+cd "$(dirname "$0")/../.."
 export PYTHONPATH="${FROZEN:-$PWD}"
 logs=${LOGS:-logs/speedcmp}
 mkdir -p "$logs"

@@ -1,12 +1,13 @@
+# Probe: wrote results/training/run3/selection.md (the tuned recipe, trial 37, does not beat run 2's).
 """Run 3 against run 2 at (about) equal steps on the held-out selection grids, from the committed selection files.
 
 Both runs' checkpoints were scored by ``benchmarks/select_checkpoints.py`` on all 162 configs, 1 rollout, seeds
 3 and 4 (never the README's seeds), as ours / the better of DPC and the crouch on the same rollouts (< 1: ours
 lower); the scripted rollouts are the same in every run, so the rows compare. Each run's pick is the checkpoint
 whose worst ratio, over the six and both seeds, is lowest (how run 2's shipped 14.1M checkpoint was chosen).
-Writes ``selection.md`` here.
+Writes ``results/training/run3/selection.md``.
 
-    python results/training/run3/selection.py
+    python results/probes/run3_selection.py
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import json
 import re
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1] / "training" / "run3"
 COLUMNS = ("stance-push CF", "stance-push E", "walk-push CF", "walk-push E", "walk-break CF", "walk-break E", "worst")
 # run 2: its session-5 selection (5.0M, 7.6M) and session-6 one (10.1M-15.1M); run 3: every selection_*.json here
 RUN2_FILES = (HERE.parent / "run2" / "selection.json", HERE.parent / "run2" / "selection_15M.json")
@@ -82,7 +83,7 @@ def main() -> None:
     text = ("# Run 3 (tune trial 37) against run 2 (ppo.yml) at equal steps\n\n"
             "`python benchmarks/select_checkpoints.py RUN --steps N --seeds 3,4 --workers 2`; all 162 configs, 1 rollout.\n"
             "Ratio = ours / the better of DPC and the crouch on the same rollouts; worst = the largest of the six.\n"
-            "Written by `python results/training/run3/selection.py` from the committed selection files.\n\n"
+            "Written by `python results/probes/run3_selection.py` from the committed selection files.\n\n"
             + table() + "\n" + verdict())
     (HERE / "selection.md").write_text(text)
     print(text)

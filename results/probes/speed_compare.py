@@ -1,13 +1,14 @@
-"""Learning per sample, old training path against new (issue #12), from the runs of ``run.sh``.
+# Probe: wrote results/training/speed/{summary.md,eval_curves.csv,curves.png} and speed/1m/ (learning per sample, issue #12).
+"""Learning per sample, old training path against new (issue #12), from the runs of ``speed_run.sh``.
 
 Reads ``logs/speedcmp/<path>_s<seed>/ppo/G1Fall-v0_1/{eval.csv,progress.csv}``, writes into ``--out`` (default:
-beside this file) ``eval_curves.csv`` (every evaluation of every run), ``curves.png`` (the evaluation subset's contact force,
+results/training/speed/) ``eval_curves.csv`` (every evaluation of every run), ``curves.png`` (the evaluation subset's contact force,
 motion energy and score over env steps) and ``summary.md`` (the table the README quotes). The score is
 ``score_vs_scripted`` (against the better of DPC and the crouch) in newer runs, ``score_vs_dpc`` in older ones
 (the 0.5M comparison in this folder).
 
-    python results/training/speed/compare.py [--logs logs/speedcmp] [--out results/training/speed]
-    python results/training/speed/compare.py --logs logs/speedcmp_1m --out results/training/speed/1m
+    python results/probes/speed_compare.py [--logs logs/speedcmp] [--out results/training/speed]
+    python results/probes/speed_compare.py --logs logs/speedcmp_1m --out results/training/speed/1m
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1] / "training" / "speed"
 METRICS = ("contact_force", "motion_energy", "score")
 PATHS = {"old": "old path: DummyVecEnv(4), 1 learner thread", "new": "new path: SharedMemoryVecEnv(16), all cores"}
 

@@ -1,8 +1,9 @@
-"""One table of run 20's gate evaluation (results/training/run20/gate/*.md, written by gate_eval.sh): per policy,
+# Probe: wrote results/training/run20/gate/table.md (run 20's candidates behind DPC's stiff hold).
+"""One table of run 20's gate evaluation (results/training/run20/gate/*.md, written by run20_gate_eval.sh): per policy,
 scenario and seed, ours at the event and ours behind the stiff hold (fall rate / contact force / motion energy),
 with DPC and the crouch of the same rollouts.
 
-    python results/training/run20/gate_table.py > results/training/run20/gate/table.md
+    python results/probes/run20_gate_table.py > results/training/run20/gate/table.md
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import re
 import sys
 from pathlib import Path
 
-GATE = Path(__file__).resolve().parent / "gate"
+GATE = Path(__file__).resolve().parents[1] / "training" / "run20" / "gate"
 COLUMNS = ("dpc", "crouch", "ours", "ours@hold")
 SCENARIO_ORDER = ("walk-break", "stance-push", "walk-push")
 NAME = re.compile(r"^(?P<policy>.+)_(?P<scenario>walk-break|stance-push|walk-push)_seed(?P<seed>\d+)\.md$")

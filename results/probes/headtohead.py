@@ -1,9 +1,10 @@
+# Probe: wrote results/training/run*/headtohead/table*.md (runs 3-25 head to head with the shipped file on fresh seeds).
 """Two policies head to head on fresh seeds, from the committed summaries of one ``select_checkpoints.py`` run.
 
     python benchmarks/select_checkpoints.py RUN --steps N --candidate shipped=g1fall/data/ours.onnx \\
         --seeds 5,6 --rollouts 2 --workers 2 [--trigger detector] --out DIR
     # then DIR/seed{5,6}/summary.json copied to FOLDER/summary_seed{5,6}.json (configs.csv beside, optional)
-    python results/training/headtohead.py FOLDER A B "A's description" "B's description" [--rivals crouch,dpc]
+    python results/probes/headtohead.py FOLDER A B "A's description" "B's description" [--rivals crouch,dpc]
 
 Per scenario and seed: A's paired difference to B on the same rollouts (relative to B, with the 95 % bootstrap
 interval of the difference over configs × rollouts) and the share of configs where A is lower. A and B are the
@@ -52,7 +53,7 @@ def table(folder: Path, a: str, b: str, a_text: str, b_text: str, pattern: str =
     if not seeds:
         fail(f"no {pattern} in {folder}")
     return (f"# {a_text} against {b_text}, seeds {', '.join(seeds)}\n\n"
-            f"Written by `python results/training/headtohead.py` from the summaries here. A = {a_text} (`{a}`), "
+            f"Written by `python results/probes/headtohead.py` from the summaries here. A = {a_text} (`{a}`), "
             f"B = {b_text} (`{b}`); negative: A lower (less damage) than B on the same rollouts.\n\n"
             + "\n".join(lines) + "\n")
 

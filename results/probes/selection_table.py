@@ -1,3 +1,4 @@
+# Probe: wrote results/training/run{4..27}/selection.md (every fine-tune of run 2's 14.1M stayed within the seed spread).
 """A fine-tune's checkpoints against the shipped policy on the held-out seeds 3 and 4, from committed selection files.
 
 Every checkpoint was scored by ``benchmarks/select_checkpoints.py RUN --steps N --seeds 3,4 --workers 2
@@ -8,9 +9,9 @@ in which it never fires are the walker's for every algorithm, so they pull every
 folder's ``selection_det_*.json`` (or, with ``--oracle``, ``selection_oracle_*.json``) and writes its
 ``selection.md``.
 
-    python results/training/selection_table.py results/training/run4
-    python results/training/selection_table.py results/training/run8 --oracle
-    python results/training/selection_table.py results/training/run18 --oracle --shipped "run 9, 15.6M"
+    python results/probes/selection_table.py results/training/run4
+    python results/probes/selection_table.py results/training/run8 --oracle
+    python results/probes/selection_table.py results/training/run18 --oracle --shipped "run 9, 15.6M"
 
 ``--shipped``: what the candidate named ``shipped`` was when the run was selected (default: run 2's 14.1M, shipped
 until session 12).
@@ -64,7 +65,7 @@ def main() -> None:
             lines.append(f"| {label} | {seed} | " + " | ".join(f"{r[c]:.3f}" for c in COLUMNS) + " |")
     how = ("with the oracle trigger (seeds 3 and 4)", "ratio = ours / the better of DPC and the crouch") if oracle else (
         "under the fall detector (seeds 3 and 4)", "ratio = ours@det / the better of dpc@det and crouch@det")
-    command = (f"python results/training/selection_table.py {args[0]}" + (" --oracle" if oracle else "")
+    command = (f"python results/probes/selection_table.py {args[0]}" + (" --oracle" if oracle else "")
                + (f" --shipped \"{shipped}\"" if shipped != "run 2, 14.1M" else ""))
     text = (f"# {run.capitalize()} against the shipped policy {how[0]}\n\n"
             f"Written by `{command}` from the committed selection files; {how[1]}.\n\n" + "\n".join(lines) + "\n")

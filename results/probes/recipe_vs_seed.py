@@ -1,3 +1,4 @@
+# Probe: wrote results/training/recipe_vs_seed.md (the training seed moves walking-push energy more than any recipe).
 """Recipe or training seed? The fine-tunes' selection ratios side by side, from their committed selection files.
 
 Every fine-tune since run 8 starts from run 2's 14.1M and was scored on the held-out seeds 3 and 4 (all 162
@@ -6,7 +7,7 @@ the same rollouts, which are the same in every run, so the ratios of different r
 column: the mean over its checkpoints 14.6M and later and both seeds, and the range over its checkpoints of the
 two seeds' mean.
 
-    python results/training/recipe_vs_seed.py 8 18 19 11 9 13 > results/training/recipe_vs_seed.md
+    python results/probes/recipe_vs_seed.py 8 18 19 11 9 13 > results/training/recipe_vs_seed.md
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from selection_table import COLUMNS  # this folder's: the selection files' ratio columns
+from selection_table import COLUMNS  # results/probes/selection_table.py: the selection files' ratio columns
 
-TRAINING = Path(__file__).resolve().parent
+TRAINING = Path(__file__).resolve().parents[1] / "training"
 
 
 def checkpoints(run: int) -> dict[int, dict[str, dict[str, float]]]:
@@ -48,7 +49,7 @@ def main() -> None:
         sys.exit(2)
     print("Selection ratios at seeds 3 / 4 (ours / the better of DPC and the crouch; < 1: ours lower), each run's "
           "checkpoints from 14.6M on: mean over checkpoints and seeds [range over checkpoints of the seed mean]. "
-          f"Written by `python results/training/recipe_vs_seed.py {' '.join(map(str, runs))}`.\n")
+          f"Written by `python results/probes/recipe_vs_seed.py {' '.join(map(str, runs))}`.\n")
     print(f"| run | training seed | checkpoints | {' | '.join(COLUMNS)} |\n|---|---|---|{'---|' * len(COLUMNS)}")
     for run, found in per_run.items():
         seed = json.loads((TRAINING / f"run{run}" / "run.json").read_text())["seed"]
