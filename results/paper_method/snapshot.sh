@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Copy what the paper-method run needs to go on in a later session into results/paper_method/snapshot/ (committed):
+# its small files, its latest checkpoint and the candidate leading by selection_rule.md (lowest eval.csv
+# score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step). Run from anywhere.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+run=${1:-logs/paper/ppo/G1Fall-v0_1}
+snap=results/paper_method/snapshot
+[ -d "$run/checkpoints" ] || { echo "snapshot.sh: no checkpoints in '$run'" >&2; exit 2; }
+tmp=$(mktemp -d results/paper_method/.snapshot.XXXX)
+mkdir -p "$tmp/checkpoints"
+for f in config.yml command.txt run.json eval.csv progress.csv best_score.txt; do
+  [ -f "$run/$f" ] && cp "$run/$f" "$tmp/"
+done
+latest=$(ls "$run/checkpoints" | sed -n 's/^model_\([0-9]*\)_steps\.zip$/\1/p' | sort -n | tail -1)
+lead=$(.venv/bin/python - "$run" "$snap" <<'PY'
+import csv, sys
+from pathlib import Path
+run, snap = Path(sys.argv[1]), Path(sys.argv[2])
+have = {int(p.name.split("_")[1]) for d in (run / "checkpoints", snap / "checkpoints") if d.is_dir()
+        for p in d.glob("model_*_steps.zip")}
+best = None
+for row in csv.DictReader(open(run / "eval.csv")):
+    step, score = int(row["timesteps"]), float(row["score_vs_scripted"])
+    if step >= 10_000_000 and step in have and (best is None or score <= best[1]):
+        best = (step, score)
+print(best[0] if best else "")
+PY
+)
+for step in $latest $lead; do
+  for f in "model_${step}_steps.zip" "model_vecnormalize_${step}_steps.pkl"; do
+    src="$run/checkpoints/$f"; [ -f "$src" ] || src="$snap/checkpoints/$f"
+    cp "$src" "$tmp/checkpoints/"
+  done
+done
+rm -rf "$snap"; mv "$tmp" "$snap"
+echo "snapshot: latest $latest, leading candidate ${lead:-none yet} -> $snap"
