@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Copy what the paper-method run needs to go on in a later session into results/paper_method/snapshot/ (committed):
-# its small files, its latest checkpoint and the candidate leading by selection_rule.md (lowest eval.csv
-# score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step). Run from anywhere.
+# its small files, its latest checkpoint (to resume from) and the candidate leading by selection_rule.md (lowest
+# eval.csv score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step) as its exported ONNX file,
+# which is all that shipping it needs. Run from anywhere.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 run=${1:-logs/paper/ppo/G1Fall-v0_1}
@@ -17,8 +18,8 @@ lead=$(.venv/bin/python - "$run" "$snap" <<'PY'
 import csv, sys
 from pathlib import Path
 run, snap = Path(sys.argv[1]), Path(sys.argv[2])
-have = {int(p.name.split("_")[1]) for d in (run / "checkpoints", snap / "checkpoints") if d.is_dir()
-        for p in d.glob("model_*_steps.zip")}
+have = {int(p.name.split("_")[1]) for p in (run / "checkpoints").glob("model_*_steps.zip")}
+have |= {int(p.stem.split("_")[1]) for p in snap.glob("candidate_*.onnx")}
 best = None
 for row in csv.DictReader(open(run / "eval.csv")):
     step, score = int(row["timesteps"]), float(row["score_vs_scripted"])
@@ -27,11 +28,15 @@ for row in csv.DictReader(open(run / "eval.csv")):
 print(best[0] if best else "")
 PY
 )
-for step in $latest $lead; do
-  for f in "model_${step}_steps.zip" "model_vecnormalize_${step}_steps.pkl"; do
-    src="$run/checkpoints/$f"; [ -f "$src" ] || src="$snap/checkpoints/$f"
-    cp "$src" "$tmp/checkpoints/"
-  done
+for f in "model_${latest}_steps.zip" "model_vecnormalize_${latest}_steps.pkl"; do
+  cp "$run/checkpoints/$f" "$tmp/checkpoints/"
 done
+if [ -n "$lead" ]; then
+  if [ -f "$snap/candidate_${lead}.onnx" ]; then
+    cp "$snap/candidate_${lead}.onnx" "$tmp/"
+  else
+    .venv/bin/g1fall export "$run" --steps "$lead" --onnx "$tmp/candidate_${lead}.onnx" >/dev/null
+  fi
+fi
 rm -rf "$snap"; mv "$tmp" "$snap"
 echo "snapshot: latest $latest, leading candidate ${lead:-none yet} -> $snap"
