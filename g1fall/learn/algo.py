@@ -140,11 +140,14 @@ class FallPPO(PPO):
     """PPO for :class:`~g1fall.learn.policy.ROAPolicy` with the ROA losses and the LCP penalty (see module docstring).
 
     :param roa_enabled: add the ROA regulariser, train φ and act with ẑ every ``estimate_every`` iterations.
-    :param roa_lambda_start, roa_lambda_end, roa_delay, roa_ramp: λ schedule, see :func:`roa_lambda`
-        (delay and ramp are fractions of the total training progress).
+    :param roa_lambda_start: λ at the start of the schedule (see :func:`roa_lambda`).
+    :param roa_lambda_end: λ at the end of its ramp.
+    :param roa_delay: fraction of the total training progress before λ starts to ramp.
+    :param roa_ramp: fraction of the total training progress over which λ ramps to ``roa_lambda_end``.
     :param adaptation_lr: learning rate of φ's own Adam optimizer.
     :param estimate_every: after every Nth iteration the next rollout acts with ẑ (0 disables).
-    :param lcp_enabled, lcp_coef: LCP gradient penalty switch and weight.
+    :param lcp_enabled: whether the LCP gradient penalty is added.
+    :param lcp_coef: the penalty's weight.
     :param lcp_subsample: share of each minibatch the LCP penalty is estimated on (1: all of it).
     :param lcp_path: ``deployed`` (history → φ → actor, on every rollout; its gradient reaches φ) or ``acting``.
     :param train_threads: torch threads during :meth:`train` (0: one per core). The envs idle while the
