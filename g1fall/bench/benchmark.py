@@ -10,6 +10,8 @@ Output folder::
     summary.json                    {scenario: {algorithm: {metric: value, ...}}}
     metrics.csv                     one row per (scenario, config, algorithm, object, metric)
     configs.csv                     one row per (scenario, config, algorithm): object means, fall rate, speed
+    cells.csv, directions.csv       per cell / push direction and algorithm: means, paired difference to ours,
+                                    configs won, hardest cells (g1fall.bench.cells)
     raw/<scenario>/<config>/<algorithm>.npz   per-object upper means, per-rollout flags,
                                     per-timestep means over rollouts (for heatmaps)
     run.json                        the settings of the run (checked on --resume)
@@ -743,4 +745,7 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             writer = csv.DictWriter(f, fieldnames=list(config_rows[0]))
             writer.writeheader()
             writer.writerows(config_rows)
+        from g1fall.bench.cells import write_views  # imported here: cells builds on this module's paired intervals
+
+        write_views(out, config_rows, learned)  # cells.csv and directions.csv
     return summary
