@@ -38,12 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
+from g1fall.bench.cells import write_views
 from g1fall.bench.controllers import DPC, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
 from g1fall.bench.detector import DEFAULT_FILE, RELEASE_FILE, DetectorConfig, FallDetector
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import METRICS, upper_mean
 from g1fall.bench.rollout import Tick, from_event, pre_event, pre_event_holder
 from g1fall.bench.scenarios import WALKER, WINDOW, Config, Grid, configs
+from g1fall.bench.stats import bootstrap_ci, paired_comparison
 from g1fall.contract import SCRIPTED_CROUCH
 from g1fall.sim.assets import AssetError, shipped_policy
 from g1fall.sim.robot import JOINT_NAMES, World
@@ -635,34 +637,6 @@ def object_names(world: World) -> dict[str, tuple[str, ...]]:
             "motion_energy": bodies, "actuation_impulse": JOINT_NAMES}
 
 
-BOOTSTRAP_RESAMPLES = 2000
-
-
-def bootstrap_ci(values: np.ndarray, seed: int = 0, resamples: int = BOOTSTRAP_RESAMPLES) -> list[float] | None:
-    """95 % percentile interval of the mean of ``values`` (one per config), resampling the configs.
-
-    A config's value pools its rollouts in the upper mean (the top 5 % of all its samples), so the
-    rollouts are not resampled one by one: the interval says how much the grid mean could move on
-    another draw of configs like these; the spread over seeds is shown by running other seeds.
-    """
-    values = np.asarray(values, dtype=np.float64)
-    if values.size < 2 or not np.isfinite(values).all():
-        return None  # (JSON has no NaN) one config gives no interval
-    idx = np.random.default_rng(seed).integers(0, values.size, (resamples, values.size))
-    lo, hi = np.percentile(values[idx].mean(axis=1), [2.5, 97.5])
-    return [float(lo), float(hi)]
-
-
-def paired_comparison(mine: np.ndarray, other: np.ndarray) -> dict[str, object]:
-    """A learned policy against another algorithm on the same configs and rollouts: the mean difference and
-    its 95 % interval (bootstrap over configs), the relative difference and the share of configs won."""
-    mine, other = np.asarray(mine, np.float64), np.asarray(other, np.float64)
-    d = mine - other
-    rel = float(mine.mean() / other.mean() - 1) if other.mean() > 0 else None
-    return {"diff": float(d.mean()), "diff_ci95": bootstrap_ci(d), "rel": rel, "won": float((d < 0).mean()),
-            "n_configs": int(d.size)}
-
-
 def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str],
                   learned: Sequence[str] = ()) -> dict:
     """summary.json and metrics.csv from every result in ``out`` that belongs to ``configs``.
@@ -745,7 +719,5 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             writer = csv.DictWriter(f, fieldnames=list(config_rows[0]))
             writer.writeheader()
             writer.writerows(config_rows)
-        from g1fall.bench.cells import write_views  # imported here: cells builds on this module's paired intervals
-
         write_views(out, config_rows, learned)  # cells.csv and directions.csv
     return summary

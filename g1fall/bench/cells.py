@@ -10,7 +10,7 @@ group pools one push direction's bodies, forces and speeds. Per group and algori
   ``configs.csv``) and of the fall rate;
 - against the reference (``ours`` when present): the paired difference reference − algorithm on the configs both
   ran, with its 95 % interval over those configs, and the share of them the reference won (the same
-  :func:`~g1fall.bench.benchmark.paired_comparison` as summary.json's ``paired`` entries);
+  :func:`~g1fall.bench.stats.paired_comparison` as summary.json's ``paired`` entries);
 - the Baseline's fall rate in the group, and ``hardest`` where it is ≥ :data:`HARDEST_FALL_RATE`: the pushes that
   topple the walker, the falls that break robots.
 
@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from g1fall.bench.benchmark import LEARNED, paired_comparison
 from g1fall.bench.metrics import METRICS
 from g1fall.bench.scenarios import SCENARIOS
+from g1fall.bench.stats import paired_comparison
 
 CELL_FACTORS = {"stance-push": ("body", "force"), "walk-push": ("body", "force"), "walk-break": ("broken",)}
 HARDEST_FALL_RATE = 0.9  # the Baseline (the walker alone) falls in at least this share of the cell's rollouts
@@ -46,14 +46,6 @@ def reference_of(algorithms: Iterable[str], learned: Iterable[str] = ()) -> str 
     if REFERENCE in algorithms:
         return REFERENCE
     return learned[0] if learned else None
-
-
-def learned_labels(run: Mapping) -> list[str]:
-    """The learned policies' labels that ``run.json`` records (``{"algorithms": {label: {"role": ...}}}``)."""
-    algs = run.get("algorithms") if isinstance(run, Mapping) else None
-    if not isinstance(algs, Mapping):
-        return []
-    return [label for label, v in algs.items() if isinstance(v, Mapping) and v.get("role") in LEARNED]
 
 
 def _factors(scenario: str, view: str) -> tuple[str, ...]:

@@ -38,9 +38,10 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
 from g1fall.bench import cells  # noqa: E402
-from g1fall.bench.benchmark import bootstrap_ci  # noqa: E402
+from g1fall.bench.benchmark import LEARNED  # noqa: E402
 from g1fall.bench.metrics import METRICS  # noqa: E402
 from g1fall.bench.scenarios import SCENARIOS, WINDOW  # noqa: E402
+from g1fall.bench.stats import bootstrap_ci  # noqa: E402
 
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
           "actuation_impulse": "Actuation impulse (rad/s)"}
@@ -166,7 +167,7 @@ def read_table(path: Path, numbers: Sequence[str] = (), optional_numbers: Sequen
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise ReportError(f"cannot read '{where}' ({exc}); {RERUN}") from None
-    if not text.endswith("\n"):
+    if text and not text.endswith("\n"):
         raise ReportError(f"'{where}' is cut short (its last row has no end); {RERUN}")
     try:
         reader = csv.DictReader(io.StringIO(text))
@@ -228,8 +229,8 @@ def _group_of(row: Mapping) -> str:
 
 
 def _check_rows(rows: list[dict], summary: dict, where: str) -> None:
-    """The table holds what summary.json counts: every (config, algorithm) each metric's full set of objects, and
-    per group and algorithm as many configs as ``n_configs``. A table cut at a row boundary, or one left from
+    """The table holds what summary.json counts: every (config, algorithm) the same metrics, each with the same
+    number of objects, and per group and algorithm as many configs as ``n_configs``. A table cut at a row boundary, or one left from
     another run, fails one of the two."""
     blocks: dict[tuple, int] = defaultdict(int)
     for r in rows:
@@ -243,10 +244,11 @@ def _check_rows(rows: list[dict], summary: dict, where: str) -> None:
     for r in rows:
         configs[(_group_of(r), r["algorithm"])].add(r["config"])
     uneven = [m for m, counts in per_metric.items() if len(counts) > 1]
-    partial = [k for k, ms in metrics_of.items() if not set(METRICS) <= ms]
+    every = set().union(*metrics_of.values()) if metrics_of else set()
+    partial = [k for k, ms in metrics_of.items() if ms != every]
     if uneven or partial:
         what = (f"{uneven[0]} has {' or '.join(str(n) for n in sorted(per_metric[uneven[0]]))} objects per config"
-                if uneven else f"{'/'.join(partial[0])} lacks {', '.join(sorted(set(METRICS) - metrics_of[partial[0]]))}")
+                if uneven else f"{'/'.join(partial[0])} lacks {', '.join(sorted(every - metrics_of[partial[0]]))}")
         raise ReportError(f"'{where}' is cut or mixed ({what}); {RERUN}")
     for group, algs in summary.items():
         for alg, e in algs.items():
@@ -914,7 +916,8 @@ def bracing(eval_dir: Path) -> dict[str, dict[str, dict[str, float]]]:
                 acc[r["algorithm"]].append((float(r["hands_first_rate"]), float(r["critical_contact_force"])))
         for alg in _algs(acc):
             vals = np.array(acc[alg])
-            out.setdefault(side, {})[alg] = {"hands_first": float(np.nanmean(vals[:, 0])),
+            first = vals[np.isfinite(vals[:, 0]), 0]  # NaN: no rollout of the config touched the floor
+            out.setdefault(side, {})[alg] = {"hands_first": float(first.mean()) if first.size else float("nan"),
                                              "critical_cf": float(vals[:, 1].mean()), "configs": len(vals)}
     return out
 
@@ -936,6 +939,14 @@ def _recorded_window(run: Mapping) -> str:
     return f"{window:g}" if _finite(window) else f"{WINDOW:g}"
 
 
+def learned_labels(run: Mapping) -> list[str]:
+    """The learned policies' labels that ``run.json`` records (``{"algorithms": {label: {"role": ...}}}``)."""
+    algs = run.get("algorithms") if isinstance(run, Mapping) else None
+    if not isinstance(algs, Mapping):
+        return []
+    return [label for label, v in algs.items() if isinstance(v, Mapping) and v.get("role") in LEARNED]
+
+
 def cell_views(eval_dir: Path, run: Mapping) -> dict[str, list[dict]]:
     """The cell and direction views of the folder's configs.csv ({} without one), paired against ``ours`` or the
     first learned policy run.json names."""
@@ -943,7 +954,7 @@ def cell_views(eval_dir: Path, run: Mapping) -> dict[str, list[dict]]:
     if not path.is_file():
         return {}
     rows = read_configs(path)
-    reference = cells.reference_of(dict.fromkeys(r["algorithm"] for r in rows), cells.learned_labels(run))
+    reference = cells.reference_of(dict.fromkeys(r["algorithm"] for r in rows), learned_labels(run))
     return {kind: cells.view(rows, kind, reference) for kind in cells.VIEWS}
 
 
@@ -1004,7 +1015,7 @@ def report(eval_dir: Path, out: Path | None = None, compare: tuple[str, str] | N
         compare = ("ours", "dpc") if {"ours", "dpc"} <= set(present) else tuple(present[:2])  # type: ignore[assignment]
     elif not set(compare) <= set(present):
         bad = [c for c in compare if c not in present]
-        raise ReportError(f"--compare names {', '.join(ascii(b) for b in bad)}, not in this evaluation; present: "
+        raise ReportError(f"--compare names {', '.join(ascii(b)[1:-1] for b in bad)}, not in this evaluation; present: "
                           f"{', '.join(present)}")
     views = cell_views(eval_dir, run)
     colors = colors_for(present + [e["algorithm"] for v in views.values() for e in v])
