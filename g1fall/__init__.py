@@ -17,13 +17,7 @@ import importlib
 import sys
 import types
 
-import gymnasium
-
-ENV_ID = "G1Fall-v0"
-
-if ENV_ID not in gymnasium.registry:  # by entry-point string: lazy, nothing heavy is imported here
-    gymnasium.register(id=ENV_ID, entry_point="g1fall.learn.env:G1FallEnv")
-
+from g1fall.learn import ENV_ID  # noqa: F401  (defines and registers the training env's id, lazily)
 
 # Modules that lived at the top of the package before the floors existed. Run folders written then pickle
 # ``g1fall.policy.ROAPolicy`` (SB3 model zips) and old scripts import ``g1fall.benchmark``: these names stay

@@ -2,13 +2,25 @@
 
 A fall policy runs at 50 Hz (:data:`g1fall.sim.robot.CONTROL_DT`). Each tick it reads the last :data:`HISTORY`
 actor observations (:func:`actor_obs`, oldest first) and returns an action a ∈ [−1, 1]²⁹, which
-:class:`Actuation` turns into a PD target with its gains; the 200 Hz PD law of :class:`g1fall.sim.robot.World`
-holds that command for four physics steps. With a hold action (``leg_gain_max`` > 0) a has a 30th entry s: the
-policy starts holding (DPC's stiff hold of the default pose) and the first tick with s ≤ 0 releases it into the soft
-mapping for good (:class:`HoldLatch`; with ``hold_window`` only in the takeover's first ticks, after which the
-hold's release rule lets go). A policy without a hold action may carry a :class:`HoldGate`: the events it names
-(an actuator fault at a slow walk) meet DPC's stiff hold first, until the release rule lets go. An exported policy is
-an ONNX file with one
+:class:`Actuation` turns into a PD target with its gains (:meth:`Actuation.command`; tick by tick with its state,
+:class:`ActionMapper`); the 200 Hz PD law of :class:`g1fall.sim.robot.World` holds that command for four physics
+steps.
+
+"The stiff hold" is DPC's command: :data:`HOLD_TARGET` (the default pose) with the fall-protection gains. Three
+mechanisms lead into it, each named for what it does:
+- the fault gate (:class:`FaultGate`, shipped: metadata ``hold_gate``, ``hyperparams/hold_gate.yml``): the events it
+  routes to the hold (an actuator fault at a slow walk) meet the stiff hold first, until the gate's release rule
+  fires, then the network;
+- ``g1fall evaluate --trigger hold`` (the benchmark's): the stiff hold from the event until the release rule of
+  ``hyperparams/release.yml`` fires, then the algorithm under test;
+- the hold action (an option, off in every shipped recipe: ``leg_gain_max`` > 0): a 30th entry s of the action; the
+  policy starts held and the first tick with s ≤ 0 releases it into the soft mapping for good
+  (:class:`HoldActionLatch`; with ``hold_window`` s counts only in the takeover's first ticks, after which the
+  release rule lets go).
+A release rule is the fall detector's keys (:class:`g1fall.bench.detector.DetectorConfig`) with thresholds for a
+robot under the stiff hold.
+
+An exported policy is an ONNX file with one
 input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 30] with the hold action);
 :func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface"). A file may carry a second
 network for actuator faults: a second output, :data:`FAULT_OUTPUT`, whose action the runtime applies instead from the
@@ -25,6 +37,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from functools import cache
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import onnxruntime as ort
@@ -32,12 +45,14 @@ import onnxruntime as ort
 from g1fall.sim.assets import walker_onnx
 from g1fall.sim.robot import BREAKABLE, CONTROL_HZ, DEFAULT_POSE, FALL_PD_SCALE, JOINT_NAMES, NJ, PD_HZ, World
 
+Command = tuple[np.ndarray, np.ndarray | float, np.ndarray | float]  # (PD target, Kp, Kd) for the next 4 physics steps
+
 HISTORY = 10  # actor observations the adaptation module reads (the last is the current one)
 N_OBS = 3 + 2 + 3 * NJ  # 92: ω torso (3), pelvis roll and pitch, q − q0 (29), q̇ (29), a_{t−1} (29)
 ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
 # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action), 3 hold_window and the
-# release rule (hold_release_rule), 4 the fault hold gate (hold_gate), 5 the gate's walker route (hold_gate's
+# release rule (hold_release_rule), 4 the fault gate (hold_gate), 5 the gate's walker route (hold_gate's
 # walker_faults), 6 the fault network (fault_output: a second output, the action once an actuator has failed)
 ONNX_VERSION = "6"
 FAULT_OUTPUT = "action_fault"  # the fault network's output, in a file that carries one (metadata fault_output)
@@ -108,18 +123,21 @@ class Actuation:
     A crouched nominal with soft legs makes the untrained policy a soft crouch, which falls with less
     motion energy than DPC's stiff default pose (README, "Training experiments").
 
-    ``leg_gain_max`` > 0 adds the hold action s = a[29], a latch (:class:`HoldLatch`): from the takeover the
-    command is a stiff hold of the default pose, with the leg gains × ``leg_gain_max`` (:meth:`hold_gains`; DPC
-    exactly at ``leg_gain_max`` = ``pd_gain_scale`` = 1), whatever a[:29]; the first tick with s ≤ 0 releases it, and
-    from that tick on the soft mapping above runs. Soft legs cannot keep a robot up, DPC's hold keeps some up: the
-    latch lets the policy hold where that works and choose when to fall softly where it does not. A release sticks,
-    so one sampled s ≤ 0 in training tries a whole soft fall (a per-tick blend did not explore: README, run 15).
+    The hold action (an option, off in every shipped recipe and file; ``tests/test_hold_action.py``):
+    ``leg_gain_max`` > 0 adds s = a[29], a latch (:class:`HoldActionLatch`): from the takeover the command is the
+    stiff hold of the default pose, with the leg gains × ``leg_gain_max`` (:meth:`hold_gains`; DPC exactly at
+    ``leg_gain_max`` = ``pd_gain_scale`` = 1), whatever a[:29]; the first tick with s ≤ 0 releases it, and from that
+    tick on the soft mapping above runs. Soft legs cannot keep a robot up, DPC's hold keeps some up: the latch lets the
+    policy hold where that works and choose when to fall softly where it does not. A release sticks, so one sampled
+    s ≤ 0 in training tries a whole soft fall (a per-tick blend of the two commands never left the hold).
 
     ``hold_window`` > 0 (ticks) limits the policy's say to the first ``hold_window`` ticks after the takeover: a hold
-    that outlasts them is released by the hold's release rule (``hyperparams/release.yml``, the pelvis tilt rule of
+    that outlasts them is released by the release rule (``hyperparams/release.yml``, the pelvis tilt rule of
     ``--trigger hold``), never by s. Sampled per tick over a whole episode, s releases almost every hold long before
-    a survivable episode ends, so the policy never sees a hold stand (runs 16, 17); inside a short window the choice is
-    one decision, explored both ways, and the rule lets go of the holds that fall.
+    a survivable episode ends, so the policy never sees a hold stand; inside a short window the choice is one
+    decision, explored both ways, and the rule lets go of the holds that fall. Trained so, policies held after every
+    event, where the benchmark charges a held fall; the shipped file meets the hold through its :class:`FaultGate`
+    instead, and carries no hold action.
     """
 
     action_scale: float = 1.0
@@ -137,6 +155,8 @@ class Actuation:
         if not (w >= 0 and w == int(w)) or (w and not self.leg_gain_max):  # NaN included
             raise ValueError(f"bad hold_window {w!r}; accepted: a whole number of ticks >= 0, and 0 without the "
                              "hold action (leg_gain_max 0)")
+        # the nominal pose, computed once: command() runs every tick of training and evaluation
+        object.__setattr__(self, "_nominal", DEFAULT_POSE + self.crouch * CROUCH_DIRECTION)
 
     @classmethod
     def from_mapping(cls, values: Mapping) -> Actuation:
@@ -162,7 +182,8 @@ class Actuation:
         return replace(self, leg_gain_max=0.0, hold_window=0.0)
 
     def nominal(self) -> np.ndarray:
-        return DEFAULT_POSE + self.crouch * CROUCH_DIRECTION
+        """The soft mapping's target at a = 0 (a new array)."""
+        return self._nominal.copy()
 
     def _legs_scaled(self, leg_scale: float) -> tuple[np.ndarray, np.ndarray]:
         """The fall-protection PD × ``pd_gain_scale`` with the leg joints' Kp × ``leg_scale`` and Kd × √``leg_scale``."""
@@ -179,20 +200,29 @@ class Actuation:
         hold action, :meth:`gains` (nothing is ever held)."""
         return self._legs_scaled(self.leg_gain_max if self.has_hold else self.leg_gain_scale)
 
-    def command(self, action: np.ndarray) -> np.ndarray:
-        """The soft mapping's PD target of an action (clipped to [−1, 1] first, as every runtime must)."""
-        return self.nominal() + self.action_scale * np.clip(action[:NJ], -1.0, 1.0)
+    def command(self, action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The soft mapping's PD target of an action: nominal + ``action_scale`` · clip(a[:29], −1, 1) (clipped first,
+        as every runtime must). The one place the formula is written: the training env and the benchmark's learned
+        controller reach it through :class:`ActionMapper`; a robot-side runtime reproduces it from the metadata
+        (``nominal_pose``, ``action_scale``). ``out``: the (29,) array to write it into (none is allocated then)."""
+        out = np.empty(NJ) if out is None else out
+        np.minimum(action[:NJ], 1.0, out=out)  # np.clip without its Python wrapper (the same values, NaN included)
+        np.maximum(out, -1.0, out=out)
+        out *= self.action_scale
+        out += self._nominal
+        return out
 
     def metadata(self) -> dict[str, str]:
         return {k: repr(v) for k, v in asdict(self).items()}
 
 
-HOLD_TARGET = DEFAULT_POSE  # the hold's PD target
+HOLD_TARGET = DEFAULT_POSE  # the stiff hold's PD target (DPC's)
 
 
 @dataclass(frozen=True)
-class HoldGate:
-    """Which events a deployed policy's network meets at once, and which it meets later, through another controller.
+class FaultGate:
+    """The fault gate: which events a deployed policy's network meets at once, and which it meets later, through
+    another controller (metadata key ``hold_gate``, file ``hyperparams/hold_gate.yml``, ``g1fall export --hold-gate``).
 
     A stiff hold of the default pose keeps a robot up only after an actuator failure at a slow walk; after every push
     of the benchmark's forces and every failure at a faster walk it falls, and a held fall lands harder than a soft one
@@ -207,8 +237,8 @@ class HoldGate:
       (a_{t−1} = 0);
     - "network" for everything else (every push): the network at once.
     The robot knows the inputs at the event: its motor drivers report which actuator failed, its operator gave the
-    command. The gate is scripted, not learned (a learned hold decision held everywhere: README, runs 28–32), and a
-    policy with its own hold action s carries none.
+    command. The gate is scripted, not learned: trained to decide the hold itself (the hold action), a policy held
+    after every event, pushes too, where a held fall lands harder; a policy with its own hold action s carries no gate.
     """
 
     max_speed: float = 0.2  # m/s: the commanded walking speed at or below which a fault is held
@@ -248,7 +278,7 @@ class HoldGate:
         return json.dumps(values)
 
     @classmethod
-    def from_json(cls, text: str) -> HoldGate:
+    def from_json(cls, text: str) -> FaultGate:
         """From the ``hold_gate`` metadata entry; ValueError for anything but an object of the gate's keys."""
         try:
             values = json.loads(text)
@@ -260,8 +290,8 @@ class HoldGate:
         return cls(**values)
 
 
-class HoldLatch:
-    """The hold action's state: held from :meth:`reset` (every takeover) until the first s ≤ 0 (or NaN), released
+class HoldActionLatch:
+    """The hold action's latch: held from :meth:`reset` (every takeover) until the first s ≤ 0 (or NaN), released
     from then on; with ``hold_window`` k > 0, s counts only in the takeover's first k ticks and the release rule
     releases a hold that outlasts them. Without a hold action it is released from the start."""
 
@@ -291,8 +321,74 @@ class HoldLatch:
         return self.held
 
 
+class ReleaseRule(Protocol):
+    """What ends a hold: ``observe`` reads the pelvis IMU once per tick, True from the tick it fires
+    (:class:`g1fall.bench.detector.FallDetector` with a release rule's thresholds)."""
+
+    def reset(self) -> None: ...
+
+    def observe(self, world: World) -> bool: ...
+
+
+class ActionMapper:
+    """A learned policy's action → PD command, tick by tick: the one implementation that the training env
+    (:class:`g1fall.learn.env.G1FallEnv`) and the benchmark's learned controller
+    (:class:`g1fall.bench.controllers.LearnedPolicy`) share, and what a robot-side runtime reproduces.
+
+    :meth:`step` clips the action into :attr:`action` (its first 29 entries, :attr:`joint_action`, are the next
+    observation's a_{t−1}) and returns the command: the soft mapping (:meth:`Actuation.command` with
+    :attr:`soft_gains`), or, with a hold action while its latch (:attr:`latch`) holds, the stiff hold
+    (:data:`HOLD_TARGET` with :attr:`hold_gains`) with the action zeroed, so that a_{t−1} is 0 until the release as
+    at a takeover. s = a[29] is zeroed once read: a_{t−1} and the action-rate terms see the joint actions only.
+    ``release``: the rule that lets go of a hold outlasting ``hold_window`` (read only on ticks that may release).
+    The gains are the actuation's; the training env replaces them per episode (its gain randomisation).
+    """
+
+    def __init__(self, actuation: Actuation, release: ReleaseRule | None = None):
+        self.actuation = actuation
+        self.latch = HoldActionLatch(actuation)
+        self.release = release
+        self.soft_gains = actuation.gains()
+        self.hold_gains = actuation.hold_gains()
+        self.action = np.zeros(actuation.n_actions)
+        self.joint_action = self.action[:NJ]  # a view
+        self.target = np.empty(NJ)  # the soft mapping's target, rewritten every tick
+
+    def reset(self) -> None:
+        """A takeover: a_{t−1} = 0, and held again with a hold action."""
+        self.action[:] = 0.0
+        self.latch.reset()
+        if self.release is not None:
+            self.release.reset()
+
+    def resting(self) -> Command:
+        """The command before the first action: the stiff hold with a hold action, else the soft mapping at a = 0
+        (what the PD holds while a first command is late)."""
+        if self.latch.held:
+            return HOLD_TARGET, self.hold_gains[0], self.hold_gains[1]
+        return self.actuation.nominal(), self.soft_gains[0], self.soft_gains[1]
+
+    def step(self, action: np.ndarray, world: World, live: bool = True) -> Command:
+        """This tick's command for the policy's ``action``; ``live`` False: s cannot release the hold yet (the
+        training env before its event: the benchmark hands over at the event, and the hold window starts there)."""
+        a = self.action
+        a[:] = action
+        np.minimum(a, 1.0, out=a)  # np.clip without its Python wrapper (the same values, NaN included)
+        np.maximum(a, -1.0, out=a)
+        latch = self.latch
+        if latch.active:
+            if live and latch.held:  # the rule reads the IMU only while a hold may need it
+                latch.update(a[NJ], self.release is not None and self.release.observe(world))
+            if latch.held:  # the stiff hold, whatever a[:29]
+                a[:] = 0.0
+                return HOLD_TARGET, self.hold_gains[0], self.hold_gains[1]
+            a[NJ] = 0.0
+        return self.actuation.command(a, out=self.target), self.soft_gains[0], self.soft_gains[1]
+
+
 # The soft crouch that the shipped action mapping gives at a = 0: the prior a learned policy starts from, and
-# the scripted controller it must beat (issue #13). Fixed here, whatever later policies' mappings become.
+# the scripted controller it must beat (learning must add something beyond its prior). Fixed here, whatever later
+# policies' mappings become.
 SCRIPTED_CROUCH = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, crouch=1.2)
 
 
@@ -319,9 +415,9 @@ def onnx_metadata(actuation: Actuation) -> dict[str, str]:
     }
 
 
-def gate_metadata(gate: HoldGate, release_rule: Mapping) -> dict[str, str]:
-    """The metadata of a gated policy (:class:`HoldGate`): the gate, the rule that releases its hold (the detector's
-    keys) and the hold's command, DPC's (default pose, the fall-protection gains)."""
+def gate_metadata(gate: FaultGate, release_rule: Mapping) -> dict[str, str]:
+    """The metadata of a gated policy (:class:`FaultGate`): the gate, the rule that releases its stiff hold (the
+    detector's keys) and the hold's command, DPC's (default pose, the fall-protection gains)."""
     kp, kd = fall_pd_gains()
     return {"hold_gate": gate.to_json(), "hold_release_rule": json.dumps(dict(release_rule)),
             "hold_target": json.dumps(HOLD_TARGET.tolist()), "hold_kp": json.dumps(kp.tolist()),

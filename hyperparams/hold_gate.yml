@@ -1,4 +1,4 @@
-# The fault gate of the shipped policy (g1fall export --hold-gate; HoldGate in g1fall/contract.py). At an actuator
+# The fault gate of the shipped policy (g1fall export --hold-gate; FaultGate in g1fall/contract.py). At an actuator
 # fault of one of walker_faults the walker keeps control and the network takes over when the deployed fall detector
 # fires (hyperparams/detector.yml, as with --trigger detector); any other fault at a commanded walking speed at or
 # below max_speed is met with DPC's stiff hold until the release rule below fires on the pelvis IMU, then the network

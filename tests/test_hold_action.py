@@ -10,7 +10,7 @@ from g1fall.bench.benchmark import AlgorithmSpec
 from g1fall.bench.controllers import DPC, LearnedPolicy
 from g1fall.bench.detector import RELEASE_FILE, FallDetector, load_config
 from g1fall.bench.scenarios import Grid, configs
-from g1fall.contract import HOLD_TARGET, LEGS, SCRIPTED_CROUCH, Actuation, HoldLatch
+from g1fall.contract import HOLD_TARGET, LEGS, SCRIPTED_CROUCH, Actuation, HoldActionLatch
 from g1fall.learn import config as config_mod
 from g1fall.learn.curriculum import CurriculumConfig
 from g1fall.learn.env import EnvConfig, G1FallEnv
@@ -27,11 +27,11 @@ def test_the_hold_is_dpc_and_a_release_is_for_good():
     # released, the soft mapping: the scripted crouch's, and no extra a = 0 prior in the tables
     assert HOLD.without_hold() == SCRIPTED_CROUCH
     np.testing.assert_array_equal(HOLD.gains()[0], SCRIPTED_CROUCH.gains()[0])
-    latch = HoldLatch(HOLD)
+    latch = HoldActionLatch(HOLD)
     assert [latch.update(s) for s in (1.0, 0.3, 0.01, -0.2, 1.0, 1.0)] == [True] * 3 + [False] * 3
     latch.reset()
     assert latch.held and not latch.update(float("nan"))  # NaN releases (the soft mapping)
-    never = HoldLatch(SCRIPTED_CROUCH)
+    never = HoldActionLatch(SCRIPTED_CROUCH)
     assert not never.held and not never.update(1.0)  # no hold action: released from the start
     with pytest.raises(ValueError, match="bad leg_gain_max 0.05; accepted: 0 .* >= leg_gain_scale"):
         Actuation(leg_gain_scale=0.1, leg_gain_max=0.05)
@@ -69,19 +69,19 @@ def test_env_holds_dpcs_command_until_the_release_then_the_soft_mapping():
     for _ in range(env.event_tick):
         env.step(np.append(np.zeros(29), -1.0))
         assert env.latch.held
-        np.testing.assert_array_equal(env._target, DEFAULT_POSE)
+        np.testing.assert_array_equal(env._command[0], DEFAULT_POSE)
     m = env.world.model
     a = np.random.default_rng(1).uniform(-1, 1, 29)
     for _ in range(3):
         obs = env.step(np.append(a, 0.7))[0]
-        np.testing.assert_array_equal(env._target, DEFAULT_POSE)  # held: DPC's target, whatever a[:29]
+        np.testing.assert_array_equal(env._command[0], DEFAULT_POSE)  # held: DPC's target, whatever a[:29]
         np.testing.assert_allclose(m.actuator_gainprm[:, 0], DPC().kp * env.gain_scale * env.world.alive)
         assert not obs["obs"][63:].any()  # the observation's a_{t-1} stays 0 while held
     env.step(np.append(a, -0.1))
-    np.testing.assert_allclose(env._target, SCRIPTED_CROUCH.command(a))
+    np.testing.assert_allclose(env._command[0], SCRIPTED_CROUCH.command(a))
     np.testing.assert_allclose(m.actuator_gainprm[:, 0], SCRIPTED_CROUCH.gains()[0] * env.gain_scale * env.world.alive)
     obs = env.step(np.append(a, 1.0))[0]  # s back above 0: still released
-    np.testing.assert_allclose(env._target, SCRIPTED_CROUCH.command(a))
+    np.testing.assert_allclose(env._command[0], SCRIPTED_CROUCH.command(a))
     np.testing.assert_allclose(obs["obs"][63:], np.clip(a, -1, 1).astype(np.float32))
 
 
@@ -146,7 +146,7 @@ WINDOWED = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, cr
 
 
 def test_with_a_hold_window_s_counts_only_in_it_and_the_release_rule_lets_go_after():
-    latch = HoldLatch(WINDOWED)
+    latch = HoldActionLatch(WINDOWED)
     assert WINDOWED.releases_by_rule and not HOLD.releases_by_rule and WINDOWED.without_hold() == SCRIPTED_CROUCH
     # in the window s decides and the rule does not; after it s does nothing and the rule's verdict does
     assert [latch.update(s, fired) for s, fired in ((1.0, True), (0.5, True), (1.0, False), (-1.0, False),
@@ -197,7 +197,7 @@ def test_env_with_a_hold_window_releases_where_the_rule_fires_on_its_states():
             break
         assert not fired or t < env.event_tick + 3  # held past the window only while the rule is silent
     assert fired is not None and 3 <= released <= 20  # the rule let go within 0.4 s of a strong push
-    np.testing.assert_allclose(env._target, WINDOWED.command(np.zeros(29)))
+    np.testing.assert_allclose(env._command[0], WINDOWED.command(np.zeros(29)))
 
 
 def test_hold_live_marks_the_steps_whose_s_can_release_and_only_they_count_in_the_log_probability():

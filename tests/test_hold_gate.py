@@ -1,4 +1,4 @@
-"""The fault gate (:class:`g1fall.contract.HoldGate`): a policy file that carries one leaves the walker in control after
+"""The fault gate (:class:`g1fall.contract.FaultGate`): a policy file that carries one leaves the walker in control after
 a fault it names (until the fall detector fires), meets another actuator fault at a slow walk with DPC's stiff hold
 until the release rule fires, and every other event with its network at once; its a = 0 controller (the crouch) sits
 behind the same gate; the file's metadata and ``g1fall export --hold-gate``."""
@@ -17,7 +17,7 @@ from g1fall.bench.benchmark import AlgorithmSpec
 from g1fall.bench.controllers import LearnedPolicy, PolicyError
 from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, DetectorConfig, as_dict, load_config, load_gate
 from g1fall.bench.scenarios import find_config
-from g1fall.contract import HoldGate, gate_metadata
+from g1fall.contract import FaultGate, gate_metadata
 from g1fall.sim.assets import shipped_policy
 
 GATE_KEYS = ("hold_gate", "hold_release_rule", "hold_target", "hold_kp", "hold_kd")
@@ -36,7 +36,7 @@ def _rewrite(dst: Path, add: dict[str, str] | None = None, drop: tuple[str, ...]
     return str(dst)
 
 
-def _shipped_gate() -> tuple[HoldGate, dict]:
+def _shipped_gate() -> tuple[FaultGate, dict]:
     gate, rule = load_gate()
     return gate, as_dict(rule)
 
@@ -52,30 +52,30 @@ def files(tmp_path_factory) -> tuple[str, str]:
 def test_the_gate_holds_faults_at_a_slow_walk_only():
     gate, rule = load_gate()  # hyperparams/hold_gate.yml, the shipped policy's
     ankles = ("left_ankle_pitch", "left_ankle_roll", "right_ankle_pitch", "right_ankle_roll")
-    assert gate == HoldGate(0.2, ankles) and GATE_FILE.name == "hold_gate.yml"
+    assert gate == FaultGate(0.2, ankles) and GATE_FILE.name == "hold_gate.yml"
     assert rule == DetectorConfig(tilt_max=0.3, tilt_min=0.1, tilt_rate_min=0.3, consecutive=1)
-    plain = HoldGate(0.2)
+    plain = FaultGate(0.2)
     assert [plain.route("left_knee", v) for v in (0.0, 0.15, 0.2)] == ["hold"] * 3
     assert [plain.route("left_knee", v) for v in (0.25, 0.75)] == ["network"] * 2
     assert plain.route("", 0.15) == plain.route("", 0.0) == "network"  # pushes never
-    assert HoldGate.from_json(gate.to_json()) == gate
+    assert FaultGate.from_json(gate.to_json()) == gate
     assert plain.to_json() == '{"max_speed": 0.2}'  # what a version-4 file carries
     for text in ("{", "[0.2]", '{"max_speed": -0.1}', '{"max_speed": 0.2, "x": 1}', '{"max_speed": "fast"}',
                  '{"walker_faults": []}', '{"max_speed": 0.2, "walker_faults": ["left_elbow"]}',
                  '{"max_speed": 0.2, "walker_faults": "left_knee"}'):
         with pytest.raises(ValueError, match="hold_gate|max_speed|walker_faults"):
-            HoldGate.from_json(text)
+            FaultGate.from_json(text)
 
 
 def test_the_walker_route_comes_before_the_hold_and_leaves_pushes_alone():
-    gate = HoldGate(0.2, ("left_ankle_pitch", "right_ankle_roll"))
+    gate = FaultGate(0.2, ("left_ankle_pitch", "right_ankle_roll"))
     assert [gate.route("left_ankle_pitch", v) for v in (0.1, 0.4, 0.75)] == ["walker"] * 3
     assert gate.route("right_ankle_roll", 0.15) == "walker" and gate.route("left_ankle_roll", 0.15) == "hold"
     assert gate.route("right_knee", 0.75) == "network" and gate.route("", 0.0) == "network"
-    assert HoldGate.from_json(gate.to_json()) == gate
+    assert FaultGate.from_json(gate.to_json()) == gate
     assert json.loads(gate.to_json()) == {"max_speed": 0.2, "walker_faults": ["left_ankle_pitch", "right_ankle_roll"]}
     with pytest.raises(ValueError, match="names an actuator twice"):
-        HoldGate(0.2, ("left_knee", "left_knee"))
+        FaultGate(0.2, ("left_knee", "left_knee"))
 
 
 def test_gate_files_and_metadata_are_checked(tmp_path, files):
@@ -95,10 +95,10 @@ def test_gate_files_and_metadata_are_checked(tmp_path, files):
     plain, gated = (LearnedPolicy.from_onnx(f) for f in files)
     assert plain.hold_gate is None and gated.hold_gate == load_gate()[0]
     assert gated.release_rule == load_gate()[1] != load_config(RELEASE_FILE)  # the gate's own rule
-    rule_missing = _rewrite(tmp_path / "norule.onnx", add={"hold_gate": HoldGate(0.2).to_json()})
+    rule_missing = _rewrite(tmp_path / "norule.onnx", add={"hold_gate": FaultGate(0.2).to_json()})
     with pytest.raises(PolicyError, match="has a hold_gate but no readable hold_release_rule"):
         LearnedPolicy.from_onnx(rule_missing)
-    broken = _rewrite(tmp_path / "broken.onnx", add={**gate_metadata(HoldGate(0.2), {}), "hold_gate": "{}"})
+    broken = _rewrite(tmp_path / "broken.onnx", add={**gate_metadata(FaultGate(0.2), {}), "hold_gate": "{}"})
     with pytest.raises(PolicyError, match="bad metadata: hold_gate"):
         LearnedPolicy.from_onnx(broken)
     # the rule in the metadata is held to the limits of a rule file: one line naming the key and the accepted range
@@ -106,7 +106,7 @@ def test_gate_files_and_metadata_are_checked(tmp_path, files):
                           ({"speed": 1.0}, r"unknown detector key 'speed' in .*; accepted: tilt_max"),
                           ({"tilt_max": 0.1, "tilt_min": 0.3}, "tilt_min 0.3 > tilt_max 0.1"),
                           ([0.3], "expected a mapping of detector keys")):
-        out = _rewrite(tmp_path / "badrule.onnx", add=gate_metadata(HoldGate(0.2), {}) | {
+        out = _rewrite(tmp_path / "badrule.onnx", add=gate_metadata(FaultGate(0.2), {}) | {
             "hold_release_rule": json.dumps(rule)})
         with pytest.raises(PolicyError, match=message):
             LearnedPolicy.from_onnx(out)
@@ -181,7 +181,7 @@ def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):
 def walker_gated(tmp_path_factory) -> str:
     """The shipped network behind a gate that leaves the walker in control after a left ankle-pitch failure."""
     gate, rule = _shipped_gate()
-    meta = gate_metadata(HoldGate(gate.max_speed, ("left_ankle_pitch",)), rule)
+    meta = gate_metadata(FaultGate(gate.max_speed, ("left_ankle_pitch",)), rule)
     return _rewrite(tmp_path_factory.mktemp("walker") / "walker.onnx", add=meta)
 
 

@@ -17,17 +17,16 @@ from typing import Protocol
 import numpy as np
 import onnxruntime as ort
 
-from g1fall.bench.detector import RELEASE_FILE, DetectorConfig, FallDetector, config_of
-from g1fall.bench.detector import load_config as load_detector_config
+from g1fall.bench.detector import DetectorConfig, config_of, hold_release
 from g1fall.contract import (
     HISTORY,
-    HOLD_TARGET,
     N_OBS,
     ONNX_INPUT,
     SCRIPTED_CROUCH,
+    ActionMapper,
     Actuation,
-    HoldGate,
-    HoldLatch,
+    Command,
+    FaultGate,
     actor_obs,
     fall_pd_gains,
     onnx_session,
@@ -35,8 +34,6 @@ from g1fall.contract import (
     walker_session,
 )
 from g1fall.sim.robot import CONTROL_DT, DEFAULT_POSE, NJ, World
-
-Command = tuple[np.ndarray, np.ndarray | float, np.ndarray | float]
 
 
 class Controller(Protocol):
@@ -102,11 +99,11 @@ class BoundSession:
 class Crouch:
     """A scripted soft crouch: PD to the crouched nominal pose with soft legs, i.e. a learned policy's
     action mapping held at a = 0 (default: :data:`SCRIPTED_CROUCH`). As a gated policy's a = 0 controller it
-    carries that policy's :class:`HoldGate` and release rule, which the benchmark applies to both alike."""
+    carries that policy's :class:`FaultGate` and release rule, which the benchmark applies to both alike."""
 
     name = "crouch"
 
-    def __init__(self, actuation: Actuation = SCRIPTED_CROUCH, hold_gate: HoldGate | None = None,
+    def __init__(self, actuation: Actuation = SCRIPTED_CROUCH, hold_gate: FaultGate | None = None,
                  release_rule: DetectorConfig | None = None):
         self.actuation = actuation
         self.target = actuation.nominal()
@@ -209,7 +206,7 @@ class LearnedPolicy:
     def __init__(
         self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation(),
         history: np.ndarray | None = None, release_rule: DetectorConfig | None = None,
-        hold_gate: HoldGate | None = None, run_fault: Callable[[np.ndarray], np.ndarray] | None = None,
+        hold_gate: FaultGate | None = None, run_fault: Callable[[np.ndarray], np.ndarray] | None = None,
     ):
         if hold_gate is not None and actuation.has_hold:
             raise PolicyError("a policy with a hold action (leg_gain_max > 0) carries no hold gate; accepted: one of "
@@ -221,25 +218,32 @@ class LearnedPolicy:
         self._run_fault = run_fault
         self.actuation = actuation
         # the events met with DPC's stiff hold first (the benchmark runs that hold: ``--trigger hold`` for them),
-        # and the rule that releases it (the gate's; or the window's, which defaults to hyperparams/release.yml)
+        # and the rule that releases it (the gate's; or the hold window's, which defaults to hyperparams/release.yml)
         self.hold_gate = hold_gate
         self.release_rule = release_rule
-        self.nominal = actuation.nominal()
-        self.soft_gains = actuation.gains()
-        self.hold_gains = actuation.hold_gains()
-        self.latch = HoldLatch(actuation)  # held from each takeover until the first s <= 0 (with a hold action)
-        # the release rule that lets go of a hold outlasting the hold window (Actuation.hold_window)
-        self.release = FallDetector(release_rule or load_detector_config(RELEASE_FILE)) \
-            if actuation.releases_by_rule else None
+        # action -> PD command, with the hold action's latch (held from each takeover until the first s <= 0) and
+        # the release rule that lets go of a hold outlasting the hold window: the training env's own mapper
+        self.mapper = ActionMapper(actuation, hold_release(actuation, release_rule))
+        self.latch = self.mapper.latch
         # [1, 10, 92] float32; ``history`` lets the caller hand its network's input buffer (no copy per tick)
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
-        self.action = np.zeros(actuation.n_actions)
-        self.last_action = self.action[:NJ]  # a view: the observation's a_{t-1}
+        self.action = self.mapper.action  # the clipped action (with the hold action: zeroed while held)
+        self.last_action = self.mapper.joint_action  # a view: the observation's a_{t-1}
 
     @property
     def has_fault_network(self) -> bool:
         """Whether a second network acts once an actuator has failed (a file with ``fault_output``)."""
         return self._run_fault is not None
+
+    @property
+    def soft_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The soft mapping's (Kp, Kd): the gains after the hold action's release, or always without one."""
+        return self.mapper.soft_gains
+
+    @property
+    def hold_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The hold action's stiff hold (Kp, Kd) (the soft gains without a hold action)."""
+        return self.mapper.hold_gains
 
     @property
     def kp(self) -> np.ndarray:
@@ -303,7 +307,7 @@ class LearnedPolicy:
                 raise PolicyError(f"'{path}' has both a hold action (leg_gain_max {actuation.leg_gain_max:g}) and a "
                                   "hold_gate; accepted: one of the two, as g1fall export writes them")
             try:
-                gate = HoldGate.from_json(meta["hold_gate"])
+                gate = FaultGate.from_json(meta["hold_gate"])
             except ValueError as exc:
                 raise PolicyError(f"'{path}': bad metadata: {exc}") from None
         rule = None
@@ -327,7 +331,7 @@ class LearnedPolicy:
             return net.run()[0]
 
         def run_fault(history: np.ndarray) -> np.ndarray:
-            run(history)  # one session run computes both outputs
+            run(history)  # one onnxruntime call computes both outputs
             return net.outputs[1][0]
 
         return cls(run, actuation, history=net.input, release_rule=rule, hold_gate=gate,
@@ -350,10 +354,7 @@ class LearnedPolicy:
 
     # ------------------------------------------------------------------ control
     def reset(self, world: World) -> None:
-        self.action[:] = 0.0
-        self.latch.reset()
-        if self.release is not None:
-            self.release.reset()
+        self.mapper.reset()
         self.history[0, :] = actor_obs(world, self.last_action)
 
     def takeover(self, history: np.ndarray) -> None:
@@ -364,18 +365,9 @@ class LearnedPolicy:
         h = self.history[0]
         h[:-1] = h[1:]
         actor_obs(world, self.last_action, h[-1])
-        a = self.action
         # the fault network once an actuator has failed (world.alive: 0 for a broken joint), else the push network
         faulted = self._run_fault is not None and world.alive.min() < 1.0
-        a[:] = (self._run_fault if faulted else self._run)(self.history)
-        # np.clip(a, -1, 1) in place, without its Python wrapper (the same values, NaN included)
-        np.minimum(a, 1.0, out=a)
-        np.maximum(a, -1.0, out=a)
-        # still held: DPC's command, whatever a[:29] (the rule reads the IMU only while a hold may need it)
-        if self.latch.held and self.latch.update(a[NJ], self.release is not None and self.release.observe(world)):
-            a[:] = 0.0  # the observation's a_{t-1} stays 0 until the release, as in training
-            return HOLD_TARGET, self.hold_gains[0], self.hold_gains[1]
-        return self.nominal + self.actuation.action_scale * self.last_action, self.soft_gains[0], self.soft_gains[1]
+        return self.mapper.step((self._run_fault if faulted else self._run)(self.history), world)
 
 
 class PolicyError(ValueError):

@@ -13,21 +13,24 @@ from pathlib import Path
 
 import numpy as np
 
-from g1fall.contract import HoldGate
+from g1fall.contract import Actuation, FaultGate
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 from g1fall.sim.robot import CONTROL_DT
 
 DEFAULT_FILE = HYPERPARAMS_DIR / "detector.yml"
-# The stiff hold's release rule (``--trigger hold``): the same keys, tuned for DPC's hold after the event rather
-# than for the walker, which tilts more under a push it rides out (benchmarks/release_probe.py)
+# The stiff hold's release rule (``--trigger hold``, and the hold action's after its window): the same keys, tuned
+# for DPC's hold after the event rather than for the walker, which tilts more under a push it rides out
 RELEASE_FILE = HYPERPARAMS_DIR / "release.yml"
-# The shipped policy's fault hold gate and the rule that ends its hold (g1fall export --hold-gate)
+# The shipped policy's fault gate and the rule that ends its stiff hold (g1fall export --hold-gate)
 GATE_FILE = HYPERPARAMS_DIR / "hold_gate.yml"
-
 
 
 @dataclass(frozen=True)
 class DetectorConfig:
+    """A detector's (or a release rule's) thresholds. The defaults are the deployed fall detector's,
+    ``hyperparams/detector.yml`` (``tests/test_detector.py`` holds the two equal); a rule file that leaves a key out
+    gets the default."""
+
     tilt_max: float = 0.6  # rad: tilted this far is a fall whatever the rate
     tilt_min: float = 0.25  # rad: from here on a fast tilt is a fall
     tilt_rate_min: float = 1.0  # rad/s, tilt angle growing faster than this
@@ -71,8 +74,8 @@ def config_of(data: object, path: Path | str) -> DetectorConfig:
     return cfg
 
 
-def load_gate(path: Path | str = GATE_FILE) -> tuple[HoldGate, DetectorConfig]:
-    """The hold gate of a YAML file and its release rule: keys ``max_speed`` (m/s), ``release`` (a mapping of the
+def load_gate(path: Path | str = GATE_FILE) -> tuple[FaultGate, DetectorConfig]:
+    """The fault gate of a YAML file and its release rule: keys ``max_speed`` (m/s), ``release`` (a mapping of the
     detector's keys) and, optionally, ``walker_faults`` (actuator names); ValueError (one line) for a missing or
     malformed file."""
     path = Path(path)
@@ -84,7 +87,7 @@ def load_gate(path: Path | str = GATE_FILE) -> tuple[HoldGate, DetectorConfig]:
                          f"optionally walker_faults (actuator names), got {got}")
     try:
         faults = data.get("walker_faults")
-        gate = HoldGate(data["max_speed"], () if faults is None else faults)  # an empty key: no walker route
+        gate = FaultGate(data["max_speed"], () if faults is None else faults)  # an empty key: no walker route
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
     return gate, config_of(data["release"] or {}, f"{path} (release)")
@@ -122,6 +125,12 @@ class FallDetector:
     def observe(self, world) -> bool:
         """Update from a :class:`g1fall.sim.robot.World` (pelvis IMU: projected gravity and body-frame gyro)."""
         return self.update(world.projected_gravity(), world.data.qvel[3:6])
+
+
+def hold_release(actuation: Actuation, rule: DetectorConfig | None = None) -> FallDetector | None:
+    """The release rule of a hold action's hold after its window: ``rule`` (a policy file's own), else
+    ``hyperparams/release.yml``'s; None where s alone releases (no hold window)."""
+    return FallDetector(rule or load_config(RELEASE_FILE)) if actuation.releases_by_rule else None
 
 
 def as_dict(cfg: DetectorConfig) -> dict:

@@ -28,8 +28,8 @@ PAPER_BROKEN = tuple(f"left_{j}" for j in ("ankle_roll", "ankle_pitch", "knee", 
 PAPER_ROLLOUTS = {"stance-push": 98, "walk-push": 98, "walk-break": 112}
 
 # Not given by the paper (README, "Push model"): a 0.1 s half-sine pulse peaking at the paper's force,
-# chosen by the measured criterion there (DPC falls, nothing that holds a posture somersaults). The
-# earlier default, a constant 0.2 s push, stays available as push_duration=0.2, push_profile="constant".
+# chosen by the measured criterion there (DPC falls, nothing that holds a posture somersaults). A constant
+# 0.2 s push stays available as push_duration=0.2, push_profile="constant".
 DEFAULT_PUSH_DURATION = 0.1
 DEFAULT_PUSH_PROFILE = "half-sine"
 LEGACY_PUSH_DURATION = 0.2  # the seeds of walk-break configs (no push) keep the key of this duration

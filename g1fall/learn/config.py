@@ -24,14 +24,13 @@ import yaml
 
 from g1fall.bench.scenarios import MAX_FORCE
 from g1fall.contract import Actuation
-from g1fall.learn import rewards
+from g1fall.learn import ENV_ID, rewards
 from g1fall.learn.algo import LCP_PATHS, LCPParams, ROAParams
 from g1fall.learn.curriculum import CurriculumConfig
 from g1fall.learn.env import EnvConfig, gate_late_takeovers
 from g1fall.learn.policy import ACTIVATION_FNS, PolicyParams
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 
-ENV_ID = "G1Fall-v0"
 DEFAULT_FILE = HYPERPARAMS_DIR / "ppo.yml"
 ACTIVATIONS = tuple(ACTIVATION_FNS)
 VEC_ENVS = ("shared", "subproc", "dummy")
@@ -45,7 +44,7 @@ class ConfigError(ValueError):
 class PPOParams:
     """``ppo:``: SB3 PPO's arguments (our defaults, not SB3's)."""
 
-    learning_rate: float = 1e-4  # 3e-4 moved the policy too far per update in the pre-study (KL 0.1-0.17)
+    learning_rate: float = 1e-4  # 3e-4 moved the policy too far per update (KL 0.1-0.17)
     n_steps: int = 256  # per env
     batch_size: int = 1024
     n_epochs: int = 5

@@ -6,9 +6,12 @@ One episode (fixed length, ``episode_seconds``; no termination on falling, falli
    walking at 0.15–0.75 m/s, so the policy also learns walking falls;
 2. the policy is in control from the start at 50 Hz over the 200 Hz PD with the fall-protection gains:
    target = nominal pose + ``action_scale`` · a, a ∈ [−1, 1]²⁹ (:class:`~g1fall.contract.Actuation`:
-   nominal = default pose unless ``crouch`` is set); with ``leg_gain_max`` a 30th action s latches a stiff hold
-   (DPC's) from the episode's start until the first s ≤ 0 at or after the event (with ``hold_window`` k: s
-   counts only in the k steps from the event, then the release rule ``release.yml`` lets go);
+   nominal = default pose unless ``crouch`` is set), through the benchmark's own
+   :class:`~g1fall.contract.ActionMapper`; with the hold action (an option: ``leg_gain_max`` > 0) a 30th action s
+   latches the stiff hold (DPC's) from the episode's start until the first s ≤ 0 at or after the event (with
+   ``hold_window`` k: s counts only in the k steps from the event, then the release rule ``release.yml`` lets go);
+   each command reaches the PD ``latency_steps`` physics steps late (drawn per episode,
+   :meth:`g1fall.sim.robot.World.set_latency`);
 3. the event — a push (magnitude, direction, body from the curriculum) or an actuator failure — comes
    at a random time in ``event_time``.
 
@@ -36,12 +39,12 @@ import mujoco
 import numpy as np
 
 from g1fall.bench.controllers import DPC, Walker
-from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, DetectorConfig, FallDetector, load_gate
+from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, DetectorConfig, FallDetector, hold_release, load_gate
 from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.bench.metrics import BodyEnergy
 from g1fall.bench.rollout import tick, watch
 from g1fall.bench.scenarios import WALKER, command_for_speed
-from g1fall.contract import HISTORY, HOLD_TARGET, N_OBS, Actuation, HoldLatch, actor_obs
+from g1fall.contract import HISTORY, N_OBS, ActionMapper, Actuation, actor_obs
 from g1fall.learn import rewards
 from g1fall.learn.curriculum import (
     CurriculumConfig,
@@ -65,7 +68,8 @@ class EnvConfig:
     actuation: Actuation = Actuation()  # action → PD target and gains (action_scale, gain scales, crouch)
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS))
     # replace reward_weights' weights in actuator-failure episodes; a term left out keeps its weight there. A term
-    # that helps the push scenarios may cost the walk-break one (contact_force_peak: README, run 24)
+    # that helps the push scenarios may cost the walk-break one (contact_force_peak lowers the contact force of
+    # falls and raises walk-break's motion energy)
     break_reward_weights: dict[str, float] = field(default_factory=dict)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     walker_bank_seconds: float = 4.0  # walking recorded per speed for walking starts
@@ -151,12 +155,12 @@ class G1FallEnv(gym.Env):
         self.progress = 0.0
         self.tick = w.control_dt
         self.n_ticks = int(round(self.cfg.episode_seconds / self.tick))
-        self.nominal = self.cfg.actuation.nominal()
-        self.latch = HoldLatch(self.cfg.actuation)  # the hold action's state (released from the start without one)
-        # the release rule that lets go of a hold outlasting the hold window (Actuation.hold_window)
-        self._release = FallDetector(load_detector_config(RELEASE_FILE)) if self.cfg.actuation.releases_by_rule else None
-        self._soft, self._hold = self.cfg.actuation.gains(), self.cfg.actuation.hold_gains()  # x the episode's draw
-        self.kp, self.kd = self._soft
+        # action -> PD command, the benchmark controller's own: the hold action's latch (released from the start
+        # without one) and the release rule that lets go of a hold outlasting the hold window; its gains are
+        # replaced by each episode's draw
+        self.mapper = ActionMapper(self.cfg.actuation, hold_release(self.cfg.actuation))
+        self.latch = self.mapper.latch
+        self._command = self.mapper.resting()  # the PD command of the last step
         lo, hi = w.joint_range[:, 0], w.joint_range[:, 1]
         span = hi - lo
         self.q_low = lo + (1 - SOFT_LIMIT) * span
@@ -181,10 +185,9 @@ class G1FallEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
         self._priv = np.zeros(N_PRIV, dtype=np.float32)
-        self._action = np.zeros(n_act)
+        self._action = self.mapper.action  # the clipped action (s and, while held, a[:29] zeroed)
         self._action_prev = np.zeros(n_act)
-        self._joint_action = self._action[:NJ]  # a view: what the observation's a_{t-1} and the PD target read
-        self._target = DEFAULT_POSE.copy()
+        self._joint_action = self.mapper.joint_action  # a view: what the observation's a_{t-1} reads
         nb = w.model.nbody - 1
         self._cf_peak = np.zeros(nb)
         # the hot loop's buffers and views into MjData (its arrays never move): nothing is allocated per step
@@ -195,7 +198,6 @@ class G1FallEnv(gym.Env):
         self._energy_peak = np.zeros(nb)  # per body, over the episode so far (motion_energy_peak)
         self._contact_peak = np.zeros(nb)  # per body, over the episode so far (contact_force_peak)
         self._cfrc, self._xfrc = w.data.cfrc_ext[1:, 3:], w.data.xfrc_applied[1:, :3]
-        self._new_target = np.zeros(NJ)
         self._qd_prev = np.zeros(NJ)
         self.event: tuple | None = None  # ("push", body, force, direction, duration) or ("break", joint); set by reset
         self._set_terms()
@@ -248,17 +250,16 @@ class G1FallEnv(gym.Env):
         super().reset(seed=seed)
         rng, w, c = self.np_random, self.world, self.cfg.curriculum
         self._randomise_physics(rng)
-        self._action[:] = 0.0
+        self.mapper.reset()  # a_{t-1} = 0, held again with the hold action
+        w.set_latency(0)  # a late takeover's holder commands without latency: only the policy's commands come late
         late = c.late_takeover_prob > 0 and rng.random() < c.late_takeover_prob
         if not (late and self._late_start(rng)):
             self._start(rng)
         self._terms = self._terms_by_event[self.event[0]]
         self._action_prev[:] = self._action
-        self.latch.reset()
-        if self._release is not None:
-            self._release.reset()
-        self.kp, self.kd = self._hold if self.latch.held else self._soft
-        self._target[:] = HOLD_TARGET if self.latch.held else self.nominal
+        # until the policy's first command arrives, the PD holds the mapping's resting command
+        self._command = self.mapper.resting()
+        w.set_latency(self.latency, self._command)
         self._qd_prev[:] = w.qd
         self._term_sums = {}
         self.t = 0
@@ -341,10 +342,10 @@ class G1FallEnv(gym.Env):
         m.body_mass[self.world.torso_id] = self.torso_mass0 + self.mass_offset
         m.body_inertia[self.world.torso_id] = self.torso_inertia0 * (1 + self.mass_offset / self.torso_mass0)
         self.gain_scale = float(rng.uniform(*c.gain_scale))
-        a = self.cfg.actuation
-        self._soft = tuple(g * self.gain_scale for g in a.gains())
-        self._hold = tuple(g * self.gain_scale for g in a.hold_gains())
-        self.latency = int(rng.integers(c.latency_steps[0], c.latency_steps[1] + 1))
+        a, mapper = self.cfg.actuation, self.mapper
+        mapper.soft_gains = tuple(g * self.gain_scale for g in a.gains())
+        mapper.hold_gains = tuple(g * self.gain_scale for g in a.hold_gains())
+        self.latency = int(rng.integers(c.latency_steps[0], c.latency_steps[1] + 1))  # physics steps
 
     def _sample_event(self, rng: np.random.Generator) -> None:
         c = self.cfg.curriculum
@@ -371,39 +372,20 @@ class G1FallEnv(gym.Env):
         if self.t == self.event_tick:
             self._start_event()
         self._action_prev[:] = self._action
-        np.clip(action, -1.0, 1.0, out=self._action)
-        gains = (self.kp, self.kd)
-        if self.latch.active:
-            # the benchmark hands over at the event: before it, s cannot release the hold (run 16, which could,
-            # learned to release at a standing start's first tick, before anything had happened), and the hold
-            # window and the release rule start there
-            if self.t >= self.event_tick and self.latch.held:
-                fired = self._release is not None and self._release.observe(w)
-                self.latch.update(self._action[NJ], fired)
-            if self.latch.held:  # still held: DPC's command, whatever a[:29]
-                self._action[:NJ] = 0.0  # so the observation's a_{t-1} is 0 until the release, as at a takeover
-                self._new_target[:] = HOLD_TARGET
-            else:
-                gains = self._soft  # World.step rewrites the model's gains when it gets other arrays
-            self._action[NJ] = 0.0  # s has done its work: a_{t-1} and action_rate see the joint actions only
-        if not self.latch.held:
-            np.multiply(self._joint_action, self.cfg.actuation.action_scale, out=self._new_target)
-            self._new_target += self.nominal
+        # the benchmark hands over at the event: before it, s cannot release the hold (a policy that could learned to
+        # release at a standing start's first tick, before anything had happened), and the hold window and the
+        # release rule start there
+        self._command = target, kp, kd = self.mapper.step(action, w, live=self.t >= self.event_tick)
         self._qd_prev[:] = w.qd
         vec, sq = self._cf_vec, self._cf_sq
         for k in range(DECIMATION):
-            if k == self.latency:
-                self._target[:] = self._new_target
-                self.kp, self.kd = gains
-            w.step(self._target, self.kp, self.kd)
+            w.step(target, kp, kd)  # the world applies the episode's latency
             mujoco.mj_rnePostConstraint(m, d)
             np.subtract(self._cfrc, self._xfrc, out=vec[k])  # contact force per body, the push excluded
         # peak over the 4 physics steps, taken squared (one sqrt after): two calls for the four steps
         np.einsum("kij,kij->ki", vec, vec, out=sq)
         np.max(sq, axis=0, out=self._cf_peak_sq)
         np.sqrt(self._cf_peak_sq, out=self._cf_peak)
-        self._target[:] = self._new_target
-        self.kp, self.kd = gains
         self.t += 1
         if w.unstable():
             self.n_unstable += 1
@@ -459,10 +441,3 @@ class G1FallEnv(gym.Env):
             obs["hold_live"] = np.array([self.hold_live()], dtype=np.float32)
         return obs
 
-
-def register() -> None:
-    if "G1Fall-v0" not in gym.registry:
-        gym.register(id="G1Fall-v0", entry_point="g1fall.learn.env:G1FallEnv")
-
-
-register()

@@ -30,7 +30,7 @@ from g1fall.contract import (
     N_OBS,
     ONNX_INPUT,
     Actuation,
-    HoldGate,
+    FaultGate,
     gate_metadata,
     onnx_metadata,
 )
@@ -182,7 +182,7 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
 
 def export(
     run_dir: Path, onnx_path: Path, steps: int | None = None, average: list[int] | None = None,
-    hold_gate: tuple[HoldGate, DetectorConfig] | None = None, fault: tuple[Path, int | None] | None = None,
+    hold_gate: tuple[FaultGate, DetectorConfig] | None = None, fault: tuple[Path, int | None] | None = None,
 ) -> Path:
     """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``, or the average of its
     checkpoints at ``average``: :func:`load_average`) as ONNX, with its interface and provenance in the metadata;

@@ -106,7 +106,7 @@ class WorldConfig:
 
 @dataclass(frozen=True)
 class PhysicsShift:
-    """A robot that differs from the nominal model, for the robustness benchmark (issue #17).
+    """A robot that differs from the nominal model, for the robustness benchmark (``g1fall evaluate --robustness``).
 
     Applied to every controller alike: floor friction, mass added to the torso link (its inertia scaled
     with it), every PD gain (Kp ×S, Kd ×√S: the same damping ratio), a command latency (each new PD target
@@ -334,11 +334,21 @@ class World:
         self.body_mass = m.body_mass[1:].copy()
         self.total_mass = float(self.body_mass.sum())
         self._kp_scale, self._kd_scale = shift.gain_scale, math.sqrt(shift.gain_scale)
-        self._latency = int(round(shift.latency_ms / 1000.0 / self.dt))
-        self._queue.clear()
+        self.set_latency(int(round(shift.latency_ms / 1000.0 / self.dt)))
         self._queue_saved = []
         self._gains = (None, None)
         self.shift = shift
+
+    def set_latency(self, steps: int, in_flight: tuple | None = None) -> None:
+        """From now on each command of :meth:`step` reaches the PD ``steps`` physics steps after it is issued (the
+        one command latency of the project: a physics shift's ``latency_ms`` and the training env's per-episode
+        draw both set it). ``in_flight`` (target, kp, kd): the command the PD holds until the first one arrives, as
+        if issued for the last ``steps`` steps; None: the first command issued acts at once and holds until then."""
+        self._latency = int(steps)
+        self._queue.clear()
+        if in_flight is not None and self._latency:
+            target, kp, kd = in_flight
+            self._queue.extend((np.array(target, dtype=np.float64), kp, kd) for _ in range(self._latency))
 
     def repair(self) -> None:
         """Every actuator works again."""
