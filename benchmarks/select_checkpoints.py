@@ -103,7 +103,7 @@ def main() -> None:
     names = [*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())]
     rivals = SCRIPTED
     if gate:  # the crouch behind the same gate: the first gated checkpoint's a = 0 controller
-        rivals = (*SCRIPTED, f"{next(k for k in candidates if k.startswith(args.run.name))}{benchmark.PRIOR_SUFFIX}")
+        rivals = (*SCRIPTED, f"{next(k for k in candidates if k.startswith(args.run.name))}{benchmark.A0_SUFFIX}")
         names.append(rivals[-1])
     specs = [dataclasses.replace(spec, trigger=args.trigger) for spec in benchmark.parse_algorithms(names)]
     label = {spec.name: spec.label for spec in specs}

@@ -173,12 +173,12 @@ def _exported(specs: list, folder: Path) -> list:
     """``specs`` with every learned policy given as a training run folder exported once, to
     ``folder/<name>.onnx``: the benchmark always evaluates the file that would ship (its sha256 is what a
     ``--resume`` checks)."""
-    from g1fall.bench.benchmark import PRIOR_SUFFIX
+    from g1fall.bench.benchmark import A0_SUFFIX
 
     files: dict[str, Path] = {}
     for s in specs:
         if isinstance(s.policy, (str, Path)) and s.policy and Path(s.policy).is_dir():
-            files.setdefault(str(s.policy), folder / f"{s.name.removesuffix(PRIOR_SUFFIX)}.onnx")
+            files.setdefault(str(s.policy), folder / f"{s.name.removesuffix(A0_SUFFIX)}.onnx")
     if not files:
         return list(specs)
     from g1fall.bench.controllers import PolicyError
@@ -292,7 +292,7 @@ def evaluate(
     base_specs = _exported(base_specs, out / "policies")
     try:
         if not algorithm:
-            base_specs = benchmark.with_priors(base_specs)
+            base_specs = benchmark.with_a0_controllers(base_specs)
         benchmark.check_policies(base_specs)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))

@@ -191,6 +191,24 @@ def test_resume_refuses_another_grid_push_or_policy(one_finished_config, tmp_pat
     _resume_refused(out, cfgs, specs, "no run.json")
 
 
+def test_a_run_json_that_names_the_a0_role_prior_resumes(one_finished_config):
+    """Older run.json files record an a = 0 controller's role as "prior": such a folder resumes, its run.json then
+    names the role "a0", and any other role is still refused."""
+    out, cfgs, specs, policy = one_finished_config
+    with_a0 = [*specs, AlgorithmSpec("mine-a0", str(policy), kind="a0")]
+    evaluate(cfgs, with_a0, 1, seed=0, out=out, workers=1, resume=True)  # adds mine-a0 to the finished run
+    run = json.loads((out / "run.json").read_text())
+    assert run["algorithms"]["mine-a0"]["role"] == "a0"
+    for old, refused in (("prior", False), ("crouch", True)):
+        run["algorithms"]["mine-a0"]["role"] = old
+        (out / "run.json").write_text(json.dumps(run))
+        if refused:
+            _resume_refused(out, cfgs, with_a0, "holds algorithms")
+        else:
+            evaluate(cfgs, with_a0, 1, seed=0, out=out, workers=1, resume=True)
+            assert json.loads((out / "run.json").read_text())["algorithms"]["mine-a0"]["role"] == "a0"
+
+
 def test_a_longer_window_records_the_same_rollouts_for_longer():
     """--window: the seed does not depend on it, so the first 3 s of a 4.5 s rollout are the 3 s rollout's; a
     run.json written before the window was recorded resumes as a 3 s run."""
@@ -293,16 +311,16 @@ def test_crouch_is_the_learned_mapping_at_zero_action(world):
         np.testing.assert_array_equal(res["crouch"][m], res["ours"][m])
 
 
-def test_named_learned_policies_and_their_priors(tmp_path):
+def test_named_learned_policies_and_their_a0_controllers(tmp_path):
     from g1fall.sim.assets import shipped_policy
 
     path = str(shipped_policy())
     specs = benchmark.parse_algorithms(["dpc", f"mine={path}", "mine-a0", "ours"])
-    assert [(s.label, s.role) for s in specs] == [("dpc", "dpc"), ("mine", "learned"), ("mine-a0", "prior"),
+    assert [(s.label, s.role) for s in specs] == [("dpc", "dpc"), ("mine", "learned"), ("mine-a0", "a0"),
                                                   ("ours", "ours")]
-    # the shipped mapping is the scripted crouch, but the file carries a hold gate: its prior is the crouch behind
+    # the shipped mapping is the scripted crouch, but the file carries a hold gate: its a = 0 controller is the crouch behind
     # that gate, added by default (mine's is there already)
-    assert [s.label for s in benchmark.with_priors(specs)] == ["dpc", "mine", "mine-a0", "ours", "ours-a0"]
+    assert [s.label for s in benchmark.with_a0_controllers(specs)] == ["dpc", "mine", "mine-a0", "ours", "ours-a0"]
     cfgs = configs("stance-push", Grid(forces=(550.0,), directions=(90.0,), bodies=("torso",)))
     s = evaluate(cfgs, specs, 1, seed=0, out=tmp_path, workers=1)["stance-push"]
     assert s["mine"]["contact_force"] == s["ours"]["contact_force"]  # the same file, the same rollouts

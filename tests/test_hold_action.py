@@ -24,7 +24,7 @@ def test_the_hold_is_dpc_and_a_release_is_for_good():
     np.testing.assert_array_equal(HOLD_TARGET, DEFAULT_POSE)
     for mine, dpc in zip(HOLD.hold_gains(), (DPC().kp, DPC().kd)):
         np.testing.assert_array_equal(mine, dpc)  # exactly DPC's numbers
-    # released, the soft mapping: the scripted crouch's, and no extra a = 0 prior in the tables
+    # released, the soft mapping: the scripted crouch's, and no extra a = 0 controller in the tables
     assert HOLD.without_hold() == SCRIPTED_CROUCH
     np.testing.assert_array_equal(HOLD.gains()[0], SCRIPTED_CROUCH.gains()[0])
     latch = HoldActionLatch(HOLD)
@@ -117,12 +117,12 @@ def test_the_controller_latches_like_the_env_and_restarts_held_at_each_takeover(
     np.testing.assert_array_equal(ctrl.act(world)[0], DEFAULT_POSE)
 
 
-def test_the_benchmark_runs_a_hold_policy_and_adds_no_extra_prior(world):
+def test_the_benchmark_runs_a_hold_policy_and_adds_no_extra_a0_controller(world):
     """Its a = 0 controller releases at once into the scripted crouch (already in every table), and a policy that
     outputs 0 gives the crouch's rollouts exactly."""
     soft = LearnedPolicy(lambda history: np.zeros(30, dtype=np.float32), HOLD)
     specs = [AlgorithmSpec("crouch"), AlgorithmSpec("ours", soft)]
-    assert [s.label for s in benchmark.with_priors(specs)] == ["crouch", "ours"]
+    assert [s.label for s in benchmark.with_a0_controllers(specs)] == ["crouch", "ours"]
     cfg = configs("walk-break", Grid(speeds=(0.15,)))[0]
     res = benchmark.run_config(cfg, specs, 1, seed=3, world=world)
     for m in ("contact_force", "motion_energy", "actuation_impulse"):

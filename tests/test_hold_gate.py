@@ -122,7 +122,7 @@ def test_a_gated_policy_holds_a_slow_fault_where_dpc_stands_and_meets_the_rest_a
     drops both; the gated file is the ungated one behind ``--trigger hold`` there, rollout for rollout, and the
     ungated one at the event after a faster fault and after a push (``--trigger hold`` here with the gate's rule)."""
     plain, gated = files
-    specs = benchmark.with_priors([AlgorithmSpec("ours", plain), AlgorithmSpec("ours", plain, trigger="hold"),
+    specs = benchmark.with_a0_controllers([AlgorithmSpec("ours", plain), AlgorithmSpec("ours", plain, trigger="hold"),
                                    AlgorithmSpec("gated", gated, kind="learned"), AlgorithmSpec("dpc"),
                                    AlgorithmSpec("crouch"), AlgorithmSpec("crouch", trigger="hold")])
     assert [s.label for s in specs][-1] == "gated-a0"  # the crouch behind the same gate joins every table
@@ -190,7 +190,7 @@ def test_a_walker_routed_fault_keeps_the_walker_up_where_the_network_at_the_even
     robot. Behind the walker route the gated file and its a = 0 controller are the walker's rollout until the
     detector fires (here: never), i.e. ``--trigger detector``'s; a fault off the route is the gate's as before."""
     plain, _ = files
-    specs = benchmark.with_priors([AlgorithmSpec("baseline"), AlgorithmSpec("ours", plain),
+    specs = benchmark.with_a0_controllers([AlgorithmSpec("baseline"), AlgorithmSpec("ours", plain),
                                    AlgorithmSpec("ours", plain, trigger="detector"),
                                    AlgorithmSpec("routed", walker_gated, kind="learned")])
     assert [s.label for s in specs][-1] == "routed-a0"

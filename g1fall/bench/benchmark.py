@@ -53,7 +53,7 @@ from g1fall.sim.robot import JOINT_NAMES, World
 ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "ours")
 DEFAULT_ALGORITHMS = ALGORITHMS
 LEARNED = ("ours", "learned")  # the roles of learned policies: the shipped/--policy one, and named ones
-PRIOR_SUFFIX = "-a0"  # NAME-a0: learned policy NAME's action mapping held at a = 0
+A0_SUFFIX = "-a0"  # NAME-a0: the a = 0 controller of learned policy NAME (its mapping held at a = 0)
 EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -79,7 +79,7 @@ class AlgorithmSpec:
     # until then
     trigger: str = "oracle"
     kind: str = ""  # "" = the built-in algorithm ``name``; "learned": policy ``policy`` named ``name``;
-    # "prior": the a = 0 controller of the learned policy ``policy``
+    # "a0": the a = 0 controller of the learned policy ``policy``
 
     @property
     def role(self) -> str:
@@ -108,10 +108,10 @@ def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSp
     for text in texts:
         name, sep, path = text.partition("=")
         if sep:
-            if not _NAME.match(name) or name in ALGORITHMS or name.endswith(PRIOR_SUFFIX):
+            if not _NAME.match(name) or name in ALGORITHMS or name.endswith(A0_SUFFIX):
                 raise BenchmarkError(f"bad algorithm name '{name}' in '{text}'; accepted: letters, digits, '_', "
                                      f"'.', '-', not a built-in ({', '.join(ALGORITHMS)}) and not ending in "
-                                     f"'{PRIOR_SUFFIX}'")
+                                     f"'{A0_SUFFIX}'")
             if not Path(path).exists():
                 raise BenchmarkError(f"policy '{path}' of algorithm '{name}' not found; accepted: an exported "
                                      ".onnx file or a g1fall train run folder")
@@ -119,28 +119,28 @@ def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSp
             specs.append(AlgorithmSpec(name, path, kind="learned"))
         elif text in ALGORITHMS:
             specs.append(AlgorithmSpec(text, policy if text == "ours" else ""))
-        elif text.endswith(PRIOR_SUFFIX) and text.removesuffix(PRIOR_SUFFIX) in learned:
-            specs.append(AlgorithmSpec(text, learned[text.removesuffix(PRIOR_SUFFIX)], kind="prior"))
+        elif text.endswith(A0_SUFFIX) and text.removesuffix(A0_SUFFIX) in learned:
+            specs.append(AlgorithmSpec(text, learned[text.removesuffix(A0_SUFFIX)], kind="a0"))
         else:
             raise BenchmarkError(f"unknown algorithm '{text}'; accepted: {', '.join(ALGORITHMS)}, NAME=PATH "
-                                 f"(a learned policy) or NAME{PRIOR_SUFFIX} (its a = 0 controller)")
+                                 f"(a learned policy) or NAME{A0_SUFFIX} (its a = 0 controller)")
     labels = [s.name for s in specs]
     if len(set(labels)) != len(labels):
         raise BenchmarkError(f"algorithm named twice in {', '.join(texts)}; accepted: each name once")
     return specs
 
 
-def with_priors(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
+def with_a0_controllers(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
     """``specs`` plus, for each learned policy whose action mapping is not the scripted crouch or that carries a
     hold gate, its own a = 0 controller (``NAME-a0``: the crouch of its mapping, behind its gate), so that every
-    table shows what learning adds beyond its prior."""
+    table shows what learning adds beyond its a = 0 controller."""
     out = list(specs)
     for s in specs:
-        if s.role in LEARNED and f"{s.name}{PRIOR_SUFFIX}" not in {o.name for o in out}:
+        if s.role in LEARNED and f"{s.name}{A0_SUFFIX}" not in {o.name for o in out}:
             policy = learned_policy(s)
             # a = 0 releases a hold action's hold at once; a gate's hold is the gate's, whatever the network says
             if policy.actuation.without_hold() != SCRIPTED_CROUCH or policy.hold_gate is not None:
-                out.append(AlgorithmSpec(f"{s.name}{PRIOR_SUFFIX}", s.policy, s.trigger, kind="prior"))
+                out.append(AlgorithmSpec(f"{s.name}{A0_SUFFIX}", s.policy, s.trigger, kind="a0"))
     return out
 
 
@@ -157,7 +157,7 @@ def check_policies(specs: Sequence[AlgorithmSpec]) -> None:
     """Load every learned policy of ``specs`` once here, so that a bad file is one :class:`BenchmarkError` before
     anything is written or simulated, not an error in a worker."""
     for spec in specs:
-        if spec.role in (*LEARNED, "prior"):
+        if spec.role in (*LEARNED, "a0"):
             learned_policy(spec)
 
 
@@ -173,19 +173,19 @@ def make_controller(spec: AlgorithmSpec, walker: Walker) -> Controller:
         return Crouch()
     if role in LEARNED:
         return learned_policy(spec)
-    if role == "prior":
+    if role == "a0":
         policy = learned_policy(spec)
         return Crouch(policy.actuation.without_hold(), policy.hold_gate, policy.release_rule)
     raise BenchmarkError(f"unknown algorithm '{spec.name}'; accepted: {', '.join(ALGORITHMS)}")
 
 
 # ---------------------------------------------------------------------------- one config
-GATE_TRIGGER = {"walker": "detector", "hold": "hold", "network": "oracle"}  # HoldGate.route → the trigger run
+GATE_TRIGGER = {"walker": "detector", "hold": "hold", "network": "oracle"}  # FaultGate.route → the trigger run
 
 
 def event_trigger(spec: AlgorithmSpec, ctrl: Controller, cfg: Config) -> str:
     """``spec``'s trigger in ``cfg``: a gated policy (and its a = 0 controller) meets the events its
-    :class:`~g1fall.contract.HoldGate` routes to the walker as ``--trigger detector`` does (the walker keeps control
+    :class:`~g1fall.contract.FaultGate` routes to the walker as ``--trigger detector`` does (the walker keeps control
     until the deployed fall detector fires), those it holds with DPC's stiff hold ("hold", released by the policy's
     own rule) and every other one at the event; any other algorithm keeps ``spec.trigger``."""
     gate = getattr(ctrl, "hold_gate", None)
@@ -347,9 +347,9 @@ def load_result(out: Path, cfg: Config, algorithm: str) -> dict[str, np.ndarray]
 
 
 def policy_sha256(spec: AlgorithmSpec) -> str | None:
-    """sha256 of the .onnx file a learned (or prior) ``spec`` runs ("" for a built-in); None for an in-memory
+    """sha256 of the .onnx file a learned (or a0) ``spec`` runs ("" for a built-in); None for an in-memory
     policy, whose results a resume cannot check."""
-    if spec.role not in (*LEARNED, "prior"):
+    if spec.role not in (*LEARNED, "a0"):
         return ""
     if not isinstance(spec.policy, (str, Path)):
         return None
@@ -417,6 +417,9 @@ def check_resume(out: Path, settings: dict) -> dict:
     if not isinstance(previous, dict) or not {"configs", "algorithms"} <= set(previous):
         raise BenchmarkError(f"--resume: {run_file} was written by an older g1fall and does not record the grid and "
                              "algorithms; accepted: rerun without --resume into a new --out")
+    for entry in (previous["algorithms"] if isinstance(previous["algorithms"], dict) else {}).values():
+        if isinstance(entry, dict) and entry.get("role") == "prior":  # older run.json files: the a0 role's old name
+            entry["role"] = "a0"
     for key in RESUME_KEYS:
         old, new = previous.get(key), settings.get(key)
         if key == "window" and old is None:
@@ -470,7 +473,7 @@ def evaluate(
                 raise BenchmarkError(f"bad --replace '{name}'; accepted: an algorithm of this command: "
                                      f"{', '.join(names)}")
         # every trigger's results of the name, and its a = 0 controller's (the same policy file)
-        forget(out, [a.label for a in algorithms if a.name in replace or a.name.removesuffix(PRIOR_SUFFIX) in replace])
+        forget(out, [a.label for a in algorithms if a.name in replace or a.name.removesuffix(A0_SUFFIX) in replace])
     if resume:  # keep the algorithms of the earlier run in run.json and in the summary
         settings["algorithms"] = {**check_resume(out, settings).get("algorithms", {}), **settings["algorithms"]}
     out.mkdir(parents=True, exist_ok=True)
