@@ -89,3 +89,15 @@ def test_under_the_hold_trigger_dpc_holds_until_the_release_rule_fires():
     late = run_config(cfg, specs, 4, seed=7, release=load_config())["ours@hold"]  # detector.yml's thresholds
     assert np.array_equal(np.isnan(late["trigger_time"]), never)
     assert (held["trigger_time"][~never] < late["trigger_time"][~never]).all()
+
+
+def test_the_detector_defaults_are_hyperparams_detector_yml():
+    """DetectorConfig's defaults, which a rule file that leaves a key out gets, are the deployed detector's file
+    ``hyperparams/detector.yml`` key for key: the file sets every key, to the default's value."""
+    from dataclasses import asdict
+
+    from g1fall.bench.detector import DEFAULT_FILE
+    from g1fall.sim.assets import read_yaml
+
+    assert read_yaml(DEFAULT_FILE, "detector config", ValueError) == asdict(DetectorConfig())
+    assert load_config() == DetectorConfig()

@@ -335,3 +335,14 @@ def test_a_setting_added_later_at_its_default_does_not_stop_a_study():
         else:
             with pytest.raises(tune_mod.TuneError, match="was run with other base"):
                 tune_mod.check_settings(study, settings)
+
+def test_the_space_defaults_are_hyperparams_tune_yml():
+    """Space's defaults, which a space file that leaves a setting out gets, are ``hyperparams/tune.yml``'s: the file
+    sets every defaulted setting but max_configs (a quick-check knob, 0: all configs), each to the default's value."""
+    from dataclasses import MISSING, fields
+
+    data = yaml.safe_load(tune_mod.DEFAULT_SPACE.read_text())
+    defaults = {f.name: f.default for f in fields(tune_mod.Space) if f.default is not MISSING}
+    assert set(defaults) - set(data) == {"max_configs"}
+    space = tune_mod.load_space()
+    assert {name: getattr(space, name) for name in defaults} == defaults

@@ -68,7 +68,7 @@ def roa_lambda(progress: float, start: float, end: float, delay: float, ramp: fl
 class LinearDecay:
     """A learning-rate schedule (SB3 calls it with the progress remaining, 1 − steps / ``total``): ``start_lr``
     until env step ``start``, then linear to ``end_lr`` at ``total``. A fine-tune may anneal from its first step,
-    so that its last updates move the policy less (README, run 7: it did not cut the scatter between checkpoints)."""
+    so that its last updates move the policy less (annealed so, a fine-tune's checkpoints scattered no less)."""
 
     start_lr: float
     end_lr: float

@@ -46,6 +46,7 @@ from g1fall.bench.benchmark import (
     subset_metrics,
 )
 from g1fall.contract import Actuation
+from g1fall.learn import ENV_ID
 from g1fall.learn import config as config_mod
 from g1fall.learn.algo import FallPPO, LinearDecay
 from g1fall.learn.config import TrainConfig
@@ -56,7 +57,6 @@ from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
 from g1fall.learn.runs import checkpoints, start_command, write_atomic
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_promptly
 
-ENV_ID = config_mod.ENV_ID
 NORM_KEYS = ["obs", "history", "privileged"]
 
 
