@@ -2,22 +2,46 @@
 
 from __future__ import annotations
 
+import contextlib
+import csv
 import dataclasses
+import io
 import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
 import typer
+import yaml
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from typer.core import TyperGroup
+from rich.text import Text
+from typer.core import TyperCommand, TyperGroup
 
-console = Console()
-err = Console(stderr=True)
+# Where stdout is no terminal (a log file, a pipe, CI), rich would lay tables out at 80 columns and cut numbers to
+# "0.…": there lines are as wide as their content (a COLUMNS the user sets still applies; cells then fold).
+UNLIMITED = 100_000
+
+
+def _make_console(stderr: bool = False) -> Console:
+    stream = sys.stderr if stderr else sys.stdout
+    try:
+        terminal = stream.isatty()
+    except (AttributeError, ValueError):
+        terminal = False
+    return Console(stderr=stderr, width=None if terminal or "COLUMNS" in os.environ else UNLIMITED)
+
+
+console = _make_console()
+err = _make_console(stderr=True)
+if console.width == UNLIMITED and not os.environ.get("TERMINAL_WIDTH"):
+    import typer.rich_utils
+
+    typer.rich_utils.MAX_WIDTH = 120  # --help piped: boxes at a readable width, wide enough that nothing is cut
 
 
 def _click_exceptions():
@@ -38,9 +62,29 @@ def _abort_error() -> type[Exception]:
     return abort
 
 
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("g1fall")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 class OneLineErrors(TyperGroup):
     """The ``g1fall`` group with click's usage errors (unknown option, a value of the wrong type) as one line on
-    stderr, exit code 2, instead of typer's usage box; used by the console script and CliRunner alike."""
+    stderr, exit code 2, instead of typer's usage box; used by the console script and CliRunner alike. Every
+    command takes ``--version`` (the group's option, shared) and ``-h``."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        shown = next((p for p in self.params if p.name == "show_version"), None)
+        if shown is not None:
+            shown.expose_value = False  # an eager flag that exits; no command function takes it
+            for command in self.commands.values():
+                if shown not in command.params:
+                    command.params.append(shown)
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode: bool = True, **extra):
         if not standalone_mode:
@@ -62,12 +106,74 @@ class OneLineErrors(TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
+# (command, option) -> the default its --help shows, computed when the help is drawn: read from the YAML file the
+# value comes from (hyperparams/ppo.yml, tune.yml) or from the library, so that it is never a stale copy
+LAZY_DEFAULTS: dict[tuple[str, str], Callable[[], str]] = {}
+
+
+class HelpCommand(TyperCommand):
+    """A command whose ``--help`` shows every option's effective default (:data:`LAZY_DEFAULTS`)."""
+
+    def format_help(self, ctx, formatter) -> None:
+        for param in self.params:
+            lazy = LAZY_DEFAULTS.get((self.name, param.name))
+            if lazy is not None:
+                try:
+                    param.show_default = lazy()
+                except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError) as exc:
+                    param.show_default = f"unreadable here: {exc}"
+        return super().format_help(ctx, formatter)
+
+
+def _yaml_value(file: str, key: str):
+    """``key`` (dotted) of a shipped YAML file: hyperparams/ppo.yml's G1Fall-v0 block, or tune.yml; the code's
+    default where the file leaves it out."""
+    from g1fall.sim.assets import HYPERPARAMS_DIR
+
+    data = yaml.safe_load((HYPERPARAMS_DIR / file).read_text()) or {}
+    node = data.get("G1Fall-v0", {}) if file == "ppo.yml" else data
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    if node is not None:
+        return node
+    if file == "ppo.yml":  # the YAML leaves it to the code's default
+        from g1fall.learn import config as config_mod
+
+        node = config_mod.TrainConfig()
+        for part in key.split("."):
+            node = getattr(node, part)
+        return node
+    from g1fall.learn import tune as tune_mod
+
+    return getattr(tune_mod.Space(reward_weights={}), key)
+
+
+def yaml_default(command: str, option: str, file: str, key: str, unit: str = "") -> None:
+    """Register ``command --option``'s help default: ``key`` of ``hyperparams/FILE``."""
+    def show() -> str:
+        value = _yaml_value(file, key)
+        text = f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else str(value)
+        return f"{text}{unit}: {key} of hyperparams/{file}"
+
+    LAZY_DEFAULTS[(command, option)] = show
+
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, cls=OneLineErrors,
+                  context_settings={"help_option_names": ["-h", "--help"]},
                   help="Train, tune and benchmark self-protective falling policies for the Unitree G1.")
 
 
+def _show_version(value: bool) -> None:
+    if value:
+        print(f"g1fall {version()}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    show_version: Annotated[bool, typer.Option("--version", callback=_show_version, is_eager=True,
+                                               help="Show g1fall's version and exit.")] = False,
+) -> None:
     """g1fall: benchmark (evaluate), train and export fall-protection policies for the G1."""
 
 
@@ -78,11 +184,12 @@ def fail(message: str) -> None:
 
 
 class LineProgress:
-    """Where no terminal shows rich's bar (nohup logs, CI): one line a minute and one at the end, for each task.
-    Takes the calls of :class:`rich.progress.Progress` that the commands make."""
+    """Where no terminal shows rich's bar (nohup logs, CI): a line when the first unit is done (the first measured
+    estimate), then one a minute and one at the end, for each task; on ``file`` (default stdout). Takes the calls
+    of :class:`rich.progress.Progress` that the commands make."""
 
-    def __init__(self, every: float = 60.0):
-        self.every = every
+    def __init__(self, every: float = 60.0, file=None):
+        self.every, self.file = every, file
         self.tasks: list[dict] = []
 
     def __enter__(self) -> LineProgress:
@@ -98,14 +205,16 @@ class LineProgress:
 
     def advance(self, task: int, advance: int = 1) -> None:
         t = self.tasks[task]
+        first = t["done"] == 0
         t["done"] += advance
         now = time.monotonic()
-        if now - t["last"] >= self.every or t["done"] >= t["total"]:
+        if first or now - t["last"] >= self.every or t["done"] >= t["total"]:
             t["last"] = now
             elapsed = now - t["t0"]
             left = elapsed / t["done"] * (t["total"] - t["done"])
             print(f"{t['what']}: {t['done']:,} / {t['total']:,} ({t['done'] / t['total']:.0%}), "
-                  f"{elapsed / 60:.1f} min elapsed, ~{left / 60:.1f} min left", flush=True)
+                  f"{elapsed / 60:.1f} min elapsed, ~{left / 60:.1f} min left", flush=True,
+                  file=self.file or sys.stdout)
 
 
 def note(message: str) -> None:
@@ -213,15 +322,29 @@ def _check_out_dir(out: Path, option: str = "output folder") -> None:
         fail(f"cannot write to {what} '{out}': {exc.strerror or exc}")
 
 
-@app.command()
+def require_walker() -> None:
+    """The walking policies (holosoma-inference's ONNX files), which every simulated rollout starts from: a plain
+    ``pip install`` of g1fall cannot bring them (the package's own dependency list pulls a robot-side tree g1fall
+    never imports), so a command that needs them says how to install them, in one line, before any work."""
+    from g1fall.bench.scenarios import WALKER
+    from g1fall.sim.assets import AssetError, walker_onnx
+
+    try:
+        walker_onnx(WALKER)
+    except AssetError as exc:
+        fail(f"{exc} (its own dependencies are not needed: g1fall reads only its walking policies)")
+
+
+@app.command(cls=HelpCommand)
 def evaluate(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
                          help="baseline, ztc, dpc, crouch, ours, NAME=PATH (a learned policy: .onnx or run "
-                              "folder) or NAME-a0 (its a = 0 controller); repeat; default: the five built-ins")] = None,
+                              "folder) or NAME-a0 (its a = 0 controller); repeat",
+                         show_default="the five built-ins, and ours-a0 where ours has a prior of its own")] = None,
     rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
     seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
-    workers: Annotated[int, typer.Option(help="processes (default: all cores)")] = 0,
+    workers: Annotated[int | None, typer.Option(help="processes; 0: one per core")] = None,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("eval/latest"),
     resume: Annotated[bool, typer.Option(help="keep finished configs in --out and run the rest")] = False,
     replace: Annotated[list[str] | None, typer.Option(help="with --resume: rerun this algorithm (and its a = 0 "
@@ -233,11 +356,12 @@ def evaluate(
     bodies: Annotated[list[str] | None, typer.Option(help="pushed bodies: head, torso, pelvis")] = None,
     speeds: Annotated[list[str] | None, typer.Option(help="walking speeds in m/s")] = None,
     broken: Annotated[list[str] | None, typer.Option(help="broken actuators, e.g. right_knee")] = None,
-    push_duration: Annotated[float | None, typer.Option(help="push duration in s (default 0.1; the old default: 0.2 with --push-profile constant)")] = None,
-    push_profile: Annotated[str | None, typer.Option(help="push force over time: half-sine (default; peak = --forces) or constant")] = None,
-    window: Annotated[float | None, typer.Option(help="seconds recorded from the event (default 3; longer records "
-                                                      "the same rollouts for longer, 1 to 20)")] = None,
-    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
+    push_duration: Annotated[float | None, typer.Option(help="push duration in s (the old default: 0.2 with --push-profile constant)")] = None,
+    push_profile: Annotated[str | None, typer.Option(help="push force over time: half-sine (peak = --forces) or constant")] = None,
+    window: Annotated[float | None, typer.Option(help="seconds recorded from the event (longer records the same "
+                                                      "rollouts for longer, 1 to 20)")] = None,
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours",
+                                        show_default="the shipped policy")] = "",
     trigger: Annotated[str, typer.Option(help="oracle (take over at the event), detector (when the fall detector "
                                                  "fires, the walker holding until then), both, or hold (DPC "
                                                  "holding from the event until hyperparams/release.yml fires)")] = "oracle",
@@ -248,15 +372,17 @@ def evaluate(
     motor_strength: Annotated[list[str] | None, typer.Option(help="effort limits ×S")] = None,
     robustness: Annotated[bool, typer.Option(help="the robustness preset: 10 physics shifts one at a time beside "
                                                   "the nominal robot, on a subset of the grid (README)")] = False,
+    fmt: Annotated[str, typer.Option("--format", help="table, csv or markdown: the result tables so, alone on "
+                                                      "stdout (the other lines go to stderr)")] = "table",
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
     from g1fall.bench import benchmark, scenarios
-    from g1fall.sim.assets import AssetError, walker_onnx
 
+    _check_format(fmt)
     if rollouts <= 0:
         fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
     _check_seed(seed)
-    if workers < 0:
+    if workers is not None and workers < 0:
         fail(f"bad --workers {workers}; accepted: an integer >= 1, or 0 for one per core")
     if trigger not in ("oracle", "detector", "both", "hold"):
         fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both, hold")
@@ -282,9 +408,9 @@ def evaluate(
         cfgs = [c for s in names for c in scenarios.configs(s, scenarios.Grid(
             **{**(scenarios.ROBUSTNESS_GRID[s] if robustness else {}), **overrides}, **push, shifts=shifts,
             window=recorded))]
-        walker_onnx(scenarios.WALKER)
-    except (ValueError, AssetError) as exc:
+    except ValueError as exc:
         fail(str(exc))
+    require_walker()
     try:
         base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
     except benchmark.BenchmarkError as exc:
@@ -302,14 +428,34 @@ def evaluate(
     specs = [dataclasses.replace(a, trigger=t) for a in base_specs for t in triggers
              if t == "oracle" or not a.walks_through]
 
-    console.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(base_specs)} algorithms, "
-                  f"{'paper-size' if paper_size else rollouts} rollouts/config, seed {seed}, {workers} workers → {out}"
-                  + (f" ({recorded:g} s recorded from the event)" if recorded != scenarios.WINDOW else ""))
+    # with --format csv/markdown stdout holds the tables alone: what a script reads
+    say = console if fmt == "table" else err
+    n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
+    per = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in names}
+    again = set(replace or ())
+    todo = sum(per[c.scenario] for c in cfgs for a in specs if not resume or a.name in again
+               or a.name.removesuffix(benchmark.A0_SUFFIX) in again
+               or not benchmark.raw_path(out, c, a.label).is_file())
+    setup = {"scenarios": list(names), "window": recorded, "algorithms": [a.label for a in specs], "workers": workers}
+    say.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(base_specs)} algorithms, "
+              f"{'paper-size' if paper_size else rollouts} rollouts/config ({todo:,} rollouts of one algorithm to "
+              f"run), seed {seed}, {workers} workers → {out}"
+              + (f" ({recorded:g} s recorded from the event)" if recorded != scenarios.WINDOW else ""))
+    rec = benchmark.recorded_rate("evaluate", setup)
+    if not todo:
+        say.print("nothing to run: every result is in --out already", highlight=False)
+    elif rec and rec.get("s_per_rollout"):
+        say.print(f"estimated {benchmark.duration(todo * rec['s_per_rollout'])} at {rec['s_per_rollout']:.3f} s per "
+                  f"rollout (measured on this machine {rec['when']}); the progress lines refine it", highlight=False)
+    else:
+        say.print("no rate recorded on this machine for this setup yet: the first estimate follows the first config",
+                  highlight=False)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
-    n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
     # a log file gets lines: rich draws its bar there only once, at the end
-    bar = Progress(*columns, console=console, transient=False) if console.is_terminal else LineProgress()
+    bar = (Progress(*columns, console=say, transient=False) if say.is_terminal else
+           LineProgress(file=sys.stderr if fmt != "table" else None))
+    t0 = time.monotonic()
     try:
         with bar:
             task = bar.add_task("configs", total=len(cfgs))
@@ -320,55 +466,107 @@ def evaluate(
     except KeyboardInterrupt:
         note(f"interrupted: finished configs are kept in {out}; rerun the same command with --resume")
         raise typer.Exit(interrupt_code()) from None
-    console.print(summary_table(summary))
-    if (paired := paired_table(summary)) is not None:
-        console.print(paired)
-    console.print(f"results: {out}/summary.json, metrics.csv, raw/")
+    took = time.monotonic() - t0
+    if todo and took > 1.0:  # for the next run's first estimate
+        benchmark.record_rate("evaluate", setup, s_per_rollout=round(took / todo, 5))
+    show(summary_sheets(summary), fmt)
+    say.print(f"results: {out}/summary.json, metrics.csv, raw/")
 
 
-@app.command()
+def _scenario_default(name: str, unit: str = "") -> Callable[[], str]:
+    def show() -> str:
+        from g1fall.bench import scenarios
+
+        return f"{getattr(scenarios, name)}{unit}"
+
+    return show
+
+
+LAZY_DEFAULTS.update({("evaluate", "workers"): lambda: f"one per core: {os.cpu_count()} here",
+                      ("evaluate", "push_duration"): _scenario_default("DEFAULT_PUSH_DURATION", " s"),
+                      ("evaluate", "push_profile"): _scenario_default("DEFAULT_PUSH_PROFILE"),
+                      ("evaluate", "window"): _scenario_default("WINDOW", " s")})
+
+
+PARAM_HELP = ("KEY=VALUE: a hyperparameter, KEY a dotted path into the hyperparams block (e.g. -p "
+              "ppo.learning_rate=3e-4 -p n_envs=8; rl-zoo3's KEY:VALUE too); repeat; typed and checked as the YAML "
+              "file is")
+
+
+@app.command(cls=HelpCommand)
 def train(
     hyperparams: Annotated[Path | None, typer.Option(
-        help="YAML file (default: hyperparams/ppo.yml; with --resume the run's config.yml, and another file "
-             "fine-tunes the run: its env, reward and curriculum settings apply from the checkpoint on)")] = None,
-    timesteps: Annotated[int | None, typer.Option(help="env steps (default: n_timesteps of the YAML)")] = None,
-    n_envs: Annotated[int | None, typer.Option(help="parallel envs (default: n_envs of the YAML)")] = None,
-    seed: Annotated[int | None, typer.Option(help="seed of envs, networks and sampling (default 0; with --resume: "
-                                                  "the run's own)")] = None,
-    log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/")] = Path("logs"),
+        help="YAML file (with --resume another file fine-tunes the run: its env, reward and curriculum settings "
+             "apply from the checkpoint on)",
+        show_default="hyperparams/ppo.yml; with --resume the run's config.yml")] = None,
+    param: Annotated[list[str] | None, typer.Option("--param", "-p", help=PARAM_HELP + "; recorded in the run's "
+                                                    "config.yml")] = None,
+    timesteps: Annotated[int | None, typer.Option(help="env steps (whole rollouts of n_envs × ppo.n_steps: a "
+                                                       "rest is rounded up, and said so)")] = None,
+    n_envs: Annotated[int | None, typer.Option(help="parallel envs")] = None,
+    eval_freq: Annotated[int | None, typer.Option(help="env steps between selection evaluations, the first at "
+                                                       "step 0 (0: none)")] = None,
+    save_freq: Annotated[int | None, typer.Option(help="env steps between checkpoints (and one at the last "
+                                                       "step)")] = None,
+    device: Annotated[str, typer.Option(help="cpu, or cuda / cuda:N where torch sees a GPU: the policy and its "
+                                             "update there, the envs stepping on the CPU")] = "cpu",
+    seed: Annotated[int | None, typer.Option(help="seed of envs, networks and sampling",
+                                             show_default="0; with --resume the run's own")] = None,
+    log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/, the next free n "
+                                               "(rl-zoo3's layout)")] = Path("logs"),
     resume: Annotated[Path | None, typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
 ) -> None:
-    """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p."""
-    from g1fall.learn import config as config_mod
-    from g1fall.learn import train as train_mod
-    from g1fall.learn.vec_env import WorkerDied
-
-    try:
-        if resume:
-            if not (resume / "config.yml").is_file():
-                fail(f"cannot resume '{resume}': no config.yml there (expected a g1fall train run folder)")
-            cfg = config_mod.load(hyperparams or resume / "config.yml")
-        else:
-            cfg = config_mod.load(hyperparams)
-    except config_mod.ConfigError as exc:
-        fail(str(exc))
+    """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p. Says the
+    work and its estimated time before it starts, and the time left as it goes."""
     if timesteps is not None and timesteps <= 0:
         fail(f"bad --timesteps {timesteps}; accepted: an integer >= 1")
     if n_envs is not None and not 1 <= n_envs <= MAX_ENVS:
         fail(f"bad --n-envs {n_envs}; accepted: an integer 1..{MAX_ENVS}")
     if seed is not None:
         _check_seed(seed)
+    if resume and not (resume / "config.yml").is_file():
+        fail(f"cannot resume '{resume}': no config.yml there (expected a g1fall train run folder)")
+    require_walker()
+    from g1fall.learn import config as config_mod
+
     try:
+        cfg = config_mod.load(hyperparams or (resume / "config.yml" if resume else None))
+    except config_mod.ConfigError as exc:
+        fail(str(exc))
+    from g1fall.learn import train as train_mod
+    from g1fall.learn.vec_env import WorkerDied
+
+    given = list(param or [])
+    cfg = _overridden(cfg, given, config_mod, train_mod)
+    for flag, key, value in (("--eval-freq", "train.eval_every", eval_freq),
+                             ("--save-freq", "train.checkpoint_every", save_freq)):
+        if value is not None:
+            given.append(f"{key}={value}")
+            try:
+                cfg = train_mod.apply_overrides(cfg, [f"{key}={value}"], label=f"{flag} {value}")
+            except config_mod.ConfigError as exc:
+                fail(str(exc))
+    try:
+        device = train_mod.check_device(device)
         seed = train_mod.run_seed(resume, seed)
+        total = timesteps or cfg.n_timesteps
+        train_mod.check_schedule(cfg, total)
     except train_mod.TrainError as exc:
         fail(str(exc))
     if resume is None:
         _check_out_dir(log_dir, "--log-dir")
-    console.print(f"[bold]g1fall train[/] {cfg.n_timesteps if timesteps is None else timesteps} steps, "
-                  f"{n_envs or cfg.n_envs} envs, seed {seed}")
+    work = train_mod.plan(cfg, timesteps, n_envs, resume, device)
+    console.print(f"[bold]g1fall train[/] {work.work()}; seed {seed}, device {device}", highlight=False)
+    if given:
+        console.print(f"overrides: {', '.join(given)} (recorded in the run's config.yml)", highlight=False)
+    if timesteps is not None and (line := train_mod.rounding_note("--timesteps", timesteps, work.n_envs,
+                                                                   work.n_steps, work.start)):
+        console.print(line, highlight=False)
+    console.print(work.estimate(), highlight=False)
     try:
         run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume,
-                              warn=lambda line: note(f"warning: {line}"))
+                              warn=lambda line: note(f"warning: {line}"), device=device,
+                              started=lambda folder: console.print(f"run folder: {folder}", highlight=False))
     except train_mod.TrainError as exc:
         fail(str(exc))
     except KeyboardInterrupt as exc:
@@ -381,11 +579,25 @@ def train(
     console.print(f"run folder: {run}")
 
 
-@app.command()
+def _overridden(cfg, overrides: list[str], config_mod, train_mod):
+    """``cfg`` with the ``-p`` overrides; a bad one is one line, exit 2."""
+    try:
+        return train_mod.apply_overrides(cfg, overrides)
+    except config_mod.ConfigError as exc:
+        fail(str(exc))
+
+
+yaml_default("train", "timesteps", "ppo.yml", "n_timesteps")
+yaml_default("train", "n_envs", "ppo.yml", "n_envs")
+yaml_default("train", "eval_freq", "ppo.yml", "train.eval_every")
+yaml_default("train", "save_freq", "ppo.yml", "train.checkpoint_every")
+
+
+@app.command(cls=HelpCommand)
 def export(
     run_dir: Annotated[Path, typer.Argument(help="a g1fall train run folder")],
     onnx: Annotated[Path, typer.Option(help="output .onnx file")] = Path("policy.onnx"),
-    steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps (default: best model)")] = None,
+    steps: Annotated[int | None, typer.Option(help="the checkpoint at STEPS env steps", show_default="the best model")] = None,
     average: Annotated[str, typer.Option(help="A,B,...: the weight average of the checkpoints at these env steps")] = "",
     hold_gate: Annotated[Path | None, typer.Option(help="a fault gate file (hyperparams/hold_gate.yml, the shipped "
                                                    "policy's): faults of its walker_faults leave the walker in control "
@@ -394,8 +606,8 @@ def export(
     fault_run: Annotated[Path | None, typer.Option(help="a second run folder: its network acts instead once an "
                                                    "actuator has failed (the fault network; the same action mapping "
                                                    "as RUN_DIR's)")] = None,
-    fault_steps: Annotated[int | None, typer.Option(help="the fault run's checkpoint at these env steps (default: "
-                                                    "its best model)")] = None,
+    fault_steps: Annotated[int | None, typer.Option(help="the fault run's checkpoint at these env steps",
+                                                    show_default="its best model")] = None,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError
@@ -442,11 +654,11 @@ def export(
     console.print(f"wrote {path}")
 
 
-@app.command()
+@app.command(cls=HelpCommand)
 def report(
     eval_dir: Annotated[Path, typer.Argument(help="a g1fall evaluate output folder")],
-    out: Annotated[Path | None, typer.Option(help="figure folder (default: EVAL_DIR/report)")] = None,
-    compare: Annotated[str, typer.Option(help="A:B for the distribution difference (default ours:dpc)")] = "",
+    out: Annotated[Path | None, typer.Option(help="figure folder", show_default="EVAL_DIR/report")] = None,
+    compare: Annotated[str, typer.Option(help="A:B for the distribution difference", show_default="ours:dpc")] = "",
 ) -> None:
     """Draw the paper's figures (PNG) and one self-contained HTML report from an evaluation."""
     from g1fall.bench.report import ReportError
@@ -465,12 +677,12 @@ def report(
     console.print(f"wrote {path} and the PNG figures beside it")
 
 
-@app.command()
+@app.command(cls=HelpCommand)
 def render(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "stance-push",
     config: Annotated[str, typer.Option(help="config index in the scenario's grid or its id, e.g. 550N_90deg_head")] = "0",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a", help="repeat for side by side")] = None,
-    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours", show_default="the shipped policy")] = "",
     seed: Annotated[int, typer.Option(help="seed, as in g1fall evaluate")] = 0,
     rollout: Annotated[int, typer.Option(help="rollout index within the config")] = 0,
     seconds: Annotated[float, typer.Option(help="seconds after the event")] = 3.0,
@@ -499,6 +711,7 @@ def render(
         if not MIN_PIXELS <= value <= most:
             fail(f"bad {name} {value}; accepted: {MIN_PIXELS}..{most} pixels")
     _check_policy_path(policy)
+    require_walker()
     try:
         specs = benchmark.parse_algorithms(algs, policy)
         cfg = scenarios.find_config(scenario, config)
@@ -523,55 +736,86 @@ def render(
     console.print(f"wrote {video} and {strip}")
 
 
-@app.command()
+@app.command(cls=HelpCommand)
 def tune(
     trials: Annotated[int, typer.Option(help="run until the study holds this many finished trials")] = 50,
-    objective: Annotated[str, typer.Option(help="scalar (default: one score; rescores its best trials once finished) or multi (CF, E, AI Pareto front)")] = "scalar",
+    objective: Annotated[str, typer.Option(help="scalar (one score; rescores its best trials once finished) or "
+                                                "multi (CF, E, AI Pareto front)")] = "scalar",
     study_name: Annotated[str, typer.Option(help="study name; rerun the same command to continue it")] = "reward-weights",
-    storage: Annotated[str | None, typer.Option(help="postgresql://… or journal:FILE (default: SQLite in the log dir)")] = None,
+    storage: Annotated[str | None, typer.Option(help="postgresql://… or journal:FILE",
+                                                show_default="SQLite: study.db in the study folder")] = None,
     n_jobs: Annotated[int, typer.Option(help="worker processes on this machine")] = 1,
-    timesteps_per_trial: Annotated[int | None, typer.Option(help="training budget of each trial")] = None,
-    space: Annotated[Path | None, typer.Option(help="search space YAML (default: hyperparams/tune.yml)")] = None,
-    hyperparams: Annotated[Path | None, typer.Option(help="base hyperparams (default: hyperparams/ppo.yml)")] = None,
+    timesteps_per_trial: Annotated[int | None, typer.Option(help="training budget of each trial (whole rollouts "
+                                                                 "of n_envs × ppo.n_steps: a rest is rounded up, "
+                                                                 "and said so)")] = None,
+    space: Annotated[Path | None, typer.Option(help="search space YAML",
+                                               show_default="hyperparams/tune.yml")] = None,
+    hyperparams: Annotated[Path | None, typer.Option(help="base hyperparams", show_default="hyperparams/ppo.yml")] = None,
+    param: Annotated[list[str] | None, typer.Option("--param", "-p", help=PARAM_HELP + ", on the base "
+                                                    "hyperparams")] = None,
     tune_ppo: Annotated[bool, typer.Option(help="also search the PPO parameters of the space file")] = False,
     seed: Annotated[int, typer.Option(help="sampler and training seed")] = 0,
-    log_dir: Annotated[Path, typer.Option(help="the study lives in LOG_DIR/tune/STUDY/")] = Path("logs"),
+    log_dir: Annotated[Path | None, typer.Option(help="the study folder: study.db, trials.csv, best.yml, the "
+                                                      "figures and the trials' runs/",
+                                                 show_default="logs/tune/STUDY_NAME")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="table, csv or markdown: the best-trials table so, alone on "
+                                                      "stdout (the other lines go to stderr)")] = "table",
 ) -> None:
     """Search the reward weights with Optuna against the benchmark's damage metrics (relative to the best scripted
-    controller on a selection subset off the README's grids)."""
-    from g1fall.learn import config as config_mod
-    from g1fall.learn import tune as tune_mod
-
+    controller on a selection subset off the README's grids). Says the work and its estimated time before it
+    starts, and a line with the study's ETA after each trial."""
+    _check_format(fmt)
     if trials <= 0:
         fail(f"bad --trials {trials}; accepted: an integer >= 1")
-    if objective not in tune_mod.OBJECTIVES:
-        fail(f"unknown objective '{objective}'; accepted: {', '.join(tune_mod.OBJECTIVES)}")
     if n_jobs <= 0:
         fail(f"bad --n-jobs {n_jobs}; accepted: an integer >= 1")
     if timesteps_per_trial is not None and timesteps_per_trial <= 0:
         fail(f"bad --timesteps-per-trial {timesteps_per_trial}; accepted: an integer >= 1")
     _check_seed(seed)
+    require_walker()
+    from g1fall.learn import config as config_mod
+    from g1fall.learn import train as train_mod
+    from g1fall.learn import tune as tune_mod
+
+    if objective not in tune_mod.OBJECTIVES:
+        fail(f"unknown objective '{objective}'; accepted: {', '.join(tune_mod.OBJECTIVES)}")
+    say = console if fmt == "table" else err
     try:
-        base = config_mod.load(hyperparams)
+        tune_mod.check_base_overrides([train_mod.parse_override(p)[0] for p in param or []])
+        base = _overridden(config_mod.load(hyperparams), list(param or []), config_mod, train_mod)
         settings = tune_mod.TuneSettings(
-            study_name=study_name, log_dir=log_dir, base_cfg=base, space=tune_mod.load_space(space),
+            study_name=study_name, log_dir=Path("logs"), base_cfg=base, space=tune_mod.load_space(space),
             objective=objective, trials=trials, storage=storage, n_jobs=n_jobs, seed=seed, tune_ppo=tune_ppo,
-            timesteps_per_trial=timesteps_per_trial,
+            timesteps_per_trial=timesteps_per_trial, folder=log_dir,
         )
+        tune_mod.check_storage(settings.storage_url)
+        tune_mod.check_folder(settings)
         if storage is None:
             _check_out_dir(settings.study_dir)
-        tune_mod.check_storage(settings.storage_url)
-        console.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) → {trials} trials, "
-                      f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)
-        study = tune_mod.run(settings)
+        work = tune_mod.plan(settings)
+        say.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) in {settings.study_dir}: {trials} trials, "
+                  f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)
+        if timesteps_per_trial is not None and (line := train_mod.rounding_note(
+                "--timesteps-per-trial", timesteps_per_trial, settings.space.n_envs, base.ppo.n_steps)):
+            say.print(line, highlight=False)
+        if param:
+            say.print(f"base overrides: {', '.join(param)} (part of the study's settings)", highlight=False)
+        say.print(work.work(settings), highlight=False)
+        say.print(work.estimate(settings), highlight=False)
+        with contextlib.redirect_stdout(sys.stderr) if fmt != "table" else contextlib.nullcontext():
+            study = tune_mod.run(settings)
     except (config_mod.ConfigError, tune_mod.TuneError) as exc:
         fail(str(exc))
     except KeyboardInterrupt:
         note("interrupted: finished trials are stored; rerun the same command to continue the study")
         raise typer.Exit(interrupt_code()) from None
-    console.print(study_line(study, trials, tune_mod), highlight=False)
-    console.print(tune_table(study, tune_mod, settings.space))
-    console.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}")
+    say.print(study_line(study, trials, tune_mod), highlight=False)
+    show([tune_sheet(study, tune_mod, settings.space)], fmt)
+    say.print(f"best hyperparams: {settings.study_dir / 'best.yml'}; all trials: {settings.study_dir / 'trials.csv'}",
+              highlight=False)
+
+
+yaml_default("tune", "timesteps_per_trial", "tune.yml", "timesteps_per_trial")
 
 
 def study_line(study, trials: int, tune_mod) -> str:
@@ -584,32 +828,29 @@ def study_line(study, trials: int, tune_mod) -> str:
             f"{n['PRUNED']} pruned{failed}); {verdict}")
 
 
-def tune_table(study, tune_mod, space):
+def tune_sheet(study, tune_mod, space) -> Sheet:
     """The best trial(s); for a finished scalar study, the rescored trials by their mean over the subset seeds
     (the first row is best.yml's)."""
-    from rich.table import Table
-
     rescored = tune_mod.confirmed(study, space)
     means = {t.number: m for t, m in rescored}
     trials = [t for t, _ in rescored] or tune_mod.best_trials(study)
     seeds = ", ".join(str(x) for x in (space.seed, *space.confirm_seeds))
-    table = Table(title=f"best trial(s) of '{study.study_name}' (1.0 = as good as the best scripted controller, "
-                        "DPC or the crouch, per metric)" + (f"; rescored at subset seeds {seeds}" if means else ""),
-                  title_justify="left")
-    for col in ("trial", "score", *(("mean score",) if means else ()), "CF/ref", "E/ref", "AI/ref"):
-        table.add_column(col, justify="right")
+    sheet = Sheet(f"best trial(s) of '{study.study_name}' (1.0 = as good as the best scripted controller, DPC or the "
+                  "crouch, per metric)" + (f"; rescored at subset seeds {seeds}" if means else ""),
+                  [(col, "right") for col in ("trial", "score", *(("mean score",) if means else ()), "CF/ref",
+                                              "E/ref", "AI/ref")])
     for t in trials:
         a = t.user_attrs
-        table.add_row(str(t.number), f"{a.get('score', float('nan')):.3f}",
-                      *((f"{means[t.number]:.3f}",) if means else ()),
-                      *(f"{a.get(k, float('nan')):.3f}" for k in
-                        ("contact_force_vs_scripted", "motion_energy_vs_scripted", "actuation_impulse_vs_scripted")))
-    return table
+        sheet.rows.append([str(t.number), f"{a.get('score', float('nan')):.3f}",
+                           *((f"{means[t.number]:.3f}",) if means else ()),
+                           *(f"{a.get(k, float('nan')):.3f}" for k in
+                             ("contact_force_vs_scripted", "motion_energy_vs_scripted", "actuation_impulse_vs_scripted"))])
+    return sheet
 
 
-@app.command("detector")
+@app.command("detector", cls=HelpCommand)
 def detector_cmd(
-    config: Annotated[Path | None, typer.Option(help="detector thresholds (default: hyperparams/detector.yml)")] = None,
+    config: Annotated[Path | None, typer.Option(help="detector thresholds", show_default="hyperparams/detector.yml")] = None,
     rollouts: Annotated[int, typer.Option(help="rollouts per benchmark config")] = 2,
     minutes: Annotated[float, typer.Option(help="minutes of unperturbed standing and walking per speed")] = 10.0,
     seed: Annotated[int, typer.Option(help="seed")] = 0,
@@ -625,6 +866,7 @@ def detector_cmd(
     if not 0 < minutes <= MAX_MINUTES:  # NaN included
         fail(f"bad --minutes {minutes:g}; accepted: 0 < minutes <= {MAX_MINUTES:g}")
     _check_seed(seed)
+    require_walker()
     try:
         cfg = detector.load_config(config)
     except ValueError as exc:
@@ -650,13 +892,13 @@ def detector_cmd(
     console.print(f"figures: {out}")
 
 
-@app.command("deploy-sim")
+@app.command("deploy-sim", cls=HelpCommand)
 def deploy_sim(
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "walk-push",
     config: Annotated[str, typer.Option(help="config index or id in the scenario's grid")] = "0",
     algorithm: Annotated[str, typer.Option("--algorithm", "-a",
                          help="fall controller the detector switches to: ours, dpc, crouch, ztc")] = "dpc",
-    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours (default: the shipped policy)")] = "",
+    policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours", show_default="the shipped policy")] = "",
     rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
     seed: Annotated[int, typer.Option(help="seed")] = 0,
     out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)")] = Path("eval/deploy"),
@@ -672,6 +914,7 @@ def deploy_sim(
     if policy and algorithm != "ours":
         fail(f"--policy does not apply to --algorithm {algorithm}; accepted: --policy with --algorithm ours")
     _check_policy_path(policy)
+    require_walker()
     specs = [benchmark.AlgorithmSpec(algorithm, policy, "oracle"), benchmark.AlgorithmSpec(algorithm, policy, "detector"),
              benchmark.AlgorithmSpec("baseline")]
     try:
@@ -688,59 +931,120 @@ def deploy_sim(
         summary = benchmark.evaluate([cfg], specs, rollouts, seed, out, workers=1)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
-    console.print(summary_table(summary))
+    show([summary_sheet(summary)], "table")
     det = summary[scenario][f"{algorithm}@det"]
     console.print(f"detector: fired in {det.get('detected_rate', 0):.0%} of rollouts, median "
                   f"{det.get('median_trigger_latency') or float('nan'):.3f} s after the event")
 
 
-def summary_table(summary: dict):
+# ---------------------------------------------------------------------------- tables
+FORMATS = ("table", "csv", "markdown")
+GOOD, BAD = "bold green", "red"
+
+
+@dataclasses.dataclass
+class Sheet:
+    """A result table before it is drawn: a title, columns (name, justify) and rows of cells (text, or (text,
+    style)); drawn as a rich table, CSV or Markdown (:func:`show`) with the same cell texts."""
+
+    title: str
+    columns: list[tuple[str, str]]
+    rows: list[list[str | tuple[str, str]]] = dataclasses.field(default_factory=list)
+
+    def texts(self) -> list[list[str]]:
+        return [[c if isinstance(c, str) else c[0] for c in row] for row in self.rows]
+
+
+def rich_table(sheet: Sheet):
     from rich.table import Table
 
-    table = Table(title="Fall damage: upper mean (top 5 %), mean over objects and configs", title_justify="left")
-    for col in ("scenario", "algorithm", "CF (N)", "floor", "self", "E (J)", "AI (rad/s)", "fell", "inverted", "N"):
-        table.add_column(col, justify="left" if col in ("scenario", "algorithm") else "right",
-                         no_wrap=col in ("scenario", "algorithm"), min_width=11 if col == "scenario" else None)
-    for scenario, algs in summary.items():
-        best = {m: min(a[m] for a in algs.values()) for m in ("contact_force", "motion_energy", "actuation_impulse")}
-        for alg, e in algs.items():
-            def cell(m: str, fmt: str) -> str:
-                text = format(e[m], fmt)
-                return f"[bold green]{text}[/]" if m in best and e[m] == best[m] and len(algs) > 1 else text
-
-            table.add_row(scenario, alg, cell("contact_force", ".1f"), f"{e['contact_force_floor']:.1f}",
-                          f"{e['contact_force_self']:.1f}", cell("motion_energy", ".2f"),
-                          cell("actuation_impulse", ".3f"), f"{e['fall_rate']:.0%}",
-                          f"{e['inverted_rate']:.0%}" if "inverted_rate" in e else "–", str(e["n_rollouts"]))
+    table = Table(title=sheet.title, title_justify="left")
+    for name, justify in sheet.columns:
+        # a cell too narrow for its number folds onto the next line rather than ending in "…": every digit stays
+        table.add_column(name, justify=justify, overflow="fold", no_wrap=justify == "left",
+                         min_width=11 if justify == "left" else None)
+    for row in sheet.rows:
+        table.add_row(*(Text(c) if isinstance(c, str) else Text(c[0], style=c[1]) for c in row))
     return table
 
 
-def paired_table(summary: dict):
+def sheet_text(sheet: Sheet, fmt: str) -> str:
+    """``sheet`` as CSV (a header row, then the rows) or as a Markdown table under its title."""
+    if fmt == "csv":
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow([name for name, _ in sheet.columns])
+        writer.writerows(sheet.texts())
+        return buf.getvalue()
+    align = {"left": ":---", "right": "---:"}
+    lines = [f"**{sheet.title}**", "", "| " + " | ".join(name for name, _ in sheet.columns) + " |",
+             "|" + "|".join(align.get(j, "---") for _, j in sheet.columns) + "|"]
+    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in sheet.texts()]
+    return "\n".join(lines) + "\n"
+
+
+def show(sheets: list[Sheet], fmt: str) -> None:
+    """Print ``sheets`` to stdout in ``fmt`` (table, csv, markdown); CSV and Markdown tables are separated by an
+    empty line."""
+    for i, sheet in enumerate(sheets):
+        if fmt == "table":
+            console.print(rich_table(sheet))
+        else:
+            sys.stdout.write(("\n" if i else "") + sheet_text(sheet, fmt))
+    sys.stdout.flush()
+
+
+def _check_format(fmt: str) -> None:
+    if fmt not in FORMATS:
+        fail(f"unknown format '{fmt}'; accepted: {', '.join(FORMATS)}")
+
+
+def summary_sheet(summary: dict) -> Sheet:
+    sheet = Sheet("Fall damage: upper mean (top 5 %), mean over objects and configs",
+                  [("scenario", "left"), ("algorithm", "left"), ("CF (N)", "right"), ("floor", "right"),
+                   ("self", "right"), ("E (J)", "right"), ("AI (rad/s)", "right"), ("fell", "right"),
+                   ("inverted", "right"), ("N", "right")])
+    for scenario, algs in summary.items():
+        best = {m: min(a[m] for a in algs.values()) for m in ("contact_force", "motion_energy", "actuation_impulse")}
+        for alg, e in algs.items():
+            def cell(m: str, fmt: str) -> str | tuple[str, str]:
+                text = format(e[m], fmt)
+                return (text, GOOD) if m in best and e[m] == best[m] and len(algs) > 1 else text
+
+            sheet.rows.append([scenario, alg, cell("contact_force", ".1f"), f"{e['contact_force_floor']:.1f}",
+                               f"{e['contact_force_self']:.1f}", cell("motion_energy", ".2f"),
+                               cell("actuation_impulse", ".3f"), f"{e['fall_rate']:.0%}",
+                               f"{e['inverted_rate']:.0%}" if "inverted_rate" in e else "–", str(e["n_rollouts"])])
+    return sheet
+
+
+def paired_sheet(summary: dict) -> Sheet | None:
     """Each learned policy minus every other algorithm on the same rollouts: mean difference, its 95 % interval
     over configs, and the share of configs won; None when no entry has comparisons."""
-    from rich.table import Table
-
     from g1fall.bench.report import paired_rows
 
     rows = paired_rows(summary)
     if not rows:
         return None
-    table = Table(title="Learned minus other, same rollouts: mean [95 % interval over configs] (configs won)",
-                  title_justify="left")
-    for col in ("scenario", "comparison", "CF (N)", "E (J)", "AI (rad/s)"):
-        name = col in ("scenario", "comparison")  # names stay whole; on a narrow terminal the numbers wrap
-        table.add_column(col, justify="left" if name else "right", no_wrap=name, min_width=11 if name else None)
+    sheet = Sheet("Learned minus other, same rollouts: mean [95 % interval over configs] (configs won)",
+                  [("scenario", "left"), ("comparison", "left"), ("CF (N)", "right"), ("E (J)", "right"),
+                   ("AI (rad/s)", "right")])
 
-    def cell(c: dict, fmt: str) -> str:
+    def cell(c: dict, fmt: str) -> str | tuple[str, str]:
         ci = c["diff_ci95"]
         interval = f" [{ci[0]:{fmt}}, {ci[1]:{fmt}}]" if ci else ""
         text = f"{c['diff']:+{fmt}}{interval} ({c['won']:.0%})"
-        return f"[bold green]{text}[/]" if ci and ci[1] < 0 else f"[red]{text}[/]" if ci and ci[0] > 0 else text
+        return (text, GOOD) if ci and ci[1] < 0 else (text, BAD) if ci and ci[0] > 0 else text
 
     for scen, name, cmp in rows:
-        table.add_row(scen, name, cell(cmp["contact_force"], ".1f"), cell(cmp["motion_energy"], ".2f"),
-                      cell(cmp["actuation_impulse"], ".3f"))
-    return table
+        sheet.rows.append([scen, name, cell(cmp["contact_force"], ".1f"), cell(cmp["motion_energy"], ".2f"),
+                           cell(cmp["actuation_impulse"], ".3f")])
+    return sheet
+
+
+def summary_sheets(summary: dict) -> list[Sheet]:
+    paired = paired_sheet(summary)
+    return [summary_sheet(summary), *([paired] if paired is not None else [])]
 
 
 _stopped_by = signal.SIGINT

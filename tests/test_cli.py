@@ -104,12 +104,14 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
 
 
 def test_line_progress_prints_a_line_per_interval_and_at_the_end(capsys):
+    """The first unit done gives the first measured estimate; then a line per interval and one at the end."""
     lines = LineProgress(every=3600)
     with lines:
         task = lines.add_task("configs", total=3)
         for _ in range(3):
             lines.advance(task)
-    assert capsys.readouterr().out.splitlines() == ["configs: 3 / 3 (100%), 0.0 min elapsed, ~0.0 min left"]
+    assert capsys.readouterr().out.splitlines() == ["configs: 1 / 3 (33%), 0.0 min elapsed, ~0.0 min left",
+                                                    "configs: 3 / 3 (100%), 0.0 min elapsed, ~0.0 min left"]
     lines = LineProgress(every=0)
     task = lines.add_task("trials", total=4)
     lines.advance(task)

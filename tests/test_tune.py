@@ -40,8 +40,10 @@ def files(tmp_path_factory):
 
 
 def tune(files, *args):
+    """The study named in ``args`` in files/logs/tune/NAME (--log-dir is the study folder)."""
+    name = args[args.index("--study-name") + 1] if "--study-name" in args else "reward-weights"
     return runner.invoke(app, ["tune", "--space", str(files / "space.yml"), "--hyperparams", str(files / "base.yml"),
-                               "--log-dir", str(files / "logs"), *args])
+                               "--log-dir", str(files / "logs" / "tune" / name), *args])
 
 
 def load_study(files, name):
@@ -324,8 +326,8 @@ def test_a_setting_added_later_at_its_default_does_not_stop_a_study():
                                      space=tune_mod.load_space(), trials=3)
     mine = tune_mod.study_settings(settings)
     assert mine["base"]["lcp"]["subsample"] == 1.0 == config_mod.TrainConfig().lcp.subsample  # at its default
-    assert mine["base"]["curriculum"]["walk_start_prob"] != config_mod.TrainConfig().curriculum.walk_start_prob
-    for path, accepted in ((("lcp", "subsample"), True), (("curriculum", "walk_start_prob"), False)):
+    assert mine["base"]["env"]["crouch"] == 1.2 != config_mod.TrainConfig().env.crouch  # ppo.yml's own, not the default
+    for path, accepted in ((("lcp", "subsample"), True), (("env", "crouch"), False)):
         stored = json.loads(json.dumps(mine))
         del stored["base"][path[0]][path[1]]  # as written by a g1fall that did not have the key yet
         study = optuna.create_study()
@@ -335,6 +337,7 @@ def test_a_setting_added_later_at_its_default_does_not_stop_a_study():
         else:
             with pytest.raises(tune_mod.TuneError, match="was run with other base"):
                 tune_mod.check_settings(study, settings)
+
 
 def test_the_space_defaults_are_hyperparams_tune_yml():
     """Space's defaults, which a space file that leaves a setting out gets, are ``hyperparams/tune.yml``'s: the file

@@ -724,3 +724,62 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             writer.writerows(config_rows)
         write_views(out, config_rows, learned)  # cells.csv and directions.csv
     return summary
+
+
+# ---------------------------------------------------------------------------- run times
+# Long commands say how long they will take before they start: from the rate the same kind of work last ran at on
+# this machine (a record per setup, in the user's cache folder), then from the rate measured as they go.
+RATES_VERSION = 1
+
+
+def duration(seconds: float) -> str:
+    """A run time as people read it: "42 s", "6.3 min", "4 h 05 min"; "?" when unknown."""
+    if not np.isfinite(seconds) or seconds < 0:
+        return "?"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 3600:
+        return f"{seconds / 60:.1f} min"
+    minutes = round(seconds / 60)
+    return f"{minutes // 60} h {minutes % 60:02d} min"
+
+
+def rates_file() -> Path:
+    """Where measured rates are kept: $XDG_CACHE_HOME/g1fall/rates.json (default ~/.cache)."""
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "g1fall" / "rates.json"
+
+
+def _rate_key(kind: str, setup: dict) -> str:
+    return json.dumps({"kind": kind, "cpus": os.cpu_count(), **setup}, sort_keys=True, default=str)
+
+
+def _read_rates() -> dict:
+    try:
+        data = json.loads(rates_file().read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) and data.get("version") == RATES_VERSION else {}
+
+
+def recorded_rate(kind: str, setup: dict) -> dict | None:
+    """The figures last recorded for ``kind`` of work with this ``setup`` on this machine (same core count), with
+    ``when`` (ISO date); None if none."""
+    entry = _read_rates().get("rates", {}).get(_rate_key(kind, setup))
+    return entry if isinstance(entry, dict) else None
+
+
+def record_rate(kind: str, setup: dict, **figures: float) -> None:
+    """Keep measured ``figures`` for ``kind`` with ``setup``. Best effort: a cache folder that cannot be written
+    only costs the next run its first estimate."""
+    path = rates_file()
+    data = _read_rates() or {"version": RATES_VERSION, "rates": {}}
+    data["rates"][_rate_key(kind, setup)] = {**figures, "when": time.strftime("%Y-%m-%d")}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+

@@ -26,11 +26,13 @@ import shutil
 import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, TensorBoardOutputFormat, make_output_format
 from stable_baselines3.common.monitor import Monitor
@@ -41,6 +43,9 @@ from torch.utils.tensorboard import SummaryWriter
 from g1fall.bench.benchmark import (
     TRAIN_SELECTION_SEED,
     AlgorithmSpec,
+    duration,
+    record_rate,
+    recorded_rate,
     scripted_reference,
     selection_subset,
     subset_metrics,
@@ -272,7 +277,7 @@ def run_seed(resume: Path | None, seed: int | None) -> int:
     return own
 
 
-def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None]):
+def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None], device: str = "cpu"):
     """(VecNormalize, model) from the newest checkpoint that loads; a truncated or unreadable newer one is
     skipped with a one-line warning. :class:`TrainError` when none loads."""
     found = checkpoints(run_dir)
@@ -282,7 +287,7 @@ def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None]):
     for zip_path, pkl_path, steps in reversed(found):
         try:
             norm = VecNormalize.load(str(pkl_path), venv)
-            model = FallPPO.load(zip_path, env=norm, device="cpu")
+            model = FallPPO.load(zip_path, env=norm, device=device)
             return norm, model
         except Exception as exc:  # truncated zip or pickle: EOFError, BadZipFile, UnpicklingError, ...
             warn(f"checkpoint at {steps} steps in {run_dir / 'checkpoints'} is unreadable "
@@ -317,6 +322,190 @@ def _remove_if_unstarted(run_dir: Path) -> None:
             shutil.rmtree(run_dir)
     except OSError:
         pass
+
+
+# ---------------------------------------------------------------------------- command-line settings
+def parse_value(text: str):
+    """A ``-p`` value, typed as YAML types it (numbers, true/false, [lists], {mappings}, names), with numbers in
+    any notation Python reads: YAML 1.1 leaves ``3e-4`` a string."""
+    try:
+        value = yaml.safe_load(text) if text.strip() else ""
+    except yaml.YAMLError as exc:
+        raise config_mod.ConfigError(f"bad value '{text}': not YAML ({str(exc).splitlines()[0]})") from None
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` (or rl-zoo3's ``KEY:VALUE``), KEY a dotted path into the hyperparams block."""
+    key, sep, value = text.partition("=")
+    if not sep:
+        key, sep, value = text.partition(":")
+    key = key.strip()
+    if not sep or not key or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*", key):
+        raise config_mod.ConfigError(f"bad -p '{text}'; accepted: KEY=VALUE with KEY a dotted path into the "
+                                     "hyperparams, e.g. -p ppo.learning_rate=3e-4 -p n_envs=8")
+    return key, parse_value(value)
+
+
+def _suggest(key: str) -> str:
+    """"; did you mean ppo.learning_rate" for a bare key that lives in one or more sections."""
+    homes = [f"{section}.{key}" for section, sub in config_mod.SCHEMA.items() if isinstance(sub, dict) and key in sub]
+    return f"; did you mean {' or '.join(homes)}" if homes else ""
+
+
+def apply_overrides(cfg: TrainConfig, overrides: Sequence[str], label: str | None = None) -> TrainConfig:
+    """``cfg`` with each ``-p KEY=VALUE`` set, typed and checked by the hyperparams schema
+    (:func:`g1fall.learn.config.parse`); :class:`~g1fall.learn.config.ConfigError` (one line naming the
+    override, or ``label``: the option that set it) for a bad key or value."""
+    for text in overrides:
+        key, value = parse_override(text)
+        block = cfg.to_dict()
+        node, parts = block, key.split(".")
+        for depth, part in enumerate(parts[:-1]):
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise config_mod.ConfigError(f"bad -p {text}: {'.'.join(parts[:depth + 1])} is a value, not a "
+                                             f"section; accepted: -p {'.'.join(parts[:depth + 1])}=VALUE")
+            node = child
+        node[parts[-1]] = value
+        try:
+            cfg = config_mod.parse(block)
+        except config_mod.ConfigError as exc:
+            hint = _suggest(key) if len(parts) == 1 and key not in config_mod.SCHEMA else ""
+            raise config_mod.ConfigError(f"bad {label or '-p ' + text}: {exc}{hint}") from None
+    return cfg
+
+
+def check_schedule(cfg: TrainConfig, total: int) -> None:
+    """:class:`TrainError` for a learning-rate schedule that cannot run within ``total`` env steps."""
+    lr_final, lr_start = cfg.train.lr_final, cfg.train.lr_anneal_start
+    if lr_final is not None and lr_start >= total:
+        raise TrainError(f"bad train.lr_anneal_start {lr_start}: the learning rate cannot anneal "
+                         f"after the run's last step ({total}); accepted: a step below it")
+
+
+def check_device(device: str) -> str:
+    """``cpu``, or ``cuda`` / ``cuda:N`` where torch sees that GPU (the policy and its update there, the envs on the
+    CPU); :class:`TrainError` otherwise."""
+    if device == "cpu":
+        return device
+    if re.fullmatch(r"cuda(:\d+)?", device):
+        index = int(device.partition(":")[2] or 0)
+        if torch.cuda.is_available() and index < torch.cuda.device_count():
+            return device
+        seen = f"{torch.cuda.device_count()} CUDA device(s)" if torch.cuda.is_available() else "no CUDA device"
+        raise TrainError(f"bad --device {device}: torch {torch.__version__} sees {seen} here; accepted: cpu"
+                         + (f" or cuda:0..{torch.cuda.device_count() - 1}" if torch.cuda.is_available() else ""))
+    raise TrainError(f"bad --device '{device}'; accepted: cpu, cuda or cuda:N")
+
+
+def trained_steps(total: int, rollout: int, start: int = 0) -> int:
+    """The env steps PPO stops at when asked for ``total``: it collects whole rollouts (``n_envs × n_steps``) from
+    ``start`` until it reaches ``total``."""
+    return start if total <= start else start + -(-(total - start) // rollout) * rollout
+
+
+def rounding_note(option: str, asked: int, n_envs: int, n_steps: int, start: int = 0) -> str | None:
+    """One line where ``asked`` env steps are not a whole number of rollouts: what will be trained instead."""
+    steps = trained_steps(asked, n_envs * n_steps, start)
+    if steps == asked:
+        return None
+    n = (steps - start) // (n_envs * n_steps)
+    count = "one rollout" if n == 1 else f"{n:,} rollouts"
+    return f"{option} {asked:,} rounded up to {steps:,}: {count} of {n_envs} × {n_steps}"
+
+
+def speed_setup(cfg: TrainConfig, n_envs: int, device: str = "cpu") -> dict:
+    """What a run's speed depends on: the key its measured rate is kept under (:func:`record_rate`)."""
+    return {"n_envs": n_envs, "vec_env": cfg.vec_env, "n_workers": cfg.n_workers, "device": device,
+            "ppo": {k: getattr(cfg.ppo, k) for k in ("n_steps", "batch_size", "n_epochs")},
+            "policy": dataclasses.asdict(cfg.policy_kwargs), "roa": [cfg.roa.enabled, cfg.roa.estimate_every],
+            "lcp": [cfg.lcp.enabled, cfg.lcp.subsample, cfg.lcp.path], "episode_seconds": cfg.env.episode_seconds,
+            "hold": cfg.env.leg_gain_max > 0, "threads": [cfg.train.torch_threads, cfg.train.learner_threads],
+            "eval_rollouts": cfg.train.eval_rollouts}
+
+
+# The shipped recipe's measured speed where this machine has none recorded yet: 1,331-2,021 env steps/s on the
+# project's 2-core machine (README, "Speed"; benchmarks/train_speed.py)
+REFERENCE_RATE = (1_331.0, 2_021.0)
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n:,} {what}{'' if n == 1 else 's'}"
+
+
+@dataclass
+class TrainPlan:
+    """The work of one ``g1fall train``: env steps, rollouts, evaluations and checkpoints, and how long it takes."""
+
+    start: int
+    steps: int  # where PPO stops: whole rollouts
+    n_envs: int
+    n_steps: int
+    eval_every: int
+    evaluations: int
+    eval_configs: int
+    eval_rollouts: int
+    checkpoint_every: int
+    checkpoints: int
+    setup: dict
+
+    @property
+    def rollouts(self) -> int:
+        return (self.steps - self.start) // (self.n_envs * self.n_steps)
+
+    def seconds(self, steps_per_s: float, eval_s: float | None, done: int | None = None,
+                evaluations_done: int = 0) -> float:
+        """Time left from env step ``done`` (default: the start) at these rates."""
+        done = self.start if done is None else done
+        return max(0, self.steps - done) / steps_per_s + max(0, self.evaluations - evaluations_done) * (eval_s or 0.0)
+
+    def work(self) -> str:
+        resumed = f" from {self.start:,} to {self.steps:,}" if self.start else ""
+        evals = (f"{_count(self.evaluations, 'selection evaluation')} ({self.eval_configs} configs × "
+                 f"{self.eval_rollouts} rollouts, every {self.eval_every:,} steps)" if self.eval_every
+                 else "no selection evaluation")
+        return (f"{self.steps - self.start:,} env steps{resumed} ({_count(self.rollouts, 'rollout')} of {self.n_envs} × "
+                f"{self.n_steps}), {evals}, {_count(self.checkpoints, 'checkpoint')} (every "
+                f"{self.checkpoint_every:,} steps)")
+
+    def estimate(self) -> str:
+        """The run time before it starts: at this machine's recorded rate for the same setup, else the shipped
+        recipe's measured range, else when the first estimate will come."""
+        untimed = f" + {self.evaluations} selection evaluations (timed at the first)" if self.evaluations else ""
+        rec = recorded_rate("train", self.setup)
+        if rec and rec.get("steps_per_s"):
+            eval_s = rec.get("eval_s") if self.evaluations else None
+            rate = f"{rec['steps_per_s']:,.0f} env steps/s" + (f" and {eval_s:.0f} s per evaluation" if eval_s else "")
+            return (f"estimated {duration(self.seconds(rec['steps_per_s'], eval_s))}{'' if eval_s else untimed} at "
+                    f"{rate} (measured on this machine {rec['when']}); refined once this run's rate is measured")
+        shipped = config_mod.load()
+        if speed_setup(shipped, shipped.n_envs) == self.setup:
+            low, high = (self.seconds(r, None) for r in reversed(REFERENCE_RATE))
+            return (f"estimated {duration(low)} – {duration(high)}{untimed}: the shipped recipe ran at "
+                    f"{REFERENCE_RATE[0]:,.0f}–{REFERENCE_RATE[1]:,.0f} env steps/s on 2 cores (README, Speed; this "
+                    "machine has no rate recorded yet); refined once this run's rate is measured")
+        return "no rate recorded on this machine for this setup yet: the first estimate follows the first rollout"
+
+
+def plan(cfg: TrainConfig, timesteps: int | None = None, n_envs: int | None = None, resume: Path | None = None,
+         device: str = "cpu") -> TrainPlan:
+    """What :func:`train` will do with these arguments (a resume: from its newest checkpoint)."""
+    n_envs = n_envs or cfg.n_envs
+    total = timesteps or cfg.n_timesteps
+    found = checkpoints(resume) if resume else []
+    start = found[-1][2] if found else 0
+    steps = trained_steps(total, n_envs * cfg.ppo.n_steps, start)
+    every, ckpt = cfg.train.eval_every, cfg.train.checkpoint_every
+    evaluations = ((start == 0) + steps // every - start // every) if every > 0 else 0
+    checkpoints_ = steps // ckpt - start // ckpt + (steps % ckpt != 0)
+    return TrainPlan(start, steps, n_envs, cfg.ppo.n_steps, every, evaluations, len(selection_subset("train")),
+                     cfg.train.eval_rollouts, ckpt, checkpoints_, speed_setup(cfg, n_envs, device))
 
 
 # ---------------------------------------------------------------------------- callbacks
@@ -355,14 +544,21 @@ class RewardTermsCallback(BaseCallback):
 
 
 class ProgressLines(BaseCallback):
-    """One line of progress every ``every`` seconds, for logs (``nohup``, CI) where a progress bar shows nothing:
-    steps done of the total, steps/s since the start, the curriculum's p, the best selection score, time left."""
+    """How long the run takes, as it goes: the first estimate once a rollout and its update are done (the rate
+    over the time not spent in selection evaluations, and the evaluations at their measured time), then, where
+    ``lines`` (logs: ``nohup``, CI, where a progress bar shows nothing), one line every ``every`` seconds: steps
+    done of the total, steps/s since the start, the curriculum's p, the best selection score, time left. The rate
+    is kept for the next run's first estimate (:func:`record_rate`, under ``setup``)."""
 
-    def __init__(self, total: int, curriculum: CurriculumCallback, run_dir: Path, every: float = 60.0):
+    def __init__(self, total: int, curriculum: CurriculumCallback, run_dir: Path, every: float = 60.0,
+                 evals: BenchmarkEvalCallback | None = None, plan: TrainPlan | None = None, lines: bool = True,
+                 announce: bool = False, setup: dict | None = None):
         super().__init__()
         self.total, self.curriculum, self.run_dir, self.every = total, curriculum, run_dir, every
+        self.evals, self.plan, self.lines, self.announce, self.setup = evals, plan, lines, announce, setup
         self._t0 = self._last = time.monotonic()
         self._steps0 = 0
+        self._announced = False
 
     def _on_training_start(self) -> None:
         self._t0 = self._last = time.monotonic()
@@ -370,14 +566,60 @@ class ProgressLines(BaseCallback):
 
     def _on_step(self) -> bool:
         now = time.monotonic()
-        if now - self._last >= self.every:
+        if self.lines and now - self._last >= self.every:
             self._last = now
             print(self.line(now), flush=True)
+            self.keep_rate(now)
         return True
 
+    def _on_rollout_start(self) -> None:
+        # a rollout starts after the previous one's update: the first full cycle is timed here
+        if self.num_timesteps > self._steps0 and not self._announced:
+            self._announced = True
+            now = time.monotonic()
+            if self.announce:
+                print(self.first_estimate(now), flush=True)
+            self.keep_rate(now)
+
+    def _on_training_end(self) -> None:
+        self.keep_rate(time.monotonic())
+
+    def _eval_seconds(self) -> list[float]:
+        return list(self.evals.seconds) if self.evals is not None else []
+
+    def rate(self, now: float) -> float:
+        """Env steps per second since the start, selection evaluations left out."""
+        working = now - self._t0 - sum(self._eval_seconds())
+        return (self.num_timesteps - self._steps0) / max(working, 1e-9)
+
+    def left(self, now: float) -> float:
+        """Seconds to the end: the steps left at :meth:`rate`, and the evaluations left at their mean time."""
+        rate = self.rate(now)
+        if rate <= 0:
+            return float("inf")
+        took = self._eval_seconds()
+        evals_left = 0
+        if self.plan is not None and self.plan.eval_every and took:
+            evals_left = max(0, self.plan.steps // self.plan.eval_every - self.num_timesteps // self.plan.eval_every)
+        end = self.plan.steps if self.plan is not None else self.total  # PPO stops at a whole rollout
+        return max(0, end - self.num_timesteps) / rate + evals_left * (float(np.mean(took)) if took else 0.0)
+
+    def first_estimate(self, now: float) -> str:
+        took = self._eval_seconds()
+        evals = f" and {np.mean(took):.0f} s per selection evaluation" if took else ""
+        return (f"measured over the first {duration(now - self._t0)}: {self.rate(now):,.0f} env steps/s{evals}; "
+                f"estimated {duration(self.left(now))} left")
+
+    def keep_rate(self, now: float) -> None:
+        if self.setup is None or self.num_timesteps <= self._steps0:
+            return
+        took = self._eval_seconds()
+        record_rate("train", self.setup, steps_per_s=round(self.rate(now), 1),
+                    **({"eval_s": round(float(np.mean(took)), 1)} if took else {}))
+
     def line(self, now: float) -> str:
-        rate = (self.num_timesteps - self._steps0) / max(now - self._t0, 1e-9)
-        left = max(0, self.total - self.num_timesteps) / rate if rate > 0 else float("inf")
+        rate = self.rate(now)
+        left = self.left(now)
         best = self.run_dir / "best_score.txt"
         score = f", best selection score {best.read_text().strip()}" if best.is_file() else ""
         eta = f"{int(left // 3600)} h {int(left % 3600 // 60):02d} min" if left != float("inf") else "?"
@@ -398,6 +640,7 @@ class BenchmarkEvalCallback(BaseCallback):
         self.seed = TRAIN_SELECTION_SEED if seed is None else seed
         self.best = np.inf
         self.reference: dict[str, float] | None = None
+        self.seconds: list[float] = []  # wall time of each evaluation of this session (run time estimates)
 
     def _on_training_start(self) -> None:
         best_file = self.run_dir / "best_score.txt"
@@ -413,6 +656,13 @@ class BenchmarkEvalCallback(BaseCallback):
         return True
 
     def evaluate(self) -> dict[str, float]:
+        t0 = time.monotonic()
+        try:
+            return self._evaluate()
+        finally:
+            self.seconds.append(time.monotonic() - t0)
+
+    def _evaluate(self) -> dict[str, float]:
         venv = self.model.get_env()
         ctrl = policy_of_model(self.model, self.actuation)
         configs = selection_subset("train")
@@ -451,23 +701,27 @@ def train(
     command: str | None = None,
     extra_callbacks: list[BaseCallback] | None = None,
     warn: Callable[[str], None] | None = None,
+    device: str = "cpu",
+    started: Callable[[Path], None] | None = None,
 ) -> Path:
     """Train (or resume) and return the run folder.
 
     ``seed`` defaults to 0 for a new run and to the run's own seed on resume (:func:`run_seed`). A resume starts
-    from the newest readable checkpoint; ``warn`` (default: stderr) gets one line per skipped one. Exceptions
-    carry ``run_dir`` (None when a new run stopped before training started: its folder is removed).
+    from the newest readable checkpoint; ``warn`` (default: stderr) gets one line per skipped one. ``device``:
+    where the policy and its update run (:func:`check_device`; the envs step on the CPU). ``started`` gets the run
+    folder once it exists. With ``progress_bar``, the first run time estimate is printed once a rollout and its
+    update are done, and (without a terminal) a progress line every minute. Exceptions carry ``run_dir`` (None
+    when a new run stopped before training started: its folder is removed).
     """
     warn = warn or (lambda line: print(f"warning: {line}", file=sys.stderr))
+    device = check_device(device)
     seed = run_seed(resume, seed)
     torch.set_num_threads(cfg.train.torch_threads)
     set_random_seed(seed)
     n_envs = n_envs or cfg.n_envs
     total = timesteps or cfg.n_timesteps
     lr_final, lr_start = cfg.train.lr_final, cfg.train.lr_anneal_start
-    if lr_final is not None and lr_start >= total:
-        raise TrainError(f"bad train.lr_anneal_start {lr_start}: the learning rate cannot anneal "
-                         f"after the run's last step ({total}); accepted: a step below it")
+    check_schedule(cfg, total)
     if resume:
         run_dir = resume
         if not checkpoints(run_dir):
@@ -476,6 +730,9 @@ def train(
         _check_fine_tune(run_dir, cfg)
     else:
         run_dir = next_run_dir(log_dir)
+    if started is not None:
+        started(run_dir)
+    work = plan(cfg, total, n_envs, resume, device)
     cfg = dataclasses.replace(cfg, n_envs=n_envs, n_timesteps=total)
     venv = None
     try:
@@ -487,7 +744,7 @@ def train(
         venv = make_vec_env(cfg, n_envs, seed)
         norm = cfg.normalize
         if resume:
-            venv, model = _load_checkpoint(run_dir, venv, warn)
+            venv, model = _load_checkpoint(run_dir, venv, warn, device)
             if model.seed != seed:
                 # SB3's load reseeds everything with the seed saved in the checkpoint; a checkpoint copied into a
                 # run folder of another seed (a fine-tune replicate, run.json) trains with the folder's seed
@@ -496,7 +753,7 @@ def train(
         else:
             venv = VecNormalize(venv, norm_obs=norm.norm_obs, norm_reward=norm.norm_reward, clip_obs=norm.clip_obs,
                                 clip_reward=norm.clip_reward, gamma=cfg.ppo.gamma, norm_obs_keys=NORM_KEYS)
-            model = make_model(cfg, venv, seed)
+            model = make_model(cfg, venv, seed, device)
     except BaseException as exc:  # nothing trained yet: a new run leaves no folder behind
         if venv is not None:
             close_promptly(venv)
@@ -513,13 +770,15 @@ def train(
     eval_every = cfg.train.eval_every
     curriculum = CurriculumCallback(total, cfg.curriculum)
     bar = progress_bar and sys.stdout.isatty()  # a log file gets lines instead (ProgressLines)
+    evals = BenchmarkEvalCallback(run_dir, eval_every, cfg.train.eval_rollouts, cfg.env.actuation) if eval_every > 0 else None
     callbacks = CallbackList([
         curriculum,
         RewardTermsCallback(),
-        *([ProgressLines(total, curriculum, run_dir)] if progress_bar and not bar else []),
+        # before the evaluations: its clock starts ahead of the one at step 0, whose time it leaves out of the rate
+        ProgressLines(total, curriculum, run_dir, evals=evals, plan=work, lines=progress_bar and not bar,
+                      announce=progress_bar, setup=work.setup),
         AtomicCheckpointCallback(cfg.train.checkpoint_every, run_dir),
-        *([BenchmarkEvalCallback(run_dir, eval_every, cfg.train.eval_rollouts, cfg.env.actuation)]
-          if eval_every > 0 else []),
+        *([evals] if evals is not None else []),
         *(extra_callbacks or []),
     ])
     remaining = total - model.num_timesteps

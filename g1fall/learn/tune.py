@@ -25,31 +25,28 @@ import re
 import shutil
 import socket
 import tempfile
+import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # figures are files; no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import optuna  # noqa: E402
-import optuna.visualization.matplotlib as vis  # noqa: E402
-import torch  # noqa: E402
-from optuna.storages import JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback  # noqa: E402
-from optuna.storages.journal import JournalFileBackend  # noqa: E402
+import numpy as np
+import optuna
+import torch
+from optuna.storages import JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
+from optuna.storages.journal import JournalFileBackend
 from stable_baselines3.common.callbacks import BaseCallback
 
 from g1fall.bench import benchmark
-from g1fall.bench.benchmark import AlgorithmSpec, selection_subset
+from g1fall.bench.benchmark import AlgorithmSpec, duration, record_rate, recorded_rate, selection_subset
 from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
 from g1fall.learn import rewards
 from g1fall.learn.config import TrainConfig
 from g1fall.learn.export import export, policy_of_model
 from g1fall.learn.runs import write_atomic
-from g1fall.learn.train import train
+from g1fall.learn.train import speed_setup, train, trained_steps
 from g1fall.learn.vec_env import pid_alive
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 
@@ -164,9 +161,17 @@ def tune_subset(space: Space) -> list:
     return selection_subset("tune")[: space.max_configs or None]
 
 
+def subset_setup(space: Space) -> dict:
+    """What one evaluation of the tuning subset costs depends on: the key its measured time is kept under."""
+    return {"configs": len(tune_subset(space)), "eval_rollouts": space.eval_rollouts}
+
+
 def subset_metrics(policy, algorithm: str, space: Space) -> dict[str, float]:
-    return benchmark.subset_metrics(tune_subset(space), [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts,
-                      space.seed)[algorithm]
+    t0 = time.monotonic()
+    out = benchmark.subset_metrics(tune_subset(space), [AlgorithmSpec(algorithm, policy or "")], space.eval_rollouts,
+                                   space.seed)[algorithm]
+    record_rate("tune-subset", subset_setup(space), seconds=round(time.monotonic() - t0, 2))  # run time estimates
+    return out
 
 
 # a DPC reference can be exactly 0 on a small subset (under the 0.1 s half-sine push DPC's joints never reach
@@ -194,13 +199,22 @@ class TrialCallback(BaseCallback):
     """Records the weights the envs really use, and reports an intermediate score every ``report_every`` steps
     (the trial's curve, which ``benchmarks/pruner_check.py`` reads, and the pruner's input where one is set)."""
 
-    def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool, actuation: Actuation):
+    def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool, actuation: Actuation,
+                 first_rate: Callable[[float], None] | None = None):
         super().__init__()
         self.trial, self.reference, self.space, self.prune = trial, reference, space, prune
         self.actuation = actuation
+        self.first_rate = first_rate  # gets the env steps/s of the first rollout and its update
         self._last = 0
+        self._t0 = time.monotonic()
+
+    def _on_rollout_start(self) -> None:
+        if self.first_rate is not None and self.num_timesteps > 0:
+            self.first_rate(self.num_timesteps / max(time.monotonic() - self._t0, 1e-9))
+            self.first_rate = None
 
     def _on_training_start(self) -> None:
+        self._t0 = time.monotonic()
         used = [c.reward_weights for c in self.training_env.get_attr("cfg")]
         self.trial.set_user_attr("env_reward_weights", used[0])
 
@@ -235,10 +249,20 @@ class TuneSettings:
     seed: int = 0
     tune_ppo: bool = False
     timesteps_per_trial: int | None = None
+    folder: Path | None = None  # the study folder itself (the command line's --log-dir); None: LOG_DIR/tune/STUDY
 
     @property
     def study_dir(self) -> Path:
-        return self.log_dir / "tune" / self.study_name
+        return self.folder if self.folder is not None else self.log_dir / "tune" / self.study_name
+
+    @property
+    def steps_per_trial(self) -> int:
+        """The env steps a trial trains: whole rollouts of the space's n_envs × the base's ppo.n_steps."""
+        return trained_steps(self.timesteps_per_trial or self.space.timesteps_per_trial, self.rollout)
+
+    @property
+    def rollout(self) -> int:
+        return self.space.n_envs * self.base_cfg.ppo.n_steps
 
     @property
     def storage_url(self) -> str:
@@ -393,7 +417,10 @@ def scripted_reference(study: optuna.Study, space: Space) -> dict[str, float]:
     """The best scripted controller (DPC or the crouch, per metric) on the tuning subset, once per study."""
     ref = study.user_attrs.get("scripted_reference")
     if ref is None:
+        t0 = time.monotonic()
         ref = benchmark.scripted_reference(tune_subset(space), space.eval_rollouts, space.seed)
+        if recorded_rate("tune-subset", subset_setup(space)) is None:  # a first guess at one scoring: two algorithms
+            record_rate("tune-subset", subset_setup(space), seconds=round((time.monotonic() - t0) / 2, 2))
         study.set_user_attr("scripted_reference", ref)
     return ref
 
@@ -414,7 +441,11 @@ def recover_dead_trials(study: optuna.Study) -> list[int]:
     return dead
 
 
-def objective_fn(s: TuneSettings, reference: dict[str, float]):
+def objective_fn(s: TuneSettings, reference: dict[str, float], announce: bool = False):
+    """The trial function; with ``announce``, the first trial that runs prints the study's first measured
+    estimate after its first rollout (a study with finished trials has its estimate from them)."""
+    first = {"pending": announce}
+
     def objective(trial: optuna.Trial):
         ahead = [t for t in trial.study.get_trials(deepcopy=False, states=LIVE) if t.number < trial.number]
         if len(ahead) >= s.trials:
@@ -429,11 +460,15 @@ def objective_fn(s: TuneSettings, reference: dict[str, float]):
             trial.study.sampler.reseed_rng()  # this worker shared another's stream: leave it
             trial.set_user_attr("reason", f"not run: the parameters of trial {same[0]}")
             raise DuplicateTrial(f"trial {trial.number} drew the parameters of trial {same[0]}")
-        cfg = with_trial(s.base_cfg, {**s.base_cfg.reward_weights, **weights}, ppo)
-        cfg = replace(cfg, train=replace(cfg.train, eval_every=0, checkpoint_every=10**12))
+        cfg = trial_config(with_trial(s.base_cfg, {**s.base_cfg.reward_weights, **weights}, ppo))
         trial.set_user_attr("reward_weights", cfg.reward_weights)
         steps = s.timesteps_per_trial or s.space.timesteps_per_trial
-        cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar", actuation=cfg.env.actuation)
+        rate = None
+        if first["pending"] and not trial_durations(trial.study):
+            first["pending"] = False
+            rate = lambda steps_per_s: print(first_estimate(trial.number, steps_per_s, s), flush=True)  # noqa: E731
+        cb = TrialCallback(trial, reference, s.space, prune=s.objective == "scalar", actuation=cfg.env.actuation,
+                           first_rate=rate)
         try:
             run = train(cfg, s.study_dir / "runs", seed=s.seed + trial.number, timesteps=steps, n_envs=s.space.n_envs,
                         progress_bar=False, command=f"g1fall tune trial {trial.number}", extra_callbacks=[cb])
@@ -515,7 +550,7 @@ OPTUNA_TRIAL_LOGGER = "optuna.study._optimize"
 def ended(study: optuna.Study, trial: optuna.trial.FrozenTrial, s: TuneSettings) -> None:
     """After each trial: its line, and trials.csv, best.yml and the figures as they now stand (an interrupted
     study keeps them up to date)."""
-    print(trial_line(study, trial, s.trials), flush=True)
+    print(trial_line(study, trial, s.trials) + study_eta(study, s), flush=True)
     write_outputs(study, s)
 
 
@@ -528,7 +563,7 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
     study = create_study(s)
     reference = scripted_reference(study, s.space)
     study.sampler = make_sampler(sampler_seed(s.seed, len(study.trials), worker))
-    objective = objective_fn(s, reference)
+    objective = objective_fn(s, reference, announce=worker == 0)
     while finished(study) < s.trials:
         recover_dead_trials(study)
         try:  # one trial per call: the budget is checked before each (exact --trials with several workers)
@@ -571,6 +606,161 @@ def run(s: TuneSettings) -> optuna.Study:
             raise
     write_outputs(study, s)
     return study
+
+
+# ---------------------------------------------------------------------------- the study's work and run time
+# keys of the base hyperparams a trial does not read: the space file and the study set them
+NOT_FROM_BASE = {"n_timesteps": "timesteps_per_trial of the space file (--timesteps-per-trial)",
+                 "n_envs": "n_envs of the space file", "train.eval_every": "the study (no selection evaluation)",
+                 "train.checkpoint_every": "the study (no checkpoints)"}
+# the default study's measured trials, where this machine has no rate recorded yet: 4.4-6.8 min a trial on the
+# project's 2-core machine with nothing else running (README, "Tuning")
+REFERENCE_TRIAL_MINUTES = (4.4, 6.8)
+
+
+def check_base_overrides(keys: list[str]) -> None:
+    """TuneError for a ``-p`` key of the base hyperparams that trials do not use (it would be silently ignored)."""
+    for key in keys:
+        if key in NOT_FROM_BASE:
+            raise TuneError(f"-p {key} does not apply to tune: trials take it from {NOT_FROM_BASE[key]}; accepted: "
+                            "-p with other keys of the base hyperparams")
+
+
+def check_folder(s: TuneSettings) -> None:
+    """TuneError where --log-dir names the folder a study of the old layout lives under (LOG_DIR/tune/STUDY/):
+    rerunning an old command would otherwise start a new, empty study beside it."""
+    old = s.study_dir / "tune" / s.study_name
+    if s.storage is None and (old / "study.db").is_file() and not (s.study_dir / "study.db").is_file():
+        raise TuneError(f"study '{s.study_name}' is in {old}, and --log-dir names the study folder itself; "
+                        f"accepted: --log-dir {old} to continue it")
+
+
+@dataclass
+class TunePlan:
+    """The work left in a study: trials of whole rollouts, the evaluations of the tuning subset each takes, the
+    scripted reference (once per study) and the confirmation; and how long they take."""
+
+    trials_left: int
+    finished: int
+    steps_per_trial: int
+    evals_per_trial: int  # intermediate scorings, then the final one
+    reference_done: bool
+    confirm_evals: int  # rescorings of the best trials, scripted references of the confirm seeds (2 algorithms)
+    n_jobs: int
+    train_setup: dict
+    subset: dict
+    durations: list[float]  # seconds of the study's finished trials, oldest first
+
+    def trial_seconds(self, steps_per_s: float, eval_s: float) -> float:
+        return self.steps_per_trial / steps_per_s + self.evals_per_trial * eval_s
+
+    def rest_seconds(self, eval_s: float) -> float:
+        """The reference (if still to do) and the confirmation."""
+        return (0 if self.reference_done else 2 * eval_s) + self.confirm_evals * eval_s
+
+    def study_seconds(self, trial_s: float, eval_s: float, trials_left: int | None = None) -> float:
+        left = self.trials_left if trials_left is None else trials_left
+        return math.ceil(left / self.n_jobs) * trial_s + self.rest_seconds(eval_s)
+
+    def work(self, s: TuneSettings) -> str:
+        done = f"{self.finished} finished, " if self.finished else ""
+        return (f"{done}{self.trials_left} trials to run × {self.steps_per_trial:,} env steps "
+                f"({self.steps_per_trial // s.rollout:,} rollouts of {s.space.n_envs} × {s.base_cfg.ppo.n_steps}) = "
+                f"{self.trials_left * self.steps_per_trial:,} env steps, each trial scored {self.evals_per_trial} "
+                f"times on the tuning subset ({self.subset['configs']} configs × {self.subset['eval_rollouts']} "
+                f"rollouts)" + (f"; then {self.confirm_evals} scorings to confirm the best" if self.confirm_evals else ""))
+
+    def estimate(self, s: TuneSettings) -> str:
+        """The study's run time before it starts: from its own finished trials, else this machine's recorded
+        rates, else the project's measured trials for the default study."""
+        sub = recorded_rate("tune-subset", self.subset)
+        eval_s = sub["seconds"] if sub else None
+        if self.trials_left == 0:
+            return f"no trial left to run; the confirmation: ~{duration(self.rest_seconds(eval_s or 0))}"
+        if self.durations:
+            mean = float(np.mean(self.durations[-10:]))
+            return (f"estimated {duration(self.study_seconds(mean, eval_s or 0))} ({self.trials_left} trials at the "
+                    f"{mean / 60:.1f} min of this study's last finished ones); refined after each trial")
+        rate = recorded_rate("train", self.train_setup)
+        if rate and rate.get("steps_per_s") and eval_s is not None:
+            trial_s = self.trial_seconds(rate["steps_per_s"], eval_s)
+            return (f"estimated {duration(self.study_seconds(trial_s, eval_s))}: {trial_s / 60:.1f} min a trial at "
+                    f"{rate['steps_per_s']:,.0f} env steps/s and {eval_s:.0f} s per scoring (measured on this machine "
+                    f"{rate['when']}); refined after each trial")
+        if is_default(s):
+            low, high = (self.study_seconds(m * 60, 0) for m in REFERENCE_TRIAL_MINUTES)
+            return (f"estimated {duration(low)} – {duration(high)}: the default study's trials took "
+                    f"{REFERENCE_TRIAL_MINUTES[0]}–{REFERENCE_TRIAL_MINUTES[1]} min on 2 cores (README, Tuning; this "
+                    "machine has no rate recorded yet); refined after the first rollout and after each trial")
+        return ("no rate recorded on this machine for this setup yet: the first estimate follows the first rollout "
+                "of the first trial")
+
+
+def is_default(s: TuneSettings) -> bool:
+    """The study of the default files: what the project's measured trial times are for."""
+    return (s.space == load_space() and s.base_cfg == config_mod.load() and s.timesteps_per_trial is None
+            and s.objective == "scalar" and not s.tune_ppo and s.n_jobs == 1)
+
+
+def trial_durations(study: optuna.Study) -> list[float]:
+    """Seconds of the study's finished trials, in the order they finished."""
+    done = [t for t in study.get_trials(deepcopy=False, states=FINISHED) if t.datetime_start and t.datetime_complete]
+    return [(t.datetime_complete - t.datetime_start).total_seconds()
+            for t in sorted(done, key=lambda t: t.datetime_complete)]
+
+
+def plan(s: TuneSettings) -> TunePlan:
+    """What :func:`run` has left to do in the study (it opens the storage: a bad one fails here, in one line)."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # its "A new study created" line is the plan's to say
+    return plan_of(s, create_study(s))
+
+
+def plan_of(s: TuneSettings, study: optuna.Study | None = None) -> TunePlan:
+    """:func:`plan` of an open study; without one, of a study with no trial finished."""
+    n_done = finished(study) if study is not None else 0
+    steps = s.steps_per_trial
+    # TrialCallback scores a scalar study's trials as they go, every report_every steps
+    intermediate = steps // s.space.report_every if s.objective == "scalar" else 0
+    return TunePlan(max(0, s.trials - n_done), n_done, steps, intermediate + 1,
+                    study is not None and "scripted_reference" in study.user_attrs, confirm_scorings(s), s.n_jobs,
+                    speed_setup(trial_config(s.base_cfg), s.space.n_envs), subset_setup(s.space),
+                    trial_durations(study) if study is not None else [])
+
+
+def trial_config(base: TrainConfig) -> TrainConfig:
+    """A trial's training settings beside its weights: no selection evaluation, no checkpoints."""
+    return replace(base, train=replace(base.train, eval_every=0, checkpoint_every=10**12))
+
+
+def study_eta(study: optuna.Study, s: TuneSettings) -> str:
+    """"; study ETA ~2 h 10 min (20 trials × 6.3 min)" after a trial, from the study's finished trials."""
+    left = s.trials - finished(study)
+    took = trial_durations(study)
+    if left <= 0 or not took:
+        return ""
+    mean = float(np.mean(took[-10:]))
+    sub = recorded_rate("tune-subset", subset_setup(s.space))
+    eta = math.ceil(left / s.n_jobs) * mean + confirm_scorings(s) * (sub["seconds"] if sub else 0.0)
+    confirm = ", then the confirmation" if confirm_scorings(s) else ""
+    return f"; study ETA ~{duration(eta)} ({left} trial{'' if left == 1 else 's'} × {mean / 60:.1f} min{confirm})"
+
+
+def first_estimate(number: int, steps_per_s: float, s: TuneSettings) -> str:
+    """The first measured estimate, from a trial's first rollout and update."""
+    sub = recorded_rate("tune-subset", subset_setup(s.space))
+    eval_s = sub["seconds"] if sub else 0.0
+    work = plan_of(s)
+    trial_s = work.trial_seconds(steps_per_s, eval_s)
+    return (f"trial {number}: {steps_per_s:,.0f} env steps/s over its first rollout, {eval_s:.0f} s per scoring: "
+            f"~{trial_s / 60:.1f} min a trial, the study ~{duration(work.study_seconds(trial_s, eval_s))}")
+
+
+def confirm_scorings(s: TuneSettings) -> int:
+    """Scorings of the tuning subset a finished scalar study's confirmation runs: the best trials at each confirm
+    seed, and the scripted reference there (two algorithms)."""
+    if s.objective != "scalar" or not s.space.confirm_top:
+        return 0
+    return (s.space.confirm_top + 2) * len(s.space.confirm_seeds)
 
 
 def best_trials(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
@@ -705,6 +895,13 @@ def confirmed(study: optuna.Study, space: Space) -> list[tuple[optuna.trial.Froz
 def write_figures(study: optuna.Study, out: Path) -> list[Path]:
     """What a tuner looks at, beside best.yml: optimisation history, parameter importances (fANOVA) and,
     for a multi-objective study, the Pareto front; each needs enough finished trials and is skipped before."""
+    # imported here, at the first figure: matplotlib would delay the study's first lines (its plan and estimate)
+    import matplotlib
+
+    matplotlib.use("Agg")  # figures are files; no display
+    import matplotlib.pyplot as plt
+    import optuna.visualization.matplotlib as vis
+
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     multi = len(study.directions) > 1
     # a multi-objective study is drawn by its trials' scalar score, the one best.yml is picked by
