@@ -1,17 +1,28 @@
-"""Fill the README's shipped-policy section (between its ``shipped:start`` / ``shipped:end`` markers) from
-``results/shipped/`` and ``results/generalisation/``, and its paper-size baselines (``paper-size:start`` /
-``paper-size:end``) from ``results/paper-size/``, its robustness table from ``results/robustness/`` and its
-oracle-against-detector table (``deployed:start`` / ``deployed:end``) from ``results/shipped/deployed/`` and the
-tuning study's state and confirmation (``tune:start`` / ``tune:end``) from ``results/tune/reward-weights/``, so
-that no number there is typed by hand.
+"""Fill the generated parts of README.md and of the docs pages from the committed result files, between their
+``<!-- NAME:start ... -->`` / ``<!-- NAME:end -->`` markers, so that no number there is typed by hand:
 
-    python results/update_readme.py
+- ``headline`` (README.md, docs/index.md) and ``results-table`` (README.md): from ``results/shipped/``;
+- ``shipped`` (the shipped policy's tables, figure, bracing and generalisation), ``findings`` and ``paper-size``
+  (docs/results.md): from ``results/shipped/``, ``results/generalisation/`` and ``results/paper-size/``;
+- ``robustness`` (docs/robustness.md): from ``results/robustness/``;
+- ``deployed`` (docs/deployment.md): the oracle-against-detector table, from ``results/shipped/deployed/``;
+- ``tune`` (docs/tuning.md): the tuning study's state and confirmation, from ``results/tune/reward-weights/``;
+- ``metadata`` (docs/deviations.md): what the shipped file's metadata records beside the paper's recipe, from
+  ``g1fall/data/ours.onnx`` and ``hyperparams/paper.yml``.
+
+A figure's path is written relative to the file it goes into (README.md at the root, the pages in docs/).
+
+    python results/update_readme.py            # rewrite the files
+    python results/update_readme.py --check    # exit 1, naming the files, if one differs from what it would write
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from g1fall.bench.report import bracing, bracing_markdown, paired_markdown, robustness_markdown, summary_markdown
@@ -42,15 +53,17 @@ def generalisation_table() -> str:
     return "\n".join(lines) + "\n"
 
 
-def section() -> str:
+def section(prefix: str = "") -> str:
+    """The shipped policy's tables and figure; ``prefix`` leads from the file they go into to the repository root."""
     summary = json.loads((ROOT / "results" / "shipped" / "summary.json").read_text())
     return f"""<!-- shipped:start (filled from results/shipped/ and results/generalisation/) -->
+
 {summary_markdown(summary)}
 Ours minus each other algorithm on the same rollouts (negative = less damage): mean difference, relative
 difference, 95 % interval over configs (bootstrap), and the share of configs in which ours has less:
 
 {paired_markdown(summary)}
-![aggregated damage, shipped policy](results/shipped/aggregate.png)
+![aggregated damage, shipped policy]({prefix}results/shipped/aggregate.png)
 
 **Bracing** (`g1fall report` on the same run; push scenarios, falls grouped by push direction; "wrist/hand
 first" = the share of falls in which a wrist or hand link touches the floor before torso, head or pelvis):
@@ -59,7 +72,8 @@ first" = the share of falls in which a wrist or hand link touches the floor befo
 **Generalisation** to grids the policy was neither trained on as a benchmark grid nor selected on
 (`g1fall evaluate` with grid overrides; commands in `results/generalisation/README.md`):
 
-{generalisation_table()}<!-- shipped:end -->"""
+{generalisation_table()}
+<!-- shipped:end -->"""
 
 
 SHORT = {"contact_force": "contact force", "motion_energy": "motion energy", "actuation_impulse": "actuation impulse"}
@@ -86,8 +100,14 @@ def _against(entry: dict, other: str, metric: str) -> str:
     return f"{_pct(c['rel'])} against {other}{sure}, less in {100 * c['won']:.0f} % of configs"
 
 
-def headline(summary: dict) -> str:
-    """The README's first-screen sentence about the shipped policy, from results/shipped/summary.json."""
+def results_table(summary: dict) -> str:
+    """The README's one results table: every default algorithm in the three scenarios, with 95 % intervals."""
+    return f"<!-- results-table:start (filled from results/shipped/) -->\n\n{summary_markdown(summary)}\n<!-- results-table:end -->"
+
+
+def headline(summary: dict, link: str = "#results") -> str:
+    """The first-screen sentence about the shipped policy, from results/shipped/summary.json; ``link`` leads to the
+    results it sums up."""
     scen = [s for s in SCENARIOS if s in summary and "ours" in summary[s]]
     parts = []
     for metric in ("contact_force", "motion_energy"):
@@ -104,13 +124,13 @@ def headline(summary: dict) -> str:
     tail = f", and it turns its torso over in {100 * inv:.0f} % of the walking pushes" if inv is not None else ""
     return (f"<!-- headline:start (filled from results/shipped/) -->Under the default push the shipped policy has "
             f"{parts[0]}, and {parts[1]}. Its actuation impulse is {_span(ai, '.1f')}× DPC's{tail}"
-            " ([Results](#results)).<!-- headline:end -->")
+            f" ([Results]({link})).<!-- headline:end -->")
 
 
 def findings(summary: dict) -> str:
     """Where ours loses and how thin its margins are: every number from results/shipped/summary.json."""
     scen = [s for s in SCENARIOS if s in summary and "ours" in summary[s]]
-    lines = ["<!-- findings:start (filled from results/shipped/) -->"]
+    lines = ["<!-- findings:start (filled from results/shipped/) -->", ""]
     # the policy's own a = 0 controller: ours-a0 where the file has one (a gated policy: the crouch behind its gate)
     own = "ours-a0" if any("ours-a0" in summary[s]["ours"].get("paired", {}) for s in scen) else "crouch"
     what = ("the crouch behind the same hold gate, ours-a0" if own == "ours-a0" else
@@ -139,7 +159,7 @@ def findings(summary: dict) -> str:
     lines.append("- **Against ZTC**: contact force " + ", ".join(
         f"{_pct(summary[s]['ours']['paired']['ztc']['contact_force']['rel'])} ({s})" for s in scen)
         + " (the stretch goal is −60 %).")
-    lines.append("<!-- findings:end -->")
+    lines += ["", "<!-- findings:end -->"]
     return "\n".join(lines)
 
 
@@ -181,29 +201,33 @@ def claims_table(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def paper_size_section() -> str:
+def paper_size_section(prefix: str = "") -> str:
     summary = json.loads((ROOT / "results" / "paper-size" / "summary.json").read_text())
     return f"""<!-- paper-size:start (filled from results/paper-size/) -->
+
 {summary_markdown(summary)}
-![aggregated damage](results/paper-size/aggregate.png)
+![aggregated damage]({prefix}results/paper-size/aggregate.png)
 
 **The paper's ranking, claim by claim** (what the physics gives here; the world was not tuned to match):
 
-{claims_table(summary)}<!-- paper-size:end -->"""
+{claims_table(summary)}
+<!-- paper-size:end -->"""
 
 
-def robustness_section() -> str:
+def robustness_section(prefix: str = "") -> str:
     summary = json.loads((ROOT / "results" / "robustness" / "summary.json").read_text())
     return f"""<!-- robustness:start (filled from results/robustness/) -->
+
 {robustness_markdown(summary)}
-![robustness](results/robustness/robustness.png)
+![robustness]({prefix}results/robustness/robustness.png)
+
 <!-- robustness:end -->"""
 
 
 def deployed_section() -> str:
     """Every algorithm with the oracle trigger against the same algorithm waiting for the fall detector."""
     summary = json.loads((ROOT / "results" / "shipped" / "deployed" / "summary.json").read_text())
-    lines = ["<!-- deployed:start (filled from results/shipped/deployed/) -->",
+    lines = ["<!-- deployed:start (filled from results/shipped/deployed/) -->", "",
              "| scenario | algorithm | contact force (N), oracle → detector | motion energy (J), oracle → detector "
              "| fall rate, oracle → detector | detector fired | median latency (s) |",
              "|---|---|---|---|---|---|---|"]
@@ -223,7 +247,7 @@ def deployed_section() -> str:
                 f"{entry['motion_energy']:.2f} → {det['motion_energy']:.2f} | {100 * entry['fall_rate']:.0f} → "
                 f"{100 * det['fall_rate']:.0f} % | {100 * det['detected_rate']:.0f} % | "
                 + ("–" if latency is None else f"{latency:.2f}") + " |")
-    return "\n".join(lines) + "\n<!-- deployed:end -->"
+    return "\n".join(lines) + "\n\n<!-- deployed:end -->"
 
 
 TUNE_STUDY = ROOT / "results" / "tune" / "reward-weights" / "study.db"
@@ -252,7 +276,7 @@ def tune_section(sqlite_file: Path = TUNE_STUDY, name: str = "reward-weights") -
             per_seed = [t.value, *(done[str(t.number)][str(s)] for s in confirm_seeds)]
             rows.append((t, per_seed, float(np.mean(per_seed)), float(np.std(per_seed, ddof=1))))
     rows.sort(key=lambda r: r[2])
-    lines = [f"<!-- tune:start (filled from {sqlite_file.relative_to(ROOT)}) -->",
+    lines = [f"<!-- tune:start (filled from {sqlite_file.relative_to(ROOT)}) -->", "",
              f"It holds {n[TrialState.COMPLETE] + n[TrialState.PRUNED]} finished trials: {n[TrialState.COMPLETE]} "
              f"complete and {n[TrialState.PRUNED]} pruned ({n[TrialState.FAIL]} FAIL, which do not count). The complete "
              f"trials score {min(scores):.3f}–{max(scores):.3f} at subset seed {seed} (median "
@@ -286,30 +310,123 @@ def tune_section(sqlite_file: Path = TUNE_STUDY, name: str = "reward-weights") -
                         key=lambda kv: -abs(np.log(kv[1])))
         lines += ["", f"Trial {best[0].number}'s reward weights against the hand-made recipe the study started from "
                   "(`hyperparams/ppo.yml`): " + ", ".join(f"{k} ×{r:.2g}" for k, r in ratios) + "."]
-    return "\n".join(lines) + "\n<!-- tune:end -->"
+    return "\n".join(lines) + "\n\n<!-- tune:end -->"
+
+
+def _weights_unlike(weights: dict, table: dict) -> str:
+    """The reward weights of ``weights`` that Table I (``table``) lacks or sets otherwise."""
+    def same(a: float, b: float) -> bool:
+        return abs(a - b) <= 1e-4 * max(abs(a), abs(b))
+    diff = [f"`{k}` {v:g}" + ("" if k not in table else f" (Table I: {table[k]:g})") for k, v in weights.items()
+            if k not in table or not same(v, table[k])]
+    diff += [f"`{k}` 0 (Table I: {v:g})" for k, v in table.items() if k not in weights]
+    return ", ".join(diff) or "none"
+
+
+def shipped_metadata() -> str:
+    """What g1fall/data/ours.onnx's metadata says about how it was made, beside the paper's recipe
+    (hyperparams/paper.yml): the facts the Deviations page stands on."""
+    import onnxruntime as ort
+    import yaml
+
+    from g1fall.sim.assets import shipped_policy
+
+    meta = ort.InferenceSession(str(shipped_policy())).get_modelmeta().custom_metadata_map
+    paper = next(iter(yaml.safe_load((ROOT / "hyperparams" / "paper.yml").read_text()).values()))
+    table = paper["reward_weights"]
+    env = paper["env"]
+    two = "fault_output" in meta
+    nets = (f"2: `action` after a push ({meta['model_file']}, {int(meta['num_timesteps']):,} env steps) and "
+            f"`{meta['fault_output']}` once an actuator has failed ({meta['fault_model_file']}, "
+            f"{int(meta['fault_num_timesteps']):,} env steps)") if two else \
+        f"1 ({meta['model_file']}, {int(meta['num_timesteps']):,} env steps)"
+    weights = f"push network: {_weights_unlike(json.loads(meta['reward_weights']), table)}"
+    if two:
+        weights += f"; fault network: {_weights_unlike(json.loads(meta['fault_reward_weights']), table)}"
+    gate = json.loads(meta["hold_gate"]) if "hold_gate" in meta else None
+    gate_text = "none" if gate is None else (
+        f"after a fault of {', '.join(gate.get('walker_faults', [])) or 'no actuator'}: the walker until the fall "
+        f"detector fires; after another fault at a commanded speed ≤ {gate['max_speed']} m/s: DPC's stiff hold "
+        f"until the release rule `{meta['hold_release_rule']}` fires; otherwise the network at once")
+    rows = [
+        ("networks", nets, "1"),
+        ("action centre (`crouch`, rad)", meta["crouch"], f"{env['crouch']:g}"),
+        ("leg PD gains (`leg_gain_scale` × the fall-protection PD)", meta["leg_gain_scale"], f"{env['leg_gain_scale']:g}"),
+        ("reward weights unlike Table I", weights, "none"),
+        ("scripted gate", gate_text, "none"),
+        ("training command", f"`{meta['train_command']}`" + (f"; `{meta['fault_train_command']}`" if two else ""),
+         "`g1fall train --hyperparams hyperparams/paper.yml`"),
+    ]
+    lines = ["<!-- metadata:start (filled from g1fall/data/ours.onnx and hyperparams/paper.yml) -->", "",
+             "| | the shipped file's metadata | the paper's recipe (`hyperparams/paper.yml`) |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return "\n".join(lines) + "\n\n<!-- metadata:end -->"
 
 
 def _fill(text: str, marker: str, body: str) -> str:
-    if f"<!-- {marker}:start" not in text:
-        raise SystemExit(f"README.md has no <!-- {marker}:start --> marker")
     return re.sub(rf"<!-- {marker}:start.*?<!-- {marker}:end -->", lambda _m: body, text, flags=re.S)
 
 
-def main() -> None:
-    readme = ROOT / "README.md"
+# the files that hold generated parts; each marker must be in at least one of them
+TARGETS = ("README.md", "docs/index.md", "docs/results.md", "docs/robustness.md", "docs/deployment.md",
+           "docs/tuning.md", "docs/deviations.md")
+
+
+def bodies() -> dict[str, Callable[[str], str]]:
+    """marker -> its body for a file whose path to the repository root is the given prefix ("" or "../")."""
     shipped = json.loads((ROOT / "results" / "shipped" / "summary.json").read_text())
-    text = _fill(readme.read_text(), "shipped", section())
-    text = _fill(text, "headline", headline(shipped))
-    text = _fill(text, "findings", findings(shipped))
-    text = _fill(text, "paper-size", paper_size_section())
+    out: dict[str, Callable[[str], str]] = {
+        "headline": lambda prefix: headline(shipped, "results.md" if prefix else "#results"),
+        "results-table": lambda prefix: results_table(shipped),
+        "shipped": section,
+        "findings": lambda prefix: findings(shipped),
+        "paper-size": paper_size_section,
+        "deployed": lambda prefix: deployed_section(),
+        "metadata": lambda prefix: shipped_metadata(),
+    }
     if (ROOT / "results" / "robustness" / "summary.json").is_file():
-        text = _fill(text, "robustness", robustness_section())
-    text = _fill(text, "deployed", deployed_section())
+        out["robustness"] = robustness_section
     if TUNE_STUDY.is_file():
-        text = _fill(text, "tune", tune_section())
-    readme.write_text(text)
-    print("README.md: headline, shipped-policy, findings, paper-size, robustness, deployed and tune sections updated")
+        out["tune"] = lambda prefix: tune_section()
+    return out
+
+
+def rendered() -> dict[Path, str]:
+    """Each target file as this script writes it (every marker it holds filled)."""
+    makers, found, out = bodies(), set(), {}
+    for name in TARGETS:
+        path = ROOT / name
+        text = path.read_text()
+        prefix = os.path.relpath(ROOT, path.parent)
+        prefix = "" if prefix == "." else prefix + "/"
+        for marker, make in makers.items():
+            if f"<!-- {marker}:start" in text:
+                if f"<!-- {marker}:end -->" not in text:
+                    raise SystemExit(f"{name}: <!-- {marker}:start --> without its <!-- {marker}:end -->")
+                text = _fill(text, marker, make(prefix))
+                found.add(marker)
+        out[path] = text
+    missing = sorted(set(makers) - found)
+    if missing:
+        raise SystemExit(f"no file of {', '.join(TARGETS)} has the marker(s) {', '.join(missing)}")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv not in ([], ["--check"]):
+        raise SystemExit(f"unknown arguments {' '.join(argv)}; accepted: none or --check")
+    files = rendered()
+    stale = [p for p, text in files.items() if p.read_text() != text]
+    if argv == ["--check"]:
+        for p in stale:
+            print(f"{p.relative_to(ROOT)} differs from what results/update_readme.py writes")
+        return 1 if stale else 0
+    for p in stale:
+        p.write_text(files[p])
+    print(f"generated parts updated in {len(files)} files ({len(stale)} changed)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
