@@ -73,8 +73,8 @@ def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
 def load_average(run_dir: Path, steps: list[int]) -> DeploymentPolicy:
     """The DeploymentPolicy whose weights, and observation statistics, are the uniform average of the run's
     checkpoints at ``steps`` (stochastic weight averaging, Izmailov et al. 2018): late checkpoints of one run lie
-    in one basin, and their mean is meant to smooth the noise between them (README, run 7: the average of four
-    landed between them). The statistics are averaged too (after millions of steps they barely move, so each
+    in one basin, and their mean is meant to smooth the noise between them (the average of four late checkpoints
+    of one run landed between them). The statistics are averaged too (after millions of steps they barely move, so each
     checkpoint's network sees nearly the same scaling)."""
     if len(set(steps)) < 2:
         raise PolicyError(f"bad --average '{','.join(map(str, steps))}'; accepted: two or more distinct checkpoint "
