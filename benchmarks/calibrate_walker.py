@@ -1,4 +1,4 @@
-"""Measure the walker's achieved forward speed per command (the table in g1fall/scenarios.py).
+"""Measure the walker's achieved forward speed per command (``SPEED_CALIBRATION`` in g1fall/bench/scenarios.py).
 
 Each command: 8 s from standing, speed = pelvis displacement over the last 6 s / 6 s, mean over seeds.
 

@@ -2,7 +2,10 @@
 
 The commit is checked out into a temporary worktree and ``code`` runs there in a fresh interpreter with that
 tree first on the path, so old and new paths are timed by the same script in one run (``train_speed.py``,
-``speed.py``: the machine is noisy, ratios within one run are what counts).
+``speed.py``: the machine is noisy, ratios within one run are what counts). A library for those two, not a command:
+
+    from git_ref import run_at_ref
+    words = run_at_ref("4b77cc9", "import sys; sys.path.insert(0, '{root}'); print(...)")   # {root}: the old tree
 """
 
 from __future__ import annotations

@@ -1,12 +1,16 @@
 """How smooth is the network that is deployed, against the one that LCP penalises in training?
 
-FallPPO's LCP penalty is ‖∇ log π(a|o)‖² over the actor's inputs. In training the actor reads [obs, z] with z
-from the privileged encoder, so the penalty bounds ∂a/∂obs only; the history reaches it only in the rollouts
-acted with ẑ (every ``roa.estimate_every``-th). The deployed network reads [obs, φ(history)]. This script
-measures, on observations of the policy's own rollouts at p = 1, the squared Frobenius norm of the action
-Jacobian of both paths (the mean action, normalised inputs) and the LCP quantity itself:
+FallPPO's LCP penalty is ‖∇ log π(a|o)‖² over the actor's inputs. With ``lcp.path: acting`` it is taken on the path
+a rollout acted with: mostly [obs, z] with z from the privileged encoder, which bounds ∂a/∂obs only, the history
+reaching it only in the rollouts acted with ẑ (every ``roa.estimate_every``-th). With ``lcp.path: deployed`` (the
+default) it is taken on the deployed path, [obs, φ(history)], on every rollout. This script measures, on
+observations of a run's own rollouts at p = 1 (its recipe, the policy acting as deployed), the squared Frobenius
+norm of the mean action's Jacobian on both paths (normalised inputs) and the LCP quantity itself, one table row
+per path:
 
     python benchmarks/lcp_paths.py RUN_DIR [--steps N] [--samples 1024] [--seed 0]
+
+``results/lcp_path/run.sh`` runs it before and after a fine-tune with each ``lcp.path``.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch as th
 
+from g1fall.bench.controllers import PolicyError
 from g1fall.learn import config as config_mod
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.env import G1FallEnv
@@ -72,9 +77,14 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    if args.samples < 1:
+        ap.exit(2, f"error: bad --samples {args.samples}; accepted: an integer >= 1\n")
+    try:
+        cfg = config_mod.load(args.run / "config.yml")
+        model_file, stats_file = run_files(args.run, args.steps)
+    except (config_mod.ConfigError, PolicyError) as exc:
+        ap.exit(2, f"error: {exc}\n")
     th.manual_seed(args.seed)
-    cfg = config_mod.load(args.run / "config.yml")
-    model_file, stats_file = run_files(args.run, args.steps)
     model = FallPPO.load(model_file, device="cpu")
     stats = None
     if stats_file and Path(stats_file).is_file():

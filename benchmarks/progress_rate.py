@@ -1,7 +1,7 @@
 """Training throughput over a run's own logs: env steps/s in windows of its ``progress_*.csv`` rows.
 
     python benchmarks/progress_rate.py logs/ppo/G1Fall-v0_14 logs/ppo/G1Fall-v0_17 [--window 12]
-    python benchmarks/progress_rate.py results/training/run14 ... results/training/run17   # the committed copies
+    python benchmarks/progress_rate.py RUN/progress_14106272.csv.gz   # a gzipped copy of a run's log
 
 SB3's ``time/fps`` is the mean since the (re)start, so one stall drags it down for the rest of the run; here each
 window of ``--window`` iterations gets its own rate (from ``time/total_timesteps`` and ``time/time_elapsed``),

@@ -28,7 +28,7 @@ import tempfile
 from pathlib import Path
 
 from g1fall.bench import benchmark, scenarios
-from g1fall.learn.export import export
+from g1fall.bench.controllers import PolicyError
 
 SCRIPTED = ("dpc", "crouch")
 HEADLINE = ("contact_force", "motion_energy")
@@ -72,8 +72,23 @@ def main() -> None:
                     help="keep the rollouts already in --out (the same seeds, rollouts and grid; candidates may be "
                          "added): screen a run's checkpoints as they are written, each rollout run once")
     args = ap.parse_args()
+
+    def fail(message: str) -> None:
+        ap.exit(2, f"error: {message}\n")
+
+    def integers(text: str, option: str) -> list[int]:
+        try:
+            return [int(s) for s in text.split(",") if s]
+        except ValueError:
+            fail(f"bad {option} {text!r}; accepted: integers separated by commas, e.g. 3,4")
+
+    seeds, steps = integers(args.seeds, "--seeds"), integers(args.steps, "--steps")
+    if not seeds:
+        fail(f"bad --seeds {args.seeds!r}; accepted: integers separated by commas, e.g. 3,4")
+    if args.every < 1 or args.rollouts < 1 or args.workers < 1:
+        fail(f"bad --every {args.every} / --rollouts {args.rollouts} / --workers {args.workers}; accepted: integers >= 1")
     if args.resume and not args.out:
-        raise SystemExit("error: --resume needs the --out folder of the earlier screen; accepted: --resume --out DIR")
+        fail("--resume needs the --out folder of the earlier screen; accepted: --resume --out DIR")
     gate = None
     if args.hold_gate:
         from g1fall.bench.detector import load_gate
@@ -81,24 +96,32 @@ def main() -> None:
         try:
             gate = load_gate(args.hold_gate)
         except ValueError as exc:
-            raise SystemExit(f"error: {exc}") from None
+            fail(str(exc))
         if not args.run:
-            raise SystemExit("error: --hold-gate applies to RUN's checkpoints; accepted: RUN with --hold-gate")
+            fail("--hold-gate applies to RUN's checkpoints; accepted: RUN with --hold-gate")
     out = args.out or Path(tempfile.mkdtemp(prefix="g1fall-select-"))
     out.mkdir(parents=True, exist_ok=True)
+    bad = [c for c in args.candidate if "=" not in c or not c.split("=", 1)[1]]
+    if bad:
+        fail(f"bad --candidate {bad[0]!r}; accepted: NAME=FILE.onnx")
     candidates = dict(c.split("=", 1) for c in args.candidate)
     if args.run:
+        # the learning stack (torch, SB3) only where a run's checkpoints are exported: screening ONNX files needs none
+        from g1fall.learn.export import export
         from g1fall.learn.runs import checkpoints
 
         have = [n for _, _, n in checkpoints(args.run)]
-        wanted = [int(s) for s in args.steps.split(",") if s] or have
+        wanted = steps or have
         for n in wanted:
             if n not in have:
-                raise SystemExit(f"no checkpoint at {n} steps in {args.run}; available: {have}")
-            candidates[f"{args.run.name}_{n}"] = str(export(args.run, out / "onnx" / f"{args.run.name}_{n}.onnx", n,
-                                                            hold_gate=gate))
+                fail(f"no checkpoint at {n} steps in {args.run}; available: {have}")
+            try:
+                candidates[f"{args.run.name}_{n}"] = str(export(args.run, out / "onnx" / f"{args.run.name}_{n}.onnx",
+                                                                n, hold_gate=gate))
+            except PolicyError as exc:
+                fail(str(exc))
     if not candidates:
-        raise SystemExit("nothing to select: give RUN and/or --candidate NAME=FILE.onnx")
+        fail("nothing to select: give RUN and/or --candidate NAME=FILE.onnx")
     cfgs = [c for s in scenarios.SCENARIOS for c in scenarios.configs(s)[:: args.every]]
     names = [*SCRIPTED, *(f"{k}={v}" for k, v in candidates.items())]
     rivals = SCRIPTED
@@ -108,12 +131,12 @@ def main() -> None:
     specs = [dataclasses.replace(spec, trigger=args.trigger) for spec in benchmark.parse_algorithms(names)]
     label = {spec.name: spec.label for spec in specs}
     table = {}
-    for seed in (int(s) for s in args.seeds.split(",")):
+    for seed in seeds:
         try:
             summary = benchmark.evaluate(cfgs, specs, args.rollouts, seed, out / f"seed{seed}", workers=args.workers,
                                          resume=args.resume)
         except benchmark.BenchmarkError as exc:
-            raise SystemExit(f"error: {exc}") from None
+            fail(str(exc))
         for name in candidates:
             table.setdefault(name, {})[seed] = ratios(summary, name, label, rivals)
     (out / "selection.json").write_text(json.dumps(table, indent=1))

@@ -19,16 +19,10 @@ import types
 
 from g1fall.learn import ENV_ID  # noqa: F401  (defines and registers the training env's id, lazily)
 
-# Modules that lived at the top of the package before the floors existed. Run folders written then pickle
-# ``g1fall.policy.ROAPolicy`` (SB3 model zips) and old scripts import ``g1fall.benchmark``: these names stay
-# valid, each resolving on first use to the module's new home (nothing is imported before).
-MOVED = {
-    "assets": "sim.assets", "robot": "sim.robot",
-    **{m: f"bench.{m}" for m in ("scenarios", "metrics", "controllers", "benchmark", "detector", "deploy",
-                                  "report", "render")},
-    **{m: f"learn.{m}" for m in ("rewards", "curriculum", "env", "policy", "algo", "vec_env", "config", "train",
-                                  "export", "tune")},
-}
+# The policy class's module before the package had floors: SB3 model zips pickle the class by module path, and the
+# base checkpoint of the shipped lineage (the one fine-tunes resume from) names ``g1fall.policy.ROAPolicy``. That one
+# name stays valid, resolving on first use to ``g1fall.learn.policy`` (nothing heavy is imported before).
+MOVED = {"policy": "learn.policy"}
 
 
 class _Moved(types.ModuleType):

@@ -107,28 +107,63 @@ def test_bench_loads_no_torch_and_no_sb3():
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
-@pytest.mark.parametrize("old, new", [("g1fall.policy", "g1fall.learn.policy"), ("g1fall.benchmark", "g1fall.bench.benchmark"),
-                                      ("g1fall.robot", "g1fall.sim.robot"), ("g1fall.controllers", "g1fall.bench.controllers")])
-def test_old_module_paths_resolve_to_the_new_modules(old, new):
-    """Pickles of runs trained before the floors (``g1fall.policy.ROAPolicy`` in SB3 zips) and old scripts."""
+def test_the_policy_class_old_module_path_resolves_and_no_other():
+    """``g1fall.policy`` (where the policy class lived before the floors) is the one old module path kept: checkpoints
+    pickled then name it. The other old top-level modules are gone."""
     import importlib
 
-    old_mod, new_mod = importlib.import_module(old), importlib.import_module(new)
-    name = next(n for n in vars(new_mod) if not n.startswith("_") and getattr(new_mod, n).__class__.__name__ != "module")
-    assert getattr(old_mod, name) is getattr(new_mod, name)
+    from g1fall.learn.policy import ROAPolicy
+
+    assert importlib.import_module("g1fall.policy").ROAPolicy is ROAPolicy
+    for old in ("g1fall.benchmark", "g1fall.robot", "g1fall.controllers", "g1fall.env"):
+        with pytest.raises(ModuleNotFoundError):
+            importlib.import_module(old)
 
 
-def test_a_run_folder_written_before_the_floors_loads():
-    """results/training/run2 was trained when the policy class was ``g1fall.policy.ROAPolicy``: its pickled
-    model still loads and acts."""
+def _pickled_before_the_floors(model_zip: Path, out: Path) -> None:
+    """``model_zip`` with its policy class pickled under the module path it had before the floors."""
+    import base64
+    import json
+    import pickle
+    import zipfile
+
+    from g1fall.learn.policy import ROAPolicy
+
+    with zipfile.ZipFile(model_zip) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            payload = src.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(payload)
+                # protocol 2 names the class as text: "c<module>\n<name>\n"
+                old = pickle.dumps(ROAPolicy, protocol=2).replace(b"cg1fall.learn.policy\n", b"cg1fall.policy\n")
+                assert b"cg1fall.policy\nROAPolicy" in old
+                data["policy_class"].update({":serialized:": base64.b64encode(old).decode(), "__module__": "g1fall.policy"})
+                payload = json.dumps(data).encode()
+            dst.writestr(item, payload)
+
+
+def test_a_checkpoint_pickled_before_the_floors_loads(tiny_runs, tmp_path, monkeypatch):
+    """A checkpoint whose policy class is pickled as ``g1fall.policy.ROAPolicy`` (as the shipped lineage's base is)
+    loads and acts as the same checkpoint pickled today; without the alias it would not load at all."""
+    import shutil
+
     import numpy as np
     import torch
 
+    from g1fall.bench.controllers import PolicyError
     from g1fall.contract import HISTORY, N_OBS
     from g1fall.learn.export import load_run
 
-    run = PACKAGE.parent / "results" / "training" / "run2"
-    module = load_run(run)
+    run = tmp_path / "run"
+    shutil.copytree(tiny_runs["push"], run)
+    ckpt = run / "checkpoints" / "model_256_steps.zip"
+    _pickled_before_the_floors(tiny_runs["push"] / "checkpoints" / ckpt.name, ckpt)
+    history = torch.as_tensor(np.random.default_rng(0).normal(size=(1, HISTORY, N_OBS)), dtype=torch.float32)
     with torch.no_grad():
-        action = module(torch.zeros(1, HISTORY, N_OBS)).numpy()
-    assert action.shape == (1, 29) and np.isfinite(action).all() and (np.abs(action) <= 1).all()
+        old, new = load_run(run, 256)(history).numpy(), load_run(tiny_runs["push"], 256)(history).numpy()
+    assert old.shape == (1, 29) and np.isfinite(old).all() and (np.abs(old) <= 1).all()
+    np.testing.assert_array_equal(old, new)
+    monkeypatch.delitem(sys.modules, "g1fall.policy")
+    monkeypatch.delattr(g1fall, "policy")
+    with pytest.raises(PolicyError, match="cannot load"):
+        load_run(run, 256)

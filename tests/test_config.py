@@ -1,9 +1,10 @@
-"""The typed training config: one set of defaults, YAML files over them, old run folders still readable."""
+"""The typed training config: one set of defaults, YAML files over them, old run folders' configs still readable."""
 
 from __future__ import annotations
 
 import dataclasses
 import inspect
+from pathlib import Path
 
 import pytest
 import yaml
@@ -15,8 +16,6 @@ from g1fall.learn.config import ConfigError, TrainConfig
 from g1fall.learn.curriculum import CurriculumConfig
 from g1fall.learn.env import EnvConfig
 from g1fall.sim.assets import HYPERPARAMS_DIR
-
-ROOT = HYPERPARAMS_DIR.parent
 
 
 def test_the_defaults_are_the_papers_recipe():
@@ -80,10 +79,23 @@ def test_bad_values_are_one_line_config_errors(block, message):
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-def test_every_committed_run_config_still_loads():
-    """Old run folders (results/training/**/config.yml) resume and export under today's schema."""
-    files = sorted((ROOT / "results" / "training").rglob("*config.yml"))
-    assert files
+RUN_CONFIGS = Path(__file__).resolve().parent / "data" / "run_configs"
+
+
+def test_run_configs_of_every_older_schema_still_load():
+    """A run folder's config.yml is what resume and export read. ``tests/data/run_configs/`` holds one config.yml
+    written by each older version of the schema (one per set of keys the project's training runs wrote, the shipped
+    lineage's three among them): each loads under today's schema, takes today's defaults for the keys it lacks and
+    round-trips."""
+    files = sorted(RUN_CONFIGS.glob("*.yml"))
+    assert len(files) == 14
+    assert len({frozenset(_keys(yaml.safe_load(f.read_text())["G1Fall-v0"])) for f in files}) == len(files)
     for path in files:
         cfg = config_mod.load(path)
-        assert dataclasses.is_dataclass(cfg) and cfg.n_timesteps > 0
+        assert dataclasses.is_dataclass(cfg) and cfg.n_timesteps > 0, path.name
+        assert config_mod.parse(cfg.to_dict()) == cfg, path.name
+
+
+def _keys(node: dict, prefix: str = "") -> set[str]:
+    return {f"{prefix}{k}" for k in node} | {x for k, v in node.items() if isinstance(v, dict) and k not in (
+        "reward_weights", "net_arch") for x in _keys(v, f"{prefix}{k}.")}

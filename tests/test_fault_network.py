@@ -1,6 +1,7 @@
 """A policy file with a second network for actuator faults (``g1fall export --fault-run``): one input, two outputs;
 the benchmark runs the push network until an actuator fails and the fault network from then on, whatever the gate's
-route; the export refuses what it cannot carry, the loader what it cannot run."""
+route; the export refuses what it cannot carry, the loader what it cannot run. The two networks are two tiny trained
+runs of the shipped action mapping (``tiny_runs``), exported behind the shipped gate as the shipped file is."""
 
 import subprocess
 import sys
@@ -9,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import onnx
 import pytest
+import yaml
 
 from g1fall.bench import benchmark
 from g1fall.bench.benchmark import AlgorithmSpec
@@ -19,26 +21,32 @@ from g1fall.contract import FAULT_OUTPUT
 from g1fall.learn.export import export
 
 REPO = Path(__file__).resolve().parents[1]
-RUN9, RUN34 = REPO / "results" / "training" / "run9", REPO / "results" / "training" / "run34"
 CLI = [sys.executable, "-c", "from g1fall_cli.main import main; main()", "export"]
+PUSH_STEPS = 256  # a checkpoint of the push run, chosen by --steps as the shipped push network is
 
 
 @pytest.fixture(scope="module")
-def files(tmp_path_factory) -> dict[str, Path]:
-    """push: run 9's 15.6M (the shipped network), fault: run 34's best model, split: both in one file; each
-    behind the shipped gate."""
+def files(tiny_runs, tmp_path_factory) -> dict[str, Path]:
+    """push: the push run's 256-step checkpoint, fault: the fault run's trained model, split: both in one file;
+    each behind the shipped gate."""
     folder, gate = tmp_path_factory.mktemp("fault"), load_gate()
-    return {"push": export(RUN9, folder / "push.onnx", 15606272, hold_gate=gate),
-            "fault": export(RUN34, folder / "fault.onnx", hold_gate=gate),
-            "split": export(RUN9, folder / "split.onnx", 15606272, hold_gate=gate, fault=(RUN34, None))}
+    push_run, fault_run = tiny_runs["push"], tiny_runs["fault"]
+    return {"push": export(push_run, folder / "push.onnx", PUSH_STEPS, hold_gate=gate),
+            "fault": export(fault_run, folder / "fault.onnx", hold_gate=gate),
+            "split": export(push_run, folder / "split.onnx", PUSH_STEPS, hold_gate=gate, fault=(fault_run, None))}
+
+
+def _meta(path: Path) -> dict[str, str]:
+    return {p.key: p.value for p in onnx.load(str(path)).metadata_props}
 
 
 def test_the_split_file_carries_both_networks_on_one_history(files):
     model = onnx.load(str(files["split"]))
     assert [o.name for o in model.graph.output] == ["action", FAULT_OUTPUT]
-    meta = {p.key: p.value for p in model.metadata_props}
-    assert meta["fault_output"] == FAULT_OUTPUT and meta["fault_num_timesteps"] == "16250000"
-    assert meta["num_timesteps"] == "15606272" and meta["g1fall_version"] == "6"
+    meta, fault_meta = _meta(files["split"]), _meta(files["fault"])
+    assert meta["fault_output"] == FAULT_OUTPUT and meta["fault_num_timesteps"] == fault_meta["num_timesteps"] == "768"
+    assert meta["num_timesteps"] == _meta(files["push"])["num_timesteps"] == str(PUSH_STEPS)
+    assert meta["g1fall_version"] == "6" and meta["fault_train_command"] == fault_meta["train_command"]
     split, push, fault = (LearnedPolicy.from_onnx(files[k]) for k in ("split", "push", "fault"))
     assert split.has_fault_network and not push.has_fault_network and split.hold_gate == push.hold_gate
     history = np.random.default_rng(0).normal(size=(1, 10, 92)).astype(np.float32)
@@ -69,20 +77,24 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*CLI, *args], cwd=REPO, capture_output=True, text=True)
 
 
-def test_export_refuses_a_bad_fault_run_in_one_line(tmp_path):
-    other = tmp_path / "other_run"  # run 34 with another action mapping (crouch 1.0)
+def test_export_refuses_a_bad_fault_run_in_one_line(tiny_runs, tmp_path):
+    push_run, fault_run = tiny_runs["push"], tiny_runs["fault"]
+    other = tmp_path / "other_run"  # the fault run with another action mapping (crouch 1.0)
     other.mkdir()
-    for name in ("best_model.zip", "best_vecnormalize.pkl"):
-        (other / name).write_bytes((RUN34 / name).read_bytes())
-    (other / "config.yml").write_text((RUN34 / "config.yml").read_text().replace("crouch: 1.2", "crouch: 1.0", 1))
+    for name in ("final_model.zip", "vecnormalize.pkl"):
+        (other / name).write_bytes((fault_run / name).read_bytes())
+    cfg = yaml.safe_load((fault_run / "config.yml").read_text())
+    assert cfg["G1Fall-v0"]["env"]["crouch"] == 1.2
+    cfg["G1Fall-v0"]["env"]["crouch"] = 1.0
+    (other / "config.yml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     out = str(tmp_path / "x.onnx")
     for args, words in [
         (("--fault-run", str(tmp_path / "nowhere")), "--fault-run"),
         (("--fault-steps", "100"), "--fault-steps without --fault-run"),
-        (("--fault-run", str(RUN34), "--fault-steps", "-5"), "bad --fault-steps -5"),
+        (("--fault-run", str(fault_run), "--fault-steps", "-5"), "bad --fault-steps -5"),
         (("--fault-run", str(other)), "crouch 1.2 vs 1"),
     ]:
-        done = _cli(str(RUN9), "--steps", "15606272", "--onnx", out, *args)
+        done = _cli(str(push_run), "--steps", str(PUSH_STEPS), "--onnx", out, *args)
         assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
         assert done.stderr.strip().count("\n") == 0 and words in done.stderr, done.stderr
     assert not Path(out).exists()

@@ -18,6 +18,7 @@ from g1fall.bench.controllers import LearnedPolicy, PolicyError
 from g1fall.bench.detector import GATE_FILE, RELEASE_FILE, DetectorConfig, as_dict, load_config, load_gate
 from g1fall.bench.scenarios import find_config
 from g1fall.contract import FaultGate, gate_metadata
+from g1fall.learn.export import export
 from g1fall.sim.assets import shipped_policy
 
 GATE_KEYS = ("hold_gate", "hold_release_rule", "hold_target", "hold_kp", "hold_kd")
@@ -155,26 +156,33 @@ def test_replay_runs_the_gate_as_the_benchmark_does(world, files):
     np.testing.assert_allclose(arrays["contact_force"], ref["contact_force_per_step"], rtol=1e-6, atol=1e-4)
 
 
-def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tmp_path):
-    run9 = REPO / "results" / "training" / "run9"
-    out = tmp_path / "gated.onnx"
-    cmd = [sys.executable, "-c", "from g1fall_cli.main import main; main()", "export", str(run9), "--steps", "15606272",
+def test_export_writes_the_gate_and_refuses_a_bad_gate_file(tiny_runs, tmp_path):
+    """``--hold-gate`` adds the gate, its release rule and the hold's command to the metadata and leaves the network
+    as it is (a tiny trained run's checkpoint, exported with and without the gate)."""
+    run, out, plain_file = tiny_runs["push"], tmp_path / "gated.onnx", tmp_path / "plain.onnx"
+    cmd = [sys.executable, "-c", "from g1fall_cli.main import main; main()", "export", str(run), "--steps", "256",
            "--onnx"]
     done = subprocess.run([*cmd, str(out), "--hold-gate", str(GATE_FILE)], cwd=REPO, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+    export(run, plain_file, 256)  # what the command does without --hold-gate
     meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
     assert json.loads(meta["hold_gate"]) == json.loads(load_gate()[0].to_json()) and meta["g1fall_version"] == "6"
     assert json.loads(meta["hold_gate"])["walker_faults"] == list(load_gate()[0].walker_faults)
     assert json.loads(meta["hold_release_rule"]) == as_dict(load_gate()[1])
-    policy, shipped = LearnedPolicy.from_onnx(out), LearnedPolicy.from_onnx(shipped_policy())
+    plain_meta = {p.key: p.value for p in onnx.load(str(plain_file)).metadata_props}
+    assert not set(GATE_KEYS) & set(plain_meta) and set(GATE_KEYS) <= set(meta)
+    assert {k: v for k, v in meta.items() if k not in GATE_KEYS} == plain_meta  # the gate's keys are all it adds
+    policy, plain = LearnedPolicy.from_onnx(out), LearnedPolicy.from_onnx(plain_file)
+    assert policy.hold_gate == load_gate()[0] and plain.hold_gate is None
     history = np.random.default_rng(0).normal(size=(1, 10, 92)).astype(np.float32)
-    np.testing.assert_array_equal(policy._run(history), shipped._run(history))  # the same network
+    np.testing.assert_array_equal(policy._run(history), plain._run(history))  # the same network
     bad = tmp_path / "bad.yml"
     bad.write_text("max_speed: fast\n")
     done = subprocess.run([*cmd, str(tmp_path / "x.onnx"), "--hold-gate", str(bad)], cwd=REPO, capture_output=True,
                           text=True)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.strip().count("\n") == 0 and "max_speed" in done.stderr
+    assert not (tmp_path / "x.onnx").exists()
 
 
 @pytest.fixture(scope="module")

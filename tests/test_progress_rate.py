@@ -1,4 +1,5 @@
-"""benchmarks/progress_rate.py: per-window training throughput from a run's progress CSV (plain or gzipped)."""
+"""benchmarks/progress_rate.py, run as its users run it: per-window training throughput from a run's progress CSV
+(plain or gzipped), which finds a stall that SB3's cumulative fps spreads over the rest of the run."""
 
 from __future__ import annotations
 
@@ -8,11 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
-import progress_rate  # noqa: E402
+SCRIPT = str(Path(__file__).resolve().parent.parent / "benchmarks" / "progress_rate.py")
 
 
 def _rows(stall_at: int) -> list[dict]:
@@ -24,25 +21,37 @@ def _rows(stall_at: int) -> list[dict]:
     return rows
 
 
-def test_window_rates_find_the_stall_that_sb3s_cumulative_fps_spreads_over_the_run():
-    rates = progress_rate.window_rates(_rows(stall_at=30), window=4)
-    assert [s for s, _ in rates][:3] == [4096, 4096 * 3, 4096 * 5]  # windows of 4 iterations, half overlapping
-    fast = [r for s, r in rates if s + 4 * 4096 < 4096 * 29 or s > 4096 * 30]
-    assert fast and all(r == pytest.approx(2048.0) for r in fast)
-    slow = [r for s, r in rates if 4096 * 26 <= s < 4096 * 30]
-    assert slow and max(slow) == pytest.approx(4 * 4096 / 46.0)
-
-
-def test_the_command_reads_gzipped_copies_and_rejects_a_folder_without_logs(tmp_path):
-    with gzip.open(tmp_path / "progress_0.csv.gz", "wt", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(_rows(30)[0]))
+def _write(path: Path, rows: list[dict]) -> None:
+    with (gzip.open(path, "wt", newline="") if path.suffix == ".gz" else path.open("w", newline="")) as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(_rows(30))
-    script = str(ROOT / "benchmarks" / "progress_rate.py")
-    out = subprocess.run([sys.executable, script, str(tmp_path), "--window", "4"], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    assert "max 2,048" in out.stdout and "below half the median: 0.11M (356)" in out.stdout
+        writer.writerows(rows)
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True)
+
+
+def test_window_rates_find_the_stall_in_plain_and_gzipped_logs(tmp_path):
+    """Windows of 4 iterations, half overlapping (18 of them): every window without the stall runs at 2,048 steps/s;
+    the two that hold it (from 0.11M and 0.12M steps) at 4 × 4096 / 46 s = 356."""
+    plain, packed = tmp_path / "plain", tmp_path / "packed"
+    plain.mkdir()
+    packed.mkdir()
+    _write(plain / "progress_0.csv", _rows(stall_at=30))
+    _write(packed / "progress_0.csv.gz", _rows(stall_at=30))
+    expected = ("18 windows; env steps/s max 2,048, p75 2,048, median 2,048, p25 2,048; below half the median: "
+                "0.11M (356), 0.12M (356)")
+    for folder, name in ((plain, "progress_0.csv"), (packed, "progress_0.csv.gz")):
+        out = _run(str(folder), "--window", "4")
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip() == f"{folder / name}: {expected}"
+
+
+def test_a_folder_without_logs_and_a_bad_window_are_one_line_errors(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
-    bad = subprocess.run([sys.executable, script, str(empty)], capture_output=True, text=True)
+    bad = _run(str(empty))
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no progress_*.csv" in bad.stderr
+    bad = _run(str(empty), "--window", "0")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "bad --window 0" in bad.stderr

@@ -2,7 +2,6 @@
 
 import json
 import re
-from pathlib import Path
 
 import pytest
 from g1fall_cli.main import app
@@ -39,7 +38,7 @@ def test_report_draws_every_figure_and_html(eval_dir, tmp_path):
         with Image.open(pngs[name]) as im:
             assert im.size[0] >= 1000 and im.size[1] >= 400, name
     page = (tmp_path / "r" / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == len(expected)  # self-contained
+    assert page.count("data:image/png;base64,") == len(pngs)  # self-contained: every figure drawn is in the page
     summary = json.loads((eval_dir / "summary.json").read_text())
     for scenario, algs in summary.items():
         for alg, e in algs.items():
@@ -90,17 +89,20 @@ def test_bracing_table_matches_configs_csv(eval_dir):
     assert 0.0 <= e["hands_first"] <= 1.0
 
 
-def test_committed_result_folders_can_be_reported(tmp_path):
+def test_a_folder_as_committed_can_be_reported(eval_dir, tmp_path):
     """.gitignore leaves metrics.csv and raw/ out of results/: report works from summary.json and configs.csv,
     leaving out only the figures that need per-object values."""
     import shutil
 
-    shipped = Path(__file__).resolve().parent.parent / "results" / "shipped"
-    folder = tmp_path / "shipped"
-    shutil.copytree(shipped, folder, ignore=shutil.ignore_patterns("metrics.csv", "raw", "report"))  # as committed
-    assert not (folder / "metrics.csv").exists()
+    assert (eval_dir / "metrics.csv").is_file()
+    folder = tmp_path / "committed"
+    shutil.copytree(eval_dir, folder, ignore=shutil.ignore_patterns("metrics.csv", "raw", "report"))  # as committed
+    assert not (folder / "metrics.csv").exists() and not (folder / "raw").exists()
     result = CliRunner().invoke(app, ["report", str(folder)])
     assert result.exit_code == 0, result.output
     made = {p.name for p in (folder / "report").iterdir()}
     assert {"report.html", "aggregate.png", "stance-push_by_body.png", "walk-push_by_speed.png",
             "walk-break_by_broken.png"} <= made
+    # the heatmaps need per-object values, which only metrics.csv holds (test_report_draws_every_figure_and_html
+    # draws them from the same evaluation with it)
+    assert not any(name.startswith("heatmap_") for name in made)

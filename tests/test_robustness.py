@@ -1,6 +1,5 @@
 """Physics shifts (the robustness benchmark): each changes what it should, and the nominal robot is today's."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,13 +69,15 @@ def test_gain_scale_and_torso_mass_reach_the_model(world):
     assert world.model.body_mass[world.torso_id] == m0
 
 
-def test_nominal_reproduces_the_committed_results_and_shifts_are_paired(world):
-    import csv
+# DPC's row for stance-push 350N_45deg_pelvis in the committed evaluation of the shipped policy (4 rollouts, seed 0;
+# `g1fall evaluate` writes configs.csv with 6 significant digits)
+COMMITTED_DPC = {"contact_force": "66.612", "motion_energy": "4.42478", "actuation_impulse": "0"}
 
+
+def test_nominal_reproduces_the_committed_results_and_shifts_are_paired(world):
     cfg = scenarios.configs("stance-push")[5]
-    with open(Path(__file__).resolve().parent.parent / "results" / "shipped" / "configs.csv", newline="") as f:
-        committed = next(r for r in csv.DictReader(f) if r["config"] == cfg.id and r["algorithm"] == "dpc"
-                         and r["scenario"] == cfg.scenario)
+    assert cfg.id == "350N_45deg_pelvis"
+    committed = COMMITTED_DPC
     world.apply_shift(PhysicsShift(friction=0.4, latency_ms=20.0))  # a shifted world is restored by run_config
     res = benchmark.run_config(cfg, [benchmark.AlgorithmSpec("dpc")], 4, 0, world=world)["dpc"]
     for m in ("contact_force", "motion_energy", "actuation_impulse"):  # configs.csv keeps 6 significant digits

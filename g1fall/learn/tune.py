@@ -189,7 +189,7 @@ def scalar_score(n: dict[str, float]) -> float:
     The scripted controllers barely move a joint into its last 5 %, so a learned policy's actuation-impulse ratio
     is large (6.0–7.0 for the shipped policy on the tuning subset at four subset seeds) and noisy: taken linearly
     it was 0.65 of a score of 1.64 and most of its spread (sd 0.039 over the four seeds, against 0.011 for
-    mean(CF, E); ``benchmarks/tune_noise.py``). On the log (sd 0.006) it still rewards halving AI (−0.069, like 7 %
+    mean(CF, E); ``benchmarks/probes/tune_noise.py``). On the log (sd 0.006) it still rewards halving AI (−0.069, like 7 %
     less CF and E) without outweighing them.
     """
     return (n["contact_force"] + n["motion_energy"]) / 2 + AI_WEIGHT * math.log(max(n["actuation_impulse"], 1e-9))
@@ -197,7 +197,7 @@ def scalar_score(n: dict[str, float]) -> float:
 
 class TrialCallback(BaseCallback):
     """Records the weights the envs really use, and reports an intermediate score every ``report_every`` steps
-    (the trial's curve, which ``benchmarks/pruner_check.py`` reads, and the pruner's input where one is set)."""
+    (the trial's curve, which ``benchmarks/probes/pruner_check.py`` reads, and the pruner's input where one is set)."""
 
     def __init__(self, trial: optuna.Trial, reference: dict, space: Space, prune: bool, actuation: Actuation,
                  first_rate: Callable[[float], None] | None = None):

@@ -1,3 +1,4 @@
+# One-off probe. Finding: the ONNX algorithms run at ~50 % of raw mj_step because the network call costs 56 us between physics steps against 34 us back to back (its weights leave the L2 cache); batching would change results in the last bit.
 """Where one evaluation window's time goes, per physics step: the controller's ``act`` (once per 4 steps),
 ``World.step`` (PD + ``mj_step``), ``Recorder.record`` and ``Recorder.finish``; and the ONNX network call of the
 learned policy back to back against between physics steps (the cache effect of ``mj_step`` on its weights).
@@ -5,20 +6,24 @@ learned policy back to back against between physics steps (the cache effect of `
 speed.py's window (``start_window``: a 550 N torso push from a walker-held stance), one core, each figure the best of ``--repeats``
 windows. The machine is noisy: compare within one run.
 
-    python benchmarks/tick_breakdown.py [--repeats 3]
+    python benchmarks/probes/tick_breakdown.py [--repeats 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import mujoco
-from speed import start_window
 
 from g1fall.bench.metrics import Recorder
 from g1fall.bench.scenarios import WINDOW
 from g1fall.sim.robot import DECIMATION, World
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/, for speed.py's window
+from speed import start_window  # noqa: E402
 
 PARTS = ("act", "step", "record", "finish")
 

@@ -1,3 +1,4 @@
+# One-off probe. Finding: the tuning score at 100k steps does not rank the final scores (Spearman's rho +0.02 over 36 complete trials), so g1fall tune prunes nothing by default.
 """Does the tuning study's median pruner cut the right trials? Measured on a study's own recorded curves.
 
 For the complete trials of a scalar study (every 100k-step evaluation on the tuning subset, then the score of
@@ -19,7 +20,7 @@ the exported policy) this prints:
 
 It reads a copy of the study, so it can run beside the study it checks.
 
-    python benchmarks/pruner_check.py [--storage results/tune/reward-weights/study.db] [--study reward-weights]
+    python benchmarks/probes/pruner_check.py [--storage results/tune/reward-weights/study.db] [--study reward-weights]
 """
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# One-off probe. Finding: policies with a learned hold action (runs 14-17, 28-32) either release at once or hold everywhere, never holding only where a hold stands; the hold decision ships as the scripted fault gate instead.
 """Does a policy with the hold action use it? Where does a stiff hold keep the robot up?
 
 Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0 (the hold action s = a[29]):
@@ -11,7 +12,7 @@ Two read-outs, for checkpoints of a run trained with ``env.leg_gain_max`` > 0 (t
 3. ``--decisions K`` (a run with ``env.hold_window``): the checkpoint's s where it counts in K training episodes,
    and their reward terms with s forced to hold and to release (``--no-benchmark`` skips read-out 1).
 
-    python benchmarks/hold_probe.py logs/ppo/G1Fall-v0_17 --steps 15195808,16195808 --episodes 20
+    python benchmarks/probes/hold_probe.py logs/ppo/G1Fall-v0_17 --steps 15195808,16195808 --episodes 20
 
 (Run 14 ran this at commit 159cb69 as ``stiffness_probe.py``, when s scaled the leg gains only and s = 1 held the
 knees at +0.2 rad instead of DPC's pose.)

@@ -1,3 +1,4 @@
+# One-off probe. Finding: a linear actuation-impulse term carried most of the tuning score's seed noise (sd 0.039 against 0.011 for mean(CF, E)), so the score takes AI on its log; rescoring moved the study's best trial from first to fifth.
 """How noisy is the tuning objective? Policies scored on the tuning subset at several subset seeds.
 
 Each seed gives other rollouts of the same 15 configs (the scripted reference is recomputed on them), so the
@@ -6,8 +7,8 @@ impulse enters the scalar score on its log (README, "Tuning"). With ``--study``,
 a study are rescored the same way (each trial's exported ``policy.onnx``, kept in its run folder): does the
 study's order hold at seeds it did not use?
 
-    python benchmarks/tune_noise.py [--policy FILE.onnx] [--seeds 777,778,779,780]
-    python benchmarks/tune_noise.py --study results/tune/reward-weights/study.db --top 5 --seeds 778,779,780
+    python benchmarks/probes/tune_noise.py [--policy FILE.onnx] [--seeds 777,778,779,780]
+    python benchmarks/probes/tune_noise.py --study results/tune/reward-weights/study.db --top 5 --seeds 778,779,780
 """
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# One-off probe. Finding: the 0.1 s half-sine push fells DPC without inverting the non-learned controllers, where the old 0.2 s constant push somersaulted them, which chose the benchmark's default push (results/push-model/).
 """Fall rate and inversion rate of the non-learned algorithms under several push models (README, "Push model").
 
 Runs the full stance-push and walk-push grids (the paper's forces: 350 / 550 / 750 N, and 750 N walking) for
@@ -6,8 +7,8 @@ Baseline, ZTC and DPC under each push model and prints, per model and scenario, 
 DPC falls in >= 95 % of the push rollouts, the Baseline walker in most (> 50 %), and none of the three
 inverts (torso up axis below −0.5) in more than 5 %.
 
-    python benchmarks/push_model.py --rollouts 2 --seed 1 --out eval/push-model
-    python benchmarks/push_model.py --model constant:0.2 --model half-sine:0.1
+    python benchmarks/probes/push_model.py --rollouts 2 --seed 1 --out eval/push-model
+    python benchmarks/probes/push_model.py --model constant:0.2 --model half-sine:0.1
 
 The summary of each model is written to ``OUT/<profile>_<duration>/summary.json`` (``g1fall evaluate``'s
 format); ``--table FILE`` also writes the Markdown table.

@@ -1,3 +1,4 @@
+# One-off probe. Finding: preallocated contact buffers cut Recorder.finish from 4.16 to 2.69 ms per window, and dropping mj_rnePostConstraint cut record from 22.3 to 13.7 us per physics step, the arrays bit for bit the same.
 """The metrics Recorder's cost per physics step, this tree's against another commit's, side by side in one run.
 
 One recorded fall (ZTC from a DPC stance, 600 physics steps = one 3 s evaluation window, ~19 contacts per step
@@ -6,7 +7,7 @@ alone (summed over the steps) and :meth:`Recorder.finish` (the per-window decode
 implementations ``--rounds`` times, best and median of the rounds. The machine is noisy: compare within one run.
 It also checks which arrays the two give bit for bit, and how far the others differ.
 
-    python benchmarks/recorder_speed.py --old-ref d828f25 [--rounds 7]
+    python benchmarks/probes/recorder_speed.py --old-ref d828f25 [--rounds 7]
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from g1fall.bench.controllers import DPC, ZTC
 from g1fall.bench.rollout import tick
 from g1fall.sim.robot import World
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def old_recorder(ref: str) -> type:

@@ -1,3 +1,4 @@
+# One-off probe. Finding: DPC's stiff hold until a release rule fires, then the policy, keeps up every robot DPC keeps up but costs ours 13-17 N of contact force after the failure; it led to --trigger hold and the shipped fault gate (results/standing/hold_gate.md).
 """What a stiff hold in front of the fall controller costs: walk-break with the oracle trigger, where DPC keeps
 some robots up and every fall controller that takes over at the failure drops them.
 
@@ -6,7 +7,7 @@ some robots up and every fall controller that takes over at the failure drops th
 way ``--trigger detector`` hands over from the walker. Where the rule never fires the rollout is DPC's own; the
 question is how much contact force and motion energy the late takeover costs against NAME taking over at the event.
 
-    python benchmarks/hold_gate.py [--scenario walk-break] [--rollouts 4] [--seed 7] [--workers 2] [--release FILE]
+    python benchmarks/probes/hold_gate.py [--scenario walk-break] [--rollouts 4] [--seed 7] [--workers 2] [--release FILE]
         [--policy FILE.onnx]
 
 ``--release hyperparams/detector.yml`` releases the hold with the deployment detector's thresholds instead.

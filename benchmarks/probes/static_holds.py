@@ -1,3 +1,4 @@
+# One-off probe. Finding: no constant hold through the shipped action mapping keeps a robot up after a 0.15 m/s actuator failure (all fall; only full-gain DPC stays up, 25-75 %) (results/standing/static_holds.md).
 """Can a static hold inside a learned policy's action mapping keep a robot up where DPC does?
 
 Walk-break at one speed (default 0.15 m/s, where a stiff DPC stays up after some failures): DPC and the walker
@@ -5,7 +6,7 @@ Walk-break at one speed (default 0.15 m/s, where a stiff DPC stays up after some
 DPCs. If none of the mapping's holds stands, standing credit under the oracle trigger needs either stiffer legs
 in the action contract or active balance (what the walker does), not a reward weight.
 
-    python benchmarks/static_holds.py [--speed 0.15] [--rollouts 4] [--seed 7] [--workers 2]
+    python benchmarks/probes/static_holds.py [--speed 0.15] [--rollouts 4] [--seed 7] [--workers 2]
 """
 
 from __future__ import annotations

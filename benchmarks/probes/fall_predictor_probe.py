@@ -1,6 +1,7 @@
+# One-off probe. Finding: a learned fall predictor over the whole state does not beat the tilt-threshold detector: a logistic regression lies on the tilt rules' frontier, a small MLP fires early but in 42-75 of 239 standing rollouts (results/detector/fall_predictor_probe.md).
 """Can a learned fall predictor fire sooner than the deployment detector without more false alarms? An offline probe.
 
-``benchmarks/ideal_gate.py`` prices a perfect predictor (6-13 % contact force and 10-19 % motion energy below
+``benchmarks/probes/ideal_gate.py`` prices a perfect predictor (6-13 % contact force and 10-19 % motion energy below
 ours@det), and ``release_probe.py --holder walker`` puts ``detector.yml`` on the frontier of tilt-threshold rules.
 This probe records the walker's rollouts from the event (Baseline's: what a deployed robot's sensors read until
 something says "falling") with what those sensors give — projected gravity and gyro of the pelvis IMU, joint
@@ -12,7 +13,7 @@ Training rollouts: off the paper's grid (forces 450 / 650 N, directions 67.5° +
 right-leg failures) at seeds 11 and 12; test: the paper's grid at seeds 3 and 4, plus unpushed standing and walking
 (every false alarm there drops a robot that nothing pushed). Neither touches the README's seeds 0-2.
 
-    python benchmarks/fall_predictor_probe.py [--rollouts 2] [--workers 2] [--consecutive 2] [--model linear|mlp]
+    python benchmarks/probes/fall_predictor_probe.py [--rollouts 2] [--workers 2] [--consecutive 2] [--model linear|mlp]
 """
 
 from __future__ import annotations
@@ -183,7 +184,7 @@ def main() -> None:
         return sum(fire_tick(r.prob, t, args.consecutive) is not None for r in train_rows if not r.fell)
 
     threshold = next((t for t in np.linspace(0.5, 0.999, 200) if standing_fired(t) <= budget), 0.999)
-    print(f"`python benchmarks/fall_predictor_probe.py --rollouts {args.rollouts} --consecutive {args.consecutive} "
+    print(f"`python benchmarks/probes/fall_predictor_probe.py --rollouts {args.rollouts} --consecutive {args.consecutive} "
           f"--model {args.model}`\n")
     print(f"Training: {len(train_rows)} walker rollouts off the grid (seeds {TRAIN_SEEDS}), {len(x)} ticks, "
           f"{x.shape[1]} features; threshold {threshold:.3f} (detector.yml fires in {budget} standing training "

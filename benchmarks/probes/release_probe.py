@@ -1,6 +1,7 @@
+# One-off probe. Finding: no pelvis-IMU tilt-threshold rule fires sooner than detector.yml's without more false alarms, and release.yml's faster rule lets go of DPC's hold early (results/detector/walker_probe_seeds3-4.md, results/standing/).
 """When can a stiff hold let go? DPC's pelvis IMU after the event, and how early each release rule fires.
 
-``--trigger hold`` (``benchmarks/hold_gate.py``) keeps DPC's stiff hold from the event until the fall detector
+``--trigger hold`` (``benchmarks/probes/hold_gate.py``) keeps DPC's stiff hold from the event until the fall detector
 fires, so it keeps up every robot DPC keeps up; but the deployment detector is tuned for the walker and fires
 0.6-0.7 s after an actuator failure, so the soft fall policy inherits a robot already falling like a plank. This
 probe records DPC's rollouts (projected gravity and gyro per 50 Hz tick, and whether the robot fell) and replays
@@ -10,9 +11,9 @@ a grid of detector thresholds over them offline: per rule, the share of DPC's st
 ``--holder walker`` asks the deployment detector's question instead: the walker's rollouts from the event
 (Baseline's), where a rule that fires in a rollout the walker rides out hands a standing robot to a fall controller
 (a false alarm), and the median time from the event to the rule firing in the walker's falls is the latency a fall
-controller takes over with (``benchmarks/ideal_gate.py``: what a shorter one could be worth).
+controller takes over with (``benchmarks/probes/ideal_gate.py``: what a shorter one could be worth).
 
-    python benchmarks/release_probe.py [--scenarios walk-break,walk-push] [--rollouts 4] [--seeds 3,4] [--holder dpc]
+    python benchmarks/probes/release_probe.py [--scenarios walk-break,walk-push] [--rollouts 4] [--seeds 3,4] [--holder dpc]
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def main() -> None:
     tasks = [(c, args.rollouts, s, args.holder) for s in seeds for sc in scenarios for c in configs(sc)]
     with mp.Pool(args.workers) as pool:
         runs = [x for chunk in pool.imap(_record, tasks) for x in chunk]
-    print(f"`python benchmarks/release_probe.py --scenarios {args.scenarios} --rollouts {args.rollouts} --seeds "
+    print(f"`python benchmarks/probes/release_probe.py --scenarios {args.scenarios} --rollouts {args.rollouts} --seeds "
           f"{args.seeds} --top {args.top} --holder {args.holder}`\n")
     who = HOLDERS[args.holder]
     print(f"{who[0].upper() + who[1:]} from the event, {len(runs)} rollouts ({', '.join(scenarios)}; seeds {args.seeds}, {args.rollouts} "

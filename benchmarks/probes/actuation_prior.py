@@ -1,11 +1,12 @@
+# One-off probe. Finding: the a = 0 controller of the soft-crouch mapping (crouch depth, legs x0.1) is a scripted controller with less motion energy than DPC, which chose the shipped action mapping; DPC with gains x0.3 lowers contact force by itself.
 """What the action → PD mapping alone does: DPC against the untrained policy (a = 0) of an ``Actuation``.
 
 A learned policy outputs a = 0 before it has learned anything, so with ``env.crouch`` and the gain scales of
 :class:`g1fall.bench.controllers.Actuation` its starting point is a scripted controller: a soft crouch, or DPC
 with softer gains. This runs that controller and DPC on the same rollouts (all configs of the scenarios).
 
-    python benchmarks/actuation_prior.py --crouch 1.2 --leg-gain-scale 0.1 [--rollouts 2] [--scenario all]
-    python benchmarks/actuation_prior.py --pd-gain-scale 0.3      # DPC with softened gains
+    python benchmarks/probes/actuation_prior.py --crouch 1.2 --leg-gain-scale 0.1 [--rollouts 2] [--scenario all]
+    python benchmarks/probes/actuation_prior.py --pd-gain-scale 0.3      # DPC with softened gains
 """
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# One-off probe. Finding: run 2's policy had the lowest torso energy but arm links peaking at 2-3x the crouch's, which led to the per-body peak reward term of run 10; at 750 N the shipped policy lands on hands and feet and spares torso, shoulders and hips (results/training/run10/, run12/).
 """Which bodies carry a metric? The per-body upper mean (top 5 % of rollouts × time) of each algorithm on a few push
 configs, sorted by ours', and its sum over groups of links (wrists, shoulders, hips, ...).
 
@@ -7,7 +8,7 @@ term sums ½ m ‖v‖² per step and so weighs that swing by its short duration
 follows the metric). ``--metric contact_force`` shows where each algorithm lands (hands, shoulders, hips, ...);
 ``--force`` keeps the configs of one push magnitude. Off the README's seeds (default seed 11).
 
-    python benchmarks/energy_per_body.py [--policy ours.onnx] [--configs 5] [--rollouts 2] [--seed 11]
+    python benchmarks/probes/energy_per_body.py [--policy ours.onnx] [--configs 5] [--rollouts 2] [--seed 11]
         [--metric motion_energy|contact_force] [--force 750]
 """
 
@@ -60,7 +61,7 @@ def main() -> None:
             per_body[label].append(result[label][args.metric])
     mean = {label: np.mean(v, axis=0) for label, v in per_body.items()}
     unit = UNITS[args.metric]
-    command = ["python benchmarks/energy_per_body.py"]
+    command = ["python benchmarks/probes/energy_per_body.py"]
     if args.policy:
         command.append(f"--policy {args.policy}")
     if args.metric != "motion_energy":

@@ -1,3 +1,4 @@
+# One-off probe. Finding: a perfect fall predictor would leave ours@det 6-13 % less contact force and 10-19 % less motion energy: an upper bound, not a result (results/detector/ideal_gate.md).
 """What a perfect fall predictor could give a deployed fall controller: an upper bound, measured, not a result.
 
 Deployed, the walker keeps control until a detector says "falling" (``--trigger detector``). A detector that knew
@@ -11,7 +12,7 @@ predictor than the deployment detector (``hyperparams/detector.yml``) could be w
 Each (config, seed) is one rollout (``run_config`` with 1 rollout at that seed); a config's value is the mean of its
 rollouts' upper means (the benchmark pools rollouts before the top 5 %, so its numbers differ slightly).
 
-    python benchmarks/ideal_gate.py [--scenarios stance-push,walk-push,walk-break] [--seeds 7,8] [--workers 2]
+    python benchmarks/probes/ideal_gate.py [--scenarios stance-push,walk-push,walk-break] [--seeds 7,8] [--workers 2]
         [--policy FILE.onnx] [--every N] [--out FILE.json]
 
 Per scenario: mean contact force, motion energy and fall rate of every entry, and the share of configs in which

@@ -1,7 +1,8 @@
+# One-off probe. Finding: with the stiff fall-protection PD, PPO's initial exploration noise (std 0.37 rad) costs 4x the a = 0 episode return (-11,201 against -2,741): early returns are mostly the cost of the noise.
 """What PPO's exploration noise alone costs under the reward: per-term episode sums of G1Fall-v0 with
 a = 0 + N(0, std²) (a = 0 is DPC with the policy's gains), at the final curriculum (p = 1).
 
-    python benchmarks/exploration_noise.py [--episodes 12] [--stds 0,0.08,0.14,0.37] [--hyperparams FILE]
+    python benchmarks/probes/exploration_noise.py [--episodes 12] [--stds 0,0.08,0.14,0.37] [--hyperparams FILE]
 """
 
 from __future__ import annotations

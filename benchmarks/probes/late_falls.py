@@ -1,3 +1,4 @@
+# One-off probe. Finding: some walk-break rollouts DPC 'stands' inside the 3 s window are slow topples on the floor moments later (a hip-pitch failure at 0.15 m/s: pelvis down at 3.2 s); it informed the hold release rule (results/hold_gate/late_falls*.md).
 """Does DPC's stiff hold stand, or fall just after the window? Walk-break rollouts that ours falls in and DPC rides
 out inside the benchmark's 3 s window, replayed with a longer one.
 
@@ -7,7 +8,7 @@ lands inside the window. This script replays every rollout of the given configs 
 unless ``--policy``) with the benchmark's window and with ``--window`` seconds, and lists the rollouts where ours falls
 and DPC does not inside 3 s, with DPC's verdict over the longer window and the time its pelvis drops below 0.45 m.
 
-    python benchmarks/late_falls.py [--seeds 0,1,2] [--speeds 0.15] [--rollouts 4] [--window 6] [--policy FILE]
+    python benchmarks/probes/late_falls.py [--seeds 0,1,2] [--speeds 0.15] [--rollouts 4] [--window 6] [--policy FILE]
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def main() -> None:
     tasks = [(c, s, args.rollouts, args.window, args.policy) for s in seeds for c in cfgs]
     with mp.Pool(args.workers) as pool:
         rows = sorted(row for chunk in pool.imap(_config, tasks) for row in chunk)
-    print(f"`python benchmarks/late_falls.py --seeds {args.seeds} --speeds {args.speeds} --rollouts {args.rollouts} "
+    print(f"`python benchmarks/probes/late_falls.py --seeds {args.seeds} --speeds {args.speeds} --rollouts {args.rollouts} "
           f"--window {args.window:g}`{' (ours: ' + args.policy + ')' if args.policy else ''}\n")
     print(f"Walk-break at {args.speeds} m/s, {len(cfgs)} configs x {args.rollouts} rollouts per seed: the rollouts in "
           f"which ours falls and DPC rides out the {WINDOW:g} s window, with DPC replayed for {args.window:g} s.\n")

@@ -1,3 +1,4 @@
+# One-off probe. Finding: without the shipped network's arm actions the pelvis and torso take about the crouch's contact force; without its leg actions motion energy rises 0.37-0.52 J; its mean pose held constant beats the scripted controllers on contact force but not ours (results/action_mask/, results/mean_pose/).
 """What a policy learned beyond a pose: copies of an exported policy with its actions masked.
 
 - ``legs0``, ``waist0``, ``arms0``: one joint group's actions held at a = 0 (the group commands the crouch's
@@ -9,7 +10,7 @@
 The copies are ONNX files with the original's metadata (its actuation, gate and history contract) and one or two
 more nodes (``action ← action × mask [+ pose]``); run them beside the original in the benchmark:
 
-    python benchmarks/action_mask.py [--policy FILE.onnx] [--out /tmp/masked] [--mean-pose] [--seed 3]
+    python benchmarks/probes/action_mask.py [--policy FILE.onnx] [--out /tmp/masked] [--mean-pose] [--seed 3]
     g1fall evaluate --scenario stance-push -a ours -a crouch -a legs0=/tmp/masked/legs0.onnx \\
         -a arms0=/tmp/masked/arms0.onnx -a meanpose=/tmp/masked/meanpose.onnx --rollouts 4 --seed 4
 
