@@ -21,7 +21,9 @@ from g1fall.bench.report import report as make_report
 from g1fall.bench.scenarios import Grid, configs
 from g1fall.bench.stats import bootstrap_ci
 
-SHIPPED = Path(__file__).resolve().parent.parent / "results" / "shipped"
+# The shipped policy's committed evaluation (results/shipped/ at seed 0, 4 rollouts: summary.json, configs.csv,
+# run.json) as it stood for issue 51's table, copied so that the test does not follow later evaluations.
+SHIPPED = Path(__file__).resolve().parent / "data" / "shipped_seed0"
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +38,7 @@ def _at(view, **key) -> dict:
     return out
 
 
-# issue 51's table: results/shipped/configs.csv, seed 0, 4 rollouts. (scenario, body, force): Baseline falls,
+# issue 51's table: SHIPPED/configs.csv, seed 0, 4 rollouts. (scenario, body, force): Baseline falls,
 # CF ours / crouch / DPC, configs where ours < crouch (CF), E ours / crouch / DPC
 ISSUE_51 = [
     ("stance-push", "head", "350", 0.62, (58.8, 69.1, 69.3), (7, 8), (3.12, 3.52, 4.40)),
@@ -169,7 +171,7 @@ def test_every_algorithm_has_its_own_colour_in_every_figure():
 
 @pytest.fixture(scope="module")
 def shipped_report(tmp_path_factory):
-    """The report of results/shipped as committed (summary.json, configs.csv, run.json), written elsewhere."""
+    """The report of the committed evaluation (summary.json, configs.csv, run.json), written elsewhere."""
     folder = tmp_path_factory.mktemp("shipped") / "shipped"
     folder.mkdir()
     for name in ("summary.json", "configs.csv", "run.json"):
