@@ -2,7 +2,7 @@
 
 Each command: 8 s from standing, speed = pelvis displacement over the last 6 s / 6 s, mean over seeds.
 
-    python benchmarks/calibrate_walker.py [--walker fastsac] [--seeds 3]
+    python benchmarks/calibrate_walker.py [--walker fastsac] [--seeds 3] [--commands 0.15,0.5]
 """
 
 from __future__ import annotations
@@ -36,10 +36,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--walker", default="fastsac", choices=("fastsac", "ppo"))
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--commands", default=",".join(map(str, COMMANDS)),
+                        help="forward commands, comma-separated (default: the calibration's)")
     args = parser.parse_args()
+    try:
+        commands = [float(c) for c in args.commands.split(",")]
+    except ValueError:
+        parser.exit(2, f"error: bad --commands {args.commands!r}; accepted: numbers in [-1, 1], e.g. 0.25,0.5\n")
+    if args.seeds < 1 or not all(-1.0 <= c <= 1.0 for c in commands):
+        parser.exit(2, f"error: bad --seeds {args.seeds} / --commands {args.commands!r}; accepted: seeds >= 1, "
+                       "commands in [-1, 1]\n")
     world, walker = World(), Walker(args.walker)
     pairs = [(0.0, 0.0)]
-    for cmd in COMMANDS:
+    for cmd in commands:
         speeds = [achieved_speed(world, walker, cmd, s) for s in range(args.seeds)]
         pairs.append((cmd, round(float(np.mean(speeds)), 3)))
         print(f"command {cmd:4.2f}: {np.mean(speeds):.3f} ± {np.std(speeds):.3f} m/s")

@@ -350,6 +350,10 @@ def main() -> None:
                         help="comma list of parts to skip: raw, env, vec, learner, ppo, breakdown")
     args = parser.parse_args()
     skip = set(filter(None, args.skip.split(",")))
+    parts = ("raw", "env", "vec", "learner", "ppo", "breakdown")
+    if skip - set(parts) or args.steps < 1:
+        parser.exit(2, f"error: bad --skip {args.skip!r} / --steps {args.steps}; accepted: --skip a comma list of "
+                       f"{', '.join(parts)}, --steps >= 1\n")
     torch.set_num_threads(1)
     cores = os.cpu_count() or 1
     cfg = config_mod.load()
