@@ -65,6 +65,13 @@ def main() -> None:
     ap.add_argument("--rollouts", type=int, default=1)
     ap.add_argument("--seed", type=int, default=3)
     args = ap.parse_args()
+    bad = [p for p in args.policies if "=" not in p or not all(p.split("=", 1))]
+    if bad:
+        ap.exit(2, f"error: bad policy {bad[0]!r}; accepted: NAME=FILE.onnx\n")
+    if args.scenario != "all" and args.scenario not in scenarios.SCENARIOS:
+        ap.exit(2, f"error: bad --scenario {args.scenario!r}; accepted: all, {', '.join(scenarios.SCENARIOS)}\n")
+    if args.rollouts < 1:
+        ap.exit(2, f"error: bad --rollouts {args.rollouts}; accepted: an integer >= 1\n")
     files = dict(p.split("=", 1) for p in args.policies)
     names = list(scenarios.SCENARIOS) if args.scenario == "all" else [args.scenario]
     result = measure(files, names, args.rollouts, args.seed)
