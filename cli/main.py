@@ -322,6 +322,22 @@ def _check_out_dir(out: Path, option: str = "output folder") -> None:
         fail(f"cannot write to {what} '{out}': {exc.strerror or exc}")
 
 
+@contextlib.contextmanager
+def stdout_to_stderr():
+    """Everything written to stdout goes to stderr meanwhile, this process's and its workers' (file descriptor 1
+    too): stdout is kept for the tables a --format csv/markdown run prints at the end."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def require_walker() -> None:
     """The walking policies (holosoma-inference's ONNX files), which every simulated rollout starts from: a plain
     ``pip install`` of g1fall cannot bring them (the package's own dependency list pulls a robot-side tree g1fall
@@ -802,7 +818,7 @@ def tune(
             say.print(f"base overrides: {', '.join(param)} (part of the study's settings)", highlight=False)
         say.print(work.work(settings), highlight=False)
         say.print(work.estimate(settings), highlight=False)
-        with contextlib.redirect_stdout(sys.stderr) if fmt != "table" else contextlib.nullcontext():
+        with stdout_to_stderr() if fmt != "table" else contextlib.nullcontext():
             study = tune_mod.run(settings)
     except (config_mod.ConfigError, tune_mod.TuneError) as exc:
         fail(str(exc))

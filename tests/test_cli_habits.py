@@ -273,7 +273,7 @@ def test_tune_50_prints_its_work_and_estimate_within_10_s(tmp_path):
                                "steps") for line in text), text
     when, line = lines[-1]
     assert line.startswith("estimated ") and "refined" in line and when < 10.0, lines
-    assert (tmp_path / "study" / "study.db").is_file()  # exactly where --log-dir said
+    assert f"in {tmp_path / 'study'}:" in text[0]  # the study folder is exactly --log-dir
 
 
 def test_rounding_is_said_in_one_line():
@@ -319,6 +319,17 @@ def test_tune_puts_the_study_where_log_dir_says_and_reports_each_trial(tune_file
     assert not (folder / "tune").exists()
     base = config_mod.load(folder / "best.yml")
     assert base.ppo.n_epochs == 2  # the -p override is the study's base
+
+
+def test_tune_format_csv_leaves_stdout_to_the_table(tune_files):
+    env = plain_env(tune_files)
+    done = subprocess.run(CLI + ["tune", "--space", str(tune_files / "space.yml"), "--hyperparams",
+                                 str(tune_files / "base.yml"), "--trials", "1", "--log-dir", str(tune_files / "csv"),
+                                 "--format", "csv"], capture_output=True, text=True, env=env, timeout=900)
+    assert done.returncode == 0, done.stderr
+    table = list(csv.reader(io.StringIO(done.stdout)))
+    assert table[0] == ["trial", "score", "CF/ref", "E/ref", "AI/ref"] and len(table) == 2 and table[1][0] == "0"
+    assert "trial 0 complete" in done.stderr and "g1fall tune study" in done.stderr
 
 
 def test_tune_refuses_what_a_trial_would_ignore_and_an_old_layout(tune_files):

@@ -576,6 +576,7 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
 
 def run(s: TuneSettings) -> optuna.Study:
     """Run (or continue) the study until it holds ``s.trials`` finished trials; write the outputs."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # the command line says what the study is and does
     study = create_study(s)  # fails early (one line) on an unreachable storage or other settings
     scripted_reference(study, s.space)
     try:
@@ -711,6 +712,8 @@ def trial_durations(study: optuna.Study) -> list[float]:
 
 def plan(s: TuneSettings) -> TunePlan:
     """What :func:`run` has left to do in the study (it opens the storage: a bad one fails here, in one line)."""
+    if s.storage is None and not (s.study_dir / "study.db").is_file():
+        return plan_of(s)  # a new SQLite study: nothing to read, and creating it is run's first step
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # its "A new study created" line is the plan's to say
     return plan_of(s, create_study(s))
 
