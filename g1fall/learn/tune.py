@@ -683,10 +683,11 @@ class TunePlan:
             return (f"estimated {duration(self.study_seconds(mean, eval_s or 0))} ({self.trials_left} trials at the "
                     f"{mean / 60:.1f} min of this study's last finished ones); refined after each trial")
         rate = recorded_rate("train", self.train_setup)
-        if rate and rate.get("steps_per_s") and eval_s is not None:
-            trial_s = self.trial_seconds(rate["steps_per_s"], eval_s)
-            return (f"estimated {duration(self.study_seconds(trial_s, eval_s))}: {trial_s / 60:.1f} min a trial at "
-                    f"{rate['steps_per_s']:,.0f} env steps/s and {eval_s:.0f} s per scoring (measured on this machine "
+        if rate and rate.get("steps_per_s"):
+            trial_s = self.trial_seconds(rate["steps_per_s"], eval_s or 0.0)
+            scoring = f"{eval_s:.0f} s per scoring" if eval_s is not None else "the scorings not timed yet"
+            return (f"estimated {duration(self.study_seconds(trial_s, eval_s or 0.0))}: {trial_s / 60:.1f} min a "
+                    f"trial at {rate['steps_per_s']:,.0f} env steps/s and {scoring} (measured on this machine "
                     f"{rate['when']}); refined after each trial")
         if is_default(s):
             low, high = (self.study_seconds(m * 60, 0) for m in REFERENCE_TRIAL_MINUTES)
