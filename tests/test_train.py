@@ -298,7 +298,7 @@ def test_export_matches_torch_and_evaluates(run_dir, tmp_path):
         assert policy.actuation == actuation
         np.testing.assert_allclose(policy.kp, actuation.gains()[0])
         np.testing.assert_allclose(policy.kp, json.loads(meta["kp"]))
-        np.testing.assert_allclose(policy.nominal, json.loads(meta["nominal_pose"]))
+        np.testing.assert_allclose(policy.actuation.nominal(), json.loads(meta["nominal_pose"]))
     assert meta["train_command"] == (run_dir / "command.txt").read_text().splitlines()[0] and "reward_weights" in meta
     out = tmp_path / "ev"
     result = runner.invoke(app, ["evaluate", "-a", "ours", "-a", "dpc", "--policy", str(onnx_file), "--rollouts", "1",
@@ -527,7 +527,7 @@ def test_a_29_action_run_widened_to_the_hold_action_resumes_exports_and_evaluate
     assert gated.exit_code == 2 and "has a hold action" in gated.output and not (tmp_path / "g.onnx").exists()
     # the release rule travels with the file (a runtime applies it after the window) and the benchmark reads it there
     assert json.loads(meta["hold_release_rule"]) == as_dict(load_detector_config(RELEASE_FILE))
-    assert policy.release.cfg == load_detector_config(RELEASE_FILE)
+    assert policy.mapper.release.cfg == load_detector_config(RELEASE_FILE)
     doctored = onnx.load(str(onnx_file))
     kept = [p for p in doctored.metadata_props if p.key != "hold_release_rule"]
     del doctored.metadata_props[:]
