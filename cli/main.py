@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import csv
 import dataclasses
 import io
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -87,6 +90,14 @@ class OneLineErrors(TyperGroup):
                     command.params.append(shown)
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode: bool = True, **extra):
+        from g1fall.sim.files import release_all
+
+        try:
+            return self._main(args, prog_name, complete_var, standalone_mode, **extra)
+        finally:
+            release_all()  # the folders a command locked (_lock) are free once it ends, in this process too
+
+    def _main(self, args, prog_name, complete_var, standalone_mode: bool, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         exceptions, abort = _click_exceptions(), _abort_error()
@@ -278,10 +289,39 @@ def _check_policy_path(policy: str) -> None:
              "g1fall train run folder")
 
 
-def _exported(specs: list, folder: Path) -> list:
-    """``specs`` with every learned policy given as a training run folder exported once, to
-    ``folder/<name>.onnx``: the benchmark always evaluates the file that would ship (its sha256 is what a
-    ``--resume`` checks)."""
+TRUST_PICKLE_HELP = ("read the VecNormalize pickles (.pkl) of a run folder written before g1fall wrote .npz "
+                     "statistics: a pickle runs whatever code it holds, so only for run folders you made yourself")
+
+
+@dataclasses.dataclass
+class Exported:
+    """Learned policies given as run folders, exported to a staging folder outside the output (``specs`` name
+    those files); :meth:`put` copies them to where they are kept, once every check has passed, so that a refused
+    command has written nothing there."""
+
+    specs: list
+    moves: dict[str, tuple[str, Path]]  # staged file -> (run folder, where it is kept)
+
+    def put(self, specs: list) -> list:
+        """``specs`` (the staged ones, or specs made from them) with the kept files in place of the staged."""
+        from g1fall.sim.files import write_atomic
+
+        for staged, (run_dir, kept) in self.moves.items():
+            try:
+                kept.parent.mkdir(parents=True, exist_ok=True)
+                write_atomic(kept, lambda tmp, src=staged: shutil.copyfile(src, tmp))
+            except OSError as exc:
+                fail(f"cannot write '{kept}': {exc.strerror or exc}")
+            note(f"exported run folder {run_dir} → {kept}")
+        return [dataclasses.replace(s, policy=str(self.moves[str(s.policy)][1])) if str(s.policy) in self.moves
+                else s for s in specs]
+
+
+def _exported(specs: list, folder: Path, trust_pickle: bool = False) -> Exported:
+    """``specs`` with every learned policy given as a training run folder exported once (to
+    ``folder/<name>.onnx`` by :meth:`Exported.put`): the benchmark always evaluates the file that would ship (its
+    sha256 is what a ``--resume`` checks). A run folder with pickled statistics is one line without
+    ``trust_pickle``."""
     from g1fall.bench.benchmark import A0_SUFFIX
 
     files: dict[str, Path] = {}
@@ -289,17 +329,34 @@ def _exported(specs: list, folder: Path) -> list:
         if isinstance(s.policy, (str, Path)) and s.policy and Path(s.policy).is_dir():
             files.setdefault(str(s.policy), folder / f"{s.name.removesuffix(A0_SUFFIX)}.onnx")
     if not files:
-        return list(specs)
+        return Exported(list(specs), {})
     from g1fall.bench.controllers import PolicyError
     from g1fall.learn.export import export
 
-    for run_dir, onnx in files.items():
+    staging = Path(tempfile.mkdtemp(prefix="g1fall-export-"))
+    atexit.register(shutil.rmtree, staging, True)
+    moves: dict[str, tuple[str, Path]] = {}
+    for run_dir, kept in files.items():
+        staged = staging / f"{len(moves)}_{kept.name}"
         try:
-            export(Path(run_dir), onnx)
+            export(Path(run_dir), staged, trust_pickle=trust_pickle, warn=lambda line: note(f"warning: {line}"))
         except PolicyError as exc:
             fail(str(exc))
-        note(f"exported run folder {run_dir} → {onnx}")
-    return [dataclasses.replace(s, policy=str(files[str(s.policy)])) if str(s.policy) in files else s for s in specs]
+        moves[str(staged)] = (run_dir, kept)
+    staged_of = {run_dir: staged for staged, (run_dir, _) in moves.items()}
+    return Exported([dataclasses.replace(s, policy=staged_of[str(s.policy)]) if str(s.policy) in staged_of else s
+                     for s in specs], moves)
+
+
+def _lock(folder: Path):
+    """Lock ``folder`` for this command's life (:func:`g1fall.sim.files.lock_folder`); one line, exit 2, where
+    another g1fall process holds it."""
+    from g1fall.sim.files import FolderInUse, lock_folder
+
+    try:
+        return lock_folder(folder)
+    except FolderInUse as exc:
+        fail(str(exc))
 
 
 def _check_out_file(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
@@ -390,6 +447,7 @@ def evaluate(
                                                   "the nominal robot, on a subset of the grid (README)")] = False,
     fmt: Annotated[str, typer.Option("--format", help="table, csv or markdown: the result tables so, alone on "
                                                       "stdout (the other lines go to stderr)")] = "table",
+    trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
     from g1fall.bench import benchmark, scenarios
@@ -431,22 +489,29 @@ def evaluate(
         base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
-    base_specs = _exported(base_specs, out / "policies")
+    _lock(out)  # before the first write into it, held to the end
+    exported = _exported(base_specs, out / "policies", trust_pickle)
+    base_specs = exported.specs
+    triggers = ("oracle", "detector") if trigger == "both" else (trigger,)
+    n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
     try:
         if not algorithm:
             base_specs = benchmark.with_a0_controllers(base_specs)
         benchmark.check_policies(base_specs)
+        # every refusal of a --resume before the exported files go into --out (the check evaluate makes again)
+        benchmark.check_run(cfgs, [dataclasses.replace(a, trigger=t) for a in base_specs for t in triggers
+                                   if t == "oracle" or not a.walks_through], n_rollouts, seed, out, resume,
+                            replace or ())
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     _check_out_dir(out)
+    base_specs = exported.put(base_specs)
     workers = workers or os.cpu_count() or 1
-    triggers = ("oracle", "detector") if trigger == "both" else (trigger,)
     specs = [dataclasses.replace(a, trigger=t) for a in base_specs for t in triggers
              if t == "oracle" or not a.walks_through]
 
     # with --format csv/markdown stdout holds the tables alone: what a script reads
     say = console if fmt == "table" else err
-    n_rollouts = dict(scenarios.PAPER_ROLLOUTS) if paper_size else rollouts
     per = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in names}
     again = set(replace or ())
     todo = sum(per[c.scenario] for c in cfgs for a in specs if not resume or a.name in again
@@ -531,6 +596,7 @@ def train(
     log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/, the next free n "
                                                "(rl-zoo3's layout)")] = Path("logs"),
     resume: Annotated[Path | None, typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
+    trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP + " (--resume)")] = False,
 ) -> None:
     """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p. Says the
     work and its estimated time before it starts, and the time left as it goes."""
@@ -542,6 +608,8 @@ def train(
         _check_seed(seed)
     if resume and not (resume / "config.yml").is_file():
         fail(f"cannot resume '{resume}': no config.yml there (expected a g1fall train run folder)")
+    if resume:
+        _lock(resume)  # before the plan is printed: a run another process trains is one line
     require_walker()
     from g1fall.learn import config as config_mod
 
@@ -567,6 +635,8 @@ def train(
         seed = train_mod.run_seed(resume, seed)
         total = timesteps or cfg.n_timesteps
         train_mod.check_schedule(cfg, total)
+        if resume:
+            train_mod.check_resume(resume, cfg, trust_pickle)
     except train_mod.TrainError as exc:
         fail(str(exc))
     if resume is None:
@@ -581,7 +651,7 @@ def train(
     console.print(work.estimate(), highlight=False)
     try:
         run = train_mod.train(cfg, log_dir, seed=seed, timesteps=timesteps, n_envs=n_envs, resume=resume,
-                              warn=lambda line: note(f"warning: {line}"), device=device,
+                              warn=lambda line: note(f"warning: {line}"), device=device, trust_pickle=trust_pickle,
                               started=lambda folder: console.print(f"run folder: {folder}", highlight=False))
     except train_mod.TrainError as exc:
         fail(str(exc))
@@ -624,6 +694,7 @@ def export(
                                                    "as RUN_DIR's)")] = None,
     fault_steps: Annotated[int | None, typer.Option(help="the fault run's checkpoint at these env steps",
                                                     show_default="its best model")] = None,
+    trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
 ) -> None:
     """Export the deployment policy (history → action, normalisation folded in) as ONNX."""
     from g1fall.bench.controllers import PolicyError
@@ -664,7 +735,8 @@ def export(
         except ValueError as exc:
             fail(str(exc))
     try:
-        path = export_run(run_dir, onnx, steps, averaged, hold_gate=gate, fault=fault)
+        path = export_run(run_dir, onnx, steps, averaged, hold_gate=gate, fault=fault, trust_pickle=trust_pickle,
+                          warn=lambda line: note(f"warning: {line}"))
     except PolicyError as exc:
         fail(str(exc))
     console.print(f"wrote {path}")
@@ -686,6 +758,8 @@ def report(
         if len(parts) != 2 or not all(parts):
             fail(f"bad --compare '{compare}'; accepted: two algorithms as A:B, e.g. ours:dpc")
         pair = (parts[0], parts[1])
+    if eval_dir.is_dir():  # a missing one is refused by the report, with no folder made for it
+        _lock(out or eval_dir / "report")
     try:
         path = make_report(eval_dir, out, pair)
     except ReportError as exc:
@@ -708,6 +782,7 @@ def render(
     height: Annotated[int, typer.Option(help="pixels")] = 360,
     out: Annotated[Path, typer.Option(help=".mp4 or .gif; a _strip.png of 6 snapshots is written beside it")] = Path(
         "fall.mp4"),
+    trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
 ) -> None:
     """Render rollouts offscreen to a video, several algorithms side by side, plus a snapshot strip."""
     os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; Mesa's software EGL needs no GPU
@@ -733,12 +808,14 @@ def render(
         cfg = scenarios.find_config(scenario, config)
     except ValueError as exc:  # BenchmarkError included
         fail(str(exc))
-    specs = _exported(specs, out.with_name(f"{out.stem}_policies"))
+    exported = _exported(specs, out.with_name(f"{out.stem}_policies"), trust_pickle)
+    specs = exported.specs
     try:
         benchmark.check_policies(specs)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     _check_out_file(out, "--out", (".mp4", ".gif"))
+    specs = exported.put(specs)
     from g1fall.bench.render import RenderError
     from g1fall.bench.render import render as render_video
 
@@ -806,6 +883,7 @@ def tune(
         )
         tune_mod.check_storage(settings.storage_url)
         tune_mod.check_folder(settings)
+        _lock(settings.study_dir)  # one g1fall tune per study folder (--n-jobs for more workers on this machine)
         if storage is None:
             _check_out_dir(settings.study_dir)
         work = tune_mod.plan(settings)
@@ -918,6 +996,7 @@ def deploy_sim(
     rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
     seed: Annotated[int, typer.Option(help="seed")] = 0,
     out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)")] = Path("eval/deploy"),
+    trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
 ) -> None:
     """Walker runs, the perturbation comes, the detector switches to the fall controller; oracle beside it."""
     from g1fall.bench import benchmark, scenarios
@@ -937,12 +1016,15 @@ def deploy_sim(
         cfg = scenarios.find_config(scenario, config)
     except ValueError as exc:
         fail(str(exc))
-    specs = _exported(specs, out / "policies")
+    _lock(out)
+    exported = _exported(specs, out / "policies", trust_pickle)
+    specs = exported.specs
     try:
         benchmark.check_policies(specs)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     _check_out_dir(out)
+    specs = exported.put(specs)
     try:
         summary = benchmark.evaluate([cfg], specs, rollouts, seed, out, workers=1)
     except benchmark.BenchmarkError as exc:

@@ -144,13 +144,14 @@ def _pickled_before_the_floors(model_zip: Path, out: Path) -> None:
 
 def test_a_checkpoint_pickled_before_the_floors_loads(tiny_runs, tmp_path, monkeypatch):
     """A checkpoint whose policy class is pickled as ``g1fall.policy.ROAPolicy`` (as the shipped lineage's base is)
-    loads and acts as the same checkpoint pickled today; without the alias it would not load at all."""
+    loads and acts as the same checkpoint pickled today. g1fall's loader rebuilds the model from config.yml and
+    never unpickles that class, so it loads without the alias too; SB3's own ``FallPPO.load``, which unpickles it,
+    needs the alias."""
     import shutil
 
     import numpy as np
     import torch
 
-    from g1fall.bench.controllers import PolicyError
     from g1fall.contract import HISTORY, N_OBS
     from g1fall.learn.export import load_run
 
@@ -163,7 +164,12 @@ def test_a_checkpoint_pickled_before_the_floors_loads(tiny_runs, tmp_path, monke
         old, new = load_run(run, 256)(history).numpy(), load_run(tiny_runs["push"], 256)(history).numpy()
     assert old.shape == (1, 29) and np.isfinite(old).all() and (np.abs(old) <= 1).all()
     np.testing.assert_array_equal(old, new)
+    from g1fall.learn.algo import FallPPO
+
+    assert FallPPO.load(ckpt, device="cpu").policy_class.__name__ == "ROAPolicy"
     monkeypatch.delitem(sys.modules, "g1fall.policy")
     monkeypatch.delattr(g1fall, "policy")
-    with pytest.raises(PolicyError, match="cannot load"):
-        load_run(run, 256)
+    with torch.no_grad():
+        np.testing.assert_array_equal(load_run(run, 256)(history).numpy(), new)
+    with pytest.raises(ImportError):
+        FallPPO.load(ckpt, device="cpu")

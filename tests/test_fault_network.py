@@ -81,7 +81,7 @@ def test_export_refuses_a_bad_fault_run_in_one_line(tiny_runs, tmp_path):
     push_run, fault_run = tiny_runs["push"], tiny_runs["fault"]
     other = tmp_path / "other_run"  # the fault run with another action mapping (crouch 1.0)
     other.mkdir()
-    for name in ("final_model.zip", "vecnormalize.pkl"):
+    for name in ("final_model.zip", "vecnormalize.npz"):
         (other / name).write_bytes((fault_run / name).read_bytes())
     cfg = yaml.safe_load((fault_run / "config.yml").read_text())
     assert cfg["G1Fall-v0"]["env"]["crouch"] == 1.2

@@ -49,12 +49,13 @@ def run_dir(tmp_path_factory):
 
 
 def test_training_writes_the_run_folder(run_dir):
-    for name in ("config.yml", "command.txt", "final_model.zip", "vecnormalize.pkl", "best_model.zip",
-                 "best_vecnormalize.pkl", "eval.csv", "progress.csv"):
+    for name in ("config.yml", "command.txt", "final_model.zip", "vecnormalize.npz", "best_model.zip",
+                 "best_vecnormalize.npz", "eval.csv", "progress.csv"):
         assert (run_dir / name).is_file(), name
     assert list(run_dir.glob("events.out.tfevents.*"))
     assert (run_dir / "checkpoints" / "model_512_steps.zip").is_file()
-    assert (run_dir / "checkpoints" / "model_vecnormalize_512_steps.pkl").is_file()
+    assert (run_dir / "checkpoints" / "model_vecnormalize_512_steps.npz").is_file()
+    assert not list(run_dir.rglob("*.pkl")) and not (run_dir / ".g1fall.lock").exists()  # no pickle, no lock left
     header = (run_dir / "progress.csv").read_text().splitlines()[0].split(",")
     for key in ("curriculum/p", "rewards/body_contact", "rewards/critical_contact", "train/roa_loss",
                 "train/lcp_penalty", "train/adaptation_loss", "time/env_steps_per_s"):
@@ -117,9 +118,7 @@ def test_resume_with_another_hyperparams_file_fine_tunes_env_settings_and_refuse
 def test_a_fine_tune_can_keep_the_normalisation_statistics_it_loaded(run_dir, tmp_path, freeze):
     """train.freeze_normalization: true keeps VecNormalize's observation and return statistics as loaded (a
     fine-tune on other episodes would shift the scaling under the policy); false updates them as usual."""
-    import pickle
-
-    from g1fall.learn.runs import checkpoints
+    from g1fall.learn.runs import checkpoints, load_statistics
 
     run = tmp_path / "run"
     shutil.copytree(run_dir, run)
@@ -133,10 +132,10 @@ def test_a_fine_tune_can_keep_the_normalisation_statistics_it_loaded(run_dir, tm
     assert result.exit_code == 0, result.output
     *_, (_, after, steps) = checkpoints(run)
     assert steps > prev
-    before, now = (pickle.loads(p.read_bytes()) for p in (pkl, after))
-    same = all(np.array_equal(before.obs_rms[k].mean, now.obs_rms[k].mean) for k in before.obs_rms)
-    same = same and np.array_equal(before.ret_rms.var, now.ret_rms.var)
-    grown = now.obs_rms["obs"].count - before.obs_rms["obs"].count  # 256 steps (+ the reset observations)
+    before, now = (load_statistics(p) for p in (pkl, after))
+    same = all(np.array_equal(before.obs[k].mean, now.obs[k].mean) for k in before.obs)
+    same = same and np.array_equal(before.ret.var, now.ret.var)
+    grown = now.obs["obs"].count - before.obs["obs"].count  # 256 steps (+ the reset observations)
     assert same == freeze and (grown == 0 if freeze else grown >= 256)
 
 
@@ -150,7 +149,7 @@ def test_a_checkpoint_copied_into_a_run_of_another_seed_trains_with_that_seed(ru
     for name, seed in (("a", 1), ("b", 1), ("c", 3)):
         run = tmp_path / name
         shutil.copytree(run_dir, run)
-        for done in ("final_model.zip", "vecnormalize.pkl"):
+        for done in ("final_model.zip", "vecnormalize.npz"):
             (run / done).unlink()
         for late in run.glob("checkpoints/model*_768_steps*"):  # the resume test may have run first
             late.unlink()
@@ -255,7 +254,7 @@ def test_corrupt_run_folder_files_are_one_line_errors(run_dir, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(run_dir, run)
     (run / "final_model.zip").unlink()  # the best model is used
-    pkl = run / "best_vecnormalize.pkl"
+    pkl = run / "best_vecnormalize.npz"
     pkl.write_bytes(pkl.read_bytes()[:50])
     for args in (["export", str(run), "--onnx", str(tmp_path / "x.onnx")],
                  ["evaluate", "-a", "ours", "--policy", str(run), "--out", str(tmp_path / "ev")]):
@@ -263,7 +262,7 @@ def test_corrupt_run_folder_files_are_one_line_errors(run_dir, tmp_path):
         assert result.exit_code == 2, result.output
         assert len(result.output.strip().splitlines()) == 1 and "cannot load" in result.output, result.output
     assert not (tmp_path / "x.onnx").exists() and not (tmp_path / "ev").exists()
-    shutil.copy(run_dir / "best_vecnormalize.pkl", pkl)
+    shutil.copy(run_dir / "best_vecnormalize.npz", pkl)
     (run / "config.yml").write_text("G1Fall-v0: [unclosed\n")
     result = runner.invoke(app, ["export", str(run), "--onnx", str(tmp_path / "x.onnx")])
     assert result.exit_code == 2 and "cannot read" in result.output and "config.yml" in result.output

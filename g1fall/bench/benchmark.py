@@ -48,6 +48,7 @@ from g1fall.bench.scenarios import WALKER, WINDOW, Config, Grid, configs
 from g1fall.bench.stats import bootstrap_ci, paired_comparison
 from g1fall.contract import SCRIPTED_CROUCH
 from g1fall.sim.assets import AssetError, shipped_policy
+from g1fall.sim.files import FolderInUse, lock_folder
 from g1fall.sim.robot import JOINT_NAMES, World
 
 ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "ours")
@@ -457,12 +458,32 @@ def evaluate(
     ``n_rollouts`` is one count for all configs or a count per scenario. With ``resume``, the labels in ``replace``
     (and their a = 0 controllers) are run afresh: their results in ``out`` are dropped first (:func:`forget`), so
     that a new policy file takes an old one's place beside results that stay (a shipped policy's paper-size run
-    reruns the policy, not the baselines).
+    reruns the policy, not the baselines). ``out`` is locked meanwhile (:func:`g1fall.sim.files.lock_folder`:
+    a second evaluation into it is refused), and every refusal comes before the first write (:func:`check_run`).
     """
+    try:
+        lock = lock_folder(out)
+    except FolderInUse as exc:
+        raise BenchmarkError(str(exc)) from None
+    with lock:
+        return _evaluate(configs, algorithms, n_rollouts, seed, out, workers, resume, progress, replace)
+
+
+def _replaced(algorithms: Sequence[AlgorithmSpec], replace: Sequence[str]) -> list[str]:
+    """The labels ``--replace`` reruns: every trigger's results of the names, and their a = 0 controllers' (the
+    same policy file)."""
+    return [a.label for a in algorithms if a.name in replace or a.name.removesuffix(A0_SUFFIX) in replace]
+
+
+def check_run(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_rollouts: int | dict[str, int],
+              seed: int, out: Path, resume: bool = False, replace: Sequence[str] = ()) -> dict:
+    """Everything :func:`evaluate` refuses (:class:`BenchmarkError`, one line), checked without writing: a
+    ``--replace`` without ``--resume`` or of another algorithm, a ``--resume`` whose settings differ from
+    ``out/run.json`` (the replaced labels aside: they run afresh). Returns the settings run.json will record. The
+    command line calls it before it puts the exported policies into ``out``."""
     scen = sorted({c.scenario for c in configs})
     per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
     settings = run_settings(configs, algorithms, per_scenario, seed)
-    run_file = out / "run.json"
     if replace:
         if not resume:
             raise BenchmarkError("--replace needs --resume (it replaces an algorithm's results in a finished run); "
@@ -472,10 +493,24 @@ def evaluate(
             if name not in names:
                 raise BenchmarkError(f"bad --replace '{name}'; accepted: an algorithm of this command: "
                                      f"{', '.join(names)}")
-        # every trigger's results of the name, and its a = 0 controller's (the same policy file)
-        forget(out, [a.label for a in algorithms if a.name in replace or a.name.removesuffix(A0_SUFFIX) in replace])
     if resume:  # keep the algorithms of the earlier run in run.json and in the summary
-        settings["algorithms"] = {**check_resume(out, settings).get("algorithms", {}), **settings["algorithms"]}
+        replaced = _replaced(algorithms, replace)
+        kept = {k: v for k, v in settings["algorithms"].items() if k not in replaced}
+        previous = check_resume(out, {**settings, "algorithms": kept}).get("algorithms", {})
+        settings["algorithms"] = {**{k: v for k, v in previous.items() if k not in replaced}, **settings["algorithms"]}
+    return settings
+
+
+def _evaluate(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_rollouts: int | dict[str, int],
+              seed: int, out: Path, workers: int, resume: bool, progress: Callable[[Config], None] | None,
+              replace: Sequence[str]) -> dict:
+    """:func:`evaluate` in its locked folder."""
+    scen = sorted({c.scenario for c in configs})
+    per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
+    settings = check_run(configs, algorithms, n_rollouts, seed, out, resume, replace)
+    run_file = out / "run.json"
+    if replace:  # only once every check has passed: forget deletes results
+        forget(out, _replaced(algorithms, replace))
     out.mkdir(parents=True, exist_ok=True)
     run_file.write_text(json.dumps(settings, indent=1))
     todo = []

@@ -91,6 +91,20 @@ def privileged_names() -> list[str]:
 N_PRIV = len(privileged_names())
 
 
+def env_spaces(actuation: Actuation) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
+    """(observation space, action space) of the env with this action mapping; a saved model is rebuilt on them."""
+    observation = gym.spaces.Dict({
+        "obs": gym.spaces.Box(-np.inf, np.inf, (N_OBS,), np.float32),
+        "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
+        "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
+        # with the hold action: 1 where the next step's s can release the hold, else 0 (ROAPolicy leaves s out of
+        # the action's log-probability there: it does nothing, and its noise would drown the few steps it counts)
+        **({"hold_live": gym.spaces.Box(0.0, 1.0, (1,), np.float32)} if actuation.has_hold else {}),
+    })
+    # 29 joints (+ the hold action)
+    return observation, gym.spaces.Box(-1.0, 1.0, (actuation.n_actions,), np.float32)
+
+
 def gate_late_takeovers() -> tuple[tuple[float, ...], tuple[str, ...], DetectorConfig]:
     """What ``late_takeover_holder: gate`` trains on, from ``hyperparams/hold_gate.yml``: the late speeds the gate
     holds at (standing always), the failures it holds and its release rule; ValueError (one line) for a bad gate
@@ -173,16 +187,8 @@ class G1FallEnv(gym.Env):
         self.contact_ids = np.array([w.body_id(b) for b in CONTACT_BODIES])
         self.torso_mass0 = float(w.model.body_mass[w.torso_id])
         self.torso_inertia0 = w.model.body_inertia[w.torso_id].copy()
-        self.observation_space = gym.spaces.Dict({
-            "obs": gym.spaces.Box(-np.inf, np.inf, (N_OBS,), np.float32),
-            "history": gym.spaces.Box(-np.inf, np.inf, (HISTORY, N_OBS), np.float32),
-            "privileged": gym.spaces.Box(-np.inf, np.inf, (N_PRIV,), np.float32),
-            # with the hold action: 1 where the next step's s can release the hold, else 0 (ROAPolicy leaves s out of
-            # the action's log-probability there: it does nothing, and its noise would drown the few steps it counts)
-            **({"hold_live": gym.spaces.Box(0.0, 1.0, (1,), np.float32)} if self.cfg.actuation.has_hold else {}),
-        })
-        n_act = self.cfg.actuation.n_actions  # 29 joints (+ the hold action)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        self.observation_space, self.action_space = env_spaces(self.cfg.actuation)
+        n_act = self.cfg.actuation.n_actions
         self._hist = np.zeros((HISTORY, N_OBS), dtype=np.float32)
         self._priv = np.zeros(N_PRIV, dtype=np.float32)
         self._action = self.mapper.action  # the clipped action (s and, while held, a[:29] zeroed)

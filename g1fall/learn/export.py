@@ -10,9 +10,8 @@ may carry a second network, for actuator faults (:data:`g1fall.contract.FAULT_OU
 from __future__ import annotations
 
 import json
-import pickle
 import warnings
-import zipfile
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from types import SimpleNamespace
@@ -36,16 +35,28 @@ from g1fall.contract import (
 )
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.policy import DeploymentPolicy, deployment_module
-from g1fall.learn.runs import run_actuation, run_config, run_files, start_command, write_atomic
+from g1fall.learn.runs import (
+    check_trusted,
+    load_model,
+    load_statistics,
+    model_data,
+    run_actuation,
+    run_config,
+    run_files,
+    run_train_config,
+    start_command,
+    write_atomic,
+)
 
 
-def _load_checkpoint(run_dir: Path, steps: int | None) -> tuple[FallPPO, dict | None, float]:
-    """(model, VecNormalize's ``obs_rms`` or None, clip_obs) of the run's checkpoint at ``steps`` (default: best)."""
+def _load_checkpoint(run_dir: Path, steps: int | None, trust_pickle: bool = False,
+                     warn: Callable[[str], None] | None = None) -> tuple[FallPPO, dict | None, float]:
+    """(model, VecNormalize's ``obs_rms`` or None, clip_obs) of the run's checkpoint at ``steps`` (default: best),
+    rebuilt from the run's config.yml and its weights (:func:`~g1fall.learn.runs.load_model`): no code the files
+    hold runs. An old statistics pickle is read only with ``trust_pickle``."""
     model_file, stats_file = run_files(run_dir, steps)
-    try:
-        model = FallPPO.load(model_file, device="cpu")
-    except Exception as exc:  # a zip that is not ours, or of another SB3 algorithm
-        raise PolicyError(f"cannot load '{model_file}' as a g1fall policy: {str(exc).splitlines()[0]}") from None
+    check_trusted([stats_file], trust_pickle)
+    model = load_model(model_file, run_train_config(run_dir))
     space = model.observation_space
     shape = getattr(space, "spaces", {}).get("history")
     if shape is None or tuple(shape.shape) != (HISTORY, N_OBS):
@@ -53,24 +64,24 @@ def _load_checkpoint(run_dir: Path, steps: int | None) -> tuple[FallPPO, dict | 
                           f"({HISTORY}, {N_OBS})")
     obs_rms, clip = None, 10.0
     if stats_file:
-        try:
-            with open(stats_file, "rb") as f:
-                vecnorm = pickle.load(f)
-            obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
-        except Exception as exc:  # truncated (a kill during the write) or not a VecNormalize pickle
-            raise PolicyError(f"cannot load '{stats_file}' as VecNormalize statistics ({type(exc).__name__}: "
-                              f"{str(exc).splitlines()[0] if str(exc) else 'no detail'}); export another "
-                              "checkpoint with --steps") from None
+        stats = load_statistics(stats_file, trust_pickle, warn)
+        missing = [key for key in ("obs", "history") if key not in stats.obs]
+        if missing:
+            raise PolicyError(f"bad statistics file '{stats_file}': no statistics of {', '.join(missing)}")
+        obs_rms, clip = stats.obs, stats.clip_obs
     return model, obs_rms, clip
 
 
-def load_run(run_dir: Path, steps: int | None = None) -> DeploymentPolicy:
-    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given)."""
-    model, obs_rms, clip = _load_checkpoint(run_dir, steps)
+def load_run(run_dir: Path, steps: int | None = None, trust_pickle: bool = False,
+             warn: Callable[[str], None] | None = None) -> DeploymentPolicy:
+    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given); an old
+    statistics pickle only with ``trust_pickle`` (``warn`` gets one line)."""
+    model, obs_rms, clip = _load_checkpoint(run_dir, steps, trust_pickle, warn)
     return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip)
 
 
-def load_average(run_dir: Path, steps: list[int]) -> DeploymentPolicy:
+def load_average(run_dir: Path, steps: list[int], trust_pickle: bool = False,
+                 warn: Callable[[str], None] | None = None) -> DeploymentPolicy:
     """The DeploymentPolicy whose weights, and observation statistics, are the uniform average of the run's
     checkpoints at ``steps`` (stochastic weight averaging, Izmailov et al. 2018): late checkpoints of one run lie
     in one basin, and their mean is meant to smooth the noise between them (the average of four late checkpoints
@@ -79,7 +90,8 @@ def load_average(run_dir: Path, steps: list[int]) -> DeploymentPolicy:
     if len(set(steps)) < 2:
         raise PolicyError(f"bad --average '{','.join(map(str, steps))}'; accepted: two or more distinct checkpoint "
                           "steps, e.g. 1000000,1500000")
-    loaded = [_load_checkpoint(run_dir, n) for n in steps]
+    check_trusted([run_files(run_dir, n)[1] for n in steps], trust_pickle)
+    loaded = [_load_checkpoint(run_dir, n, trust_pickle, warn) for n in steps]
     if len({rms is None for _, rms, _ in loaded}) > 1:  # some with statistics, some without
         raise PolicyError(f"checkpoints {steps} of '{run_dir}' do not all have VecNormalize statistics")
     states = [model.policy.state_dict() for model, _, _ in loaded]
@@ -168,9 +180,8 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     try:
         model_file, _ = run_files(run_dir, steps)
         out["model_file"] = model_file.name
-        with zipfile.ZipFile(model_file) as z:
-            out["num_timesteps"] = str(json.loads(z.read("data")).get("num_timesteps", ""))
-    except (PolicyError, OSError, KeyError, ValueError, zipfile.BadZipFile):
+        out["num_timesteps"] = str(model_data(model_file).get("num_timesteps", ""))
+    except PolicyError:
         pass
     command = start_command(run_dir)
     if command:
@@ -183,18 +194,23 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
 def export(
     run_dir: Path, onnx_path: Path, steps: int | None = None, average: list[int] | None = None,
     hold_gate: tuple[FaultGate, DetectorConfig] | None = None, fault: tuple[Path, int | None] | None = None,
+    trust_pickle: bool = False, warn: Callable[[str], None] | None = None,
 ) -> Path:
     """Write the deployment policy of ``run_dir`` (or of its checkpoint at ``steps``, or the average of its
     checkpoints at ``average``: :func:`load_average`) as ONNX, with its interface and provenance in the metadata;
     with ``hold_gate`` (a gate and the rule that ends its hold: :func:`g1fall.bench.detector.load_gate`) the file
     carries both. With ``fault`` (a run folder and its checkpoint's steps, None: its best model) the file carries
     that run's network too, as the fault network (:class:`TwoNetworks`): the action once an actuator has failed,
-    whatever the gate's route; both runs must map actions alike (one :class:`Actuation` per file)."""
+    whatever the gate's route; both runs must map actions alike (one :class:`Actuation` per file). Nothing the
+    run folders hold is unpickled, but old statistics pickles with ``trust_pickle`` (``warn`` gets a line each):
+    without it, such a folder is refused before anything is read or written."""
+    sources = [(run_dir, n) for n in average] if average else [(run_dir, steps)]
+    check_trusted([run_files(d, n)[1] for d, n in sources + ([fault] if fault is not None else [])], trust_pickle)
     if average:
-        module = load_average(run_dir, average)
+        module = load_average(run_dir, average, trust_pickle, warn)
         provenance = {**_provenance(run_dir, max(average)), "averaged_checkpoints": ",".join(map(str, average))}
     else:
-        module = load_run(run_dir, steps)
+        module = load_run(run_dir, steps, trust_pickle, warn)
         provenance = _provenance(run_dir, steps)
     actuation = run_actuation(run_dir)
     if hold_gate is not None and actuation.has_hold:
@@ -217,7 +233,7 @@ def export(
             differ = ", ".join(f"{k} {ours[k]:g} vs {theirs[k]:g}" for k in ours if ours[k] != theirs[k])
             raise PolicyError(f"fault run '{fault_dir}' maps actions otherwise than '{run_dir}' ({differ}); "
                               "accepted: a fault network with the same action mapping (env keys)")
-        module = TwoNetworks(module, load_run(fault_dir, fault_steps))
+        module = TwoNetworks(module, load_run(fault_dir, fault_steps, trust_pickle, warn))
         outputs = ("action", FAULT_OUTPUT)
         metadata["fault_output"] = FAULT_OUTPUT
         metadata.update({f"fault_{key}": value for key, value in _provenance(fault_dir, fault_steps).items()})

@@ -6,12 +6,16 @@ Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
     run.json                        the run's seed (a resume goes on with it)
     events.out.tfevents.*, progress.csv   TensorBoard / CSV: PPO, rewards/<term>, curriculum/p, eval/*
                                     (a resumed run adds progress_<steps>.csv)
-    checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.pkl   every checkpoint_every and at
+    checkpoints/model_<steps>_steps.zip + model_vecnormalize_<steps>_steps.npz   every checkpoint_every and at
                                     the last step (written atomically: a kill mid-write leaves the previous one
                                     newest)
-    best_model.zip, best_vecnormalize.pkl      best by the damage metrics on the evaluation subset
-    final_model.zip, vecnormalize.pkl          at the end (or on Ctrl-C)
+    best_model.zip, best_vecnormalize.npz      best by the damage metrics on the evaluation subset
+    final_model.zip, vecnormalize.npz          at the end (or on Ctrl-C)
     eval.csv                        the evaluation subset's metrics at every evaluation
+
+The statistics are arrays (:class:`g1fall.learn.runs.Statistics`), not VecNormalize pickles, and a resume rebuilds
+the model from config.yml before it reads the weights (:func:`g1fall.learn.runs.load_model`): a run folder from
+someone else runs no code. The folder is locked while a process trains in it (:func:`g1fall.sim.files.lock_folder`).
 """
 
 from __future__ import annotations
@@ -19,7 +23,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-import pickle
 import re
 import shlex
 import shutil
@@ -36,6 +39,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, TensorBoardOutputFormat, make_output_format
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import FloatSchedule, set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 from torch.utils.tensorboard import SummaryWriter
@@ -50,6 +54,7 @@ from g1fall.bench.benchmark import (
     selection_subset,
     subset_metrics,
 )
+from g1fall.bench.controllers import PolicyError
 from g1fall.contract import Actuation
 from g1fall.learn import ENV_ID
 from g1fall.learn import config as config_mod
@@ -58,9 +63,21 @@ from g1fall.learn.config import TrainConfig
 from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
-from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
-from g1fall.learn.runs import checkpoints, start_command, write_atomic
+from g1fall.learn.runs import (
+    STATS_SUFFIX,
+    checkpoint_stats,
+    checkpoints,
+    load_model,
+    load_statistics,
+    make_model,
+    model_data,
+    pickle_refused,
+    save_statistics,
+    start_command,
+    write_atomic,
+)
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_promptly
+from g1fall.sim.files import LOCK_FILE, FolderInUse, lock_folder
 
 NORM_KEYS = ["obs", "history", "privileged"]
 
@@ -86,19 +103,6 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int) -> VecEnv:
     if cfg.vec_env == "subproc":
         return SubprocVecEnv(fns, start_method="forkserver")
     return SharedMemoryVecEnv(fns, n_workers=cfg.n_workers)
-
-
-def make_model(cfg: TrainConfig, venv: VecEnv, seed: int, device: str = "cpu") -> FallPPO:
-    pk = dataclasses.asdict(cfg.policy_kwargs)
-    pk["activation_fn"] = ACTIVATION_FNS[pk["activation_fn"]]
-    roa, lcp = cfg.roa, cfg.lcp
-    return FallPPO(
-        ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
-        roa_enabled=roa.enabled, roa_lambda_start=roa.lambda_start, roa_lambda_end=roa.lambda_end,
-        roa_delay=roa.delay, roa_ramp=roa.ramp, adaptation_lr=roa.adaptation_lr, estimate_every=roa.estimate_every,
-        lcp_enabled=lcp.enabled, lcp_coef=lcp.coef, lcp_subsample=lcp.subsample, lcp_path=lcp.path,
-        train_threads=cfg.train.learner_threads, **dataclasses.asdict(cfg.ppo),
-    )
 
 
 def next_run_dir(log_dir: Path) -> Path:
@@ -137,11 +141,12 @@ class TrainError(ValueError):
     """A run that cannot be trained or resumed as asked; one-line message."""
 
 
-def save_model(model, venv: VecEnv | None, zip_path: Path, pkl_path: Path | None) -> None:
-    """The model (and its VecNormalize statistics), each written atomically; the statistics first, so that a
-    model file, which :func:`checkpoints` keys on, always has its statistics beside it."""
-    if pkl_path is not None and isinstance(venv, VecNormalize):
-        write_atomic(pkl_path, lambda tmp: venv.save(str(tmp)))
+def save_model(model, venv: VecEnv | None, zip_path: Path, stats_path: Path | None) -> None:
+    """The model (and its VecNormalize statistics, an .npz: :func:`~g1fall.learn.runs.save_statistics`), each
+    written atomically; the statistics first, so that a model file, which :func:`checkpoints` keys on, always has
+    its statistics beside it."""
+    if stats_path is not None and isinstance(venv, VecNormalize):
+        save_statistics(venv, stats_path)
 
     def write_zip(tmp: Path) -> None:
         with open(tmp, "wb") as f:
@@ -153,7 +158,7 @@ def save_model(model, venv: VecEnv | None, zip_path: Path, pkl_path: Path | None
 def save_checkpoint(model, venv: VecEnv | None, run_dir: Path, steps: int) -> None:
     folder = run_dir / "checkpoints"
     folder.mkdir(parents=True, exist_ok=True)
-    save_model(model, venv, folder / f"model_{steps}_steps.zip", folder / f"model_vecnormalize_{steps}_steps.pkl")
+    save_model(model, venv, folder / f"model_{steps}_steps.zip", checkpoint_stats(run_dir, steps))
 
 
 class StepSchedule:
@@ -194,33 +199,45 @@ class AtomicCheckpointCallback(BaseCallback):
         return True
 
 
-def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir: Path, seed: int = 0,
-                     new_log_std: float | None = None, new_mean: float = 0.0) -> int:
+def widen_checkpoint(model_zip: Path, stats_file: Path, cfg: TrainConfig, run_dir: Path, seed: int = 0,
+                     new_log_std: float | None = None, new_mean: float = 0.0, trust_pickle: bool = False) -> int:
     """Write a checkpoint of ``cfg``'s policy into ``run_dir`` from a checkpoint whose action has fewer entries
     (a run of the 29-action mapping warm-starting one with the hold action): every weight is copied, the new
     action rows are zero, their biases ``new_mean`` and their log-std ``new_log_std`` (default the config's
     ``log_std_init``). With the default mean 0 the deterministic policy releases the hold at the first tick it may
     and is the old policy from there; 1 starts it as DPC's hold. The optimizer starts afresh (its moments do not fit
-    the new shapes); the step count, the VecNormalize statistics and φ's optimizer carry over. Returns the
-    checkpoint's step count. The run's config.yml is ``cfg`` (a resume compares against it)."""
-    old = FallPPO.load(model_zip, device="cpu")
+    the new shapes); the step count, the VecNormalize statistics (``stats_file``: an .npz, or an old pickle with
+    ``trust_pickle``) and φ's optimizer carry over. Returns the checkpoint's step count. The run's config.yml is
+    ``cfg`` (a resume compares against it). The old checkpoint's weights are read as tensors: nothing is unpickled."""
+    try:
+        data = model_data(model_zip)
+        _, params, _ = load_from_zip_file(model_zip, load_data=False, device="cpu")
+        old_state, old_adaptation = params["policy"], params.get("adaptation_optimizer")
+        stats = load_statistics(stats_file, trust_pickle)
+    except PolicyError as exc:
+        raise TrainError(str(exc)) from None
+    except Exception as exc:  # a truncated zip, an .pth that is no state dict
+        raise TrainError(f"cannot widen '{model_zip}': {type(exc).__name__}: {exc}") from None
+    steps, updates = data.get("num_timesteps"), data.get("_n_updates", 0)
+    if not isinstance(steps, int) or "action_net.weight" not in old_state:
+        raise TrainError(f"cannot widen '{model_zip}': not a g1fall checkpoint (no step count or action network)")
     inner = DummyVecEnv([_make_env(cfg.env_config(), seed)])
-    with open(stats_pkl, "rb") as f:  # VecNormalize.load, with the new spaces (the hold action adds an action and the
-        venv = pickle.load(f)  # observation hold_live, which is not normalised) before set_venv compares them
-    venv.action_space, venv.observation_space = inner.action_space, inner.observation_space
-    venv.set_venv(inner)
+    # the hold action adds an action and the observation hold_live, which is not normalised
+    venv = stats.vecnormalize(inner)
     try:
         with warnings.catch_warnings():  # SB3 warns that one env's rollout is shorter than a minibatch: unused here
             warnings.simplefilter("ignore", UserWarning)
             model = make_model(cfg, venv, seed)
-        n_old, n_new = old.action_space.shape[0], model.action_space.shape[0]
+        n_old, n_new = old_state["action_net.weight"].shape[0], model.action_space.shape[0]
         if n_new <= n_old:
             raise TrainError(f"cannot widen '{model_zip}': its action has {n_old} entries, the config's {n_new}; "
                              "accepted: a config with more actions (env.leg_gain_max > 0 for a 29-action run)")
         log_std = cfg.policy_kwargs.log_std_init if new_log_std is None else new_log_std
         new_state, widened = model.policy.state_dict(), {"action_net.weight", "action_net.bias", "log_std"}
-        for key, value in old.policy.state_dict().items():
-            target = new_state[key]
+        for key, value in old_state.items():
+            target = new_state.get(key)
+            if target is None:
+                raise TrainError(f"cannot widen '{model_zip}': its {key} is not in the config's policy")
             if key in widened:
                 target.fill_({"log_std": log_std, "action_net.bias": new_mean}.get(key, 0.0))
                 target[:n_old] = value
@@ -230,14 +247,19 @@ def widen_checkpoint(model_zip: Path, stats_pkl: Path, cfg: TrainConfig, run_dir
                 raise TrainError(f"cannot widen '{model_zip}': its {key} has shape {tuple(value.shape)}, the "
                                  f"config's {tuple(target.shape)}; only the action may differ")
         model.policy.load_state_dict(new_state)
-        if old.adaptation_optimizer is not None and model.adaptation_optimizer is not None:
-            model.adaptation_optimizer.load_state_dict(old.adaptation_optimizer.state_dict())
-        model.num_timesteps, model._n_updates = old.num_timesteps, old._n_updates
-        save_checkpoint(model, venv, run_dir, old.num_timesteps)
-        config_mod.dump(cfg, run_dir / "config.yml")  # what the new checkpoint keeps (its ppo block is cfg's)
+        if old_adaptation is not None and model.adaptation_optimizer is not None:
+            model.adaptation_optimizer.load_state_dict(old_adaptation)
+        model.num_timesteps, model._n_updates = steps, int(updates) if isinstance(updates, int) else 0
+        try:
+            lock = lock_folder(run_dir)
+        except FolderInUse as exc:
+            raise TrainError(str(exc)) from None
+        with lock:
+            save_checkpoint(model, venv, run_dir, steps)
+            config_mod.dump(cfg, run_dir / "config.yml")  # what the new checkpoint keeps (its ppo block is cfg's)
     finally:
         venv.close()
-    return old.num_timesteps
+    return steps
 
 
 RUN_FILE = "run.json"
@@ -277,22 +299,31 @@ def run_seed(resume: Path | None, seed: int | None) -> int:
     return own
 
 
-def _load_checkpoint(run_dir: Path, venv: VecEnv, warn: Callable[[str], None], device: str = "cpu"):
-    """(VecNormalize, model) from the newest checkpoint that loads; a truncated or unreadable newer one is
-    skipped with a one-line warning. :class:`TrainError` when none loads."""
+def _load_checkpoint(run_dir: Path, venv: VecEnv, cfg: TrainConfig, seed: int, warn: Callable[[str], None],
+                     device: str = "cpu", trust_pickle: bool = False) -> tuple[VecNormalize, FallPPO]:
+    """(VecNormalize, model) from the newest checkpoint that loads, the model rebuilt from ``cfg`` with the
+    checkpoint's weights (:func:`~g1fall.learn.runs.load_model`); a truncated or unreadable newer one is skipped
+    with a one-line warning, and so is one with pickled statistics without ``trust_pickle``. :class:`TrainError`
+    when none loads."""
     found = checkpoints(run_dir)
     if not found:
         raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
                          f"{run_dir / 'checkpoints'}")
-    for zip_path, pkl_path, steps in reversed(found):
+    skipped_pickles = False
+    for zip_path, stats_path, steps in reversed(found):
+        if stats_path.suffix != STATS_SUFFIX and not trust_pickle:
+            skipped_pickles = True
+            warn(f"checkpoint at {steps} steps in {run_dir / 'checkpoints'} has pickled statistics "
+                 "(--trust-pickle reads them); trying the one before")
+            continue
         try:
-            norm = VecNormalize.load(str(pkl_path), venv)
-            model = FallPPO.load(zip_path, env=norm, device=device)
-            return norm, model
-        except Exception as exc:  # truncated zip or pickle: EOFError, BadZipFile, UnpicklingError, ...
-            warn(f"checkpoint at {steps} steps in {run_dir / 'checkpoints'} is unreadable "
-                 f"({type(exc).__name__}); trying the one before")
-    raise TrainError(f"cannot resume '{run_dir}': no checkpoint in {run_dir / 'checkpoints'} could be read")
+            norm = load_statistics(stats_path, trust_pickle, warn).vecnormalize(venv)
+            return norm, load_model(zip_path, cfg, norm, seed, device)
+        except PolicyError as exc:  # truncated zip or statistics, weights of another network
+            warn(f"checkpoint at {steps} steps in {run_dir / 'checkpoints'} is unreadable ({exc}); trying the "
+                 "one before")
+    hint = "; --trust-pickle reads pickled statistics of a run you made yourself" if skipped_pickles else ""
+    raise TrainError(f"cannot resume '{run_dir}': no checkpoint in {run_dir / 'checkpoints'} could be read{hint}")
 
 
 # what a checkpoint keeps: another hyperparams file on --resume may change everything else (the env, reward
@@ -318,7 +349,7 @@ def _check_fine_tune(run_dir: Path, cfg: TrainConfig) -> None:
 def _remove_if_unstarted(run_dir: Path) -> None:
     """Remove a new run folder that holds nothing but what :func:`train` wrote before training started."""
     try:
-        if {p.name for p in run_dir.iterdir()} <= {"config.yml", "command.txt", RUN_FILE}:
+        if {p.name for p in run_dir.iterdir()} <= {"config.yml", "command.txt", RUN_FILE, LOCK_FILE}:
             shutil.rmtree(run_dir)
     except OSError:
         pass
@@ -684,7 +715,8 @@ class BenchmarkEvalCallback(BaseCallback):
             w.writerow(row)
         if score < self.best:
             self.best = score
-            save_model(self.model, venv, self.run_dir / "best_model.zip", self.run_dir / "best_vecnormalize.pkl")
+            save_model(self.model, venv, self.run_dir / "best_model.zip",
+                       self.run_dir / f"best_vecnormalize{STATS_SUFFIX}")
             write_atomic(self.run_dir / "best_score.txt", lambda tmp: tmp.write_text(f"{score:.6f}"))
         return metrics
 
@@ -703,6 +735,7 @@ def train(
     warn: Callable[[str], None] | None = None,
     device: str = "cpu",
     started: Callable[[Path], None] | None = None,
+    trust_pickle: bool = False,
 ) -> Path:
     """Train (or resume) and return the run folder.
 
@@ -711,7 +744,10 @@ def train(
     where the policy and its update run (:func:`check_device`; the envs step on the CPU). ``started`` gets the run
     folder once it exists. With ``progress_bar``, the first run time estimate is printed once a rollout and its
     update are done, and (without a terminal) a progress line every minute. Exceptions carry ``run_dir`` (None
-    when a new run stopped before training started: its folder is removed).
+    when a new run stopped before training started: its folder is removed). The run folder is locked while this
+    runs (:class:`TrainError` when another process holds it), and a resume is checked (:func:`check_resume`;
+    ``trust_pickle`` lets it read the pickled statistics of a run written before the .npz) before anything is
+    written.
     """
     warn = warn or (lambda line: print(f"warning: {line}", file=sys.stderr))
     device = check_device(device)
@@ -720,16 +756,52 @@ def train(
     set_random_seed(seed)
     n_envs = n_envs or cfg.n_envs
     total = timesteps or cfg.n_timesteps
-    lr_final, lr_start = cfg.train.lr_final, cfg.train.lr_anneal_start
     check_schedule(cfg, total)
     if resume:
         run_dir = resume
-        if not checkpoints(run_dir):
-            raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
-                             f"{run_dir / 'checkpoints'}")
-        _check_fine_tune(run_dir, cfg)
+        lock = _lock(run_dir)
+        try:
+            check_resume(run_dir, cfg, trust_pickle)
+        except TrainError:
+            lock.release()
+            raise
     else:
         run_dir = next_run_dir(log_dir)
+        lock = _lock(run_dir)
+    try:
+        return _train(cfg, run_dir, seed, total, n_envs, resume, progress_bar, command, extra_callbacks,
+                      warn, device, started, trust_pickle)
+    finally:
+        lock.release()
+
+
+def _lock(run_dir: Path):
+    try:
+        return lock_folder(run_dir)
+    except FolderInUse as exc:
+        raise TrainError(str(exc)) from None
+
+
+def check_resume(run_dir: Path, cfg: TrainConfig, trust_pickle: bool = False) -> None:
+    """Refuse (:class:`TrainError`, one line) a resume of ``run_dir`` with ``cfg`` that cannot go on: no
+    checkpoint, other settings in what the checkpoint keeps (:func:`_check_fine_tune`), or pickled statistics at
+    its newest checkpoint without ``trust_pickle``. Reads only: a refused resume has written nothing."""
+    found = checkpoints(run_dir)
+    if not found:
+        raise TrainError(f"cannot resume '{run_dir}': no checkpoint with VecNormalize statistics in "
+                         f"{run_dir / 'checkpoints'}")
+    _check_fine_tune(run_dir, cfg)
+    stats = found[-1][1]
+    if stats.suffix != STATS_SUFFIX and not trust_pickle:
+        raise TrainError(f"cannot resume '{run_dir}': {pickle_refused(stats)}")
+
+
+def _train(cfg: TrainConfig, run_dir: Path, seed: int, total: int, n_envs: int,
+           resume: Path | None, progress_bar: bool, command: str | None, extra_callbacks: list[BaseCallback] | None,
+           warn: Callable[[str], None], device: str, started: Callable[[Path], None] | None,
+           trust_pickle: bool) -> Path:
+    """:func:`train` in its locked run folder."""
+    lr_final, lr_start = cfg.train.lr_final, cfg.train.lr_anneal_start
     if started is not None:
         started(run_dir)
     work = plan(cfg, total, n_envs, resume, device)
@@ -744,12 +816,9 @@ def train(
         venv = make_vec_env(cfg, n_envs, seed)
         norm = cfg.normalize
         if resume:
-            venv, model = _load_checkpoint(run_dir, venv, warn, device)
-            if model.seed != seed:
-                # SB3's load reseeds everything with the seed saved in the checkpoint; a checkpoint copied into a
-                # run folder of another seed (a fine-tune replicate, run.json) trains with the folder's seed
-                model.set_random_seed(seed)
-                model.seed = seed
+            # seeded with the folder's seed, not the one the checkpoint recorded: a checkpoint copied into a run
+            # folder of another seed (a fine-tune replicate, run.json) trains with the folder's seed
+            venv, model = _load_checkpoint(run_dir, venv, cfg, seed, warn, device, trust_pickle)
         else:
             venv = VecNormalize(venv, norm_obs=norm.norm_obs, norm_reward=norm.norm_reward, clip_obs=norm.clip_obs,
                                 clip_reward=norm.clip_reward, gamma=cfg.ppo.gamma, norm_obs_keys=NORM_KEYS)
@@ -785,7 +854,7 @@ def train(
     try:
         if remaining > 0:
             model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, progress_bar=bar)
-        save_model(model, venv, run_dir / "final_model.zip", run_dir / "vecnormalize.pkl")
+        save_model(model, venv, run_dir / "final_model.zip", run_dir / f"vecnormalize{STATS_SUFFIX}")
         # the last step as a checkpoint too: selections name checkpoints by their steps, and a run's last step is
         # rarely a multiple of checkpoint_every (run 34's 17,106,272 had to be copied there by hand)
         if not (run_dir / "checkpoints" / f"model_{model.num_timesteps}_steps.zip").is_file():
