@@ -15,7 +15,7 @@ for v in acting deployed; do
   d=logs/lcp/ppo/G1Fall-v0_$v
   if [ ! -f "$d/checkpoints/model_${end}_steps.zip" ]; then
     rm -rf "$d"; mkdir -p "$d/checkpoints"
-    cp results/lineage/run9/checkpoints/model_vecnormalize_${start}_steps.pkl results/lineage/run9/checkpoints/model_${start}_steps.zip "$d/checkpoints/"
+    cp results/lineage/run9/checkpoints/model_vecnormalize_${start}_steps.npz results/lineage/run9/checkpoints/model_${start}_steps.zip "$d/checkpoints/"
     cp results/lineage/run9/{config.yml,command.txt,run.json} "$d/"
     sed "s/^    subsample: .*/&\n    path: $v/" results/lineage/run9/config.yml > "$d/config.yml"
     sed -e "s/^    subsample: .*/&\n    path: $v/" -e '/^    lr_final:/d' -e '/^    lr_anneal_start:/d' \

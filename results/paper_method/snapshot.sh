@@ -28,14 +28,19 @@ for row in csv.DictReader(open(run / "eval.csv")):
 print(best[0] if best else "")
 PY
 )
-for f in "model_${latest}_steps.zip" "model_vecnormalize_${latest}_steps.pkl"; do
-  cp "$run/checkpoints/$f" "$tmp/checkpoints/"
+cp "$run/checkpoints/model_${latest}_steps.zip" "$tmp/checkpoints/"
+# its statistics: the .npz a resumed run writes, the .pkl of the process started before g1fall wrote .npz
+for ext in npz pkl; do
+  if [ -f "$run/checkpoints/model_vecnormalize_${latest}_steps.$ext" ]; then
+    cp "$run/checkpoints/model_vecnormalize_${latest}_steps.$ext" "$tmp/checkpoints/"
+  fi
 done
 if [ -n "$lead" ]; then
   if [ -f "$snap/candidate_${lead}.onnx" ]; then
     cp "$snap/candidate_${lead}.onnx" "$tmp/"
   else
-    .venv/bin/g1fall export "$run" --steps "$lead" --onnx "$tmp/candidate_${lead}.onnx" >/dev/null
+    # --trust-pickle: the run's own statistics pickles (written by the process started before the .npz)
+    .venv/bin/g1fall export "$run" --steps "$lead" --trust-pickle --onnx "$tmp/candidate_${lead}.onnx" >/dev/null
   fi
 fi
 rm -rf "$snap"; mv "$tmp" "$snap"

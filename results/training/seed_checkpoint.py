@@ -31,13 +31,13 @@ def main() -> int:
     ap.add_argument("--hold-log-std", type=float, default=-0.5)
     args = ap.parse_args()
     cfg, run = config_mod.load(args.recipe), args.run_dir
-    model, stats = SRC / "best_model.zip", SRC / "best_vecnormalize.pkl"
+    model, stats = SRC / "best_model.zip", SRC / "best_vecnormalize.npz"
     if cfg.env.actuation.has_hold:
         widen_checkpoint(model, stats, cfg, run, new_log_std=args.hold_log_std, new_mean=args.hold_mean)
     else:
         (run / "checkpoints").mkdir(parents=True, exist_ok=True)
         shutil.copy(model, run / "checkpoints" / f"model_{STEPS}_steps.zip")
-        shutil.copy(stats, run / "checkpoints" / f"model_vecnormalize_{STEPS}_steps.pkl")
+        shutil.copy(stats, run / "checkpoints" / f"model_vecnormalize_{STEPS}_steps.npz")
     return 0
 
 

@@ -8,6 +8,6 @@ run=logs/ppo/G1Fall-v0_38 src=results/lineage/run34
 [ -e "$run" ] && { echo "error: $run exists; resume it instead (see the header of $0)" >&2; exit 2; }
 mkdir -p "$run/checkpoints"
 cp "$src/best_model.zip" "$run/checkpoints/model_16250000_steps.zip"
-cp "$src/best_vecnormalize.pkl" "$run/checkpoints/model_vecnormalize_16250000_steps.pkl"
+cp "$src/best_vecnormalize.npz" "$run/checkpoints/model_vecnormalize_16250000_steps.npz"
 cp "$src/config.yml" "$src/run.json" "$run/"
 exec .venv/bin/g1fall train --resume "$run" --hyperparams results/training/run38/recipe.yml --timesteps 17750000
