@@ -8,7 +8,7 @@ observations of a run's own rollouts at p = 1 (its recipe, the policy acting as 
 norm of the mean action's Jacobian on both paths (normalised inputs) and the LCP quantity itself, one table row
 per path:
 
-    python benchmarks/lcp_paths.py RUN_DIR [--steps N] [--samples 1024] [--seed 0]
+    python benchmarks/lcp_paths.py RUN_DIR [--steps N] [--samples 1024] [--seed 0] [--trust-pickle]
 
 ``results/lcp_path/run.sh`` runs it before and after a fine-tune with each ``lcp.path``.
 """
@@ -25,7 +25,7 @@ from g1fall.bench.controllers import PolicyError
 from g1fall.learn import config as config_mod
 from g1fall.learn.algo import FallPPO
 from g1fall.learn.env import G1FallEnv
-from g1fall.learn.runs import run_files
+from g1fall.learn.runs import load_model, load_statistics, run_files
 
 
 def collect(model: FallPPO, cfg: config_mod.TrainConfig, stats, n: int, seed: int) -> dict[str, th.Tensor]:
@@ -76,22 +76,19 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=None, help="a checkpoint (default: best model, else final)")
     ap.add_argument("--samples", type=int, default=1024)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="read the run's VecNormalize pickles (.pkl, before g1fall wrote .npz): only for a run you made")
     args = ap.parse_args()
     if args.samples < 1:
         ap.exit(2, f"error: bad --samples {args.samples}; accepted: an integer >= 1\n")
     try:
         cfg = config_mod.load(args.run / "config.yml")
         model_file, stats_file = run_files(args.run, args.steps)
+        stats = load_statistics(stats_file, args.trust_pickle) if stats_file else None
+        model = load_model(model_file, cfg)  # rebuilt from config.yml: nothing in the zip is unpickled
     except (config_mod.ConfigError, PolicyError) as exc:
         ap.exit(2, f"error: {exc}\n")
     th.manual_seed(args.seed)
-    model = FallPPO.load(model_file, device="cpu")
-    stats = None
-    if stats_file and Path(stats_file).is_file():
-        import pickle
-
-        with open(stats_file, "rb") as f:
-            stats = pickle.load(f)
     batch = collect(model, cfg, stats, args.samples, args.seed)
     print(f"{model_file.name}: {args.samples} observations of its own rollouts at p = 1 (seed {args.seed})")
     print("| actor path | ‖∂μ/∂obs‖² | ‖∂μ/∂history‖² | LCP ‖∇ log π‖² (obs + history) |\n|---|---|---|---|")

@@ -68,6 +68,8 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=1, help="every N-th config of each scenario (1: all; for quick checks)")
     ap.add_argument("--out", type=Path, default=None, help="evaluation folders and selection.json (default: a temp dir)")
     ap.add_argument("--hold-gate", type=Path, default=None, help="export RUN's checkpoints behind this hold gate file")
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="read RUN's VecNormalize pickles (.pkl, before g1fall wrote .npz): only for a run you made")
     ap.add_argument("--resume", action="store_true",
                     help="keep the rollouts already in --out (the same seeds, rollouts and grid; candidates may be "
                          "added): screen a run's checkpoints as they are written, each rollout run once")
@@ -117,7 +119,7 @@ def main() -> None:
                 fail(f"no checkpoint at {n} steps in {args.run}; available: {have}")
             try:
                 candidates[f"{args.run.name}_{n}"] = str(export(args.run, out / "onnx" / f"{args.run.name}_{n}.onnx",
-                                                                n, hold_gate=gate))
+                                                                n, hold_gate=gate, trust_pickle=args.trust_pickle))
             except PolicyError as exc:
                 fail(str(exc))
     if not candidates:

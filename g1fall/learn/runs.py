@@ -165,6 +165,13 @@ class Statistics:
                     ("clip_obs", "clip_reward", "gamma", "epsilon", "norm_obs", "norm_reward")})
         return out
 
+    def normalize_obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """``obs`` normalised as VecNormalize.normalize_obs does (the keys with statistics; float32)."""
+        if not self.norm_obs:
+            return dict(obs)
+        return {k: (np.clip((v - self.obs[k].mean) / np.sqrt(self.obs[k].var + self.epsilon), -self.clip_obs,
+                            self.clip_obs).astype(np.float32) if k in self.obs else v) for k, v in obs.items()}
+
     def vecnormalize(self, venv: VecEnv) -> VecNormalize:
         """A VecNormalize around ``venv`` that goes on from these statistics (a resumed run)."""
         norm = VecNormalize(venv, norm_obs=self.norm_obs, norm_reward=self.norm_reward, clip_obs=self.clip_obs,
