@@ -186,6 +186,7 @@ def _root(
                                                help="Show g1fall's version and exit.")] = False,
 ) -> None:
     """g1fall: benchmark (evaluate), train and export fall-protection policies for the G1."""
+    _check_mujoco_gl()  # every command imports mujoco, which raises on a MUJOCO_GL it does not know
 
 
 def fail(message: str) -> None:
@@ -233,6 +234,16 @@ def note(message: str) -> None:
     err.print(escape(message), highlight=False, soft_wrap=True)
 
 
+def _once(values: list, what: str) -> None:
+    """Refuse a list value given twice (a config counted twice would weigh twice in every mean)."""
+    seen = set()
+    for v in values:
+        if v in seen:
+            fail(f"bad --{what} '{v:g}': given twice; accepted: each value once" if isinstance(v, float) else
+                 f"bad --{what} '{v}': given twice; accepted: each value once")
+        seen.add(v)
+
+
 def _floats(values: list[str] | None, what: str) -> tuple[float, ...] | None:
     if not values:
         return None
@@ -243,16 +254,35 @@ def _floats(values: list[str] | None, what: str) -> tuple[float, ...] | None:
                 out.append(float(part))
             except ValueError:
                 fail(f"bad {what} '{part}'; accepted: numbers, e.g. --{what} 350 --{what} 550 or --{what} 350,550")
+    _once(out, what)
     return tuple(out)
 
 
-def _strings(values: list[str] | None) -> tuple[str, ...] | None:
+def _strings(values: list[str] | None, what: str) -> tuple[str, ...] | None:
     if not values:
         return None
-    return tuple(p for v in values for p in v.split(",") if p)
+    out = [p.strip() for v in values for p in v.split(",")]
+    if not all(out):  # "", "," or "a,,b": an empty name would otherwise drop the option and run them all
+        fail(f"bad --{what} {','.join(values)!r}: an empty name; accepted: names, e.g. --{what} A,B")
+    _once(out, what)
+    return tuple(out)
 
 
-MAX_ENVS = 1024  # train --n-envs
+def _path(text: str | Path) -> Path:
+    """An output path option's value: never empty (``--out ""`` would be the current folder)."""
+    if isinstance(text, str) and not text.strip():
+        raise typer.BadParameter("an empty path; accepted: a path, e.g. . for the current folder")
+    return Path(text)
+
+
+# upper bounds of the numeric options (each says so in its --help): far above any real run, low enough that a typo
+# fails here in one line instead of running for ever
+MAX_ROLLOUTS = 10_000  # per config (the paper: 98 to 112)
+MAX_WORKERS = 256
+MAX_SEED = 2**32 - 1  # numpy's seed range (g1fall.learn.tune.MAX_SEED, a space file's seeds)
+MAX_TRIALS = 10_000
+MAX_JOBS = 256
+NAME_MAX = 255  # bytes of a file name (ext4, XFS, APFS, NTFS)
 MAX_SECONDS, MAX_BEFORE = 30.0, 1.0  # render: seconds after the event, before it (stance-push's pre-event phase)
 MIN_PIXELS, MAX_WIDTH, MAX_HEIGHT = 16, 1920, 1080  # render: per algorithm (the offscreen buffer is sized to it)
 MAX_MINUTES = 24 * 60.0  # detector --minutes
@@ -273,8 +303,23 @@ def _check_applies(scenarios: tuple[str, ...], given: dict[str, object]) -> None
 
 
 def _check_seed(seed: int) -> None:
-    if seed < 0:
-        fail(f"bad --seed {seed}; accepted: an integer >= 0")
+    if not 0 <= seed <= MAX_SEED:
+        fail(f"bad --seed {seed}; accepted: an integer >= 0 and <= {MAX_SEED}")
+
+
+def _check_rollouts(rollouts: int) -> None:
+    if not 1 <= rollouts <= MAX_ROLLOUTS:
+        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1 and <= {MAX_ROLLOUTS:,}")
+
+
+def _check_mujoco_gl() -> None:
+    """MUJOCO_GL as mujoco reads it when imported (which raises on any other value): one line instead."""
+    value = os.environ.get("MUJOCO_GL", "").strip().lower()
+    accepted = ("egl", "osmesa", "glx", "glfw", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on",
+                "true", "1", "")
+    if value not in accepted:
+        fail(f"bad MUJOCO_GL '{os.environ['MUJOCO_GL']}'; accepted: egl (the default for render), osmesa, glx, glfw, "
+             "or unset")
 
 
 def _check_policy_path(policy: str) -> None:
@@ -415,10 +460,10 @@ def evaluate(
                          help="baseline, ztc, dpc, crouch, ours, NAME=PATH (a learned policy: .onnx or run "
                               "folder) or NAME-a0 (its a = 0 controller); repeat",
                          show_default="the five built-ins, and ours-a0 where ours has a prior of its own")] = None,
-    rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112)")] = 4,
-    seed: Annotated[int, typer.Option(help="base seed; same seed, same numbers")] = 0,
-    workers: Annotated[int | None, typer.Option(help="processes; 0: one per core")] = None,
-    out: Annotated[Path, typer.Option(help="output folder")] = Path("eval/latest"),
+    rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112; at most 10,000)")] = 4,
+    seed: Annotated[int, typer.Option(help="base seed (0 to 2^32 - 1); same seed, same numbers")] = 0,
+    workers: Annotated[int | None, typer.Option(help="processes (at most 256); 0: one per core")] = None,
+    out: Annotated[Path, typer.Option(help="output folder", parser=_path)] = Path("eval/latest"),
     resume: Annotated[bool, typer.Option(help="keep finished configs in --out and run the rest")] = False,
     replace: Annotated[list[str] | None, typer.Option(help="with --resume: rerun this algorithm (and its a = 0 "
                                                       "controller) afresh, e.g. a new --policy for ours beside "
@@ -429,7 +474,8 @@ def evaluate(
     bodies: Annotated[list[str] | None, typer.Option(help="pushed bodies: head, torso, pelvis")] = None,
     speeds: Annotated[list[str] | None, typer.Option(help="walking speeds in m/s")] = None,
     broken: Annotated[list[str] | None, typer.Option(help="broken actuators, e.g. right_knee")] = None,
-    push_duration: Annotated[float | None, typer.Option(help="push duration in s (the old default: 0.2 with --push-profile constant)")] = None,
+    push_duration: Annotated[float | None, typer.Option(help="push duration in s, at most 2 (the old default: 0.2 with "
+                                                             "--push-profile constant)")] = None,
     push_profile: Annotated[str | None, typer.Option(help="push force over time: half-sine (peak = --forces) or constant")] = None,
     window: Annotated[float | None, typer.Option(help="seconds recorded from the event (longer records the same "
                                                       "rollouts for longer, 1 to 20)")] = None,
@@ -453,11 +499,10 @@ def evaluate(
     from g1fall.bench import benchmark, scenarios
 
     _check_format(fmt)
-    if rollouts <= 0:
-        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
+    _check_rollouts(rollouts)
     _check_seed(seed)
-    if workers is not None and workers < 0:
-        fail(f"bad --workers {workers}; accepted: an integer >= 1, or 0 for one per core")
+    if workers is not None and not 0 <= workers <= MAX_WORKERS:
+        fail(f"bad --workers {workers}; accepted: an integer >= 1, or 0 for one per core (at most {MAX_WORKERS})")
     if trigger not in ("oracle", "detector", "both", "hold"):
         fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both, hold")
     _check_policy_path(policy)
@@ -475,7 +520,8 @@ def evaluate(
             **{k: _floats(v, k.replace("_", "-")) for k, v in shift_options.items()})
         overrides = {k: v for k, v in dict(
             forces=_floats(forces, "forces"), directions=_floats(directions, "directions"),
-            bodies=_strings(bodies), speeds=_floats(speeds, "speeds"), broken=_strings(broken)).items() if v}
+            bodies=_strings(bodies, "bodies"), speeds=_floats(speeds, "speeds"),
+            broken=_strings(broken, "broken")).items() if v}
         push = dict(push_duration=scenarios.DEFAULT_PUSH_DURATION if push_duration is None else push_duration,
                     push_profile=scenarios.DEFAULT_PUSH_PROFILE if push_profile is None else push_profile)
         recorded = scenarios.WINDOW if window is None else window
@@ -551,6 +597,7 @@ def evaluate(
     if todo and took > 1.0:  # for the next run's first estimate
         benchmark.record_rate("evaluate", setup, s_per_rollout=round(took / todo, 5))
     show(summary_sheets(summary), fmt)
+    warn_unstable(summary)
     say.print(f"results: {out}/summary.json, metrics.csv, raw/")
 
 
@@ -583,25 +630,28 @@ def train(
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help=PARAM_HELP + "; recorded in the run's "
                                                     "config.yml")] = None,
     timesteps: Annotated[int | None, typer.Option(help="env steps (whole rollouts of n_envs × ppo.n_steps: a "
-                                                       "rest is rounded up, and said so)")] = None,
-    n_envs: Annotated[int | None, typer.Option(help="parallel envs")] = None,
+                                                       "rest is rounded up, and said so; with --resume the total "
+                                                       "to reach; at most 10,000,000,000)")] = None,
+    n_envs: Annotated[int | None, typer.Option(help="parallel envs (1 to 1,024)")] = None,
     eval_freq: Annotated[int | None, typer.Option(help="env steps between selection evaluations, the first at "
                                                        "step 0 (0: none)")] = None,
     save_freq: Annotated[int | None, typer.Option(help="env steps between checkpoints (and one at the last "
                                                        "step)")] = None,
     device: Annotated[str, typer.Option(help="cpu, or cuda / cuda:N where torch sees a GPU: the policy and its "
                                              "update there, the envs stepping on the CPU")] = "cpu",
-    seed: Annotated[int | None, typer.Option(help="seed of envs, networks and sampling",
+    seed: Annotated[int | None, typer.Option(help="seed of envs, networks and sampling (0 to 2^32 - 1)",
                                              show_default="0; with --resume the run's own")] = None,
     log_dir: Annotated[Path, typer.Option(help="runs go to LOG_DIR/ppo/G1Fall-v0_<n>/, the next free n "
-                                               "(rl-zoo3's layout)")] = Path("logs"),
+                                               "(rl-zoo3's layout)", parser=_path)] = Path("logs"),
     resume: Annotated[Path | None, typer.Option(help="continue RUN_DIR from its last checkpoint")] = None,
     trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP + " (--resume)")] = False,
 ) -> None:
     """Train the fall-protection policy: PPO + ROA history encoder + LCP penalty, curriculum over p. Says the
     work and its estimated time before it starts, and the time left as it goes."""
-    if timesteps is not None and timesteps <= 0:
-        fail(f"bad --timesteps {timesteps}; accepted: an integer >= 1")
+    from g1fall.learn.config import MAX_ENVS, MAX_TIMESTEPS
+
+    if timesteps is not None and not 1 <= timesteps <= MAX_TIMESTEPS:
+        fail(f"bad --timesteps {timesteps}; accepted: an integer >= 1 and <= {MAX_TIMESTEPS:,}")
     if n_envs is not None and not 1 <= n_envs <= MAX_ENVS:
         fail(f"bad --n-envs {n_envs}; accepted: an integer 1..{MAX_ENVS}")
     if seed is not None:
@@ -635,13 +685,19 @@ def train(
         seed = train_mod.run_seed(resume, seed)
         total = timesteps or cfg.n_timesteps
         train_mod.check_schedule(cfg, total)
+        if n_envs is not None:
+            config_mod.check_rollout(n_envs, cfg.ppo.n_steps, "--n-envs x ppo.n_steps")
         if resume:
             train_mod.check_resume(resume, cfg, trust_pickle)
-    except train_mod.TrainError as exc:
+    except (train_mod.TrainError, config_mod.ConfigError) as exc:
         fail(str(exc))
     if resume is None:
         _check_out_dir(log_dir, "--log-dir")
     work = train_mod.plan(cfg, timesteps, n_envs, resume, device)
+    if resume and work.steps <= work.start:  # PPO would stop before its first rollout
+        fail(f"nothing to train: '{resume}' holds {work.start:,} env steps already and "
+             f"{'--timesteps' if timesteps else 'its n_timesteps'} is {total:,}; accepted: --timesteps above "
+             f"{work.start:,} (the total to reach)")
     console.print(f"[bold]g1fall train[/] {work.work()}; seed {seed}, device {device}", highlight=False)
     if given:
         console.print(f"overrides: {', '.join(given)} (recorded in the run's config.yml)", highlight=False)
@@ -745,7 +801,7 @@ def export(
 @app.command(cls=HelpCommand)
 def report(
     eval_dir: Annotated[Path, typer.Argument(help="a g1fall evaluate output folder")],
-    out: Annotated[Path | None, typer.Option(help="figure folder", show_default="EVAL_DIR/report")] = None,
+    out: Annotated[Path | None, typer.Option(help="figure folder", show_default="EVAL_DIR/report", parser=_path)] = None,
     compare: Annotated[str, typer.Option(help="A:B for the distribution difference", show_default="ours:dpc")] = "",
 ) -> None:
     """Draw the paper's figures (PNG) and one self-contained HTML report from an evaluation."""
@@ -773,13 +829,13 @@ def render(
     config: Annotated[str, typer.Option(help="config index in the scenario's grid or its id, e.g. 550N_90deg_head")] = "0",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a", help="repeat for side by side")] = None,
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours", show_default="the shipped policy")] = "",
-    seed: Annotated[int, typer.Option(help="seed, as in g1fall evaluate")] = 0,
-    rollout: Annotated[int, typer.Option(help="rollout index within the config")] = 0,
-    seconds: Annotated[float, typer.Option(help="seconds after the event")] = 3.0,
-    before: Annotated[float, typer.Option(help="seconds before the event")] = 0.5,
-    fps: Annotated[int, typer.Option(help="frames per second")] = 25,
-    width: Annotated[int, typer.Option(help="pixels per algorithm")] = 480,
-    height: Annotated[int, typer.Option(help="pixels")] = 360,
+    seed: Annotated[int, typer.Option(help="seed, as in g1fall evaluate (0 to 2^32 - 1)")] = 0,
+    rollout: Annotated[int, typer.Option(help="rollout index within the config (below 10,000)")] = 0,
+    seconds: Annotated[float, typer.Option(help="seconds after the event (at most 30)")] = 3.0,
+    before: Annotated[float, typer.Option(help="seconds before the event (at most 1)")] = 0.5,
+    fps: Annotated[int, typer.Option(help="frames per second (1 to 50)")] = 25,
+    width: Annotated[int, typer.Option(help="pixels per algorithm (16 to 1920)")] = 480,
+    height: Annotated[int, typer.Option(help="pixels (16 to 1080)")] = 360,
     out: Annotated[Path, typer.Option(help=".mp4 or .gif; a _strip.png of 6 snapshots is written beside it")] = Path(
         "fall.mp4"),
     trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
@@ -790,8 +846,13 @@ def render(
 
     algs = algorithm or ["ztc", "dpc"]
     _check_seed(seed)
-    if rollout < 0:
-        fail(f"bad --rollout {rollout}; accepted: an integer >= 0 (the rollout index within the config)")
+    if not 0 <= rollout < MAX_ROLLOUTS:
+        fail(f"bad --rollout {rollout}; accepted: an integer >= 0 and < {MAX_ROLLOUTS:,} (the rollout index within "
+             "the config)")
+    longest = max(len(name.encode()) for name in (out.name, f"{out.stem}_strip.png", f"{out.stem}_policies"))
+    if longest > NAME_MAX:
+        fail(f"bad --out '{out}': a file name of {longest} bytes with its _strip.png beside it; accepted: a file name "
+             f"of at most {NAME_MAX - len('_strip.png')} bytes")
     if not 0 < seconds <= MAX_SECONDS:  # NaN included
         fail(f"bad --seconds {seconds:g}; accepted: 0 < seconds <= {MAX_SECONDS:g}")
     if not 0 <= before <= MAX_BEFORE:
@@ -831,26 +892,27 @@ def render(
 
 @app.command(cls=HelpCommand)
 def tune(
-    trials: Annotated[int, typer.Option(help="run until the study holds this many finished trials")] = 50,
+    trials: Annotated[int, typer.Option(help="run until the study holds this many finished trials (at most "
+                                             "10,000)")] = 50,
     objective: Annotated[str, typer.Option(help="scalar (one score; rescores its best trials once finished) or "
                                                 "multi (CF, E, AI Pareto front)")] = "scalar",
     study_name: Annotated[str, typer.Option(help="study name; rerun the same command to continue it")] = "reward-weights",
     storage: Annotated[str | None, typer.Option(help="postgresql://… or journal:FILE",
                                                 show_default="SQLite: study.db in the study folder")] = None,
-    n_jobs: Annotated[int, typer.Option(help="worker processes on this machine")] = 1,
+    n_jobs: Annotated[int, typer.Option(help="worker processes on this machine (at most 256)")] = 1,
     timesteps_per_trial: Annotated[int | None, typer.Option(help="training budget of each trial (whole rollouts "
                                                                  "of n_envs × ppo.n_steps: a rest is rounded up, "
-                                                                 "and said so)")] = None,
+                                                                 "and said so; at most 10,000,000,000)")] = None,
     space: Annotated[Path | None, typer.Option(help="search space YAML",
                                                show_default="hyperparams/tune.yml")] = None,
     hyperparams: Annotated[Path | None, typer.Option(help="base hyperparams", show_default="hyperparams/ppo.yml")] = None,
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help=PARAM_HELP + ", on the base "
                                                     "hyperparams")] = None,
     tune_ppo: Annotated[bool, typer.Option(help="also search the PPO parameters of the space file")] = False,
-    seed: Annotated[int, typer.Option(help="sampler and training seed")] = 0,
+    seed: Annotated[int, typer.Option(help="sampler and training seed (0 to 2^32 - 1)")] = 0,
     log_dir: Annotated[Path | None, typer.Option(help="the study folder: study.db, trials.csv, best.yml, the "
                                                       "figures and the trials' runs/",
-                                                 show_default="logs/tune/STUDY_NAME")] = None,
+                                                 show_default="logs/tune/STUDY_NAME", parser=_path)] = None,
     fmt: Annotated[str, typer.Option("--format", help="table, csv or markdown: the best-trials table so, alone on "
                                                       "stdout (the other lines go to stderr)")] = "table",
 ) -> None:
@@ -858,17 +920,19 @@ def tune(
     controller on a selection subset off the README's grids). Says the work and its estimated time before it
     starts, and a line with the study's ETA after each trial."""
     _check_format(fmt)
-    if trials <= 0:
-        fail(f"bad --trials {trials}; accepted: an integer >= 1")
-    if n_jobs <= 0:
-        fail(f"bad --n-jobs {n_jobs}; accepted: an integer >= 1")
-    if timesteps_per_trial is not None and timesteps_per_trial <= 0:
-        fail(f"bad --timesteps-per-trial {timesteps_per_trial}; accepted: an integer >= 1")
+    if not 1 <= trials <= MAX_TRIALS:
+        fail(f"bad --trials {trials}; accepted: an integer >= 1 and <= {MAX_TRIALS:,}")
+    if not 1 <= n_jobs <= MAX_JOBS:
+        fail(f"bad --n-jobs {n_jobs}; accepted: an integer >= 1 and <= {MAX_JOBS}")
     _check_seed(seed)
     require_walker()
     from g1fall.learn import config as config_mod
     from g1fall.learn import train as train_mod
     from g1fall.learn import tune as tune_mod
+
+    if timesteps_per_trial is not None and not 1 <= timesteps_per_trial <= config_mod.MAX_TIMESTEPS:
+        fail(f"bad --timesteps-per-trial {timesteps_per_trial}; accepted: an integer >= 1 and <= "
+             f"{config_mod.MAX_TIMESTEPS:,}")
 
     if objective not in tune_mod.OBJECTIVES:
         fail(f"unknown objective '{objective}'; accepted: {', '.join(tune_mod.OBJECTIVES)}")
@@ -945,9 +1009,10 @@ def tune_sheet(study, tune_mod, space) -> Sheet:
 @app.command("detector", cls=HelpCommand)
 def detector_cmd(
     config: Annotated[Path | None, typer.Option(help="detector thresholds", show_default="hyperparams/detector.yml")] = None,
-    rollouts: Annotated[int, typer.Option(help="rollouts per benchmark config")] = 2,
-    minutes: Annotated[float, typer.Option(help="minutes of unperturbed standing and walking per speed")] = 10.0,
-    seed: Annotated[int, typer.Option(help="seed")] = 0,
+    rollouts: Annotated[int, typer.Option(help="rollouts per benchmark config (at most 10,000)")] = 2,
+    minutes: Annotated[float, typer.Option(help="minutes of unperturbed standing and walking per speed (at "
+                                               "most 1440)")] = 10.0,
+    seed: Annotated[int, typer.Option(help="seed (0 to 2^32 - 1)")] = 0,
     out: Annotated[Path, typer.Option(help="JSON file for the figures")] = Path("eval/detector.json"),
 ) -> None:
     """Measure the fall detector: detection rate and latency on the grids, false alarms when unperturbed."""
@@ -955,8 +1020,7 @@ def detector_cmd(
 
     from g1fall.bench import deploy, detector
 
-    if rollouts <= 0:
-        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
+    _check_rollouts(rollouts)
     if not 0 < minutes <= MAX_MINUTES:  # NaN included
         fail(f"bad --minutes {minutes:g}; accepted: 0 < minutes <= {MAX_MINUTES:g}")
     _check_seed(seed)
@@ -993,9 +1057,10 @@ def deploy_sim(
     algorithm: Annotated[str, typer.Option("--algorithm", "-a",
                          help="fall controller the detector switches to: ours, dpc, crouch, ztc")] = "dpc",
     policy: Annotated[str, typer.Option(help="ONNX file or run folder for --algorithm ours", show_default="the shipped policy")] = "",
-    rollouts: Annotated[int, typer.Option(help="rollouts")] = 4,
-    seed: Annotated[int, typer.Option(help="seed")] = 0,
-    out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)")] = Path("eval/deploy"),
+    rollouts: Annotated[int, typer.Option(help="rollouts (at most 10,000)")] = 4,
+    seed: Annotated[int, typer.Option(help="seed (0 to 2^32 - 1)")] = 0,
+    out: Annotated[Path, typer.Option(help="output folder (the same files as g1fall evaluate)",
+                                      parser=_path)] = Path("eval/deploy"),
     trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
 ) -> None:
     """Walker runs, the perturbation comes, the detector switches to the fall controller; oracle beside it."""
@@ -1003,8 +1068,7 @@ def deploy_sim(
 
     if algorithm not in ("ours", "dpc", "crouch", "ztc"):
         fail(f"unknown fall controller '{algorithm}'; accepted: ours, dpc, crouch, ztc")
-    if rollouts <= 0:
-        fail(f"bad --rollouts {rollouts}; accepted: an integer >= 1")
+    _check_rollouts(rollouts)
     _check_seed(seed)
     if policy and algorithm != "ours":
         fail(f"--policy does not apply to --algorithm {algorithm}; accepted: --policy with --algorithm ours")
@@ -1030,6 +1094,7 @@ def deploy_sim(
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     show([summary_sheet(summary)], "table")
+    warn_unstable(summary)
     det = summary[scenario][f"{algorithm}@det"]
     console.print(f"detector: fired in {det.get('detected_rate', 0):.0%} of rollouts, median "
                   f"{det.get('median_trigger_latency') or float('nan'):.3f} s after the event")
@@ -1138,6 +1203,15 @@ def paired_sheet(summary: dict) -> Sheet | None:
         sheet.rows.append([scen, name, cell(cmp["contact_force"], ".1f"), cell(cmp["motion_energy"], ".2f"),
                            cell(cmp["actuation_impulse"], ".3f")])
     return sheet
+
+
+def warn_unstable(summary: dict) -> None:
+    """A line on stderr for each entry with unstable rollouts: left out of its means (all of them: NaN)."""
+    for scenario, algs in summary.items():
+        for alg, entry in algs.items():
+            if entry.get("unstable_rollouts"):
+                note(f"warning: {scenario} {alg}: {entry['unstable_rollouts']} of {entry['n_rollouts']} rollouts "
+                     "unstable (a non-finite action or a diverged simulation), left out of its means")
 
 
 def summary_sheets(summary: dict) -> list[Sheet]:

@@ -337,3 +337,428 @@ def test_the_console_script_gives_one_line_for_usage_errors(tmp_path):
         assert len([line for line in proc.stderr.splitlines() if line.strip()]) == 1, proc.stderr
         assert proc.stdout == "" and "Traceback" not in proc.stderr
     shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------- the edges of every input (issue 47)
+# Classes of input that once reached a traceback, a hang or a silent acceptance: each row is refused in one line,
+# exit 2, before anything is written (the same check as above).
+DEEP_LIST = "G1Fall-v0:\n  n_envs: " + "[" * 20_000 + "]" * 20_000 + "\n"
+DEEP_MAP = "G1Fall-v0:\n" + "".join("  " * (i + 1) + f"k{i}:\n" for i in range(40)) + "  " * 41 + "v: 1\n"
+# the 551-byte "billion laughs": nine aliases of nine aliases of ... (~10^9 strings once expanded)
+LAUGHS = "\n".join(['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]',
+                    *(f"{c}: &{c} [{','.join(['*' + p] * 9)}]" for p, c in zip("abcdefgh", "bcdefghi"))]) + "\n"
+LONG = "x" * 300
+
+
+def _write_onnx(path: Path, kind: str) -> None:
+    """A policy with the g1fall interface (history [1, 10, 92] -> action [1, 29], the shipped file's action
+    metadata) whose network returns NaN (0 / 0), int64, or fails when run on any history but the zero one (a
+    reshape to a shape computed from the input: the load's check on a zero history passes)."""
+    import numpy as np
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    from g1fall.sim.assets import shipped_policy
+
+    x = helper.make_tensor_value_info("history", TensorProto.FLOAT, [1, 10, 92])
+    y = helper.make_tensor_value_info("action", TensorProto.INT64 if kind == "int64" else TensorProto.FLOAT, [1, 29])
+    inits = [numpy_helper.from_array(np.zeros((920, 29), np.float32), "w"),
+             numpy_helper.from_array(np.array([1, 920], np.int64), "flat"),
+             numpy_helper.from_array(np.array([1, 29], np.int64), "shape")]
+    nodes = [helper.make_node("Reshape", ["history", "flat"], ["h"]), helper.make_node("MatMul", ["h", "w"], ["z"])]
+    if kind == "nan":
+        nodes.append(helper.make_node("Div", ["z", "z"], ["action"]))
+    elif kind == "int64":
+        nodes.append(helper.make_node("Cast", ["z"], ["action"], to=TensorProto.INT64))
+    else:  # fails at run time: shape [1, 29 + ceil(max |history|)]
+        nodes += [helper.make_node("ReduceMax", ["history"], ["m"], keepdims=0), helper.make_node("Abs", ["m"], ["a"]),
+                  helper.make_node("Ceil", ["a"], ["c"]), helper.make_node("Cast", ["c"], ["ci"], to=TensorProto.INT64),
+                  helper.make_node("Add", ["shape", "ci"], ["s"]), helper.make_node("Reshape", ["z", "s"], ["action"])]
+    graph = helper.make_graph(nodes, "g", [x], [y], initializer=inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    for entry in onnx.load(str(shipped_policy())).metadata_props:
+        if entry.key not in ("hold_gate", "hold_release_rule", "fault_output"):
+            meta = model.metadata_props.add()
+            meta.key, meta.value = entry.key, entry.value
+    onnx.save(model, str(path))
+
+
+@pytest.fixture(scope="module")
+def edges(tmp_path_factory) -> Path:
+    f = tmp_path_factory.mktemp("edges")
+    # values the schema once let through to a traceback
+    (f / "int_key.yml").write_text("G1Fall-v0:\n  1: 2\n")
+    _hyperparams(f / "net_abc.yml", lambda b: b["policy_kwargs"].update(net_arch={"pi": ["abc"], "vf": [256]}))
+    _hyperparams(f / "net_neg.yml", lambda b: b["policy_kwargs"].update(net_arch={"pi": [-5], "vf": [256]}))
+    _hyperparams(f / "latent.yml", lambda b: b["policy_kwargs"].update(latent_dim=-1))
+    _hyperparams(f / "encoder_x.yml", lambda b: b["policy_kwargs"].update(encoder_arch=["x"]))
+    _hyperparams(f / "encoder_0.yml", lambda b: b["policy_kwargs"].update(encoder_arch=[0]))
+    (f / "deep_list.yml").write_text(DEEP_LIST)
+    (f / "deep_map.yml").write_text(DEEP_MAP)
+    _hyperparams(f / "nsteps_huge.yml", lambda b: b["ppo"].update(n_steps=10**11))
+    (f / "nsteps_1e11.yml").write_text("G1Fall-v0:\n  ppo: {n_steps: 1e11}\n")  # YAML 1.1: a string
+    _hyperparams(f / "envs_huge.yml", lambda b: b.update(n_envs=100_000))
+    _hyperparams(f / "threads_huge.yml", lambda b: b["train"].update(torch_threads=100_000))
+    # silently accepted once
+    (f / "block_false.yml").write_text("G1Fall-v0: false\n")
+    (f / "dup_key.yml").write_text("G1Fall-v0:\n  n_envs: 8\n  n_envs: 16\n")
+    _hyperparams(f / "event_late.yml", lambda b: b["curriculum"].update(event_time=[100, 200]))
+    _hyperparams(f / "latency_half.yml", lambda b: b["curriculum"].update(latency_steps=[0.5, 1.5]))
+    _hyperparams(f / "crouch_huge.yml", lambda b: b["env"].update(crouch=1e30))
+    # runaway work
+    (f / "laughs.yml").write_text(LAUGHS)
+    (f / "big.yml").write_text("G1Fall-v0:\n  n_envs: 8\n" + "#" * (2 << 20) + "\n")
+    (f / "space_nsteps.yml").write_text("ppo: {n_steps: [1, 2]}\n")
+    (f / "space_nsteps_float.yml").write_text("ppo: {n_steps: [64.5, 128]}\n")
+    (f / "space_gamma.yml").write_text("ppo: {gamma: [5, 10]}\n")
+    (f / "space_lr.yml").write_text("ppo: {learning_rate: [-1, -0.5]}\n")
+    (f / "space_envs.yml").write_text("n_envs: 100000\n")
+    (f / "space_seed.yml").write_text("seed: 100000000000000000000\n")
+    (f / "space_laughs.yml").write_text(LAUGHS)
+    (f / "det_alias.yml").write_text("tilt_max: &t 0.6\ntilt_min: *t\n")
+    _write_onnx(f / "int64.onnx", "int64")
+    return f
+
+
+HUGE = "99999999999999999999"
+EDGE_CASES = [
+    # values the schema let through to a traceback
+    ("train", ["--hyperparams", "{f}/int_key.yml"], "int_key.yml: key 1 is not a string at line 2"),
+    ("train", ["--hyperparams", "{f}/net_abc.yml"], "bad G1Fall-v0.policy_kwargs.net_arch.pi ['abc']; accepted: a "
+     "list of at most 8 layer sizes, each an integer 1..4096"),
+    ("train", ["--hyperparams", "{f}/net_neg.yml"], "bad G1Fall-v0.policy_kwargs.net_arch.pi [-5]"),
+    ("train", ["--hyperparams", "{f}/latent.yml"], "bad G1Fall-v0.policy_kwargs.latent_dim -1; accepted: a number >= 1"),
+    ("train", ["--hyperparams", "{f}/encoder_x.yml"], "bad G1Fall-v0.policy_kwargs.encoder_arch ['x']"),
+    ("train", ["--hyperparams", "{f}/deep_list.yml"], "deep_list.yml: nesting deeper than 32 levels"),
+    ("train", ["--hyperparams", "{f}/deep_map.yml"], "deep_map.yml: nesting deeper than 32 levels"),
+    ("train", ["--hyperparams", "{f}/nsteps_huge.yml"], "bad G1Fall-v0.ppo.n_steps 100000000000; accepted: a number "
+     ">= 2 and <= 262,144"),
+    ("train", ["--hyperparams", "{f}/nsteps_1e11.yml"], "G1Fall-v0.ppo.n_steps: expected int, got '1e11'"),
+    ("train", ["--hyperparams", "{f}/envs_huge.yml"], "bad G1Fall-v0.n_envs 100000; accepted: a number >= 1 and <= 1024"),
+    ("train", ["--hyperparams", "{f}/threads_huge.yml"], "bad G1Fall-v0.train.torch_threads 100000"),
+    ("train", ["--seed", "1e23"], "Invalid value for '--seed'"),
+    ("train", ["--seed", "100000000000000000000000"], "bad --seed 100000000000000000000000; accepted: an integer >= 0 "
+     "and <= 4294967295"),
+    ("train", ["--timesteps", "100000000000"], "bad --timesteps 100000000000; accepted: an integer >= 1 and <= "
+     "10,000,000,000"),
+    ("tune", ["--space", "{f}/space_nsteps.yml", "--tune-ppo"], "bad ppo.n_steps [1, 2] in {f}/space_nsteps.yml: 1 "
+     "is out of range; accepted: a number >= 2"),
+    ("tune", ["--space", "{f}/space_nsteps_float.yml"], "bad ppo.n_steps [64.5, 128]"),
+    ("render", ["--out", LONG + ".mp4"], "a file name of 310 bytes with its _strip.png beside it"),
+    ("tune", ["--study-name", LONG, "--storage", "journal:{f}/journal.log"], "bad --study-name"),
+    # silently accepted
+    ("train", ["--hyperparams", "{f}/encoder_0.yml"], "bad G1Fall-v0.policy_kwargs.encoder_arch [0]"),
+    ("train", ["--hyperparams", "{f}/block_false.yml"], "G1Fall-v0: expected a mapping of hyperparameters (or "
+     "nothing, for the defaults), got False"),
+    ("train", ["--hyperparams", "{f}/dup_key.yml"], "dup_key.yml: key 'n_envs' given twice at line 3; accepted: each "
+     "key once"),
+    ("train", ["--hyperparams", "{f}/event_late.yml"], "bad G1Fall-v0.curriculum.event_time [100, 200]; accepted: a "
+     "range of seconds from the episode's start that ends before the episode does"),
+    ("train", ["--hyperparams", "{f}/latency_half.yml"], "bad G1Fall-v0.curriculum.latency_steps [0.5, 1.5]; "
+     "accepted: a range [low, high] of integers"),
+    ("train", ["--hyperparams", "{f}/crouch_huge.yml"], "bad G1Fall-v0.env.crouch 1e+30; accepted: a number >= -0.75 "
+     "and <= 2.2"),
+    ("evaluate", ["--bodies", ""], "bad --bodies '': an empty name"),
+    ("evaluate", ["--bodies", ","], "bad --bodies ',': an empty name"),
+    ("evaluate", ["--bodies", "head,,torso"], "bad --bodies 'head,,torso': an empty name"),
+    ("evaluate", ["--scenario", "walk-break", "--broken", ""], "bad --broken '': an empty name"),
+    ("evaluate", ["--out", ""], "Invalid value for '--out': an empty path"),
+    ("deploy-sim", ["--out", " "], "Invalid value for '--out': an empty path"),
+    ("report", ["{f}", "--out", ""], "Invalid value for '--out': an empty path"),
+    ("train", ["--log-dir", ""], "Invalid value for '--log-dir': an empty path"),
+    ("tune", ["--log-dir", ""], "Invalid value for '--log-dir': an empty path"),
+    ("evaluate", ["-a", "x="], "bad algorithm 'x=': no policy after '='"),
+    ("evaluate", ["--friction", "0.5,0.5"], "bad --friction '0.5': given twice; accepted: each value once"),
+    ("evaluate", ["--gain-scale", "0.8", "--gain-scale", "0.8"], "bad --gain-scale '0.8': given twice"),
+    ("evaluate", ["--directions", "90", "--directions", "90"], "bad --directions '90': given twice"),
+    ("evaluate", ["--policy", "{f}/int64.onnx"], "output types ['tensor(int64)']; a g1fall policy takes and returns "
+     "float32"),
+    # runaway work
+    ("evaluate", ["--rollouts", HUGE], f"bad --rollouts {HUGE}; accepted: an integer >= 1 and <= 10,000"),
+    ("deploy-sim", ["--rollouts", HUGE], f"bad --rollouts {HUGE}; accepted: an integer >= 1 and <= 10,000"),
+    ("detector", ["--rollouts", HUGE], f"bad --rollouts {HUGE}"),
+    ("evaluate", ["--workers", "100000"], "bad --workers 100000"),
+    ("evaluate", ["--seed", HUGE], f"bad --seed {HUGE}"),
+    ("render", ["--rollout", HUGE], f"bad --rollout {HUGE}"),
+    ("tune", ["--trials", HUGE], f"bad --trials {HUGE}; accepted: an integer >= 1 and <= 10,000"),
+    ("tune", ["--n-jobs", "100000"], "bad --n-jobs 100000"),
+    ("tune", ["--timesteps-per-trial", "100000000000"], "bad --timesteps-per-trial 100000000000"),
+    ("train", ["--hyperparams", "{f}/laughs.yml"], "laughs.yml: anchor '&a' at line 1; accepted: YAML without "
+     "anchors and aliases"),
+    ("train", ["--hyperparams", "{f}/big.yml"], "big.yml: larger than 1 MiB"),
+    ("tune", ["--space", "{f}/space_laughs.yml"], "space_laughs.yml: anchor '&a' at line 1"),
+    ("detector", ["--config", "{f}/det_alias.yml"], "det_alias.yml: anchor '&t' at line 1"),
+    ("tune", ["--space", "{f}/space_gamma.yml", "--tune-ppo"], "bad ppo.gamma [5, 10] in {f}/space_gamma.yml: 5 is out "
+     "of range; accepted: a number > 0 and <= 1"),
+    ("tune", ["--space", "{f}/space_lr.yml", "--tune-ppo"], "bad ppo.learning_rate [-1, -0.5] in {f}/space_lr.yml: -1 "
+     "is out of range; accepted: a number > 0"),
+    ("tune", ["--space", "{f}/space_envs.yml"], "bad n_envs 100000 in {f}/space_envs.yml; accepted: an integer 1..1,024"),
+    ("tune", ["--space", "{f}/space_seed.yml"], "bad seed 100000000000000000000"),
+    # security: a study name is a folder name (issue 47, item 4)
+    ("tune", ["--study-name", "../../../../ESCAPED"], "bad --study-name '../../../../ESCAPED'; accepted: 1 to 100 "
+     "letters, digits, '_', '.' or '-', the first a letter or digit"),
+    ("tune", ["--study-name", ""], "bad --study-name ''"),
+    ("tune", ["--study-name", ".."], "bad --study-name '..'"),
+    ("tune", ["--study-name", "a/b"], "bad --study-name 'a/b'"),
+]
+
+
+def _one_line_exit_2(command: str, args: list[str], expected: str, f: Path, work: Path) -> None:
+    before = sorted(p.name for p in f.rglob("*"))
+    result = runner.invoke(app, [command, *(a.replace("{f}", str(f)) for a in args)])
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 2, result.output
+    assert len(lines) == 1, result.output
+    assert expected.replace("{f}", str(f)) in " ".join(lines[0].split()), lines[0]
+    assert lines[0].startswith("error: ")
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert list(work.iterdir()) == []
+    assert sorted(p.name for p in f.rglob("*")) == before
+
+
+@pytest.mark.parametrize("command, args, expected", EDGE_CASES,
+                         ids=[f"{c}-{'_'.join(a)[:50]}" for c, a, _ in EDGE_CASES])
+def test_the_edges_are_one_line_exit_2_nothing_written(command, args, expected, edges, tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("COLUMNS", "10000")  # a long path stays on its line
+    _one_line_exit_2(command, args, expected, edges, work)
+
+
+def test_a_bad_mujoco_gl_is_one_line(edges, tmp_path, monkeypatch):
+    """mujoco raises on a MUJOCO_GL it does not know when it is imported, which every command does."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("MUJOCO_GL", "bogus")
+    _one_line_exit_2("render", [], "bad MUJOCO_GL 'bogus'; accepted: egl (the default for render), osmesa", edges,
+                     work)
+
+
+def test_a_bad_upper_mean_in_metrics_csv_is_one_line(tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    _eval_folder(tmp_path / "ev_abc", GOOD_SUMMARY, GOOD_METRICS.replace(",1,550,", ",abc,550,"))
+    _one_line_exit_2("report", ["{f}/ev_abc"], "bad upper_mean 'abc' in '{f}/ev_abc/metrics.csv' line 2", tmp_path,
+                     work)
+
+
+# ---------------------------------------------------------------------------- evaluations that meet a bad state
+SMALL = ["-a", "dpc", "--rollouts", "1", "--forces", "550", "--directions", "90,180", "--bodies", "torso",
+         "--workers", "1"]  # 2 configs x 1 rollout: a few seconds
+
+
+def _last_line_error(result, expected: str) -> str:
+    """The command stopped with one error line, its last, and no traceback."""
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 2, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert "Traceback" not in result.output
+    assert [line for line in lines if line.startswith("error:")] == [lines[-1]], result.output
+    assert expected in " ".join(lines[-1].split()), lines[-1]
+    return lines[-1]
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and not p.name.endswith(".lock")}
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory) -> Path:
+    """The small evaluation, run once without trouble: what every repaired folder must end as."""
+    out = tmp_path_factory.mktemp("clean") / "ev"
+    result = runner.invoke(app, ["evaluate", *SMALL, "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_a_policy_returning_nan_is_counted_unstable(edges, tmp_path):
+    """A NaN action never reaches MuJoCo (which would zero it: a limp robot with finite metrics): the rollout ends
+    and counts as unstable, and its means, of no stable rollout, are NaN."""
+    _write_onnx(tmp_path / "nan.onnx", "nan")
+    out = tmp_path / "ev"
+    result = runner.invoke(app, ["evaluate", *SMALL, "-a", f"mine={tmp_path / 'nan.onnx'}", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    entry = json.loads((out / "summary.json").read_text())["stance-push"]
+    assert entry["mine"]["unstable_rollouts"] == entry["mine"]["n_rollouts"] == 2
+    assert entry["mine"]["contact_force"] != entry["mine"]["contact_force"]  # NaN
+    assert entry["dpc"]["unstable_rollouts"] == 0
+    assert ("warning: stance-push mine: 2 of 2 rollouts unstable (a non-finite action or a diverged simulation), "
+            "left out of its means") in result.output
+
+
+def test_a_policy_that_fails_at_run_time_is_one_line(tmp_path):
+    _write_onnx(tmp_path / "fails.onnx", "fails")
+    out = tmp_path / "ev"
+    result = runner.invoke(app, ["evaluate", *SMALL, "-a", f"mine={tmp_path / 'fails.onnx'}", "--out", str(out)])
+    _last_line_error(result, f"policy '{tmp_path / 'fails.onnx'}' failed at run time (")
+    assert not list(out.rglob("*tmp*")) and not (out / "summary.json").exists()
+
+
+def _enospc(path) -> OSError:
+    import errno
+    import os
+
+    return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+
+@pytest.mark.parametrize("when", ["start", "mid-run", "metrics.csv"])
+def test_a_full_disk_is_one_line_and_a_resume_finishes_the_run(when, clean, tmp_path, monkeypatch):
+    """No space at the start (run.json), after the first result, or while metrics.csv is written: one line naming
+    the folder and --resume; no partial file is left that a resume or a report would read (a cut run.json, a
+    *.tmp.npz, a cut metrics.csv, a summary of another state); the resume ends as a clean run does."""
+    import builtins
+
+    import numpy as np
+
+    from g1fall.bench import benchmark
+
+    out = tmp_path / "ev"
+    if when == "start":
+        real_write = Path.write_text
+
+        def write_text(self, data, *args, **kwargs):
+            if self.name.endswith("run.json.tmp"):
+                real_write(self, data[:10])  # what fitted
+                raise _enospc(self)
+            return real_write(self, data, *args, **kwargs)
+
+        monkeypatch.setattr(Path, "write_text", write_text)
+    elif when == "mid-run":
+        real_save, saved = np.savez_compressed, []
+
+        def savez(file, **arrays):
+            if saved:
+                Path(file).write_bytes(b"PK\x03\x04 cut")
+                raise _enospc(file)
+            saved.append(file)
+            return real_save(file, **arrays)
+
+        monkeypatch.setattr(benchmark.np, "savez_compressed", savez)
+    else:
+        def cut_open(file, mode="r", *args, **kwargs):
+            if Path(file).name == "metrics.csv" and "w" in mode:
+                with builtins.open(file, mode, *args, **kwargs) as fh:
+                    fh.write("scenario,config,algorithm,obj")
+                raise _enospc(file)
+            return builtins.open(file, mode, *args, **kwargs)
+
+        monkeypatch.setattr(benchmark, "open", cut_open, raising=False)
+    result = runner.invoke(app, ["evaluate", *SMALL, "--out", str(out)])
+    monkeypatch.undo()
+    _last_line_error(result, f"No space left on device): the evaluation in {out} stopped; finished configs are "
+                             "kept: free space and rerun the same command with --resume")
+    left = {p.name for p in out.rglob("*")}
+    assert not [n for n in left if "tmp" in n], left
+    assert not {"summary.json", "metrics.csv", "configs.csv"} & left, left
+    if (out / "run.json").exists():
+        json.loads((out / "run.json").read_text())  # never cut
+    again = runner.invoke(app, ["evaluate", *SMALL, "--out", str(out), "--resume"])
+    assert again.exit_code == 0, again.output
+    assert json.loads((out / "summary.json").read_text()) == json.loads((clean / "summary.json").read_text())
+    assert (out / "metrics.csv").read_text() == (clean / "metrics.csv").read_text()
+
+
+def _run_json(mutate):
+    def change(folder: Path) -> None:
+        run = json.loads((folder / "run.json").read_text())
+        mutate(run)
+        (folder / "run.json").write_text(json.dumps(run))
+    return change
+
+
+def _first_result(folder: Path) -> Path:
+    return sorted((folder / "raw").rglob("dpc.npz"))[0]
+
+
+def _truncate(folder: Path) -> None:
+    path = _first_result(folder)
+    path.write_bytes(path.read_bytes()[:100])
+
+
+def _keyless(folder: Path) -> None:
+    import numpy as np
+
+    np.savez(_first_result(folder), x=np.zeros(1))
+
+
+CORRUPT = {
+    "algorithms-list": (_run_json(lambda r: r.update(algorithms=[])), "run.json is damaged (algorithms []: expected "
+                        "{label: {trigger, role, policy_sha256}})"),
+    "configs-5": (_run_json(lambda r: r.update(configs=5)), "run.json is damaged (configs 5: expected a list of "
+                  "config ids)"),
+    "ztc-null": (_run_json(lambda r: r["algorithms"].update(ztc=None)), "run.json is damaged (algorithms.ztc null"),
+    "rollouts-text": (_run_json(lambda r: r.update(n_rollouts={"stance-push": "1"})), "run.json is damaged "
+                      "(n_rollouts"),
+    "run-json-empty": (lambda f: (f / "run.json").write_text(""), "cannot read"),
+    "npz-truncated": (_truncate, "damaged result"),
+    "npz-keyless": (_keyless, "(no contact_force, motion_energy, actuation_impulse, ...); accepted: delete it and "
+                    "rerun the same command with --resume"),
+}
+
+
+@pytest.mark.parametrize("case", list(CORRUPT))
+def test_a_damaged_folder_on_resume_is_one_line_and_left_as_it_was(case, clean, tmp_path):
+    import shutil as sh
+
+    out = tmp_path / "ev"
+    sh.copytree(clean, out)
+    damage, expected = CORRUPT[case]
+    damage(out)
+    before = _files(out)
+    result = runner.invoke(app, ["evaluate", *SMALL, "--out", str(out), "--resume"])
+    _last_line_error(result, expected)
+    assert _files(out) == before
+
+
+def test_a_study_whose_trials_all_fail_stops_in_one_line(tmp_path, monkeypatch):
+    """A cause that fails every trial (here: training raises) stops the study after MAX_FAILED_IN_A_ROW trials
+    with one line naming the error, instead of failing trials for ever."""
+    from g1fall.bench import benchmark
+    from g1fall.learn import tune as tune_mod
+
+    monkeypatch.setattr(benchmark, "scripted_reference", lambda *a, **k: {
+        "contact_force": 1.0, "motion_energy": 1.0, "actuation_impulse": 1.0})
+
+    def no_training(*args, **kwargs):
+        raise RuntimeError("the device is gone\nmore detail")
+
+    monkeypatch.setattr(tune_mod, "train", no_training)
+    (tmp_path / "space.yml").write_text(yaml.safe_dump({
+        "reward_weights": {"torques": [-0.029, -0.00029]}, "timesteps_per_trial": 128, "n_envs": 1,
+        "eval_rollouts": 1, "max_configs": 1}))
+    result = runner.invoke(app, ["tune", "--space", str(tmp_path / "space.yml"), "--log-dir", str(tmp_path / "st"),
+                                 "--trials", "50"])
+    _last_line_error(result, f"study 'reward-weights' stopped: {tune_mod.MAX_FAILED_IN_A_ROW} trials in a row "
+                             "failed, the last (trial 2) with RuntimeError: the device is gone; finished trials are "
+                             "kept")
+    import optuna
+
+    study = optuna.load_study(study_name="reward-weights", storage=f"sqlite:///{tmp_path / 'st' / 'study.db'}")
+    assert [t.state.name for t in study.trials] == ["FAIL"] * tune_mod.MAX_FAILED_IN_A_ROW
+    assert "RuntimeError: the device is gone" in (tmp_path / "st" / "trials.csv").read_text()
+
+
+def test_a_resume_that_asks_no_more_steps_is_one_line(tmp_path):
+    """--timesteps is the total a resumed run reaches: at or below the steps it holds, nothing would be trained."""
+    cfg = yaml.safe_load(config_mod.DEFAULT_FILE.read_text())
+    block = cfg["G1Fall-v0"]
+    block.update(n_envs=1, n_timesteps=128, vec_env="dummy")
+    block["ppo"].update(n_steps=64, batch_size=64, n_epochs=1)
+    block["train"].update(checkpoint_every=64, eval_every=0)
+    block["env"].update(walker_bank_seconds=0.5)
+    (tmp_path / "tiny.yml").write_text(yaml.safe_dump(cfg))
+    result = runner.invoke(app, ["train", "--hyperparams", str(tmp_path / "tiny.yml"), "--log-dir",
+                                 str(tmp_path / "logs")])
+    assert result.exit_code == 0, result.output
+    run = tmp_path / "logs" / "ppo" / "G1Fall-v0_1"
+    before = _files(run)
+    for steps in ("64", "128"):
+        again = runner.invoke(app, ["train", "--resume", str(run), "--timesteps", steps])
+        _last_line_error(again, f"nothing to train: '{run}' holds 128 env steps already and --timesteps is {steps}; "
+                                "accepted: --timesteps above 128 (the total to reach)")
+    assert _files(run) == before

@@ -25,9 +25,12 @@ import json
 import multiprocessing as mp
 import os
 import re
+import shutil
 import signal
 import threading
 import time
+import zipfile
+import zlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -113,6 +116,9 @@ def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSp
                 raise BenchmarkError(f"bad algorithm name '{name}' in '{text}'; accepted: letters, digits, '_', "
                                      f"'.', '-', not a built-in ({', '.join(ALGORITHMS)}) and not ending in "
                                      f"'{A0_SUFFIX}'")
+            if not path.strip():  # "" would be the shipped policy (or, as a path, the current folder)
+                raise BenchmarkError(f"bad algorithm '{text}': no policy after '='; accepted: NAME=PATH, PATH an "
+                                     "exported .onnx file or a g1fall train run folder")
             if not Path(path).exists():
                 raise BenchmarkError(f"policy '{path}' of algorithm '{name}' not found; accepted: an exported "
                                      ".onnx file or a g1fall train run folder")
@@ -252,7 +258,16 @@ def run_config(
     does not drop a robot the stiff hold keeps up. Algorithms that share a pre-event holder start from the same
     snapshot.
     """
-    world = world or World()
+    try:
+        return _run_config(cfg, algorithms, n_rollouts, seed, world or World(), release)
+    except PolicyError as exc:  # a network that fails at run time: one line, in a worker as in this process
+        raise BenchmarkError(str(exc)) from None
+
+
+def _run_config(
+    cfg: Config, algorithms: Sequence[AlgorithmSpec], n_rollouts: int, seed: int, world: World,
+    release: DetectorConfig | None,
+) -> dict[str, dict[str, np.ndarray]]:
     world.apply_shift(cfg.shift)  # the nominal model unless this config shifts the physics
     walker = Walker(WALKER)
     specs = {a.label: a for a in algorithms}
@@ -331,20 +346,66 @@ def raw_path(out: Path, cfg: Config, algorithm: str) -> Path:
     return out / "raw" / cfg.scenario / cfg.id / f"{algorithm}.npz"
 
 
+TMP_SUFFIX = ".tmp.npz"  # a result being written; never read, removed by the next evaluate of the folder
+
+
+def disk_error(out: Path, path: Path, exc: OSError) -> BenchmarkError:
+    """The one line of a write that failed (a full disk, a quota): the folder, and how to go on."""
+    return BenchmarkError(f"cannot write {path} ({exc.strerror or exc}): the evaluation in {out} stopped; finished "
+                          "configs are kept: free space and rerun the same command with --resume")
+
+
+def write_atomic(out: Path, path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` then rename ``tmp`` to ``path``: a failed or killed write never leaves a partial ``path``
+    (nor its temporary file); a failed one is :func:`disk_error`."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise disk_error(out, path, exc) from None
+
+
 def save_result(out: Path, cfg: Config, algorithm: str, result: dict[str, np.ndarray]) -> None:
     path = raw_path(out, cfg, algorithm)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **result)
-    os.replace(tmp, path)  # a killed run never leaves a half-written result behind
+    tmp = path.with_suffix(TMP_SUFFIX)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(tmp, **result)
+        os.replace(tmp, path)  # a killed run never leaves a half-written result behind
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise disk_error(out, path, exc) from None
 
 
-def load_result(out: Path, cfg: Config, algorithm: str) -> dict[str, np.ndarray] | None:
+# what every result file holds (write_summary reads them); files of older versions may lack the other flags
+RESULT_KEYS = (*METRICS, *EXTRA_METRICS, "fell", "critical_touch_time", "unstable", "achieved_speed")
+
+
+def _damaged(path: Path, why: str) -> BenchmarkError:
+    return BenchmarkError(f"damaged result {path} ({why}); accepted: delete it and rerun the same command with "
+                          "--resume (its config is run again), or a new --out")
+
+
+def load_result(out: Path, cfg: Config, algorithm: str, keys_only: bool = False) -> dict[str, np.ndarray] | None:
+    """One result file (None where there is none); :class:`BenchmarkError` (one line) for a damaged one: not a
+    readable .npz, or without a key every result has. ``keys_only``: check the file's index alone (a resume checks
+    every file it keeps so, before it runs), returning {}."""
     path = raw_path(out, cfg, algorithm)
     if not path.is_file():
         return None
-    with np.load(path) as f:
-        return {k: f[k] for k in f.files}
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            missing = [k for k in RESULT_KEYS if k not in f.files]
+            if missing:
+                raise _damaged(path, f"no {', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}")
+            return {} if keys_only else {k: f[k] for k in f.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        if isinstance(exc, BenchmarkError):
+            raise
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise _damaged(path, f"not a readable .npz: {first[:120]}") from None
 
 
 def policy_sha256(spec: AlgorithmSpec) -> str | None:
@@ -400,6 +461,32 @@ def _describe(key: str, value) -> str:
     return json.dumps(value)
 
 
+def _bad_run_json(run: dict) -> str | None:
+    """What is wrong with a run.json's recorded settings (the keys :func:`check_resume` compares), None if
+    nothing: each of the type :func:`run_settings` writes."""
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    configs, algorithms, rollouts = run.get("configs"), run.get("algorithms"), run.get("n_rollouts")
+    if not isinstance(configs, list) or not configs or not all(isinstance(c, str) for c in configs):
+        return f"configs {json.dumps(configs)[:60]}: expected a list of config ids"
+    if not isinstance(algorithms, dict) or not algorithms:
+        return f"algorithms {json.dumps(algorithms)[:60]}: expected {{label: {{trigger, role, policy_sha256}}}}"
+    for label, entry in algorithms.items():
+        if not (isinstance(entry, dict) and isinstance(entry.get("role"), str) and isinstance(entry.get("trigger"), str)
+                and isinstance(entry.get("policy_sha256"), (str, type(None)))):
+            return f"algorithms.{label} {json.dumps(entry)[:60]}: expected {{trigger, role, policy_sha256}}"
+    if rollouts is not None and not (isinstance(rollouts, dict) and all(
+            isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in rollouts.values())):
+        return f"n_rollouts {json.dumps(rollouts)[:60]}: expected {{scenario: rollouts}}"
+    if "seed" in run and not (isinstance(run["seed"], int) and not isinstance(run["seed"], bool)):
+        return f"seed {json.dumps(run['seed'])[:60]}: expected an integer"
+    window = run.get("window")
+    if window is not None and not (number(window) or isinstance(window, list) and all(number(w) for w in window)):
+        return f"window {json.dumps(window)[:60]}: expected seconds"
+    return None
+
+
 def check_resume(out: Path, settings: dict) -> dict:
     """Refuse (:class:`BenchmarkError`, one line) a ``--resume`` whose settings differ from those ``out/run.json``
     recorded: finished results are only kept when they are results of this very run. Returns what run.json
@@ -418,6 +505,9 @@ def check_resume(out: Path, settings: dict) -> dict:
     if not isinstance(previous, dict) or not {"configs", "algorithms"} <= set(previous):
         raise BenchmarkError(f"--resume: {run_file} was written by an older g1fall and does not record the grid and "
                              "algorithms; accepted: rerun without --resume into a new --out")
+    if (why := _bad_run_json(previous)) is not None:
+        raise BenchmarkError(f"--resume: {run_file} is damaged ({why}); accepted: a folder written by g1fall "
+                             "evaluate, or a new --out")
     for entry in (previous["algorithms"] if isinstance(previous["algorithms"], dict) else {}).values():
         if isinstance(entry, dict) and entry.get("role") == "prior":  # older run.json files: the a0 role's old name
             entry["role"] = "a0"
@@ -479,8 +569,8 @@ def check_run(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_
               seed: int, out: Path, resume: bool = False, replace: Sequence[str] = ()) -> dict:
     """Everything :func:`evaluate` refuses (:class:`BenchmarkError`, one line), checked without writing: a
     ``--replace`` without ``--resume`` or of another algorithm, a ``--resume`` whose settings differ from
-    ``out/run.json`` (the replaced labels aside: they run afresh). Returns the settings run.json will record. The
-    command line calls it before it puts the exported policies into ``out``."""
+    ``out/run.json`` (the replaced labels aside: they run afresh) or that would keep a damaged result. Returns the
+    settings run.json will record. The command line calls it before it puts the exported policies into ``out``."""
     scen = sorted({c.scenario for c in configs})
     per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
     settings = run_settings(configs, algorithms, per_scenario, seed)
@@ -498,6 +588,10 @@ def check_run(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_
         kept = {k: v for k, v in settings["algorithms"].items() if k not in replaced}
         previous = check_resume(out, {**settings, "algorithms": kept}).get("algorithms", {})
         settings["algorithms"] = {**{k: v for k, v in previous.items() if k not in replaced}, **settings["algorithms"]}
+        for cfg in configs:  # a damaged result that would be kept: one line now, not after the run
+            for label in settings["algorithms"]:
+                if label not in replaced:
+                    load_result(out, cfg, label, keys_only=True)
     return settings
 
 
@@ -511,8 +605,12 @@ def _evaluate(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_
     run_file = out / "run.json"
     if replace:  # only once every check has passed: forget deletes results
         forget(out, _replaced(algorithms, replace))
-    out.mkdir(parents=True, exist_ok=True)
-    run_file.write_text(json.dumps(settings, indent=1))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise disk_error(out, out, exc) from None
+    clear_leftovers(out)
+    write_atomic(out, run_file, lambda tmp: tmp.write_text(json.dumps(settings, indent=1)))
     todo = []
     for cfg in configs:
         missing = [a for a in algorithms if not (resume and raw_path(out, cfg, a.label).is_file())]
@@ -525,6 +623,22 @@ def _evaluate(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_
             progress(cfg)
     labels = settings["algorithms"]
     return write_summary(out, configs, list(labels), learned=[k for k, v in labels.items() if v["role"] in LEARNED])
+
+
+SUMMARY_FILES = ("metrics.csv", "configs.csv", "cells.csv", "directions.csv", "summary.json")  # summary.json last
+SUMMARY_TMP = ".summary.tmp"  # write_summary's folder of files being written
+
+
+def clear_leftovers(out: Path) -> None:
+    """Before an evaluation writes into ``out``: remove what an earlier one left half-done (results being written
+    when it stopped, a summary being written) and the summary files, which describe the folder as it was and are
+    written anew at the end: a run that stops before then leaves no summary that a report would read as this
+    run's."""
+    for tmp in (out / "raw").glob(f"*/*/*{TMP_SUFFIX}"):
+        tmp.unlink(missing_ok=True)
+    shutil.rmtree(out / SUMMARY_TMP, ignore_errors=True)
+    for name in SUMMARY_FILES:
+        (out / name).unlink(missing_ok=True)
 
 
 def forget(out: Path, labels: Sequence[str]) -> None:
@@ -746,18 +860,35 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
             entry["achieved_speed"] = float(np.mean([r["achieved_speed"].mean() for r in results]))
             entry["n_configs"] = len(results)
             entry["n_rollouts"] = int(fell.size)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
-    with open(out / "metrics.csv", "w", newline="") as f:
-        fields = ["scenario", "config", "algorithm", "object", "metric", "upper_mean", *factor_keys]
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
-    if config_rows:
-        with open(out / "configs.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(config_rows[0]))
+    # every file is written into a folder beside the others first, then each renamed into place, summary.json
+    # last: a write that fails (a full disk) leaves none of them, and the folder's old ones are gone already
+    # (clear_leftovers), so no report reads a cut metrics.csv or a summary of another state of the folder
+    tmp = out / SUMMARY_TMP
+    try:
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
+        with open(tmp / "metrics.csv", "w", newline="") as f:
+            fields = ["scenario", "config", "algorithm", "object", "metric", "upper_mean", *factor_keys]
+            writer = csv.DictWriter(f, fieldnames=fields)
             writer.writeheader()
-            writer.writerows(config_rows)
-        write_views(out, config_rows, learned)  # cells.csv and directions.csv
+            writer.writerows(rows)
+        if config_rows:
+            with open(tmp / "configs.csv", "w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=list(config_rows[0]))
+                writer.writeheader()
+                writer.writerows(config_rows)
+            write_views(tmp, config_rows, learned)  # cells.csv and directions.csv
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
+        for name in SUMMARY_FILES:
+            if (tmp / name).is_file():
+                os.replace(tmp / name, out / name)
+            else:
+                (out / name).unlink(missing_ok=True)  # no rows of it now: no older file of it stays beside
+        tmp.rmdir()
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        failed = Path(exc.filename).name if getattr(exc, "filename", None) else "summary.json"
+        raise disk_error(out, out / failed, exc) from None
     return summary
 
 

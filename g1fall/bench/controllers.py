@@ -36,6 +36,12 @@ from g1fall.contract import (
 from g1fall.sim.robot import CONTROL_DT, DEFAULT_POSE, NJ, World
 
 
+class NonFiniteAction(FloatingPointError):
+    """A learned policy's network returned NaN or infinity: the rollout ends there and counts as unstable (a PD
+    target of NaN would otherwise reach MuJoCo, which zeroes a bad control silently: a limp robot, finite
+    metrics)."""
+
+
 class Controller(Protocol):
     name: str
 
@@ -288,6 +294,9 @@ class LearnedPolicy:
         if list(shape[1:]) != [HISTORY, N_OBS]:
             raise PolicyError(f"'{path}' expects input {shape}, the G1 observation history is [1, {HISTORY}, {N_OBS}]")
         n_act = actuation.n_actions
+        if inputs[0].type != "tensor(float)" or any(o.type != "tensor(float)" for o in outputs):
+            raise PolicyError(f"'{path}' has input type {inputs[0].type} and output types {[o.type for o in outputs]}; "
+                              "a g1fall policy takes and returns float32 (tensor(float))")
         if len(outputs) < 1 or list(outputs[0].shape[1:]) != [n_act]:
             raise PolicyError(f"'{path}' returns {[o.shape for o in outputs]}; a g1fall policy returns one action "
                               f"[1, {n_act}]" + (" (leg_gain_max > 0: with the hold action)" if n_act > NJ else ""))
@@ -328,7 +337,14 @@ class LearnedPolicy:
         def run(history: np.ndarray) -> np.ndarray:
             if history is not net.input:  # the policy's own history is the bound input itself
                 net.input[:] = history
-            return net.run()[0]
+            try:
+                return net.run()[0]
+            except Exception as exc:  # onnxruntime's own exception types: a node that fails on this input
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise PolicyError(f"policy '{path}' failed at run time ({first[:200]}); accepted: a file written "
+                                  "by g1fall export") from None
+
+        run(np.zeros((1, HISTORY, N_OBS), dtype=np.float32))  # a network that cannot run fails here, in one line
 
         def run_fault(history: np.ndarray) -> np.ndarray:
             run(history)  # one onnxruntime call computes both outputs
@@ -367,7 +383,10 @@ class LearnedPolicy:
         actor_obs(world, self.last_action, h[-1])
         # the fault network once an actuator has failed (world.alive: 0 for a broken joint), else the push network
         faulted = self._run_fault is not None and world.alive.min() < 1.0
-        return self.mapper.step((self._run_fault if faulted else self._run)(self.history), world)
+        action = (self._run_fault if faulted else self._run)(self.history)
+        if not np.isfinite(action).all():
+            raise NonFiniteAction(f"non-finite action from policy {self.name}")
+        return self.mapper.step(action, world)
 
 
 class PolicyError(ValueError):

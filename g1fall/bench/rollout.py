@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from g1fall.bench.controllers import Controller, Walker
+from g1fall.bench.controllers import ZTC, Controller, NonFiniteAction, Walker
 from g1fall.bench.detector import FallDetector
 from g1fall.bench.metrics import Recorder
 from g1fall.bench.scenarios import EVENT_JITTER, JOINT_NOISE, PRE_EVENT, WINDOW, Config
@@ -88,7 +88,8 @@ def record_window(
     world: World, controller: Controller, on_tick: Tick | None = None, window: float = WINDOW,
     holder: Controller | None = None, detector: FallDetector | None = None, history: np.ndarray | None = None,
 ) -> tuple[dict[str, np.ndarray], bool]:
-    """Run the recorded window from the event; returns the metric arrays and an instability flag.
+    """Run the recorded window from the event; returns the metric arrays and an instability flag (the simulation
+    diverged, or a learned policy returned a non-finite action: the window ends there either way).
 
     With a ``detector`` the ``holder`` (walker or DPC) stays in control after the event until the
     detector fires on the pelvis IMU; then ``controller`` takes over (a learned policy with the last 10
@@ -101,6 +102,7 @@ def record_window(
         active, trigger_time = holder, np.nan
         detector.reset()
         hist = history.copy()
+    diverged = False
     for k in range(ticks):
         if on_tick:
             on_tick(k, ticks)
@@ -109,12 +111,18 @@ def record_window(
                 trigger_time = k * world.control_dt
                 take_over(world, controller, hist)
                 active = controller
-        tick(world, active, rec.record)
+        try:
+            tick(world, active, rec.record)
+        except NonFiniteAction:
+            diverged = True
+            if rec.t == 0:  # the read-outs need a recorded step: one limp tick (the rollout is left out anyway)
+                tick(world, ZTC(), rec.record)
+            break
         if world.unstable():
             break
     arrays = rec.finish()
     arrays["trigger_time"] = np.array(trigger_time)
-    return arrays, world.unstable()
+    return arrays, diverged or world.unstable()
 
 
 _NO_ACTION = np.zeros(NJ)

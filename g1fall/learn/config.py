@@ -158,6 +158,9 @@ def _lists(node: Any) -> Any:
 
 # ---------------------------------------------------------------------------- the schema, from the dataclasses
 _RANGE = "range"  # a list of two numbers [low, high]
+_INT_RANGE = "int range"  # a list of two integers [low, high]
+_SIZES = "sizes"  # a list of layer sizes (list[int]): each an integer 1..MAX_LAYER, at most MAX_LAYERS of them
+MAX_LAYER, MAX_LAYERS = 4096, 8
 
 
 def _schema(cls: type) -> dict[str, Any]:
@@ -169,12 +172,15 @@ def _schema(cls: type) -> dict[str, Any]:
             continue
         hint = hints[f.name]
         origin, args = typing.get_origin(hint), typing.get_args(hint)
-        if "schema" in f.metadata:
-            out[f.name] = f.metadata["schema"]
+        if "schema" in f.metadata:  # a mapping of fixed keys: its values typed as the hint's value type says
+            sizes = origin is dict and args[1] == list[int]
+            out[f.name] = {k: _SIZES if sizes else v for k, v in f.metadata["schema"].items()}
         elif dataclasses.is_dataclass(hint):
             out[f.name] = _schema(hint)
         elif origin is tuple:
-            out[f.name] = _RANGE
+            out[f.name] = _INT_RANGE if args[0] is int else _RANGE
+        elif hint == list[int]:
+            out[f.name] = _SIZES
         elif origin in (list, dict):
             out[f.name] = origin
         elif type(None) in args:  # X | None: the YAML gives X
@@ -187,14 +193,30 @@ def _schema(cls: type) -> dict[str, Any]:
 SCHEMA: dict[str, Any] = _schema(TrainConfig)
 
 
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
 def _check(node: Any, schema: Any, path: str) -> None:
     if isinstance(schema, dict):
         if not isinstance(node, dict):
-            raise ConfigError(f"{path}: expected a mapping, got {type(node).__name__}")
+            raise ConfigError(f"{path}: expected a mapping, got {node!r}")
         for key, value in node.items():
             if key not in schema:
                 raise ConfigError(f"unknown key '{path}.{key}'; accepted: {', '.join(schema)}")
             _check(value, schema[key], f"{path}.{key}")
+        return
+    if schema == _SIZES:
+        ok = isinstance(node, (list, tuple)) and len(node) <= MAX_LAYERS and all(
+            _is_int(v) and 1 <= v <= MAX_LAYER for v in node)
+        if not ok:
+            raise ConfigError(f"bad {path} {node!r}; accepted: a list of at most {MAX_LAYERS} layer sizes, each an "
+                              f"integer 1..{MAX_LAYER}")
+        return
+    if schema == _INT_RANGE:
+        if not (isinstance(node, (list, tuple)) and len(node) == 2 and all(_is_int(v) for v in node)
+                and node[0] <= node[1]):
+            raise ConfigError(f"bad {path} {node!r}; accepted: a range [low, high] of integers, low <= high")
         return
     if schema == _RANGE:
         ok = isinstance(node, (list, tuple)) and len(node) == 2 and all(
@@ -217,28 +239,47 @@ def _check(node: Any, schema: Any, path: str) -> None:
         raise ConfigError(f"{path}: expected {schema.__name__}, got {node!r}")
 
 
+# Upper bounds on sizes: each far above any recipe, so that a typo fails here in one line instead of exhausting memory
+# or time in training. MAX_ENVS is also train --n-envs' bound; a rollout of n_envs x ppo.n_steps samples of ~4.2 KB
+# (the observation dict in float32) is at most MAX_ROLLOUT samples, ~1.1 GB (MAX_ENVS envs of ppo.yml's 256 steps)
+MAX_ENVS = 1024
+MAX_ROLLOUT = 262_144
+MAX_TIMESTEPS = 10_000_000_000  # 500 runs of the paper's 20M steps
+MAX_THREADS = 256
+MAX_EVAL_ROLLOUTS = 1000
+# the crouch's depth: the knee target (default 0.669 rad + crouch) stays inside the knee's range [-0.087, 2.88] rad
+CROUCH_RANGE = (-0.75, 2.2)
+MAX_GAIN_SCALE = 100.0
+MAX_LATENCY_STEPS = 40  # physics steps: 0.2 s
 # value ranges beyond the types: key path -> (low, high, whether low itself is allowed), None = unbounded
 _POSITIVE, _NON_NEGATIVE, _UNIT, _AT_LEAST_ONE = (0, None, False), (0, None, True), (0, 1, True), (1, None, True)
+_THREADS = (1, MAX_THREADS, True)
+_GAIN = (0, MAX_GAIN_SCALE, False)
 RANGES: dict[str, tuple[float, float | None, bool]] = {
-    "n_envs": _AT_LEAST_ONE, "n_timesteps": _AT_LEAST_ONE, "n_workers": _AT_LEAST_ONE,
-    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": (2, None, True), "ppo.batch_size": (2, None, True),  # SB3: > 1
-    "ppo.n_epochs": _AT_LEAST_ONE, "ppo.gamma": (0, 1, False), "ppo.gae_lambda": _UNIT, "ppo.clip_range": _POSITIVE,
+    "n_envs": (1, MAX_ENVS, True), "n_timesteps": (1, MAX_TIMESTEPS, True), "n_workers": (1, MAX_ENVS, True),
+    "policy_kwargs.latent_dim": (1, MAX_LAYER, True), "policy_kwargs.log_std_init": (-20, 5, True),
+    "ppo.learning_rate": _POSITIVE, "ppo.n_steps": (2, MAX_ROLLOUT, True),  # SB3: > 1
+    "ppo.batch_size": (2, MAX_ROLLOUT, True),
+    "ppo.n_epochs": (1, 1000, True), "ppo.gamma": (0, 1, False), "ppo.gae_lambda": _UNIT, "ppo.clip_range": _POSITIVE,
     "ppo.ent_coef": _NON_NEGATIVE, "ppo.vf_coef": _NON_NEGATIVE, "ppo.max_grad_norm": _POSITIVE,
     "ppo.target_kl": _POSITIVE,
     "roa.lambda_start": _NON_NEGATIVE, "roa.lambda_end": _NON_NEGATIVE, "roa.delay": _UNIT, "roa.ramp": _UNIT,
     "roa.adaptation_lr": _POSITIVE, "roa.estimate_every": _AT_LEAST_ONE,
     "lcp.coef": _NON_NEGATIVE, "lcp.subsample": (0, 1, False),
     "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
-    "env.episode_seconds": (0, 60, False), "env.action_scale": _POSITIVE, "env.pd_gain_scale": _POSITIVE,
-    "env.leg_gain_scale": _POSITIVE, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
-    "env.leg_gain_max": _NON_NEGATIVE, "env.hold_window": _NON_NEGATIVE,
+    "env.episode_seconds": (0, 60, False), "env.action_scale": (0, 10, False), "env.pd_gain_scale": _GAIN,
+    "env.leg_gain_scale": _GAIN, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
+    "env.leg_gain_max": (0, MAX_GAIN_SCALE, True), "env.hold_window": _NON_NEGATIVE,
+    "env.crouch": (*CROUCH_RANGE, True),
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,
     "curriculum.late_takeover_prob": _UNIT, "curriculum.late_takeover_max": _POSITIVE,
     "curriculum.push_duration": (0, 2, False), "curriculum.push_force": (0, MAX_FORCE, True),
     "curriculum.event_time": _NON_NEGATIVE,
-    "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _POSITIVE, "curriculum.latency_steps": _NON_NEGATIVE,
-    "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE, "train.eval_rollouts": _AT_LEAST_ONE,
-    "train.torch_threads": _AT_LEAST_ONE, "train.learner_threads": _NON_NEGATIVE,
+    "curriculum.friction": _POSITIVE, "curriculum.gain_scale": _GAIN,
+    "curriculum.latency_steps": (0, MAX_LATENCY_STEPS, True),
+    "train.checkpoint_every": _AT_LEAST_ONE, "train.eval_every": _NON_NEGATIVE,
+    "train.eval_rollouts": (1, MAX_EVAL_ROLLOUTS, True),
+    "train.torch_threads": _THREADS, "train.learner_threads": (0, MAX_THREADS, True),
     "train.lr_final": _NON_NEGATIVE, "train.lr_anneal_start": _NON_NEGATIVE,
 }
 LATE_HOLDERS = ("walker", "dpc", "gate")  # curriculum.late_takeover_holder
@@ -246,9 +287,23 @@ CHOICES: dict[str, tuple[str, ...]] = {"policy_kwargs.activation_fn": ACTIVATION
                                        "curriculum.late_takeover_holder": LATE_HOLDERS, "lcp.path": LCP_PATHS}
 
 
+def _number(v: float) -> str:
+    return f"{int(v):,}" if float(v).is_integer() and abs(v) >= 10_000 else f"{v:g}"
+
+
 def _accepted(low: float, high: float | None, low_ok: bool) -> str:
-    lower = f">= {low:g}" if low_ok else f"> {low:g}"
-    return f"a number {lower}" + (f" and <= {high:g}" if high is not None else "")
+    lower = f">= {_number(low)}" if low_ok else f"> {_number(low)}"
+    return f"a number {lower}" + (f" and <= {_number(high)}" if high is not None else "")
+
+
+def out_of_range(key: str, value: float) -> str | None:
+    """What :data:`RANGES` accepts for ``key`` (a dotted path, e.g. ``ppo.gamma``) when ``value`` is outside it
+    (NaN included), else None: the tuning space holds its ranges to the same bounds."""
+    if key not in RANGES:
+        return None
+    low, high, low_ok = RANGES[key]
+    inside = (value >= low if low_ok else value > low) and (high is None or value <= high)
+    return None if inside else _accepted(low, high, low_ok)
 
 
 def _lookup(cfg: dict, key: str) -> Any:
@@ -258,20 +313,41 @@ def _lookup(cfg: dict, key: str) -> Any:
     return node
 
 
+def check_rollout(n_envs: int, n_steps: int, what: str = "n_envs x ppo.n_steps") -> None:
+    """ConfigError for a rollout (``n_envs`` x ``n_steps`` samples) larger than :data:`MAX_ROLLOUT`."""
+    if n_envs * n_steps > MAX_ROLLOUT:
+        raise ConfigError(f"bad {what} {n_envs} x {n_steps} = {n_envs * n_steps:,} samples a rollout; accepted: at "
+                          f"most {MAX_ROLLOUT:,} (~1.1 GB of rollout buffer)")
+
+
+def _effective(cfg: dict, key: str, default: Any) -> Any:
+    value = _lookup(cfg, key)
+    return default if value is None else value
+
+
 def validate(cfg: dict) -> dict:
     """Value checks beyond types: every number inside its range (:data:`RANGES`; a range [low, high] at both
-    ends), every name one of its choices (:data:`CHOICES`)."""
+    ends), every name one of its choices (:data:`CHOICES`), and the checks across keys: a rollout of at most
+    :data:`MAX_ROLLOUT` samples, the event inside the episode."""
     for key, accepted in CHOICES.items():
         value = _lookup(cfg, key)
         if value is not None and value not in accepted:
             raise ConfigError(f"unknown {key.split('.')[-1]} '{value}'; accepted: {', '.join(accepted)}")
-    for key, (low, high, low_ok) in RANGES.items():
+    for key in RANGES:
         node = _lookup(cfg, key)
         if node is None:
             continue
         for v in (node if isinstance(node, (list, tuple)) else [node]):
-            if (v < low if low_ok else v <= low) or (high is not None and v > high):
-                raise ConfigError(f"bad {ENV_ID}.{key} {node!r}; accepted: {_accepted(low, high, low_ok)}")
+            if (accepted := out_of_range(key, v)) is not None:
+                raise ConfigError(f"bad {ENV_ID}.{key} {node!r}; accepted: {accepted}")
+    defaults = TrainConfig()
+    check_rollout(_effective(cfg, "n_envs", defaults.n_envs), _effective(cfg, "ppo.n_steps", defaults.ppo.n_steps),
+                  f"{ENV_ID}.n_envs x ppo.n_steps")
+    episode = _effective(cfg, "env.episode_seconds", defaults.env.episode_seconds)
+    event = _effective(cfg, "curriculum.event_time", defaults.curriculum.event_time)
+    if event[1] >= episode:
+        raise ConfigError(f"bad {ENV_ID}.curriculum.event_time {list(event)!r}; accepted: a range of seconds from "
+                          f"the episode's start that ends before the episode does (env.episode_seconds {episode:g})")
     top, soft = _lookup(cfg, "env.leg_gain_max"), _lookup(cfg, "env.leg_gain_scale")
     soft = Actuation.leg_gain_scale if soft is None else soft
     if top and top < soft:
@@ -320,9 +396,15 @@ def load(path: Path | str | None = None, env_id: str = ENV_ID) -> TrainConfig:
     path = Path(path) if path else DEFAULT_FILE
     data = read_yaml(path, "hyperparameters file", ConfigError)
     if not isinstance(data, dict) or env_id not in data:
-        keys = ", ".join(data) if isinstance(data, dict) else "none"
+        keys = ", ".join(map(str, data)) if isinstance(data, dict) else "none"
         raise ConfigError(f"{path}: no block for env id '{env_id}'; found: {keys}")
-    return parse(data[env_id] or {}, env_id)
+    block = data[env_id]
+    if block is None:  # "G1Fall-v0:" with nothing under it: every key at its default
+        block = {}
+    if not isinstance(block, dict):
+        raise ConfigError(f"{path}: {env_id}: expected a mapping of hyperparameters (or nothing, for the defaults), "
+                          f"got {block!r}")
+    return parse(block, env_id)
 
 
 def dump(cfg: TrainConfig, path: Path, env_id: str = ENV_ID, header: str = "") -> None:

@@ -91,9 +91,13 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-# the integer settings of a space file: key -> smallest accepted value
-SPACE_INTS = {"timesteps_per_trial": 1, "n_envs": 1, "eval_rollouts": 1, "report_every": 1, "seed": 0,
-              "max_configs": 0, "confirm_top": 0, "prune_at": 0}
+MAX_SEED = 2**32 - 1  # numpy's seed range; the command line's --seed is bounded so too
+# the integer settings of a space file: key -> (smallest, largest) accepted value
+SPACE_INTS = {"timesteps_per_trial": (1, config_mod.MAX_TIMESTEPS), "n_envs": (1, config_mod.MAX_ENVS),
+              "eval_rollouts": (1, config_mod.MAX_EVAL_ROLLOUTS), "report_every": (1, config_mod.MAX_TIMESTEPS),
+              "seed": (0, MAX_SEED), "max_configs": (0, 1000), "confirm_top": (0, 1000),
+              "prune_at": (0, config_mod.MAX_TIMESTEPS)}
+PPO_INTS = {name for name, kind in config_mod.SCHEMA["ppo"].items() if kind is int}  # sampled as integers
 
 
 def load_space(path: Path | None = None) -> Space:
@@ -124,17 +128,25 @@ def load_space(path: Path | None = None) -> Space:
             raise TuneError(f"unknown PPO parameter '{name}' in {path}; accepted: {', '.join(config_mod.SCHEMA['ppo'])}")
         if not (isinstance(rng, list) and len(rng) == 2 and all(_number(v) for v in rng) and rng[0] <= rng[1]):
             raise TuneError(f"ppo.{name}: expected [low, high] of finite numbers, low <= high, got {rng!r}")
-        ppo[name] = (float(rng[0]), float(rng[1]))
-    for key, least in SPACE_INTS.items():
-        if key in data and not (isinstance(data[key], int) and not isinstance(data[key], bool) and data[key] >= least):
-            raise TuneError(f"bad {key} {data[key]!r} in {path}; accepted: an integer >= {least}")
+        if name in PPO_INTS and not all(isinstance(v, int) for v in rng):
+            raise TuneError(f"bad ppo.{name} {rng!r} in {path}; accepted: [low, high] of integers (PPO's {name} "
+                            "is a count)")
+        for v in rng:  # every value a trial may draw is one PPO accepts: checked here, not by a failed trial
+            if (accepted := config_mod.out_of_range(f"ppo.{name}", v)) is not None:
+                raise TuneError(f"bad ppo.{name} {rng!r} in {path}: {v!r} is out of range; accepted: {accepted}")
+        ppo[name] = (rng[0], rng[1]) if name in PPO_INTS else (float(rng[0]), float(rng[1]))
+    for key, (least, most) in SPACE_INTS.items():
+        if key in data and not (isinstance(data[key], int) and not isinstance(data[key], bool)
+                                and least <= data[key] <= most):
+            raise TuneError(f"bad {key} {data[key]!r} in {path}; accepted: an integer {least}..{most:,}")
     rest = {k: data[k] for k in SPACE_KEYS - {"reward_weights", "ppo", "confirm_seeds"} if k in data}
     if "confirm_seeds" in data:
         seeds = data["confirm_seeds"]
-        ok = isinstance(seeds, list) and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in seeds)
+        ok = isinstance(seeds, list) and len(seeds) <= 1000 and all(
+            isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_SEED for v in seeds)
         if not ok or len(set(seeds)) != len(seeds) or data.get("seed", Space.seed) in seeds:
             raise TuneError(f"bad confirm_seeds {seeds!r} in {path}; accepted: a list of distinct integers >= 0, "
-                            "without the subset's seed")
+                            f"without the subset's seed (at most 1000, each <= {MAX_SEED})")
         rest["confirm_seeds"] = tuple(seeds)
     return Space(reward_weights=weights, ppo=ppo, **rest)
 
@@ -146,11 +158,12 @@ def sample(trial: optuna.Trial, space: Space, tune_ppo: bool) -> tuple[dict[str,
         sign = -1.0 if hi < 0 else 1.0
         a, b = sorted((abs(lo), abs(hi)))
         weights[name] = sign * trial.suggest_float(f"w_{name}", a, b, log=True)
-    ppo = {}
+    ppo: dict[str, float] = {}
     if tune_ppo:
         for name, (lo, hi) in space.ppo.items():
             log = lo > 0 and hi / lo >= 10
-            ppo[name] = trial.suggest_float(f"ppo_{name}", lo, hi, log=log)
+            suggest = trial.suggest_int if name in PPO_INTS else trial.suggest_float
+            ppo[name] = suggest(f"ppo_{name}", lo, hi, log=log)
     return weights, ppo
 
 
@@ -236,6 +249,18 @@ def current_metrics(model, actuation: Actuation, space: Space) -> dict[str, floa
 
 
 # ---------------------------------------------------------------------------- the study
+# a study's name is a folder name (LOG_DIR/tune/NAME) and a key in a shared storage: letters, digits, '_', '.', '-',
+# starting with a letter or digit (no '..', no '/', never empty), short enough for any file system
+STUDY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+
+
+def check_study_name(name: str) -> None:
+    """TuneError (one line) for a study name outside :data:`STUDY_NAME`."""
+    if not isinstance(name, str) or not STUDY_NAME.fullmatch(name):
+        raise TuneError(f"bad --study-name {name!r}; accepted: 1 to 100 letters, digits, '_', '.' or '-', the first "
+                        "a letter or digit")
+
+
 @dataclass
 class TuneSettings:
     study_name: str
@@ -250,6 +275,15 @@ class TuneSettings:
     tune_ppo: bool = False
     timesteps_per_trial: int | None = None
     folder: Path | None = None  # the study folder itself (the command line's --log-dir); None: LOG_DIR/tune/STUDY
+
+    def __post_init__(self) -> None:
+        check_study_name(self.study_name)
+        steps = self.space.ppo.get("n_steps", (0, 0))[1] if self.tune_ppo else 0  # the largest a trial may draw
+        try:
+            config_mod.check_rollout(self.space.n_envs, max(steps, self.base_cfg.ppo.n_steps),
+                                     "n_envs of the space x ppo.n_steps")
+        except config_mod.ConfigError as exc:
+            raise TuneError(str(exc)) from None
 
     @property
     def study_dir(self) -> Path:
@@ -308,6 +342,32 @@ class DuplicateTrial(RuntimeError):
 
 class OverBudget(Exception):
     """The study already holds ``--trials`` live trials: this worker stops."""
+
+
+# a worker stops after this many of its trials failed in a row (an exception in training or scoring, a trial
+# "not run" as a duplicate aside): a cause that fails every trial would otherwise fail them for ever
+MAX_FAILED_IN_A_ROW = 3
+FAILED_EXIT = 3  # the exit code of a worker process that stopped so
+
+
+class TooManyFailures(TuneError):
+    """:data:`MAX_FAILED_IN_A_ROW` trials failed in a row; the message is one line."""
+
+
+def failed_for_real(trial: optuna.trial.FrozenTrial) -> bool:
+    """A trial that failed while it ran (not one refused before it ran: a duplicate, or over the budget)."""
+    return (trial.state == optuna.trial.TrialState.FAIL
+            and not str(trial.user_attrs.get("reason", "")).startswith("not run"))
+
+
+def failures_line(study: optuna.Study, n: int) -> str:
+    """The one line of a study stopped after ``n`` failed trials in a row: the last one's error."""
+    failed = [t for t in study.get_trials(deepcopy=False) if failed_for_real(t)]
+    last = failed[-1] if failed else None
+    why = str(last.user_attrs.get("reason", "")) if last is not None else ""
+    return (f"study '{study.study_name}' stopped: {n} trials in a row failed, the last (trial "
+            f"{last.number if last is not None else '?'}) with {why or 'no reason recorded'}; finished trials are "
+            "kept: fix the cause (the log above shows each trial's error) and rerun the command")
 
 
 def sampler_seed(seed: int, n_trials: int, worker: int) -> int:
@@ -487,7 +547,18 @@ def objective_fn(s: TuneSettings, reference: dict[str, float], announce: bool = 
             return n["contact_force"], n["motion_energy"], n["actuation_impulse"]
         return scalar_score(n)
 
-    return objective
+    def recorded(trial: optuna.Trial):
+        """``objective``, with the error of a trial that fails as its reason (trials.csv, the stop's line)."""
+        try:
+            return objective(trial)
+        except (optuna.TrialPruned, OverBudget, DuplicateTrial):
+            raise
+        except Exception as exc:
+            text = str(exc).strip().splitlines()
+            trial.set_user_attr("reason", f"{type(exc).__name__}: {text[0][:300] if text else ''}".rstrip(": "))
+            raise
+
+    return recorded
 
 
 def with_trial(base: TrainConfig, reward_weights: dict[str, float], ppo: dict[str, float]) -> TrainConfig:
@@ -564,14 +635,29 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
     reference = scripted_reference(study, s.space)
     study.sampler = make_sampler(sampler_seed(s.seed, len(study.trials), worker))
     objective = objective_fn(s, reference, announce=worker == 0)
+    in_a_row = 0
     while finished(study) < s.trials:
         recover_dead_trials(study)
+        done: list[optuna.trial.FrozenTrial] = []
         try:  # one trial per call: the budget is checked before each (exact --trials with several workers)
             study.optimize(objective, n_trials=1,
-                           catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError),
-                           callbacks=[lambda st, t: ended(st, t, s)])
+                           catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError, OSError),
+                           callbacks=[lambda st, t: (done.append(t), ended(st, t, s))])
         except OverBudget:
             return
+        for t in done:
+            in_a_row = in_a_row + 1 if failed_for_real(t) else 0 if t.state in FINISHED else in_a_row
+        if in_a_row >= MAX_FAILED_IN_A_ROW:
+            raise TooManyFailures(failures_line(study, in_a_row))
+
+
+def _worker_process(s: TuneSettings, worker: int) -> None:
+    """A worker of ``--n-jobs`` > 1: a stop after failed trials is its exit code (:data:`FAILED_EXIT`), which
+    :func:`run` turns into the study's one line."""
+    try:
+        _worker(s, worker)
+    except TooManyFailures:
+        raise SystemExit(FAILED_EXIT) from None
 
 
 def run(s: TuneSettings) -> optuna.Study:
@@ -584,7 +670,7 @@ def run(s: TuneSettings) -> optuna.Study:
             _worker(s)
         else:
             ctx = mp.get_context("spawn")
-            procs = [ctx.Process(target=_worker, args=(s, i)) for i in range(s.n_jobs)]
+            procs = [ctx.Process(target=_worker_process, args=(s, i)) for i in range(s.n_jobs)]
             for p in procs:
                 p.start()
             try:
@@ -594,6 +680,8 @@ def run(s: TuneSettings) -> optuna.Study:
                 for p in procs:
                     p.terminate()
                 raise
+            if any(p.exitcode == FAILED_EXIT for p in procs):
+                raise TooManyFailures(failures_line(create_study(s), MAX_FAILED_IN_A_ROW))
     except KeyboardInterrupt:
         write_outputs(create_study(s), s)  # the interrupted trial is a FAIL now: trials.csv says so
         raise

@@ -59,15 +59,90 @@ def walker_onnx(name: str = "fastsac") -> Path:
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
 
 
+# what a YAML file of g1fall may be: its files are small mappings a few levels deep (the largest, hyperparams/paper.yml,
+# 6 KB; six levels down to a net_arch entry), so these limits refuse only files that no g1fall file is, before they
+# cost memory or time
+MAX_YAML_BYTES = 1 << 20
+MAX_YAML_DEPTH = 32
+
+
+class RefusedYAML(yaml.YAMLError):
+    """YAML that :func:`parse_yaml` does not read; the message says what and the line."""
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without what no g1fall file needs and what makes a small file costly or ambiguous:
+    aliases and anchors (a few hundred bytes of aliases expand to gigabytes), merge keys, duplicate keys (the later
+    would win silently), keys that are not strings and nesting deeper than :data:`MAX_YAML_DEPTH`."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def _refuse(self, problem: str, accepted: str, mark) -> None:
+        raise RefusedYAML(f"{problem} at line {mark.line + 1}; accepted: {accepted}")
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            self._refuse(f"alias '*{event.anchor}'", "YAML without anchors and aliases (write the value out)",
+                         event.start_mark)
+        if getattr(event, "anchor", None):
+            self._refuse(f"anchor '&{event.anchor}'", "YAML without anchors and aliases (write the value out)",
+                         event.start_mark)
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            self._refuse(f"nesting deeper than {MAX_YAML_DEPTH} levels", f"at most {MAX_YAML_DEPTH} levels",
+                         event.start_mark)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        seen: set[str] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                self._refuse("merge key '<<'", "the keys written out", key_node.start_mark)
+            key = self.construct_object(key_node, deep=True)
+            if not isinstance(key, str):
+                self._refuse(f"key {key!r} is not a string", "names as keys (a number or yes/no as a key: quote it)",
+                             key_node.start_mark)
+            if key in seen:
+                self._refuse(f"key '{key}' given twice", "each key once in a mapping", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(text: str) -> Any:
+    """The YAML document in ``text`` (None when empty), read by :class:`_StrictLoader`; :class:`yaml.YAMLError`
+    (:class:`RefusedYAML` for what it refuses) otherwise."""
+    loader = _StrictLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
 def read_yaml(path: Path, what: str, error: type[Exception]) -> Any:
     """The YAML document in ``path`` (None for an empty file); ``error`` with a one-line message when the file is
-    missing or is not YAML. The hyperparameters, the search space and the detector thresholds are read so."""
+    missing, larger than :data:`MAX_YAML_BYTES` or not YAML as g1fall reads it (:func:`parse_yaml`: no aliases,
+    anchors, duplicate or non-string keys). The hyperparameters, the search space and the detector thresholds are
+    read so."""
     if not path.is_file():
         raise error(f"{what} not found: {path}")
     try:
-        return yaml.safe_load(path.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise error(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_YAML_BYTES + 1)
+        if len(raw) > MAX_YAML_BYTES:
+            raise error(f"{path}: larger than {MAX_YAML_BYTES >> 20} MiB; accepted: a {what} of at most "
+                        f"{MAX_YAML_BYTES >> 20} MiB")
+        return parse_yaml(raw.decode("utf-8"))
+    except RefusedYAML as exc:
+        raise error(f"{path}: {exc}") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise error(f"{path}: not valid YAML ({first})") from None
 
 
 SHIPPED_POLICY = "data/ours.onnx"
