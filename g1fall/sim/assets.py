@@ -55,8 +55,11 @@ def walker_onnx(name: str = "fastsac") -> Path:
     return path
 
 
-# the YAML files of the project (hyperparams/: ppo.yml, paper.yml, tune.yml, detector.yml) beside the package
-HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "hyperparams"
+# the YAML files of the project (hyperparams/: ppo.yml, paper.yml, tune.yml, detector.yml) beside the package in a
+# source tree; an installed wheel carries them inside it, as g1fall/hyperparams (pyproject.toml)
+_SOURCE_HYPERPARAMS = Path(__file__).resolve().parents[2] / "hyperparams"
+HYPERPARAMS_DIR = (_SOURCE_HYPERPARAMS if _SOURCE_HYPERPARAMS.is_dir()
+                   else Path(__file__).resolve().parents[1] / "hyperparams")
 
 
 # what a YAML file of g1fall may be: its files are small mappings a few levels deep (the largest, hyperparams/paper.yml,
