@@ -36,7 +36,7 @@ COMMANDS = ["evaluate", "train", "export", "report", "render", "tune", "detector
 
 def plain_env(tmp_path: Path, **extra: str) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES", "TERMINAL_WIDTH")}
-    return {**env, "XDG_CACHE_HOME": str(tmp_path / "cache"), **extra}
+    return {**env, "G1FALL_RATES_FILE": str(tmp_path / "cache" / "rates.json"), **extra}
 
 
 def in_terminal(args: list[str], columns: int, env: dict[str, str]) -> str:
@@ -207,7 +207,7 @@ def test_cuda_is_refused_in_one_line_where_torch_sees_no_gpu(tmp_path):
 
 
 def test_train_records_overrides_and_flags_says_its_work_and_rounding(tmp_path, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setenv("G1FALL_RATES_FILE", str(tmp_path / "cache" / "rates.json"))
     recipe = tiny_recipe(tmp_path)  # 2 envs × 128 steps a rollout
     args = ["train", "--hyperparams", str(recipe), "-p", "ppo.learning_rate=3e-4", "--eval-freq", "0", "--save-freq",
             "256", "--timesteps", "300", "--log-dir", str(tmp_path / "logs")]
@@ -303,7 +303,7 @@ def tune(files: Path, *args: str):
 
 
 def test_tune_puts_the_study_where_log_dir_says_and_reports_each_trial(tune_files, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tune_files / "cache"))
+    monkeypatch.setenv("G1FALL_RATES_FILE", str(tune_files / "cache" / "rates.json"))
     folder = tune_files / "out" / "x"
     result = tune(tune_files, "--trials", "2", "--log-dir", str(folder), "--timesteps-per-trial", "100",
                   "-p", "ppo.n_epochs=2")

@@ -894,7 +894,8 @@ def write_summary(out: Path, configs: Sequence[Config], algorithms: Sequence[str
 
 # ---------------------------------------------------------------------------- run times
 # Long commands say how long they will take before they start: from the rate the same kind of work last ran at on
-# this machine (a record per setup, in the user's cache folder), then from the rate measured as they go.
+# this machine (a record per setup, in the file G1FALL_RATES_FILE names, if any), then from the rate measured as
+# they go.
 RATES_VERSION = 1
 
 
@@ -910,10 +911,11 @@ def duration(seconds: float) -> str:
     return f"{minutes // 60} h {minutes % 60:02d} min"
 
 
-def rates_file() -> Path:
-    """Where measured rates are kept: $XDG_CACHE_HOME/g1fall/rates.json (default ~/.cache)."""
-    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(cache) / "g1fall" / "rates.json"
+def rates_file() -> Path | None:
+    """Where measured rates are kept: the file ``$G1FALL_RATES_FILE`` names, and none when it is unset (a command
+    writes nothing outside the paths its user named; the estimates then start from the documented rates)."""
+    named = os.environ.get("G1FALL_RATES_FILE")
+    return Path(named) if named else None
 
 
 def _rate_key(kind: str, setup: dict) -> str:
@@ -921,8 +923,11 @@ def _rate_key(kind: str, setup: dict) -> str:
 
 
 def _read_rates() -> dict:
+    path = rates_file()
+    if path is None:
+        return {}
     try:
-        data = json.loads(rates_file().read_text())
+        data = json.loads(path.read_text())
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) and data.get("version") == RATES_VERSION else {}
@@ -939,6 +944,8 @@ def record_rate(kind: str, setup: dict, **figures: float) -> None:
     """Keep measured ``figures`` for ``kind`` with ``setup``. Best effort: a cache folder that cannot be written
     only costs the next run its first estimate."""
     path = rates_file()
+    if path is None:
+        return
     data = _read_rates() or {"version": RATES_VERSION, "rates": {}}
     data["rates"][_rate_key(kind, setup)] = {**figures, "when": time.strftime("%Y-%m-%d")}
     try:
