@@ -393,15 +393,17 @@ def _exported(specs: list, folder: Path, trust_pickle: bool = False) -> Exported
                      for s in specs], moves)
 
 
-def _lock(folder: Path):
+def _lock(folder: Path, what: str = "output folder"):
     """Lock ``folder`` for this command's life (:func:`g1fall.sim.files.lock_folder`); one line, exit 2, where
-    another g1fall process holds it."""
+    another g1fall process holds it or it cannot be made."""
     from g1fall.sim.files import FolderInUse, lock_folder
 
     try:
         return lock_folder(folder)
     except FolderInUse as exc:
         fail(str(exc))
+    except OSError as exc:
+        fail(f"cannot write to {what} '{folder}': {exc.strerror or exc}")
 
 
 def _check_out_file(path: Path, option: str, suffixes: tuple[str, ...]) -> None:
@@ -659,7 +661,7 @@ def train(
     if resume and not (resume / "config.yml").is_file():
         fail(f"cannot resume '{resume}': no config.yml there (expected a g1fall train run folder)")
     if resume:
-        _lock(resume)  # before the plan is printed: a run another process trains is one line
+        _lock(resume, "run folder")  # before the plan is printed: a run another process trains is one line
     require_walker()
     from g1fall.learn import config as config_mod
 
@@ -815,7 +817,7 @@ def report(
             fail(f"bad --compare '{compare}'; accepted: two algorithms as A:B, e.g. ours:dpc")
         pair = (parts[0], parts[1])
     if eval_dir.is_dir():  # a missing one is refused by the report, with no folder made for it
-        _lock(out or eval_dir / "report")
+        _lock(out or eval_dir / "report", "the report folder")
     try:
         path = make_report(eval_dir, out, pair)
     except ReportError as exc:

@@ -1,5 +1,6 @@
 from pathlib import Path
 
+import optuna  # noqa: F401  its log handler keeps the sys.stderr of its import: pytest's, not that of a CliRunner call that closes
 import pytest
 import yaml
 

@@ -556,7 +556,7 @@ def _last_line_error(result, expected: str) -> str:
     lines = [line for line in result.output.splitlines() if line.strip()]
     assert result.exit_code == 2, result.output
     assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    assert "Traceback" not in result.output
+    assert "Traceback" not in result.output, result.output
     assert [line for line in lines if line.startswith("error:")] == [lines[-1]], result.output
     assert expected in " ".join(lines[-1].split()), lines[-1]
     return lines[-1]

@@ -16,10 +16,10 @@ import time
 from pathlib import Path
 
 import pytest
+from g1fall_cli.main import app
 from typer.testing import CliRunner
 
 from g1fall.sim.files import LOCK_FILE, FolderInUse, lock_folder
-from g1fall_cli.main import app
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-c", "from g1fall_cli.main import main; main()"]

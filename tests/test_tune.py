@@ -286,7 +286,7 @@ def test_the_scalar_objective_weighs_actuation_impulse_on_its_log():
 
 def test_ctrl_c_fails_the_trial_without_a_traceback_and_other_failures_still_log():
     """Ctrl-C in a trial: Optuna's two warnings (the second with the traceback of wherever training was) are
-    dropped, the command's one line says it; a trial failing otherwise is logged as Optuna logs it."""
+    dropped, the command's one line says it; a trial failing otherwise keeps Optuna's line, without the traceback."""
     quiet = tune_mod.QuietInterrupt()
 
     def record(msg, exc=None):
@@ -296,8 +296,10 @@ def test_ctrl_c_fails_the_trial_without_a_traceback_and_other_failures_still_log
     assert not quiet.filter(record("Trial 3 failed with parameters: {} because of the following error: "
                                    "KeyboardInterrupt().", KeyboardInterrupt()))
     assert not quiet.filter(record("Trial 3 failed with value None."))
-    assert quiet.filter(record("Trial 4 failed with parameters: {} because of the following error: "
-                               "ValueError('x').", ValueError("x")))
+    other = record("Trial 4 failed with parameters: {} because of the following error: ValueError('x').",
+                   ValueError("x"))
+    assert quiet.filter(other) and other.exc_info is None
+    assert "Traceback" not in logging.Formatter().format(other)
     assert quiet.filter(record("Trial 4 failed with value None."))
     assert quiet.filter(record("Trial 5 finished with value: 0.9"))
 

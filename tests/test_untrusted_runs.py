@@ -17,13 +17,13 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from g1fall_cli.main import app
 from typer.testing import CliRunner
 
 from g1fall.bench.controllers import PolicyError
 from g1fall.learn.env import env_spaces
 from g1fall.learn.export import load_run
 from g1fall.learn.runs import Statistics, checkpoints, load_statistics, run_files
-from g1fall_cli.main import app
 
 runner = CliRunner()
 TINY_GRID = ["--scenario", "stance-push", "--forces", "350", "--directions", "0", "--bodies", "torso",

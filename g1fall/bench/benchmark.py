@@ -555,6 +555,8 @@ def evaluate(
         lock = lock_folder(out)
     except FolderInUse as exc:
         raise BenchmarkError(str(exc)) from None
+    except OSError as exc:
+        raise BenchmarkError(f"cannot write to '{out}': {exc.strerror or exc}") from None
     with lock:
         return _evaluate(configs, algorithms, n_rollouts, seed, out, workers, resume, progress, replace)
 

@@ -72,6 +72,17 @@ def _load_checkpoint(run_dir: Path, steps: int | None, trust_pickle: bool = Fals
     return model, obs_rms, clip
 
 
+def _stats_files(sources: list[tuple[Path, int | None]]) -> list[Path | None]:
+    """The statistics files of (run folder, steps) pairs that name one (the loaders refuse the others)."""
+    found = []
+    for run_dir, steps in sources:
+        try:
+            found.append(run_files(run_dir, steps)[1])
+        except PolicyError:
+            pass
+    return found
+
+
 def load_run(run_dir: Path, steps: int | None = None, trust_pickle: bool = False,
              warn: Callable[[str], None] | None = None) -> DeploymentPolicy:
     """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given); an old
@@ -205,7 +216,7 @@ def export(
     run folders hold is unpickled, but old statistics pickles with ``trust_pickle`` (``warn`` gets a line each):
     without it, such a folder is refused before anything is read or written."""
     sources = [(run_dir, n) for n in average] if average else [(run_dir, steps)]
-    check_trusted([run_files(d, n)[1] for d, n in sources + ([fault] if fault is not None else [])], trust_pickle)
+    check_trusted(_stats_files(sources + ([fault] if fault is not None else [])), trust_pickle)
     if average:
         module = load_average(run_dir, average, trust_pickle, warn)
         provenance = {**_provenance(run_dir, max(average)), "averaged_checkpoints": ",".join(map(str, average))}

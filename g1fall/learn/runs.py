@@ -22,6 +22,7 @@ import json
 import pickle
 import re
 import sys
+import warnings
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -331,7 +332,9 @@ def load_model(model_file: Path, cfg: TrainConfig, venv: VecEnv | None = None, s
         seed = saved_seed if isinstance(saved_seed, int) and not isinstance(saved_seed, bool) else 0
     try:
         _, params, _ = load_from_zip_file(model_file, load_data=False, device=device)
-        model = make_model(cfg, venv, seed, device)
+        with warnings.catch_warnings():  # a venv of fewer envs than training's: its rollout buffer is not used here
+            warnings.filterwarnings("ignore", message="You have specified a mini-batch size")
+            model = make_model(cfg, venv, seed, device)
         model.set_parameters(params, exact_match=True, device=device)
     except Exception as exc:  # weights of another network, a truncated zip, an unpicklable .pth (weights_only)
         raise PolicyError(f"cannot load '{model_file}' as a g1fall policy of its run's config.yml: "
@@ -385,6 +388,7 @@ def run_train_config(run_dir: Path) -> TrainConfig:
     """The run's config.yml as a :class:`TrainConfig` (what its models are rebuilt from), the defaults
     (hyperparams/ppo.yml) without one; :class:`PolicyError` (one line) for one the schema refuses."""
     cfg_file = run_dir / "config.yml"
+    run_config(run_dir)  # its one-line refusal of a file that is no such YAML
     try:
         return config_mod.load(cfg_file if cfg_file.is_file() else None)
     except config_mod.ConfigError as exc:

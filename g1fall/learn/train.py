@@ -250,11 +250,7 @@ def widen_checkpoint(model_zip: Path, stats_file: Path, cfg: TrainConfig, run_di
         if old_adaptation is not None and model.adaptation_optimizer is not None:
             model.adaptation_optimizer.load_state_dict(old_adaptation)
         model.num_timesteps, model._n_updates = steps, int(updates) if isinstance(updates, int) else 0
-        try:
-            lock = lock_folder(run_dir)
-        except FolderInUse as exc:
-            raise TrainError(str(exc)) from None
-        with lock:
+        with _lock(run_dir):
             save_checkpoint(model, venv, run_dir, steps)
             config_mod.dump(cfg, run_dir / "config.yml")  # what the new checkpoint keeps (its ppo block is cfg's)
     finally:
@@ -780,6 +776,8 @@ def _lock(run_dir: Path):
         return lock_folder(run_dir)
     except FolderInUse as exc:
         raise TrainError(str(exc)) from None
+    except OSError as exc:
+        raise TrainError(f"cannot write to the run folder '{run_dir}': {exc.strerror or exc}") from None
 
 
 def check_resume(run_dir: Path, cfg: TrainConfig, trust_pickle: bool = False) -> None:
@@ -808,11 +806,6 @@ def _train(cfg: TrainConfig, run_dir: Path, seed: int, total: int, n_envs: int,
     cfg = dataclasses.replace(cfg, n_envs=n_envs, n_timesteps=total)
     venv = None
     try:
-        config_mod.dump(cfg, run_dir / "config.yml")
-        with open(run_dir / "command.txt", "a") as f:
-            f.write((command or shlex.join(sys.argv)) + "\n")
-        if not (run_dir / RUN_FILE).is_file():
-            (run_dir / RUN_FILE).write_text(json.dumps({"seed": seed}))
         venv = make_vec_env(cfg, n_envs, seed)
         norm = cfg.normalize
         if resume:
@@ -823,6 +816,12 @@ def _train(cfg: TrainConfig, run_dir: Path, seed: int, total: int, n_envs: int,
             venv = VecNormalize(venv, norm_obs=norm.norm_obs, norm_reward=norm.norm_reward, clip_obs=norm.clip_obs,
                                 clip_reward=norm.clip_reward, gamma=cfg.ppo.gamma, norm_obs_keys=NORM_KEYS)
             model = make_model(cfg, venv, seed, device)
+        # once the checkpoint has loaded: a resume refused for want of a readable one has written nothing
+        config_mod.dump(cfg, run_dir / "config.yml")
+        with open(run_dir / "command.txt", "a") as f:
+            f.write((command or shlex.join(sys.argv)) + "\n")
+        if not (run_dir / RUN_FILE).is_file():
+            (run_dir / RUN_FILE).write_text(json.dumps({"seed": seed}))
     except BaseException as exc:  # nothing trained yet: a new run leaves no folder behind
         if venv is not None:
             close_promptly(venv)

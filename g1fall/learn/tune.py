@@ -599,7 +599,9 @@ def trial_line(study: optuna.Study, trial: optuna.trial.FrozenTrial, total: int)
 
 class QuietInterrupt(logging.Filter):
     """Ctrl-C fails the running trial, and Optuna logs that with the traceback of wherever training was; the
-    command's one line ("interrupted: ...") says what happened. Other failures are logged as Optuna does."""
+    command's one line ("interrupted: ...") says what happened. Other failures keep Optuna's line (the trial's
+    parameters and error) without its traceback: the command's own line per trial and trials.csv's reason say the
+    rest, and a study that runs for hours logs one line per event."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -612,6 +614,7 @@ class QuietInterrupt(logging.Filter):
         if record.exc_info and record.exc_info[0] is not None and issubclass(record.exc_info[0], KeyboardInterrupt):
             self.interrupted.add(m[1])
             return False
+        record.exc_info, record.exc_text = None, None
         return m[1] not in self.interrupted  # its second line, "failed with value None"
 
 

@@ -42,7 +42,7 @@ class FolderLock:
     end: the kernel drops an flock with the last descriptor, so a ``kill -9`` frees the folder too). Taken again in
     the same process it is counted, not taken twice (two descriptors of one process would lock each other out)."""
 
-    def __init__(self, folder: Path, fd: int, created: bool):
+    def __init__(self, folder: Path, fd: int, created: list[Path]):
         self.folder, self.fd, self.created, self.depth, self.pid = folder, fd, created, 1, os.getpid()
 
     def release(self) -> None:
@@ -56,11 +56,11 @@ class FolderLock:
             pass
         os.close(self.fd)
         self.fd = -1
-        if self.created:  # a folder made only to hold the lock is not left behind empty
+        for made in self.created:  # folders made only to hold the lock are not left behind empty (deepest first)
             try:
-                self.folder.rmdir()
+                made.rmdir()
             except OSError:
-                pass
+                break
 
     def __enter__(self) -> FolderLock:
         return self
@@ -85,24 +85,27 @@ def _holder(path: Path) -> str:
 
 
 def lock_folder(folder: Path) -> FolderLock:
-    """Lock ``folder`` (made if missing) for this process's writes; :class:`FolderInUse` when another process
-    holds it. Take it before the first write into the folder, so that a refused command has written nothing."""
+    """Lock ``folder`` (made if missing, and removed again on release if left empty) for this process's writes;
+    :class:`FolderInUse` when another process holds it, OSError when the folder cannot be made. Take it before the
+    first write into the folder, so that a refused command has written nothing."""
     folder = Path(folder)
     held = _held.get(_key(folder))
     if held is not None:
         held.depth += 1
         return held
-    created = not folder.exists()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise FolderInUse(f"cannot write to '{folder}': {exc.strerror or exc}") from None
+    created = [p for p in (folder, *folder.parents) if not p.exists()]
+    folder.mkdir(parents=True, exist_ok=True)
     path = folder / LOCK_FILE
     while True:
         try:
             fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-        except OSError as exc:
-            raise FolderInUse(f"cannot write to '{folder}': {exc.strerror or exc}") from None
+        except OSError:
+            for made in created:
+                try:
+                    made.rmdir()
+                except OSError:
+                    break
+            raise
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
