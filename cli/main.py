@@ -7,6 +7,7 @@ import contextlib
 import csv
 import dataclasses
 import io
+import math
 import os
 import shutil
 import signal
@@ -1098,6 +1099,186 @@ def deploy_sim(
     det = summary[scenario][f"{algorithm}@det"]
     console.print(f"detector: fired in {det.get('detected_rate', 0):.0%} of rollouts, median "
                   f"{det.get('median_trigger_latency') or float('nan'):.3f} s after the event")
+
+
+def _robot_link_checks(network_interface: str, domain_id: int) -> None:
+    """The extra ``robot`` installed, a network interface of this machine and a DDS domain id: one line each."""
+    from g1fall.robot import dds
+
+    try:
+        dds.require_sdk()
+        dds.check_link(network_interface, domain_id)
+    except dds.RobotError as exc:
+        fail(str(exc))
+
+
+@app.command("deploy", cls=HelpCommand)
+def deploy_cmd(
+    network_interface: Annotated[str, typer.Option(help="the network interface wired to the robot (lo: a sim-bridge "
+                                                        "on this machine)")],
+    domain_id: Annotated[int, typer.Option(help="DDS domain id, 0..232 (the robot's is 0)")] = 0,
+    policy: Annotated[str, typer.Option(help="the fall policy: an exported .onnx file",
+                                        show_default="the shipped policy")] = "",
+    speed: Annotated[float, typer.Option(help="the walker's commanded walking speed in m/s, 0..1 (0: it stands)")] = 0.0,
+    arm: Annotated[bool, typer.Option(help="arm at once; without it the runtime stays in damping until Enter is "
+                                           "pressed in its terminal")] = False,
+    seconds: Annotated[float, typer.Option(help="end (in damping) after this many seconds; 0: at Ctrl-C or "
+                                                "SIGTERM")] = 0.0,
+    stale_ms: Annotated[float, typer.Option(help="damp for good when no LowState_ came for this long (ms)")] = 50.0,
+    stand_seconds: Annotated[float, typer.Option(help="seconds from the armed pose to the default pose")] = 2.0,
+    log: Annotated[Path, typer.Option(help="folder of the tick logs (one subfolder per run)", parser=_path)]
+    = Path("logs/deploy"),
+) -> None:
+    """On the robot: walker → fall detector → fall policy at 50 Hz over Unitree's DDS (rt/lowstate in, rt/lowcmd
+    out), from damping through an explicit arm step. Nothing here is random (no --seed)."""
+    _robot_link_checks(network_interface, domain_id)
+    from g1fall.robot import dds, runtime
+    from g1fall.sim.assets import AssetError, shipped_policy
+
+    require_walker()
+    try:
+        fall_policy = runtime.check_policy(policy or shipped_policy())
+    except (runtime.RobotError, AssetError) as exc:
+        fail(str(exc))
+    if not 0.0 <= speed <= 1.0:  # NaN included
+        fail(f"bad --speed {speed:g}; accepted: 0 <= speed <= 1 m/s (0: the walker stands)")
+    if not 1.0 <= stale_ms <= 1000.0:
+        fail(f"bad --stale-ms {stale_ms:g}; accepted: 1 <= ms <= 1000 (two LowState_ periods or more)")
+    if not 0.5 <= stand_seconds <= 30.0:
+        fail(f"bad --stand-seconds {stand_seconds:g}; accepted: 0.5 <= seconds <= 30")
+    if not 0.0 <= seconds <= 86_400.0:
+        fail(f"bad --seconds {seconds:g}; accepted: 0 (until Ctrl-C) or up to 86400")
+    _check_out_dir(log, "--log")
+    folder = log / time.strftime("%Y%m%d-%H%M%S")
+    n = 1
+    while folder.exists():
+        folder, n = log / f"{time.strftime('%Y%m%d-%H%M%S')}-{n}", n + 1
+    try:
+        link = dds.Link(network_interface, domain_id)
+    except dds.RobotError as exc:
+        fail(str(exc))
+    stack = runtime.FallStack(fall_policy, speed=speed, stand_seconds=stand_seconds)
+    tick_log = runtime.TickLog(folder, {"policy": str(policy or shipped_policy()), "speed": speed,
+                                        "network_interface": network_interface, "domain_id": domain_id,
+                                        "stale_ms": stale_ms})
+    codec = runtime.Messages(dds.reading_of, dds.low_cmd, dds.LOWSTATE_TOPIC)
+    rt = runtime.Runtime(stack, link, codec, tick_log, stale_after=stale_ms / 1000.0,
+                         say=lambda line: console.print(line, highlight=False, soft_wrap=True))
+    console.print(f"g1fall deploy on {network_interface}, domain {domain_id}: damping; tick log {folder}",
+                  highlight=False, soft_wrap=True)
+    pressed = _arm_key(arm)
+    try:
+        rt.run(seconds or math.inf, arm=pressed, stop=lambda: False)
+        rt.damp_out()
+    except KeyboardInterrupt:
+        rt.damp_out()
+        tick_log.close()
+        console.print(f"stopped in damping; tick log {folder} (g1fall deploy-log {folder})", highlight=False,
+                      soft_wrap=True)
+        raise typer.Exit(interrupt_code()) from None
+    tick_log.close()
+    console.print(f"done in damping; tick log {folder} (g1fall deploy-log {folder})", highlight=False, soft_wrap=True)
+
+
+def _arm_key(armed: bool) -> Callable[[], bool]:
+    """What says "arm": ``--arm`` (at once), else Enter pressed in the terminal (a thread waits for it)."""
+    import threading
+
+    if armed:
+        return lambda: True
+    if not sys.stdin.isatty():
+        note("not armed: stdin is no terminal; pass --arm to arm without a key press")
+        return lambda: False
+    pressed = threading.Event()
+
+    def wait() -> None:
+        with contextlib.suppress(EOFError, OSError):
+            sys.stdin.readline()
+            pressed.set()
+
+    threading.Thread(target=wait, daemon=True).start()
+    note("press Enter to arm (stand up slowly, then walk); Ctrl-C: damping and exit")
+    return pressed.is_set
+
+
+@app.command("sim-bridge", cls=HelpCommand)
+def sim_bridge_cmd(
+    scenario: Annotated[str, typer.Option(help="stance-push, walk-push or walk-break")] = "walk-push",
+    config: Annotated[str, typer.Option(help="config index or id in the scenario's grid")] = "0",
+    rollout: Annotated[int, typer.Option(help="which of the benchmark's seeded rollouts of the config to play")] = 0,
+    seed: Annotated[int, typer.Option(help="seed (0 to 2^32 - 1), the benchmark's")] = 0,
+    network_interface: Annotated[str, typer.Option(help="the interface g1fall deploy uses")] = "lo",
+    domain_id: Annotated[int, typer.Option(help="DDS domain id, 0..232")] = 0,
+    wait: Annotated[float, typer.Option(help="seconds to wait for the runtime's walker")] = 120.0,
+    lockstep: Annotated[bool, typer.Option(help="four physics steps per LowCmd_ received, then the state (the "
+                                                "benchmark's tick, whatever this machine's load); default: real time, "
+                                                "a LowState_ every physics step")] = False,
+    out: Annotated[Path, typer.Option(help="output folder: the rollouts and the benchmark's result files",
+                                      parser=_path)] = Path("eval/sim-bridge"),
+) -> None:
+    """A simulated G1 on the robot's DDS topics: the benchmark's world, its motor PD at 200 Hz in real time, the
+    scenario's push or actuator failure, the benchmark's metrics (label 'deploy')."""
+    _robot_link_checks(network_interface, domain_id)
+    import numpy as np
+
+    from g1fall.bench import scenarios
+    from g1fall.bench.metrics import METRICS
+    from g1fall.robot import bridge, dds
+
+    try:
+        cfg = scenarios.find_config(scenario, config)
+    except ValueError as exc:
+        fail(str(exc))
+    if not 0 <= rollout < MAX_ROLLOUTS:
+        fail(f"bad --rollout {rollout}; accepted: 0 <= rollout < {MAX_ROLLOUTS:,}")
+    _check_seed(seed)
+    if not 1.0 <= wait <= 3600.0:
+        fail(f"bad --wait {wait:g}; accepted: 1 <= seconds <= 3600")
+    _lock(out)
+    _check_out_dir(out)
+    try:
+        link = dds.Link(network_interface, domain_id, robot=True)
+    except dds.RobotError as exc:
+        fail(str(exc))
+    sim = bridge.SimBridge(cfg, seed, rollout, link, say=lambda line: console.print(line, highlight=False))
+    console.print(f"sim-bridge on {network_interface}, domain {domain_id}: {scenario} {cfg.id}, rollout {rollout}; "
+                  f"on the gantry until g1fall deploy arms", highlight=False, soft_wrap=True)
+    try:
+        played = sim.run(wait, lockstep=lockstep)
+    except dds.RobotError as exc:
+        fail(str(exc))
+    result = bridge.save_rollout(out, cfg, rollout, played, sim.world.dt)
+    a, stats = played["arrays"], played["stats"]
+    trig = float(a["trigger_time"])
+    console.print(f"fell {bool(a['fell'])}; takeover {trig:.3f} s after the event" if np.isfinite(trig) else
+                  f"fell {bool(a['fell'])}; no takeover in the window", highlight=False)
+    console.print(f"{len(result['fell'])} rollout(s) in {out}: " + ", ".join(
+        f"{m} {float(result[m].mean()):.4g}" for m in METRICS) + f", fall rate {float(result['fell'].mean()):.2f}; "
+                  f"real-time factor {stats['realtime_factor']:.3f}, {stats['late_steps']} late steps, "
+                  f"{stats['bad_crc']} commands with a bad CRC", highlight=False, soft_wrap=True)
+
+
+@app.command("deploy-log", cls=HelpCommand)
+def deploy_log_cmd(
+    log: Annotated[Path, typer.Argument(help="a tick log folder of g1fall deploy", parser=_path)],
+    plot: Annotated[Path | None, typer.Option(help="a .png of tilt, route and tick times", parser=_path)] = None,
+) -> None:
+    """The runtime's figures from a tick log: tick times, loop jitter, routes, takeover; optionally a plot."""
+    import json
+
+    from g1fall.robot import runtime
+
+    try:
+        info, rows = runtime.read_log(log)
+    except runtime.RobotError as exc:
+        fail(str(exc))
+    if plot is not None:
+        _check_out_file(plot, "--plot", (".png",))
+    figures = runtime.log_metrics(rows)
+    console.print_json(json.dumps(figures))
+    if plot is not None:
+        runtime.plot_log(rows, plot)
+        console.print(f"plot: {plot}", highlight=False)
 
 
 # ---------------------------------------------------------------------------- tables

@@ -300,25 +300,33 @@ def _run_config(
                 for key, value in arrays.items():
                     per_alg[name].setdefault(key, []).append(value)
         speeds.append(speed)
-    results = {}
-    for name, lists in per_alg.items():
-        out: dict[str, np.ndarray] = {"achieved_speed": np.array(speeds)}
-        # a numerically unstable rollout ended early and its values are not physics: leave it out
-        stable = [i for i, u in enumerate(lists["unstable"]) if not u]
-        for key in METRICS + EXTRA_METRICS:
-            if stable:
-                stacked = np.stack([lists[key][i] for i in stable])  # (N, T, objects)
-                out[key] = upper_mean(stacked)
-                out[f"{key}_per_step"] = stacked.mean(axis=0).astype(np.float32)
-            else:
-                full = max(lists[key], key=len)
-                out[key] = np.full(full.shape[-1], np.nan)
-                out[f"{key}_per_step"] = np.full((int(round(cfg.window / world.dt)), full.shape[-1]), np.nan, np.float32)
-        for key in ("fell", "inverted", "inverted_time", "critical_touch_time", "hand_touch_time", "unstable",
-                    "trigger_time"):
-            out[key] = np.array(lists[key])
-        results[name] = out
-    return results
+    return {name: aggregate(lists, speeds, cfg.window, world.dt) for name, lists in per_alg.items()}
+
+
+ROLLOUT_FLAGS = ("fell", "inverted", "inverted_time", "critical_touch_time", "hand_touch_time", "unstable",
+                 "trigger_time")
+
+
+def aggregate(lists: dict[str, list], speeds: Sequence[float], window: float, dt: float) -> dict[str, np.ndarray]:
+    """One algorithm's result file from its rollouts: ``lists`` maps each key of a recorded window
+    (:func:`g1fall.bench.rollout.record_window`'s arrays, plus ``unstable``) to its values per rollout; the upper
+    means over the stable rollouts, the per-step means and the per-rollout flags (what :func:`save_result` writes).
+    The sim bridge (``g1fall sim-bridge``) writes its rollouts over DDS through it too."""
+    out: dict[str, np.ndarray] = {"achieved_speed": np.array(speeds)}
+    # a numerically unstable rollout ended early and its values are not physics: leave it out
+    stable = [i for i, u in enumerate(lists["unstable"]) if not u]
+    for key in METRICS + EXTRA_METRICS:
+        if stable:
+            stacked = np.stack([lists[key][i] for i in stable])  # (N, T, objects)
+            out[key] = upper_mean(stacked)
+            out[f"{key}_per_step"] = stacked.mean(axis=0).astype(np.float32)
+        else:
+            full = max(lists[key], key=len)
+            out[key] = np.full(full.shape[-1], np.nan)
+            out[f"{key}_per_step"] = np.full((int(round(window / dt)), full.shape[-1]), np.nan, np.float32)
+    for key in ROLLOUT_FLAGS:
+        out[key] = np.array(lists[key])
+    return out
 
 
 # ---------------------------------------------------------------------------- a whole evaluation

@@ -351,8 +351,9 @@ class World:
             self._queue.extend((np.array(target, dtype=np.float64), kp, kd) for _ in range(self._latency))
 
     def repair(self) -> None:
-        """Every actuator works again."""
+        """Every actuator works again (and no feedforward torque is applied)."""
         self.alive[:] = 1.0
+        self.model.actuator_biasprm[:, 0] = 0.0
         self._gains = (None, None)
 
     def set_gains(self, kp: np.ndarray | float, kd: np.ndarray | float) -> None:
@@ -364,6 +365,12 @@ class World:
         m.actuator_biasprm[:, 1] = -kp_eff
         m.actuator_biasprm[:, 2] = -kd_eff
         self._gains = (kp, kd)
+
+    def set_feedforward(self, tau: np.ndarray | float) -> None:
+        """Add ``tau`` (N·m per joint, zero on a broken joint) to the PD law from now on, inside the effort limit:
+        the τ_ff + Kd·q̇* terms of a Unitree motor command, which the sim bridge applies as the robot's motor
+        controller does (``g1fall sim-bridge``). Zero unless set; :meth:`repair` zeroes it."""
+        self.model.actuator_biasprm[:, 0] = np.broadcast_to(tau, (NJ,)) * self.alive
 
     def _apply_push(self) -> None:
         d, b, f = self.data, self._push_body, self._push_force
