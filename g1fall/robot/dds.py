@@ -68,6 +68,9 @@ _CONFIG = """<?xml version="1.0" encoding="UTF-8" ?>
 </Interfaces></General></Domain></CycloneDDS>"""
 
 
+_DOMAINS: dict[int, tuple[str, object]] = {}  # domain id -> (interface, Domain) of this process
+
+
 class RobotError(ValueError):
     """Bad robot-side input or a DDS that cannot start; one line naming the bad value and the accepted ones."""
 
@@ -206,7 +209,12 @@ class Link:
         require_sdk()
         check_link(interface, domain_id)
         try:
-            self.domain = Domain(domain_id, _CONFIG.format(iface=interface))
+            if domain_id not in _DOMAINS:  # Cyclone DDS allows one Domain object per id and process
+                _DOMAINS[domain_id] = (interface, Domain(domain_id, _CONFIG.format(iface=interface)))
+            if _DOMAINS[domain_id][0] != interface:
+                raise RobotError(f"domain {domain_id} runs on interface '{_DOMAINS[domain_id][0]}' in this process; "
+                                 f"accepted: that interface, or another domain id for '{interface}'")
+            self.domain = _DOMAINS[domain_id][1]
             self.participant = DomainParticipant(domain_id)
             state = Topic(self.participant, LOWSTATE_TOPIC, LowState_)
             cmd = Topic(self.participant, LOWCMD_TOPIC, LowCmd_)

@@ -376,7 +376,7 @@ class Runtime:
         if msg is not None:
             reading = self.codec.reading_of(msg)
             self.mode_machine = reading.mode_machine
-        if age > self.stale_after and (self.armed or arm) and stack.route not in ("stale", "nonfinite"):
+        if age > self.stale_after and self.armed and stack.route not in ("stale", "nonfinite"):
             stack.damp_now("stale")
             self._tell(f"damping: no LowState_ for {age * 1e3:.0f} ms (limit {self.stale_after * 1e3:.0f} ms); "
                        "restart g1fall deploy to arm again")
