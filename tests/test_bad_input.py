@@ -297,9 +297,35 @@ DEPLOY_SIM = [
     (["-a", "ours", "--policy", "{f}/wrong_input.onnx"], "has inputs ['obs']"),
     (["--out", "/proc/g1fall-x"], "cannot write to output folder '/proc/g1fall-x'"),
 ]
+LO = ["--network-interface", "lo"]
+DEPLOY = [
+    (["--network-interface", "nosuch0"], "unknown network interface 'nosuch0'; accepted: "),
+    ([*LO, "--domain-id", "233"], "bad --domain-id 233; accepted: an integer 0..232"),
+    ([*LO, "--policy", "{f}/missing.onnx"], "policy '{f}/missing.onnx' not found"),
+    ([*LO, "--policy", "{f}/wrong_input.onnx"], "has inputs ['obs']"),
+    ([*LO, "--policy", "{f}/text.onnx"], "cannot read '{f}/text.onnx' as an ONNX model"),
+    ([*LO, "--speed", "2"], "bad --speed 2"),
+    ([*LO, "--stale-ms", "0"], "bad --stale-ms 0"),
+    ([*LO, "--log", "/proc/g1fall-x"], "cannot write to the folder of --log '/proc/g1fall-x'"),
+    ([], "Missing option '--network-interface'"),
+]
+SIM_BRIDGE = [
+    (["--scenario", "fly"], "unknown scenario 'fly'"),
+    (["--config", "999"], "unknown config '999' of walk-push"),
+    (["--rollout", "-1"], "bad --rollout -1"),
+    (["--seed", "-1"], "bad --seed -1"),
+    (["--network-interface", "nosuch0"], "unknown network interface 'nosuch0'"),
+    (["--domain-id", "-1"], "bad --domain-id -1"),
+    (["--wait", "0"], "bad --wait 0"),
+]
+DEPLOY_LOG = [
+    (["{f}/nosuch"], "cannot read tick log '{f}/nosuch'"),
+    (["{f}"], "cannot read tick log '{f}'"),
+]
 CASES = [(cmd, args, expected) for cmd, table in (
     ("evaluate", EVALUATE), ("train", TRAIN), ("export", EXPORT), ("report", REPORT), ("render", RENDER),
-    ("tune", TUNE), ("detector", DETECTOR), ("deploy-sim", DEPLOY_SIM)) for args, expected in table]
+    ("tune", TUNE), ("detector", DETECTOR), ("deploy-sim", DEPLOY_SIM), ("deploy", DEPLOY),
+    ("sim-bridge", SIM_BRIDGE), ("deploy-log", DEPLOY_LOG)) for args, expected in table]
 
 
 @pytest.mark.parametrize("command, args, expected", CASES,
@@ -762,3 +788,16 @@ def test_a_resume_that_asks_no_more_steps_is_one_line(tmp_path):
         _last_line_error(again, f"nothing to train: '{run}' holds 128 env steps already and --timesteps is {steps}; "
                                 "accepted: --timesteps above 128 (the total to reach)")
     assert _files(run) == before
+
+
+@pytest.mark.parametrize("command", [["deploy", "--network-interface", "lo"], ["sim-bridge"]])
+def test_the_robot_commands_without_their_extra_are_one_line(command, monkeypatch, tmp_path):
+    from g1fall.robot import dds
+
+    monkeypatch.setattr(dds, "MISSING", "unitree_sdk2py")
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, command)
+    assert result.exit_code == 2 and result.output.strip() == (
+        "error: the robot interface needs the optional extra 'robot' (unitree_sdk2py is not installed); accepted: "
+        "pip install -e \".[robot]\" (or make install)")
+    assert list(tmp_path.iterdir()) == []

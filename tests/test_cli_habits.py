@@ -31,7 +31,8 @@ runner = CliRunner()
 CLI = [sys.executable, "-c", "from g1fall_cli.main import main; main()"]
 SMALL = ["--rollouts", "1", "--forces", "550", "--directions", "90,180", "--bodies", "head", "--workers", "1"]
 ANSI = re.compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]|\x1b\][^\x07]*\x07")
-COMMANDS = ["evaluate", "train", "export", "report", "render", "tune", "detector", "deploy-sim"]
+COMMANDS = ["evaluate", "train", "export", "report", "render", "tune", "detector", "deploy-sim", "deploy", "sim-bridge",
+            "deploy-log"]
 
 
 def plain_env(tmp_path: Path, **extra: str) -> dict[str, str]:
