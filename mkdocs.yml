@@ -30,6 +30,7 @@ nav:
       - Training: training.md
       - Tuning: tuning.md
       - Deployment and the robot-side interface: deployment.md
+      - On the robot (g1fall deploy, sim-bridge): robot.md
       - Python API: python-api.md
   - The benchmark world:
       - World, scenarios and metrics: world.md

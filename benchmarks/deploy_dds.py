@@ -36,7 +36,7 @@ def play(scenario: str, config: str, rollout: int, out: Path, domain: int, realt
                                *([] if realtime else ["--lockstep"])], stdout=subprocess.PIPE, text=True)
     time.sleep(2.0)
     runtime = subprocess.Popen([G1FALL, "deploy", "--network-interface", "lo", "--domain-id", str(domain), "--arm",
-                                "--speed", f"{cfg.speed:g}", "--seconds", "60", "--log", str(logs)],
+                                "--speed", f"{cfg.speed:g}", "--seconds", "60", "--stale-ms", "200", "--log", str(logs)],
                                stdout=subprocess.PIPE, text=True)
     said, _ = bridge.communicate(timeout=180)
     runtime.terminate()  # SIGTERM: it ends in damping

@@ -1,6 +1,7 @@
 """The package's floors: each module imports only from its own floor and those below it.
 
-sim (0) → contract (1) → bench (2) → learn (3); the command line (``cli/``) stands on all of them. ``bench``
+sim (0) → contract (1) → bench (2) → learn (3), and robot (3) beside learn (the robot-side runtime and the sim bridge,
+which never import the learning stack); the command line (``cli/``) stands on all of them. ``bench``
 never loads torch or stable-baselines3, and no module imports a package module inside a function (an import
 there used to close the circles this layout removed).
 """
@@ -17,7 +18,7 @@ import pytest
 import g1fall
 
 PACKAGE = Path(g1fall.__file__).parent
-FLOORS = {"sim": 0, "contract": 1, "bench": 2, "learn": 3}
+FLOORS = {"sim": 0, "contract": 1, "bench": 2, "learn": 3, "robot": 3}
 
 
 def floor_of(module: str) -> int | None:
@@ -53,7 +54,7 @@ def package_imports(tree: ast.AST, module: str) -> list[tuple[int, str, bool]]:
             elif node.module:
                 # ``from g1fall.bench import benchmark`` imports the module g1fall.bench.benchmark
                 names = [f"{node.module}.{a.name}" if node.module in ("g1fall", "g1fall.sim", "g1fall.bench",
-                                                                         "g1fall.learn") else node.module
+                                                                         "g1fall.learn", "g1fall.robot") else node.module
                          for a in node.names]
         for name in names:
             if name == "g1fall" or name.startswith("g1fall."):
@@ -77,6 +78,8 @@ def violations(sources: list[tuple[str, str]]) -> list[str]:
                 out.append(f"{where}: function-local import of {name}")
             if theirs is None:
                 out.append(f"{where}: imports {name}, which is on no floor (old module path?)")
+            elif {module.split(".")[1], name.split(".")[1]} == {"learn", "robot"}:
+                out.append(f"{where}: {module} imports {name}: learn and robot stand beside each other")
             elif theirs > mine:
                 out.append(f"{where}: {module} (floor {mine}) imports {name} (floor {theirs}), above it")
     return out
@@ -89,10 +92,13 @@ def test_every_module_imports_only_its_floor_and_below():
 def test_the_check_fails_on_an_upward_import():
     """The check is not vacuous: the old layout's loop (a controller reading the training env's observation,
     bench → learn), a function-local import and an old top-level module path are all reported."""
-    probe = ("from g1fall.learn.env import G1FallEnv\nfrom g1fall import robot\n\n\n"
+    probe = ("from g1fall.learn.env import G1FallEnv\nfrom g1fall import controllers\n"
+             "from g1fall.learn import env\n\n\n"
              "def f():\n    from g1fall.sim import robot\n")
     found = violations([("g1fall.bench.probe", probe)])
-    assert any("g1fall.robot, which is on no floor" in v for v in found)
+    assert violations([("g1fall.robot.probe", "from g1fall.learn import env\n")]) == [
+        "g1fall.robot.probe:1: g1fall.robot.probe imports g1fall.learn.env: learn and robot stand beside each other"]
+    assert any("g1fall.controllers, which is on no floor" in v for v in found)
     assert any("floor 2) imports g1fall.learn.env (floor 3)" in v for v in found)
     assert any("function-local import of g1fall.sim.robot" in v for v in found)
 
@@ -101,7 +107,7 @@ def test_bench_loads_no_torch_and_no_sb3():
     """The benchmark, its report, videos and detector run without the learning stack: learned policies are
     ONNX files."""
     code = ("import sys\nimport g1fall.bench.benchmark, g1fall.bench.report, g1fall.bench.render, g1fall.bench.deploy, "
-            "g1fall.bench.rollout, g1fall.contract\n"
+            "g1fall.bench.rollout, g1fall.contract, g1fall.robot.runtime, g1fall.robot.bridge\n"
             "print(sorted(m for m in ('torch', 'stable_baselines3', 'sb3_contrib', 'optuna') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr

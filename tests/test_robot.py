@@ -235,6 +235,7 @@ def test_a_push_in_the_bridge_leads_to_a_detector_takeover_and_a_fall(tmp_path, 
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     runtime = subprocess.Popen([g1fall, "deploy", "--network-interface", "lo", "--domain-id", domain, "--arm",
                                 "--speed", "0.15", "--stand-seconds", "0.5", "--seconds", "120",
+                                "--stale-ms", "500",  # a loaded test machine can leave 50 ms between states
                                 "--log", str(tmp_path / "ticks")],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
