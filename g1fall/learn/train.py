@@ -77,6 +77,7 @@ from g1fall.learn.runs import (
     write_atomic,
 )
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_promptly
+from g1fall.sim.assets import parse_yaml
 from g1fall.sim.files import LOCK_FILE, FolderInUse, lock_folder
 
 NORM_KEYS = ["obs", "history", "privileged"]
@@ -351,12 +352,20 @@ def _remove_if_unstarted(run_dir: Path) -> None:
         pass
 
 
+def typed_command(argv: list[str]) -> str:
+    """``argv`` as the command a user types: the ``g1fall`` entry point by its name, not by the path of the
+    virtual environment it ran from (command.txt, and through it an exported file's provenance, travel to other
+    machines)."""
+    head = "g1fall" if argv and Path(argv[0]).name == "g1fall" else (argv[0] if argv else "g1fall")
+    return shlex.join([head, *argv[1:]])
+
+
 # ---------------------------------------------------------------------------- command-line settings
 def parse_value(text: str):
     """A ``-p`` value, typed as YAML types it (numbers, true/false, [lists], {mappings}, names), with numbers in
     any notation Python reads: YAML 1.1 leaves ``3e-4`` a string."""
     try:
-        value = yaml.safe_load(text) if text.strip() else ""
+        value = parse_yaml(text) if text.strip() else ""  # the strict reader of the YAML files: no aliases
     except yaml.YAMLError as exc:
         raise config_mod.ConfigError(f"bad value '{text}': not YAML ({str(exc).splitlines()[0]})") from None
     if isinstance(value, str):
@@ -667,7 +676,7 @@ class BenchmarkEvalCallback(BaseCallback):
         self.seed = TRAIN_SELECTION_SEED if seed is None else seed
         self.best = np.inf
         self.reference: dict[str, float] | None = None
-        self.seconds: list[float] = []  # wall time of each evaluation of this session (run time estimates)
+        self.seconds: list[float] = []  # wall time of each evaluation this process ran (run time estimates)
 
     def _on_training_start(self) -> None:
         best_file = self.run_dir / "best_score.txt"
@@ -819,7 +828,7 @@ def _train(cfg: TrainConfig, run_dir: Path, seed: int, total: int, n_envs: int,
         # once the checkpoint has loaded: a resume refused for want of a readable one has written nothing
         config_mod.dump(cfg, run_dir / "config.yml")
         with open(run_dir / "command.txt", "a") as f:
-            f.write((command or shlex.join(sys.argv)) + "\n")
+            f.write((command or typed_command(sys.argv)) + "\n")
         if not (run_dir / RUN_FILE).is_file():
             (run_dir / RUN_FILE).write_text(json.dumps({"seed": seed}))
     except BaseException as exc:  # nothing trained yet: a new run leaves no folder behind
@@ -855,7 +864,7 @@ def _train(cfg: TrainConfig, run_dir: Path, seed: int, total: int, n_envs: int,
             model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, progress_bar=bar)
         save_model(model, venv, run_dir / "final_model.zip", run_dir / f"vecnormalize{STATS_SUFFIX}")
         # the last step as a checkpoint too: selections name checkpoints by their steps, and a run's last step is
-        # rarely a multiple of checkpoint_every (run 34's 17,106,272 had to be copied there by hand)
+        # rarely a multiple of checkpoint_every (a final step that is not would otherwise be copied there by hand)
         if not (run_dir / "checkpoints" / f"model_{model.num_timesteps}_steps.zip").is_file():
             save_checkpoint(model, venv, run_dir, model.num_timesteps)
     except (KeyboardInterrupt, WorkerDied) as exc:
