@@ -3,6 +3,8 @@ loopback DDS that ends in the fall policy's takeover."""
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import signal
 import struct
@@ -25,9 +27,9 @@ from g1fall.bench.detector import DEFAULT_FILE, FallDetector, load_config  # noq
 from g1fall.bench.rollout import take_over, watch  # noqa: E402
 from g1fall.bench.scenarios import command_for_speed  # noqa: E402
 from g1fall.contract import HISTORY, N_OBS, actor_obs  # noqa: E402
-from g1fall.robot.runtime import FallStack, Messages, Runtime, damping_gains, log_metrics, read_log  # noqa: E402
+from g1fall.robot.runtime import FallStack, Messages, Runtime, check_policy, damping_gains, log_metrics, read_log  # noqa: E402
 from g1fall.sim.assets import shipped_policy  # noqa: E402
-from g1fall.sim.robot import DECIMATION, DEFAULT_POSE, NJ, World  # noqa: E402
+from g1fall.sim.robot import DECIMATION, DEFAULT_POSE, JOINT_NAMES, NJ, World  # noqa: E402
 
 DOMAIN = 100 + os.getpid() % 60  # a domain of this test run's own: runs side by side do not hear each other
 
@@ -85,6 +87,33 @@ def test_the_runtimes_commands_are_the_contracts_for_recorded_states():
     assert took_over is not None and took_over > 50  # the detector fired after the push, in both
 
 
+def with_metadata(path: Path, **changes: str) -> Path:
+    """A copy of the shipped policy with some metadata values changed."""
+    import onnx
+
+    model = onnx.load(str(shipped_policy()))
+    for entry in model.metadata_props:
+        if entry.key in changes:
+            entry.value = changes[entry.key]
+    onnx.save(model, str(path))
+    return path
+
+
+@pytest.mark.parametrize("changes, expected", [
+    ({"joint_names": json.dumps(list(reversed(JOINT_NAMES)))}, "has joint_names '[\"right_wrist_yaw"),
+    ({"joint_names": "not json"}, "has joint_names 'not json'"),
+    ({"history": "5"}, "has history '5'; accepted: 10, the contract's"),
+    ({"policy_rate_hz": "100"}, "has policy_rate_hz '100'; accepted: 50"),
+    ({"g1fall_version": "99"}, "has g1fall_version '99'; accepted: 1.."),
+])
+def test_a_policy_that_is_not_the_contracts_interface_is_refused(tmp_path, changes, expected):
+    path = with_metadata(tmp_path / "p.onnx", **changes)
+    with pytest.raises(dds.RobotError) as err:
+        check_policy(path)
+    assert expected in str(err.value) and "\n" not in str(err.value)
+    check_policy(with_metadata(tmp_path / "same.onnx"))  # the shipped file's own values pass
+
+
 class FakeLink:
     """The DDS link with a hand-set newest state and the commands it was sent."""
 
@@ -129,8 +158,8 @@ def is_damping(cmd) -> bool:
 def test_it_starts_damped_and_a_stale_state_damps_from_the_first_tick_past_the_limit():
     rt, link, clock, said, reading = fake_runtime(stale_after=0.05)
     link.state, link.at = reading, 0.0
-    rt.tick()
-    assert is_damping(link.sent[-1]) and link.routes[-1] == "damping"  # nothing before the arm step
+    rt.tick(arm=True)
+    assert is_damping(link.sent[-1]) and link.routes[-1] == "damping"  # the first command damps, armed or not
     for k in range(30):  # armed, standing, then walking, the state fresh every tick
         clock.now = 0.02 * (k + 1)
         link.at = clock.now - 0.004
@@ -156,7 +185,7 @@ def test_a_non_finite_reading_damps_for_good_in_one_line():
     for k in range(12):
         clock.now = link.at = 0.02 * k
         link.state = reading
-        rt.tick(arm=k == 0)
+        rt.tick(arm=k == 1)
     assert link.routes[-1] == "walker"
     bad = dds.Reading(**{**reading.__dict__, "q": reading.q.copy()})
     bad.q[3] = np.nan
@@ -225,28 +254,47 @@ def test_the_commands_on_the_wire_carry_a_valid_crc(links):
     np.testing.assert_allclose(dds.command_of(got[-1]).kp, rt.stack.walker.kp, rtol=1e-6)  # float32 on the wire
 
 
+ROLLOUT_LIMIT = 300  # s the two processes get for one rollout: bounded, and minutes more than a loaded machine needs
+
+
 def test_a_push_in_the_bridge_leads_to_a_detector_takeover_and_a_fall(tmp_path, links):
     """The two commands as two processes on loopback DDS: the bridge's push (walk-push config 0), the runtime's
     walker, the detector's takeover, the fall policy's route, a fall; SIGTERM ends the runtime in damping."""
     g1fall = str(Path(sys.executable).with_name("g1fall"))
     domain = str(DOMAIN + 60)
-    bridge = subprocess.Popen([g1fall, "sim-bridge", "--scenario", "walk-push", "--config", "0", "--lockstep",
-                               "--domain-id", domain, "--wait", "120", "--out", str(tmp_path / "bridge")],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    runtime = subprocess.Popen([g1fall, "deploy", "--network-interface", "lo", "--domain-id", domain, "--arm",
-                                "--speed", "0.15", "--stand-seconds", "0.5", "--seconds", "120",
-                                "--stale-ms", "500",  # a loaded test machine can leave 50 ms between states
-                                "--log", str(tmp_path / "ticks")],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # lockstep: the bridge's physics waits for each command, so a loaded machine slows the rollout but does not
+    # change it; the runtime outlives the bridge's limit (it ends by SIGTERM below) and, under load, may see 50 ms
+    # and more between states, so its stale limit is the largest accepted
+    commands = {
+        "sim-bridge": ["sim-bridge", "--scenario", "walk-push", "--config", "0", "--lockstep", "--domain-id", domain,
+                       "--wait", "120", "--out", str(tmp_path / "bridge")],
+        "deploy": ["deploy", "--network-interface", "lo", "--domain-id", domain, "--arm", "--speed", "0.15",
+                   "--stand-seconds", "0.5", "--seconds", str(ROLLOUT_LIMIT + 60), "--stale-ms", "1000",
+                   "--log", str(tmp_path / "ticks")]}
+    procs = {name: subprocess.Popen([g1fall, *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for name, args in commands.items()}
+    bridge, runtime = procs["sim-bridge"], procs["deploy"]
+    said = dict.fromkeys(procs, "")
     try:
-        bridge_out, _ = bridge.communicate(timeout=240)
-    finally:
+        try:
+            said["sim-bridge"], _ = bridge.communicate(timeout=ROLLOUT_LIMIT)
+        except subprocess.TimeoutExpired:
+            pass
         runtime.send_signal(signal.SIGTERM)
-        runtime_out, _ = runtime.communicate(timeout=60)
-        bridge.kill()
-    assert bridge.returncode == 0, bridge_out
-    assert runtime.returncode == 128 + signal.SIGTERM, runtime_out
-    assert "route: network" in runtime_out and "stopped in damping; tick log" in runtime_out, runtime_out
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            said["deploy"], _ = runtime.communicate(timeout=60)
+    finally:
+        for name, proc in procs.items():  # never left running, whatever failed above
+            if proc.poll() is None:
+                proc.kill()
+                said[name] += f"\n[killed by the test after its limit]\n{proc.communicate()[0]}"
+    bridge_out, runtime_out = said["sim-bridge"], said["deploy"]
+    report = f"sim-bridge said:\n{bridge_out}\ng1fall deploy said:\n{runtime_out}"
+    assert "[killed" not in bridge_out, f"the bridge's rollout did not end within {ROLLOUT_LIMIT} s; {report}"
+    assert "[killed" not in runtime_out, f"g1fall deploy did not end within 60 s of SIGTERM; {report}"
+    assert bridge.returncode == 0, report
+    assert runtime.returncode == 128 + signal.SIGTERM, report
+    assert "route: network" in runtime_out and "stopped in damping; tick log" in runtime_out, report
     with np.load(next((tmp_path / "bridge" / "rollouts").glob("*.npz"))) as f:
         assert bool(f["fell"]) and 0 < float(f["trigger_time"]) < 1.0
     info, rows = read_log(next((tmp_path / "ticks").iterdir()))

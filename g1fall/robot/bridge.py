@@ -36,6 +36,9 @@ from g1fall.sim.robot import DECIMATION, DEFAULT_POSE, NJ, World
 LABEL = "deploy"  # the algorithm label of the bridge's results
 LIVE_ROUTES = ("walker", "hold", "network")
 ERROR_BIT = 1  # the motor error bits a failed actuator reports
+# s without a new LowCmd_ after which a lockstep bridge off its gantry gives up: time stands still without commands,
+# so a runtime that ended or hung would otherwise hold the bridge for ever
+LOCKSTEP_LOST = 10.0
 
 
 class SimBridge:
@@ -85,9 +88,14 @@ class SimBridge:
         while self._rec is None or self._rec.t < window_steps:
             if lockstep:
                 new = self._command(last)
+                waited = self.clock()
                 while new[0] is last[0]:  # the state again meanwhile: the runtime sees it fresh (time stands)
                     if self.clock() - t0 > wait and self._gantry:
                         break
+                    if not self._gantry and self.clock() - waited > LOCKSTEP_LOST:
+                        raise RobotError(f"no LowCmd_ on {dds.LOWCMD_TOPIC} for {LOCKSTEP_LOST:g} s in --lockstep "
+                                         f"(the runtime stopped at {self._k * dt:.2f} s of the rollout); accepted: "
+                                         "g1fall deploy running until the bridge's window ends")
                     self.sleep(0.0005)
                     if self.clock() - self._published > 0.02:
                         self._publish()

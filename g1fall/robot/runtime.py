@@ -82,15 +82,20 @@ def check_policy(path: str | Path) -> LearnedPolicy:
     except PolicyError as exc:
         raise RobotError(str(exc)) from None
     meta = policy_metadata(path)
-    names = json.loads(meta.get("joint_names", "null") or "null")
-    if names is not None and tuple(names) != JOINT_NAMES:
-        raise RobotError(f"policy '{path}' has joint order {names[:3]}...; accepted: a g1fall export (joints in the "
-                         "G1's motor order)")
+    if "joint_names" in meta:
+        try:
+            names = json.loads(meta["joint_names"])
+        except ValueError:
+            names = None
+        if not isinstance(names, list) or tuple(names) != JOINT_NAMES:
+            raise RobotError(f"policy '{path}' has joint_names {meta['joint_names'][:60]!r}; accepted: a g1fall "
+                             "export (joints in the G1's motor order)")
     for key, want in (("history", str(HISTORY)), ("policy_rate_hz", str(CONTROL_HZ))):
         if key in meta and meta[key] != want:
-            raise RobotError(f"policy '{path}' has {key} {meta[key]}; accepted: {want}, the contract's")
-    if "g1fall_version" in meta and not meta["g1fall_version"].isdigit():
-        raise RobotError(f"policy '{path}' has g1fall_version {meta['g1fall_version']!r}; accepted: 1..{ONNX_VERSION}")
+            raise RobotError(f"policy '{path}' has {key} {meta[key][:60]!r}; accepted: {want}, the contract's")
+    version = meta.get("g1fall_version", "1")
+    if not (version.isdigit() and 1 <= int(version) <= int(ONNX_VERSION)):
+        raise RobotError(f"policy '{path}' has g1fall_version {version[:60]!r}; accepted: 1..{ONNX_VERSION}")
     return policy
 
 
@@ -367,7 +372,8 @@ class Runtime:
         return msg is not None and self.clock() - at <= self.stale_after
 
     def tick(self, arm: bool = False) -> str:
-        """One tick; ``arm``: leave damping now (once the state is fresh). Returns the route of this tick."""
+        """One tick; ``arm``: leave damping now (once the state is fresh, and never on the first tick). Returns
+        the route of this tick."""
         start = self.clock()
         stack = self.stack
         msg, at = self.link.latest(self.codec.state_topic)
@@ -381,7 +387,9 @@ class Runtime:
             self._tell(f"damping: no LowState_ for {age * 1e3:.0f} ms (limit {self.stale_after * 1e3:.0f} ms); "
                        "restart g1fall deploy to arm again")
         if reading is not None and stack.route not in ("stale", "nonfinite"):
-            arming = arm and stack.route == "damping" and age <= self.stale_after
+            # the first command is always damping, whatever the arm step says: the robot (and the tick log) see
+            # the runtime start where it promises to, and arming needs a state fresher than the stale limit
+            arming = arm and self.ticks > 0 and stack.route == "damping" and age <= self.stale_after
             try:
                 target, kp, kd = stack.step(reading, arm=arming)
             except RobotError as exc:  # a pose it must not stand up from: stay damped, say why
