@@ -115,15 +115,18 @@ def test_bench_loads_no_torch_and_no_sb3():
 
 def test_the_policy_class_old_module_path_resolves_and_no_other():
     """``g1fall.policy`` (where the policy class lived before the floors) is the one old module path kept: checkpoints
-    pickled then name it. The other old top-level modules are gone."""
+    pickled then name it. The other old top-level modules are gone; ``g1fall.robot`` is now the robot-side package
+    (g1fall deploy), which has nothing of the old module (the simulated robot, now ``g1fall.sim.robot``)."""
     import importlib
 
     from g1fall.learn.policy import ROAPolicy
 
     assert importlib.import_module("g1fall.policy").ROAPolicy is ROAPolicy
-    for old in ("g1fall.benchmark", "g1fall.robot", "g1fall.controllers", "g1fall.env"):
+    for old in ("g1fall.benchmark", "g1fall.controllers", "g1fall.env"):
         with pytest.raises(ModuleNotFoundError):
             importlib.import_module(old)
+    robot = importlib.import_module("g1fall.robot")
+    assert robot.__path__ and not hasattr(robot, "World")
 
 
 def _pickled_before_the_floors(model_zip: Path, out: Path) -> None:
