@@ -150,6 +150,23 @@ def test_broken_actuator_outputs_zero_torque(world):
     assert world.data.actuator_force[10] != 0.0
 
 
+def test_feedforward_adds_to_the_pd_law_until_broken_or_repaired(world):
+    """set_feedforward (the sim bridge's tau_ff + Kd dq*): added to the PD torque, zero on a broken actuator, and
+    gone after repair."""
+    world.reset()
+    q = world.q.copy()
+    world.set_feedforward(np.arange(1.0, 30.0))
+    world.step(q, 0.0, 0.0)
+    np.testing.assert_allclose(world.data.actuator_force, np.minimum(np.arange(1.0, 30.0), world.effort_limit))
+    world.break_actuator("left_knee")
+    world.step(q, 0.0, 0.0)
+    assert world.data.actuator_force[JOINT_NAMES.index("left_knee")] == 0.0
+    assert np.count_nonzero(world.data.actuator_force) == 28
+    world.repair()
+    world.step(q, 0.0, 0.0)
+    np.testing.assert_array_equal(world.data.actuator_force, 0.0)
+
+
 def test_torque_is_clipped_at_effort_limit(world):
     world.reset()
     world.step(DEFAULT_POSE + 2.0, 1e4, 0.0)

@@ -319,7 +319,9 @@ class World:
         """From now on ``joint`` (e.g. ``left_knee``) outputs zero torque."""
         if joint not in JOINT_NAMES:
             raise ValueError(f"unknown actuator '{joint}'; accepted: {', '.join(JOINT_NAMES)}")
-        self.alive[JOINT_NAMES.index(joint)] = 0.0
+        i = JOINT_NAMES.index(joint)
+        self.alive[i] = 0.0
+        self.model.actuator_biasprm[i, 0] = 0.0  # its feedforward torque too (set_feedforward)
         self._gains = (None, None)
 
     def apply_shift(self, shift: PhysicsShift) -> None:
