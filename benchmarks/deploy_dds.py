@@ -24,7 +24,7 @@ from g1fall.robot.runtime import ROUTES, log_metrics, read_log
 
 CONFIGS = (("walk-push", "0"), ("walk-push", "27"), ("walk-push", "50"), ("walk-break", "8"))
 G1FALL = str(Path(sys.executable).with_name("g1fall"))
-PAIR_LIMIT = 300  # s one bridge + runtime pair may take before the bridge is killed (a loaded machine: ~30 s)
+PAIR_LIMIT = 300  # s one bridge + runtime pair may take before both are killed (a pair needs well under a minute)
 
 
 def play(scenario: str, config: str, rollout: int, out: Path, domain: int, realtime: bool, stale_ms: float) -> Path | None:

@@ -222,7 +222,7 @@ def low_cmd_crc(msg) -> int:
     for m in msg.motor_cmd:
         values += [m.mode, m.q, m.dq, m.tau, m.kp, m.kd, m.reserve]
     values += [*msg.reserve, msg.crc]
-    packed = struct.pack("<2B2x" + "B3x5fI" * 35 + "5I", *values)
+    packed = struct.pack("<2B2x" + "B3x5fI" * dds.NUM_MOTORS + "5I", *values)
     words = list(struct.unpack(f"<{len(packed) // 4}I", packed))
     return unitree_crc32(words[:-1])  # every word but the crc itself
 

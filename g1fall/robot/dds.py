@@ -224,7 +224,6 @@ class Link:
                              "accepted: an interface that is up") from None
         self._lock = threading.Lock()
         self._latest: dict[str, tuple[object, float]] = {}
-        self.received = {LOWSTATE_TOPIC: 0, LOWCMD_TOPIC: 0, ROUTE_TOPIC: 0}
         self._readers = []
         if robot:
             self._state_writer = DataWriter(self.participant, state)
@@ -240,7 +239,6 @@ class Link:
                 if not isinstance(sample, InvalidSample):  # a writer that went away leaves one
                     with self._lock:
                         self._latest[name] = (sample, time.monotonic())
-                        self.received[name] += 1
 
         return DataReader(self.participant, topic, listener=Listener(on_data_available=on_data))
 

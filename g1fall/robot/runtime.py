@@ -42,7 +42,6 @@ from g1fall.robot.dds import Reading, RobotError, check_motor_order
 from g1fall.sim.robot import BREAKABLE, CONTROL_DT, CONTROL_HZ, DEFAULT_POSE, JOINT_NAMES, NJ, World
 
 ROUTES = ("damping", "standing", "walker", "hold", "network", "stale", "nonfinite")
-DAMPED = ("damping", "stale", "nonfinite")
 STALE_AFTER = 0.05  # s without a LowState_ after which the runtime damps
 STAND_SECONDS = 2.0  # s from the armed pose to the default pose
 JOINT_MARGIN = 0.1  # rad a reading may lie outside the model's joint range (encoder noise, soft stops) at arming
