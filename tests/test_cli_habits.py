@@ -151,7 +151,8 @@ def test_help_shows_the_effective_defaults_from_the_yaml_files():
     tune_help = flat(runner.invoke(app, ["tune", "-h"]).output)
     assert f"[default: ({space['timesteps_per_trial']:,}: timesteps_per_trial of hyperparams/tune.yml)]" in tune_help
     evaluate_help = flat(runner.invoke(app, ["evaluate", "-h"]).output)
-    assert f"--workers <int> processes; 0: one per core [default: (one per core: {os.cpu_count()} here)]" in evaluate_help
+    assert (f"--workers <int> processes (at most 256); 0: one per core [default: (one per core: {os.cpu_count()} here)]"
+            in evaluate_help)
     for command in COMMANDS:  # a default is said once, in typer's place, never "(default: ...)" beside another
         text = flat(runner.invoke(app, [command, "-h"]).output)
         assert "(default" not in text, command
