@@ -25,6 +25,9 @@ input :data:`ONNX_INPUT` [batch, 10, 92] and one output [batch, 29] (or [batch, 
 :func:`onnx_metadata` is what its metadata carries (README, "Robot-side interface"). A file may carry a second
 network for actuator faults: a second output, :data:`FAULT_OUTPUT`, whose action the runtime applies instead from the
 first tick at which one of the robot's actuators has failed (its motor drivers report it, as the gate's route needs).
+A recurrent policy (an LSTM, ``algo: recurrent_ppo``) carries its state as explicit inputs and outputs
+(:class:`RecurrentState`): besides the history it reads :data:`RECURRENT_INPUTS`, returns :data:`RECURRENT_OUTPUTS`
+after the action, and the runtime feeds those back the next tick; zero at every takeover.
 
 This floor sits on the simulated world (``g1fall.sim``) and below both the benchmark (``g1fall.bench``) and
 the learning stack (``g1fall.learn``): training, evaluation and deployment read the same functions.
@@ -53,9 +56,16 @@ ONNX_INPUT = "history"
 OBSERVATION = "ang_vel_torso(3), pelvis_roll, pelvis_pitch, q-default(29), qd(29), last_action(29)"
 # the metadata layout's version (key g1fall_version); 2 added leg_gain_max (the hold action), 3 hold_window and the
 # release rule (hold_release_rule), 4 the fault gate (hold_gate), 5 the gate's walker route (hold_gate's
-# walker_faults), 6 the fault network (fault_output: a second output, the action once an actuator has failed)
+# walker_faults), 6 the fault network (fault_output: a second output, the action once an actuator has failed), 7
+# the recurrent state (recurrent_state: inputs and outputs the runtime carries from tick to tick). A file without a
+# recurrent state is written as version 6, byte for byte what the code wrote before 7: an evaluation that
+# identifies its policy by the file's sha256 resumes across the change
 ONNX_VERSION = "6"
+RECURRENT_VERSION = "7"
 FAULT_OUTPUT = "action_fault"  # the fault network's output, in a file that carries one (metadata fault_output)
+RECURRENT_INPUTS = ("lstm_h", "lstm_c")  # a recurrent policy's state, read each tick ...
+RECURRENT_OUTPUTS = ("lstm_h_out", "lstm_c_out")  # ... and written: the next tick's inputs
+MAX_RECURRENT_LAYERS, MAX_RECURRENT_HIDDEN = 16, 4096
 
 
 def actor_obs(world: World, last_action: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -392,14 +402,58 @@ class ActionMapper:
 SCRIPTED_CROUCH = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, crouch=1.2)
 
 
-def onnx_metadata(actuation: Actuation) -> dict[str, str]:
+@dataclass(frozen=True)
+class RecurrentState:
+    """The state a recurrent policy carries from tick to tick: an LSTM's hidden and cell states h and c, each
+    float32 [layers, batch, hidden] (metadata ``recurrent_state``). The ONNX file takes them as the inputs
+    :data:`RECURRENT_INPUTS` beside the history and returns the next ones as the outputs :data:`RECURRENT_OUTPUTS`
+    after the action; the runtime feeds each tick's outputs back as the next tick's inputs and zeroes them at every
+    takeover (:meth:`zeros`), as every training episode starts. The history input stays: the network reads its
+    last row, the current observation, so that the runtime keeps one observation buffer for every policy."""
+
+    layers: int
+    hidden: int
+
+    def __post_init__(self) -> None:
+        for name, value, top in (("layers", self.layers, MAX_RECURRENT_LAYERS),
+                                 ("hidden", self.hidden, MAX_RECURRENT_HIDDEN)):
+            if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= top):
+                raise ValueError(f"bad recurrent state {name} {value!r}; accepted: an integer 1..{top}")
+
+    def zeros(self, batch: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """(h, c) at a takeover."""
+        return (np.zeros((self.layers, batch, self.hidden), dtype=np.float32),
+                np.zeros((self.layers, batch, self.hidden), dtype=np.float32))
+
+    def to_json(self) -> str:
+        """The ``recurrent_state`` metadata entry: the shape and the names of the inputs and outputs."""
+        return json.dumps({"layers": self.layers, "hidden": self.hidden, "inputs": list(RECURRENT_INPUTS),
+                           "outputs": list(RECURRENT_OUTPUTS)})
+
+    @classmethod
+    def from_json(cls, text: str) -> RecurrentState:
+        """From the ``recurrent_state`` metadata entry; ValueError (one line) for anything else."""
+        accepted = (f'accepted: {{"layers": n, "hidden": n, "inputs": {json.dumps(list(RECURRENT_INPUTS))}, '
+                    f'"outputs": {json.dumps(list(RECURRENT_OUTPUTS))}}}')
+        try:
+            values = json.loads(text)
+        except (TypeError, ValueError):
+            raise ValueError(f"recurrent_state {text!r} is not JSON; {accepted}") from None
+        if (not isinstance(values, dict) or set(values) != {"layers", "hidden", "inputs", "outputs"}
+                or values["inputs"] != list(RECURRENT_INPUTS) or values["outputs"] != list(RECURRENT_OUTPUTS)):
+            raise ValueError(f"bad recurrent_state {text!r}; {accepted}")
+        return cls(values["layers"], values["hidden"])
+
+
+def onnx_metadata(actuation: Actuation, recurrent: RecurrentState | None = None) -> dict[str, str]:
     """The interface part of an exported policy's metadata: its action mapping spelled out per joint, the
-    observation layout and the rates (the exporter adds provenance)."""
+    observation layout, the rates and, for a recurrent policy, its state (the exporter adds provenance)."""
     kp, kd = actuation.gains()
     hold_kp, hold_kd = actuation.hold_gains()
     return {
         **actuation.metadata(),
-        "g1fall_version": ONNX_VERSION,
+        "g1fall_version": ONNX_VERSION if recurrent is None else RECURRENT_VERSION,
+        **({"recurrent_state": recurrent.to_json()} if recurrent is not None else {}),
         "default_pose": json.dumps(DEFAULT_POSE.tolist()),
         "nominal_pose": json.dumps(actuation.nominal().tolist()),
         "joint_names": json.dumps(list(JOINT_NAMES)),

@@ -4,6 +4,7 @@
 # LCP on the deployed path (history -> phi -> actor). `g1fall train --hyperparams hyperparams/paper.yml`.
 # Keyed by env id (rl-zoo3 style); every key is validated on load.
 G1Fall-v0:
+  algo: fall_ppo                # fall_ppo: FallPPO (ROA, history, LCP) | recurrent_ppo: an LSTM (recurrent.yml)
   n_envs: 16                    # x n_steps 256 = 4096 samples per update
   n_timesteps: 20000000         # run 2 (README "Training runs"): the curriculum reaches p = 1 at 10M
   vec_env: shared               # shared | subproc | dummy: shared-memory workers + a slice in the main process
@@ -14,6 +15,7 @@ G1Fall-v0:
     activation_fn: elu
     log_std_init: -1.0
     use_roa: true               # false: actor on [obs, flattened history], no encoder (ablation)
+    use_history: true           # false (with use_roa false): actor on the current observation only (ablation)
     latent_dim: 20
     encoder_arch: [64]
   ppo:
@@ -41,6 +43,10 @@ G1Fall-v0:
     coef: 0.002
     subsample: 1.0              # share of each minibatch the penalty is estimated on
     path: deployed              # deployed: history -> phi -> actor on every rollout, its gradient reaching phi
+  recurrent:                    # algo recurrent_ppo's LSTM (sb3-contrib's arguments); unused by fall_ppo
+    lstm_hidden_size: 256
+    n_lstm_layers: 1
+    enable_critic_lstm: true
   normalize:
     norm_obs: true
     norm_reward: true

@@ -22,11 +22,14 @@ from g1fall.contract import (
     HISTORY,
     N_OBS,
     ONNX_INPUT,
+    RECURRENT_INPUTS,
+    RECURRENT_OUTPUTS,
     SCRIPTED_CROUCH,
     ActionMapper,
     Actuation,
     Command,
     FaultGate,
+    RecurrentState,
     actor_obs,
     fall_pd_gains,
     onnx_session,
@@ -81,10 +84,12 @@ class DPC:
 class BoundSession:
     """An ONNX session bound once to a fixed input and output buffer: :meth:`run` fills nothing new per call
     (``sess.run`` builds its feed and output per call, about half of the walker's per-tick cost) and returns
-    the same numbers as ``sess.run``."""
+    the same numbers as ``sess.run``. With a recurrent ``state`` (:class:`~g1fall.contract.RecurrentState`) the
+    state's inputs and outputs are bound too, and each run's outputs become the next run's inputs
+    (:meth:`reset_state` zeroes them: a takeover)."""
 
     def __init__(self, sess: ort.InferenceSession, input_shape: tuple[int, ...], n_out: int = NJ,
-                 outputs: tuple[str, ...] | None = None):
+                 outputs: tuple[str, ...] | None = None, state: RecurrentState | None = None):
         self.input = np.zeros(input_shape, dtype=np.float32)  # fill this, then run()
         names = outputs or (sess.get_outputs()[0].name,)  # default: the first output only
         self.outputs = [np.zeros((input_shape[0], n_out), dtype=np.float32) for _ in names]  # in the order of names
@@ -94,12 +99,27 @@ class BoundSession:
         self._binding.bind_ortvalue_input(sess.get_inputs()[0].name, ort.OrtValue.ortvalue_from_numpy(self.input))
         for name, out in zip(names, self.outputs):
             self._binding.bind_ortvalue_output(name, ort.OrtValue.ortvalue_from_numpy(out))
+        # the recurrent state: separate buffers in and out (a run must not read what it is writing)
+        self.state_in = state.zeros(input_shape[0]) if state is not None else ()
+        self.state_out = state.zeros(input_shape[0]) if state is not None else ()
+        for name, buf in zip(RECURRENT_INPUTS, self.state_in):
+            self._binding.bind_ortvalue_input(name, ort.OrtValue.ortvalue_from_numpy(buf))
+        for name, buf in zip(RECURRENT_OUTPUTS, self.state_out):
+            self._binding.bind_ortvalue_output(name, ort.OrtValue.ortvalue_from_numpy(buf))
         self.sess = sess
 
     def run(self) -> np.ndarray:
-        """Run the network; every bound output is refreshed, the first is returned."""
+        """Run the network; every bound output is refreshed (the recurrent state carried on), the first is
+        returned."""
         self.sess.run_with_iobinding(self._binding)
+        for carried, new in zip(self.state_in, self.state_out):
+            carried[...] = new
         return self.output
+
+    def reset_state(self) -> None:
+        """The recurrent state at a takeover: zeros (nothing without one)."""
+        for carried in self.state_in:
+            carried[...] = 0.0
 
 
 class Crouch:
@@ -205,6 +225,8 @@ class LearnedPolicy:
     the benchmark evaluates), or an in-memory network while training (``g1fall.learn.export.policy_of_model``).
     ``run_fault``, when given, is the fault network: it acts instead from the first tick at which an actuator of the
     robot has failed (a push never meets it; the robot's motor drivers report a failure, as the gate's route needs).
+    ``reset_state``, when given, resets a recurrent network's state at every takeover (:meth:`reset`): a network
+    whose ``run`` carries a state (:class:`~g1fall.contract.RecurrentState`).
     """
 
     name = "ours"
@@ -213,6 +235,7 @@ class LearnedPolicy:
         self, run: Callable[[np.ndarray], np.ndarray], actuation: Actuation = Actuation(),
         history: np.ndarray | None = None, release_rule: DetectorConfig | None = None,
         hold_gate: FaultGate | None = None, run_fault: Callable[[np.ndarray], np.ndarray] | None = None,
+        reset_state: Callable[[], None] | None = None,
     ):
         if hold_gate is not None and actuation.has_hold:
             raise PolicyError("a policy with a hold action (leg_gain_max > 0) carries no hold gate; accepted: one of "
@@ -222,6 +245,7 @@ class LearnedPolicy:
                               "network")
         self._run = run
         self._run_fault = run_fault
+        self._reset_state = reset_state
         self.actuation = actuation
         # the events met with DPC's stiff hold first (the benchmark runs that hold: ``--trigger hold`` for them),
         # and the rule that releases it (the gate's; or the hold window's, which defaults to hyperparams/release.yml)
@@ -235,6 +259,11 @@ class LearnedPolicy:
         self.history = np.zeros((1, HISTORY, N_OBS), dtype=np.float32) if history is None else history
         self.action = self.mapper.action  # the clipped action (with the hold action: zeroed while held)
         self.last_action = self.mapper.joint_action  # a view: the observation's a_{t-1}
+
+    @property
+    def recurrent(self) -> bool:
+        """Whether the network carries a state from tick to tick (reset at every takeover)."""
+        return self._reset_state is not None
 
     @property
     def has_fault_network(self) -> bool:
@@ -287,7 +316,25 @@ class LearnedPolicy:
             raise PolicyError(f"'{path}' has bad actuation metadata {values}; accepted: finite numbers, "
                               "action_scale > 0")
         inputs, outputs = sess.get_inputs(), sess.get_outputs()
-        if len(inputs) != 1 or inputs[0].name != ONNX_INPUT:
+        state = None
+        if "recurrent_state" in meta:
+            try:
+                state = RecurrentState.from_json(meta["recurrent_state"])
+            except ValueError as exc:
+                raise PolicyError(f"'{path}': bad metadata: {exc}") from None
+            expected = [ONNX_INPUT, *RECURRENT_INPUTS]
+            shape = [state.layers, None, state.hidden]
+            if ([i.name for i in inputs] != expected or [o.name for o in outputs[1:]] != list(RECURRENT_OUTPUTS)
+                    or any([d if isinstance(d, int) else None for d in t.shape] != shape
+                           for t in (*inputs[1:], *outputs[1:]))):
+                raise PolicyError(f"'{path}' has inputs {[(i.name, i.shape) for i in inputs]} and outputs "
+                                  f"{[(o.name, o.shape) for o in outputs]}; a recurrent g1fall policy takes "
+                                  f"{expected} and returns the action and {list(RECURRENT_OUTPUTS)}, the state "
+                                  f"[{state.layers}, batch, {state.hidden}] as its recurrent_state metadata says")
+            if "fault_output" in meta:
+                raise PolicyError(f"'{path}' has both a recurrent state and a fault network; accepted: one network, "
+                                  "as g1fall export writes it")
+        elif len(inputs) != 1 or inputs[0].name != ONNX_INPUT:
             raise PolicyError(f"'{path}' has inputs {[i.name for i in inputs]}; a g1fall policy takes one input "
                               f"'{ONNX_INPUT}' [1, {HISTORY}, {N_OBS}]")
         shape = inputs[0].shape
@@ -332,7 +379,7 @@ class LearnedPolicy:
             except ValueError as exc:
                 raise PolicyError(str(exc)) from None
         net = BoundSession(sess, (1, HISTORY, N_OBS), n_act,
-                           outputs=(names[0], fault_output) if fault_output is not None else None)
+                           outputs=(names[0], fault_output) if fault_output is not None else None, state=state)
 
         def run(history: np.ndarray) -> np.ndarray:
             if history is not net.input:  # the policy's own history is the bound input itself
@@ -345,13 +392,15 @@ class LearnedPolicy:
                                   "by g1fall export") from None
 
         run(np.zeros((1, HISTORY, N_OBS), dtype=np.float32))  # a network that cannot run fails here, in one line
+        net.reset_state()
 
         def run_fault(history: np.ndarray) -> np.ndarray:
             run(history)  # one onnxruntime call computes both outputs
             return net.outputs[1][0]
 
         return cls(run, actuation, history=net.input, release_rule=rule, hold_gate=gate,
-                   run_fault=run_fault if fault_output is not None else None)
+                   run_fault=run_fault if fault_output is not None else None,
+                   reset_state=net.reset_state if state is not None else None)
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
@@ -371,6 +420,8 @@ class LearnedPolicy:
     # ------------------------------------------------------------------ control
     def reset(self, world: World) -> None:
         self.mapper.reset()
+        if self._reset_state is not None:
+            self._reset_state()
         self.history[0, :] = actor_obs(world, self.last_action)
 
     def takeover(self, history: np.ndarray) -> None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -79,6 +80,20 @@ class LinearDecay:
         step = (1.0 - progress_remaining) * self.total
         frac = min(1.0, max(0.0, (step - self.start) / (self.total - self.start)))
         return self.start_lr + (self.end_lr - self.start_lr) * frac
+
+
+def with_threads(threads: int, update: Callable[[], None]) -> None:
+    """Run a learner's ``update`` with ``threads`` torch threads (0: one per core), the setting restored after: the
+    envs idle while the learner updates, so the update may use every core, and collection keeps its own setting."""
+    threads = threads or os.cpu_count() or 1
+    before = th.get_num_threads()
+    if threads != before:
+        th.set_num_threads(threads)
+    try:
+        update()
+    finally:
+        if threads != before:
+            th.set_num_threads(before)
 
 
 def roa_losses(z: th.Tensor, z_hat: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -223,15 +238,7 @@ class FallPPO(PPO):
 
     def train(self) -> None:
         """:meth:`_train_update` with ``train_threads`` torch threads."""
-        threads = self.train_threads or os.cpu_count() or 1
-        before = th.get_num_threads()
-        if threads != before:
-            th.set_num_threads(threads)
-        try:
-            self._train_update()
-        finally:
-            if threads != before:
-                th.set_num_threads(before)
+        with_threads(self.train_threads, self._train_update)
 
     # sha256 of the source of the PPO.train this loop follows (SB3 2.9.2); a test compares the installed SB3's
     SB3_PPO_TRAIN_SHA256: ClassVar[str] = "7c8d09940123242f0ac401c5ec2cc858b8bf3339f571c222382f048ffd8306ae"

@@ -29,11 +29,15 @@ from g1fall.learn.algo import LCP_PATHS, LCPParams, ROAParams
 from g1fall.learn.curriculum import CurriculumConfig
 from g1fall.learn.env import EnvConfig, gate_late_takeovers
 from g1fall.learn.policy import ACTIVATION_FNS, PolicyParams
+from g1fall.learn.recurrent import RecurrentParams
 from g1fall.sim.assets import HYPERPARAMS_DIR, read_yaml
 
 DEFAULT_FILE = HYPERPARAMS_DIR / "ppo.yml"
 ACTIVATIONS = tuple(ACTIVATION_FNS)
 VEC_ENVS = ("shared", "subproc", "dummy")
+# fall_ppo: FallPPO (ROA, the history, LCP); recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM on the current
+# observation (g1fall.learn.recurrent)
+ALGOS = ("fall_ppo", "recurrent_ppo")
 
 
 class ConfigError(ValueError):
@@ -110,6 +114,7 @@ WEIGHTS_SCHEMA = {name: float for name in rewards.TERMS}  # reward_weights, brea
 class TrainConfig:
     """One ``G1Fall-v0:`` block, resolved: every key has its value."""
 
+    algo: str = "fall_ppo"  # a name of ALGOS
     n_envs: int = 16
     n_timesteps: int = 20_000_000
     vec_env: str = "shared"  # shared | subproc | dummy (g1fall.learn.train.make_vec_env)
@@ -118,6 +123,7 @@ class TrainConfig:
     ppo: PPOParams = field(default_factory=PPOParams)
     roa: ROAParams = field(default_factory=ROAParams)
     lcp: LCPParams = field(default_factory=LCPParams)
+    recurrent: RecurrentParams = field(default_factory=RecurrentParams)  # algo recurrent_ppo's LSTM
     normalize: NormalizeParams = field(default_factory=NormalizeParams)
     env: EnvParams = field(default_factory=EnvParams)
     reward_weights: dict[str, float] = field(default_factory=lambda: dict(rewards.PAPER_WEIGHTS),
@@ -266,6 +272,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "roa.lambda_start": _NON_NEGATIVE, "roa.lambda_end": _NON_NEGATIVE, "roa.delay": _UNIT, "roa.ramp": _UNIT,
     "roa.adaptation_lr": _POSITIVE, "roa.estimate_every": _AT_LEAST_ONE,
     "lcp.coef": _NON_NEGATIVE, "lcp.subsample": (0, 1, False),
+    "recurrent.lstm_hidden_size": (1, MAX_LAYER, True), "recurrent.n_lstm_layers": (1, MAX_LAYERS, True),
     "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
     "env.episode_seconds": (0, 60, False), "env.action_scale": (0, 10, False), "env.pd_gain_scale": _GAIN,
     "env.leg_gain_scale": _GAIN, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
@@ -283,7 +290,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "train.lr_final": _NON_NEGATIVE, "train.lr_anneal_start": _NON_NEGATIVE,
 }
 LATE_HOLDERS = ("walker", "dpc", "gate")  # curriculum.late_takeover_holder
-CHOICES: dict[str, tuple[str, ...]] = {"policy_kwargs.activation_fn": ACTIVATIONS, "vec_env": VEC_ENVS,
+CHOICES: dict[str, tuple[str, ...]] = {"algo": ALGOS, "policy_kwargs.activation_fn": ACTIVATIONS, "vec_env": VEC_ENVS,
                                        "curriculum.late_takeover_holder": LATE_HOLDERS, "lcp.path": LCP_PATHS}
 
 
@@ -356,6 +363,18 @@ def validate(cfg: dict) -> dict:
     if _lookup(cfg, "env.hold_window") and not top:
         raise ConfigError(f"bad {ENV_ID}.env.hold_window {_lookup(cfg, 'env.hold_window')!r}; accepted: 0 without the "
                           "hold action (env.leg_gain_max 0)")
+    if _lookup(cfg, "policy_kwargs.use_history") is False and _effective(cfg, "policy_kwargs.use_roa", True):
+        raise ConfigError(f"bad {ENV_ID}.policy_kwargs.use_history false with use_roa true; accepted: use_history "
+                          "false with use_roa false (the ROA actor reads the history through the adaptation module)")
+    if _lookup(cfg, "algo") == "recurrent_ppo":
+        # FallPPO's own switches: on, they would be read by nothing (the LSTM is the memory; the LCP penalty and
+        # the hold action's masked log-probability are FallPPO's)
+        for key, default, accepted in (("policy_kwargs.use_roa", True, False), ("lcp.enabled", True, False),
+                                       ("env.leg_gain_max", 0.0, 0)):
+            if (value := _effective(cfg, key, default)) != accepted:
+                shown = str(value).lower() if isinstance(value, bool) else f"{value:g}"
+                raise ConfigError(f"bad {ENV_ID}.{key} {shown} with algo recurrent_ppo; accepted: "
+                                  f"{str(accepted).lower()} (FallPPO's; algo fall_ppo for it)")
     if _lookup(cfg, "curriculum.late_takeover_holder") == "gate":
         try:
             gate_late_takeovers()  # the gate file it trains on, read now rather than in a worker mid-run

@@ -28,13 +28,16 @@ from g1fall.contract import (
     HISTORY,
     N_OBS,
     ONNX_INPUT,
+    RECURRENT_INPUTS,
+    RECURRENT_OUTPUTS,
     Actuation,
     FaultGate,
     gate_metadata,
     onnx_metadata,
 )
 from g1fall.learn.algo import FallPPO
-from g1fall.learn.policy import DeploymentPolicy, deployment_module
+from g1fall.learn.policy import DeploymentPolicy, ROAPolicy, deployment_module
+from g1fall.learn.recurrent import FallLstmPolicy, FallRecurrentPPO, RecurrentDeployment, recurrent_deployment
 from g1fall.learn.runs import (
     check_trusted,
     load_model,
@@ -48,9 +51,20 @@ from g1fall.learn.runs import (
     write_atomic,
 )
 
+Deployment = DeploymentPolicy | RecurrentDeployment  # history → action, or (history, h, c) → (action, h, c)
+
+
+def deployment_network(policy: ROAPolicy | FallLstmPolicy, obs_rms: dict | None = None,
+                       clip_obs: float = 10.0) -> Deployment:
+    """The deployment network of a trained policy of either algorithm, VecNormalize's ``obs_rms`` folded in."""
+    if isinstance(policy, FallLstmPolicy):
+        return recurrent_deployment(policy, obs_rms=obs_rms, clip_obs=clip_obs)
+    return deployment_module(policy, obs_rms=obs_rms, clip_obs=clip_obs)
+
 
 def _load_checkpoint(run_dir: Path, steps: int | None, trust_pickle: bool = False,
-                     warn: Callable[[str], None] | None = None) -> tuple[FallPPO, dict | None, float]:
+                     warn: Callable[[str], None] | None = None
+                     ) -> tuple[FallPPO | FallRecurrentPPO, dict | None, float]:
     """(model, VecNormalize's ``obs_rms`` or None, clip_obs) of the run's checkpoint at ``steps`` (default: best),
     rebuilt from the run's config.yml and its weights (:func:`~g1fall.learn.runs.load_model`): no code the files
     hold runs. An old statistics pickle is read only with ``trust_pickle``."""
@@ -73,16 +87,16 @@ def _load_checkpoint(run_dir: Path, steps: int | None, trust_pickle: bool = Fals
 
 
 def load_run(run_dir: Path, steps: int | None = None, trust_pickle: bool = False,
-             warn: Callable[[str], None] | None = None) -> DeploymentPolicy:
-    """The DeploymentPolicy of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given); an old
+             warn: Callable[[str], None] | None = None) -> Deployment:
+    """The deployment network of a ``g1fall train`` run folder (of its checkpoint at ``steps``, if given); an old
     statistics pickle only with ``trust_pickle`` (``warn`` gets one line)."""
     model, obs_rms, clip = _load_checkpoint(run_dir, steps, trust_pickle, warn)
-    return deployment_module(model.policy, obs_rms=obs_rms, clip_obs=clip)
+    return deployment_network(model.policy, obs_rms=obs_rms, clip_obs=clip)
 
 
 def load_average(run_dir: Path, steps: list[int], trust_pickle: bool = False,
-                 warn: Callable[[str], None] | None = None) -> DeploymentPolicy:
-    """The DeploymentPolicy whose weights, and observation statistics, are the uniform average of the run's
+                 warn: Callable[[str], None] | None = None) -> Deployment:
+    """The deployment network whose weights, and observation statistics, are the uniform average of the run's
     checkpoints at ``steps`` (stochastic weight averaging, Izmailov et al. 2018): late checkpoints of one run lie
     in one basin, and their mean is meant to smooth the noise between them (the average of four late checkpoints
     of one run landed between them). The statistics are averaged too (after millions of steps they barely move, so each
@@ -104,13 +118,26 @@ def load_average(run_dir: Path, steps: list[int], trust_pickle: bool = False,
         obs_rms = {key: SimpleNamespace(mean=sum(r[key].mean for _, r, _ in loaded) / len(loaded),
                                         var=sum(r[key].var for _, r, _ in loaded) / len(loaded))
                    for key in loaded[0][1]}
-    return deployment_module(policy, obs_rms=obs_rms, clip_obs=loaded[-1][2])
+    return deployment_network(policy, obs_rms=obs_rms, clip_obs=loaded[-1][2])
 
 
 def controller_of_module(module: torch.nn.Module, actuation: Actuation = Actuation()) -> LearnedPolicy:
     """An in-memory deployment module as a benchmark controller (training's selection and tuning's trials:
-    no file is written for every evaluation)."""
+    no file is written for every evaluation); a recurrent one carries its state and resets it at every takeover,
+    as the exported file's runtime does."""
     module.eval()
+    if isinstance(module, RecurrentDeployment):
+        state = list(module.initial_state())
+
+        def step(history):
+            with torch.no_grad():
+                action, state[0], state[1] = module(torch.as_tensor(history), *state)
+            return action.numpy()[0].astype("float64")
+
+        def reset() -> None:
+            state[:] = module.initial_state()
+
+        return LearnedPolicy(step, actuation, reset_state=reset)
 
     def run(history):
         with torch.no_grad():
@@ -119,12 +146,12 @@ def controller_of_module(module: torch.nn.Module, actuation: Actuation = Actuati
     return LearnedPolicy(run, actuation)
 
 
-def policy_of_model(model: FallPPO, actuation: Actuation) -> LearnedPolicy:
+def policy_of_model(model: FallPPO | FallRecurrentPPO, actuation: Actuation) -> LearnedPolicy:
     """The deployment policy of a model in training (its VecNormalize statistics folded in), as a controller
     with the run's action mapping."""
     venv = model.get_env()
     rms = venv.obs_rms if isinstance(venv, VecNormalize) else None
-    module = deployment_module(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
+    module = deployment_network(model.policy, obs_rms=rms, clip_obs=getattr(venv, "clip_obs", 10.0))
     return controller_of_module(module, actuation)
 
 
@@ -146,20 +173,29 @@ def export_onnx(
     outputs: tuple[str, ...] = ("action",),
 ) -> Path:
     """Export a deployment network to ONNX (input ``history`` (B, H, n_obs), output ``action``; a module that
-    returns several actions: one output each, named by ``outputs``), with metadata."""
+    returns several actions: one output each, named by ``outputs``), with metadata. A recurrent network
+    (:class:`~g1fall.learn.recurrent.RecurrentDeployment`) takes its state h, c beside the history and returns the
+    next one after the action (:class:`~g1fall.contract.RecurrentState`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    dummy = torch.zeros(1, history_len, n_obs, dtype=torch.float32)
-    # The legacy (TorchScript) exporter is deprecated but dependency-free and exact for this small MLP/conv net.
+    args: tuple[torch.Tensor, ...] = (torch.zeros(1, history_len, n_obs, dtype=torch.float32),)
+    inputs, names, axes = [ONNX_INPUT], list(outputs), {ONNX_INPUT: {0: "batch"}, **{n: {0: "batch"} for n in outputs}}
+    if isinstance(module, RecurrentDeployment):
+        args += module.initial_state()
+        inputs += RECURRENT_INPUTS
+        names += RECURRENT_OUTPUTS
+        axes.update({name: {1: "batch"} for name in (*RECURRENT_INPUTS, *RECURRENT_OUTPUTS)})
+    # The legacy (TorchScript) exporter is deprecated but dependency-free and exact for this small MLP/conv/LSTM net.
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", UserWarning)  # the LSTM's note that batch sizes other than the example's
         torch.onnx.export(
             module.eval(),
-            (dummy,),
+            args,
             str(path),
-            input_names=[ONNX_INPUT],
-            output_names=list(outputs),
-            dynamic_axes={ONNX_INPUT: {0: "batch"}, **{name: {0: "batch"} for name in outputs}},
+            input_names=inputs,
+            output_names=names,
+            dynamic_axes=axes,
             opset_version=17,
             dynamo=False,
         )
@@ -216,7 +252,8 @@ def export(
     if hold_gate is not None and actuation.has_hold:
         raise PolicyError(f"run '{run_dir}' has a hold action (env.leg_gain_max {actuation.leg_gain_max:g}); a "
                           "hold gate is for policies without one; accepted: no --hold-gate for this run")
-    metadata = {**onnx_metadata(actuation), **provenance}
+    recurrent = module.state if isinstance(module, RecurrentDeployment) else None
+    metadata = {**onnx_metadata(actuation, recurrent), **provenance}
     if actuation.releases_by_rule:  # the rule a robot-side runtime applies after the hold window
         metadata["hold_release_rule"] = json.dumps(as_dict(load_detector_config(RELEASE_FILE)))
     if hold_gate is not None:  # the gate, its release rule and the hold's command
@@ -224,6 +261,9 @@ def export(
     outputs: tuple[str, ...] = ("action",)
     if fault is not None:
         fault_dir, fault_steps = fault
+        if recurrent is not None:
+            raise PolicyError(f"run '{run_dir}' is recurrent (algo recurrent_ppo); a fault network is for policies "
+                              "of one input, the history; accepted: no --fault-run for this run")
         if actuation.has_hold:
             raise PolicyError(f"run '{run_dir}' has a hold action (env.leg_gain_max {actuation.leg_gain_max:g}); a "
                               "fault network is for policies without one; accepted: no fault network for this run")
@@ -233,7 +273,11 @@ def export(
             differ = ", ".join(f"{k} {ours[k]:g} vs {theirs[k]:g}" for k in ours if ours[k] != theirs[k])
             raise PolicyError(f"fault run '{fault_dir}' maps actions otherwise than '{run_dir}' ({differ}); "
                               "accepted: a fault network with the same action mapping (env keys)")
-        module = TwoNetworks(module, load_run(fault_dir, fault_steps, trust_pickle, warn))
+        fault_module = load_run(fault_dir, fault_steps, trust_pickle, warn)
+        if isinstance(fault_module, RecurrentDeployment):
+            raise PolicyError(f"fault run '{fault_dir}' is recurrent (algo recurrent_ppo); accepted: a fault network "
+                              "of one input, the history (algo fall_ppo)")
+        module = TwoNetworks(module, fault_module)
         outputs = ("action", FAULT_OUTPUT)
         metadata["fault_output"] = FAULT_OUTPUT
         metadata.update({f"fault_{key}": value for key, value in _provenance(fault_dir, fault_steps).items()})

@@ -112,6 +112,7 @@ class PolicyParams:
     activation_fn: str = "elu"  # a key of ACTIVATION_FNS
     log_std_init: float = -1.0
     use_roa: bool = True  # false: actor on [obs, flattened history], no encoder (ablation)
+    use_history: bool = True  # false (with use_roa false): actor on the current observation only (ablation)
     latent_dim: int = 20
     encoder_arch: list[int] = field(default_factory=lambda: [64])
 
@@ -129,6 +130,8 @@ class ROAPolicy(ActorCriticPolicy):
     :param encoder_arch: hidden sizes of μ (its output size is ``latent_dim``).
     :param latent_dim: size of z and ẑ.
     :param use_roa: False is the ablation without μ/φ: the actor sees ``[obs, flattened history]``.
+    :param use_history: False (with ``use_roa`` False) is the ablation without any memory: the actor sees ``obs``
+        only, the current observation.
     """
 
     def __init__(
@@ -142,6 +145,7 @@ class ROAPolicy(ActorCriticPolicy):
         encoder_arch: Sequence[int] | None = None,
         latent_dim: int = PolicyParams.latent_dim,
         use_roa: bool = PolicyParams.use_roa,
+        use_history: bool = PolicyParams.use_history,
         **kwargs: Any,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict) or any(k not in observation_space.spaces for k in OBS_KEYS):
@@ -152,6 +156,9 @@ class ROAPolicy(ActorCriticPolicy):
         self.encoder_arch = list(PolicyParams().encoder_arch if encoder_arch is None else encoder_arch)
         self.latent_dim = int(latent_dim)
         self.use_roa = bool(use_roa)
+        self.use_history = bool(use_history)
+        if self.use_roa and not self.use_history:
+            raise ValueError("use_history=False needs use_roa=False: the ROA actor reads the history through φ")
         self.use_estimate = False  # set by FallPPO between rollouts; not part of the saved state
         hist_shape = observation_space["history"].shape
         self.n_obs = int(observation_space["obs"].shape[0])
@@ -165,12 +172,13 @@ class ROAPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(encoder_arch=self.encoder_arch, latent_dim=self.latent_dim, use_roa=self.use_roa)
+        data.update(encoder_arch=self.encoder_arch, latent_dim=self.latent_dim, use_roa=self.use_roa,
+                    use_history=self.use_history)
         return data
 
     def _build_mlp_extractor(self) -> None:
         arch = self.net_arch if isinstance(self.net_arch, dict) else {"pi": self.net_arch, "vf": self.net_arch}
-        extra = self.latent_dim if self.use_roa else self.history_len * self.n_obs
+        extra = self.latent_dim if self.use_roa else self.history_len * self.n_obs if self.use_history else 0
         self.mlp_extractor = ROAExtractor(
             self.n_obs + extra, self.n_obs + self.n_priv, arch.get("pi", []), arch.get("vf", []), self.activation_fn
         )
@@ -207,7 +215,7 @@ class ROAPolicy(ActorCriticPolicy):
 
     def _actor_input(self, obs: dict[str, th.Tensor], use_estimate: bool) -> th.Tensor:
         if not self.use_roa:
-            return th.cat([obs["obs"], obs["history"].flatten(1)], dim=1)
+            return th.cat([obs["obs"], obs["history"].flatten(1)], dim=1) if self.use_history else obs["obs"]
         latent = self.adaptation(obs["history"]) if use_estimate else self.encoder(obs["privileged"])
         return th.cat([obs["obs"], latent], dim=1)
 
@@ -296,6 +304,7 @@ class DeploymentPolicy(nn.Module):
         super().__init__()
         # Copies, so that the exported network is frozen and independent of further training.
         self.use_roa = policy.use_roa
+        self.use_history = policy.use_history
         self.adaptation = copy.deepcopy(policy.adaptation) if policy.use_roa else None
         self.actor = copy.deepcopy(policy.mlp_extractor.policy_net)
         self.action_net = copy.deepcopy(policy.action_net)
@@ -305,8 +314,11 @@ class DeploymentPolicy(nn.Module):
     def forward(self, history: th.Tensor) -> th.Tensor:
         obs = self.obs_norm(history[:, -1])
         hist = self.history_norm(history)
-        extra = self.adaptation(hist) if self.adaptation is not None else hist.flatten(1)
-        return th.clamp(self.action_net(self.actor(th.cat([obs, extra], dim=1))), -1.0, 1.0)
+        if self.adaptation is not None:
+            obs = th.cat([obs, self.adaptation(hist)], dim=1)
+        elif self.use_history:
+            obs = th.cat([obs, hist.flatten(1)], dim=1)
+        return th.clamp(self.action_net(self.actor(obs)), -1.0, 1.0)
 
 
 def deployment_module(

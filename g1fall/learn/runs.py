@@ -40,6 +40,7 @@ from g1fall.learn.algo import FallPPO
 from g1fall.learn.config import TrainConfig
 from g1fall.learn.env import env_spaces
 from g1fall.learn.policy import ACTIVATION_FNS, ROAPolicy
+from g1fall.learn.recurrent import FallLstmPolicy, FallRecurrentPPO
 from g1fall.sim.files import write_atomic
 
 STATS_SUFFIX = ".npz"
@@ -273,19 +274,28 @@ def check_trusted(files: list[Path | None], trust_pickle: bool) -> None:
 
 
 # ---------------------------------------------------------------------------- models
-def make_model(cfg: TrainConfig, venv: VecEnv | None, seed: int, device: str = "cpu") -> FallPPO:
-    """A fresh FallPPO of ``cfg`` on ``venv``; without a venv, on the spaces of ``cfg``'s env (one env: a model
-    to load weights into and export, whose rollout buffer is never filled)."""
+def make_model(cfg: TrainConfig, venv: VecEnv | None, seed: int, device: str = "cpu"
+               ) -> FallPPO | FallRecurrentPPO:
+    """A fresh model of ``cfg`` on ``venv`` (``algo``: FallPPO, or RecurrentPPO with :class:`FallLstmPolicy`);
+    without a venv, on the spaces of ``cfg``'s env (one env: a model to load weights into and export, whose rollout
+    buffer is never filled)."""
     pk = dataclasses.asdict(cfg.policy_kwargs)
     pk["activation_fn"] = ACTIVATION_FNS[pk["activation_fn"]]
     roa, lcp = cfg.roa, cfg.lcp
-    model = FallPPO(
-        ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
-        roa_enabled=roa.enabled, roa_lambda_start=roa.lambda_start, roa_lambda_end=roa.lambda_end,
-        roa_delay=roa.delay, roa_ramp=roa.ramp, adaptation_lr=roa.adaptation_lr, estimate_every=roa.estimate_every,
-        lcp_enabled=lcp.enabled, lcp_coef=lcp.coef, lcp_subsample=lcp.subsample, lcp_path=lcp.path,
-        train_threads=cfg.train.learner_threads, _init_setup_model=venv is not None, **dataclasses.asdict(cfg.ppo),
-    )
+    if cfg.algo == "recurrent_ppo":  # the actor's arguments that are FallPPO's own (ROA, the history) do not apply
+        pk = {k: pk[k] for k in ("net_arch", "activation_fn", "log_std_init")} | dataclasses.asdict(cfg.recurrent)
+        model = FallRecurrentPPO(FallLstmPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
+                                 train_threads=cfg.train.learner_threads, _init_setup_model=venv is not None,
+                                 **dataclasses.asdict(cfg.ppo))
+    else:
+        model = FallPPO(
+            ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
+            roa_enabled=roa.enabled, roa_lambda_start=roa.lambda_start, roa_lambda_end=roa.lambda_end,
+            roa_delay=roa.delay, roa_ramp=roa.ramp, adaptation_lr=roa.adaptation_lr,
+            estimate_every=roa.estimate_every, lcp_enabled=lcp.enabled, lcp_coef=lcp.coef,
+            lcp_subsample=lcp.subsample, lcp_path=lcp.path, train_threads=cfg.train.learner_threads,
+            _init_setup_model=venv is not None, **dataclasses.asdict(cfg.ppo),
+        )
     if venv is None:
         model.observation_space, model.action_space = env_spaces(cfg.env.actuation)
         model.n_envs = 1
@@ -320,7 +330,7 @@ def _same_policy_kwargs(data: dict, cfg: TrainConfig, model_file: Path) -> None:
 
 
 def load_model(model_file: Path, cfg: TrainConfig, venv: VecEnv | None = None, seed: int | None = None,
-               device: str = "cpu") -> FallPPO:
+               device: str = "cpu") -> FallPPO | FallRecurrentPPO:
     """The model in ``model_file``, rebuilt from ``cfg`` (:func:`make_model`) with the zip's weights and step
     counters; nothing in the zip is unpickled. ``seed`` defaults to the one the zip records. :class:`PolicyError`
     (one line) for a zip that is not a model of ``cfg``."""
@@ -338,7 +348,7 @@ def load_model(model_file: Path, cfg: TrainConfig, venv: VecEnv | None = None, s
                           f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'no detail'}") from None
     for name in RESUMED_STATE:
         value = data.get(name)
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and value >= 0:
+        if hasattr(model, name) and isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and value >= 0:
             setattr(model, name, type(getattr(model, name))(value))
     return model
 

@@ -209,6 +209,8 @@ def widen_checkpoint(model_zip: Path, stats_file: Path, cfg: TrainConfig, run_di
     the new shapes); the step count, the VecNormalize statistics (``stats_file``: an .npz, or an old pickle with
     ``trust_pickle``) and φ's optimizer carry over. Returns the checkpoint's step count. The run's config.yml is
     ``cfg`` (a resume compares against it). The old checkpoint's weights are read as tensors: nothing is unpickled."""
+    if cfg.algo != "fall_ppo":
+        raise TrainError(f"cannot widen to algo {cfg.algo}: the hold action is FallPPO's; accepted: algo fall_ppo")
     try:
         data = model_data(model_zip)
         _, params, _ = load_from_zip_file(model_zip, load_data=False, device="cpu")
@@ -328,7 +330,7 @@ def _load_checkpoint(run_dir: Path, venv: VecEnv, cfg: TrainConfig, seed: int, w
 
 # what a checkpoint keeps: another hyperparams file on --resume may change everything else (the env, reward
 # weights, curriculum, train settings: a fine-tune), but these would be silently ignored or mixed
-CHECKPOINT_SECTIONS = ("policy_kwargs", "ppo", "roa", "lcp", "normalize")
+CHECKPOINT_SECTIONS = ("policy_kwargs", "ppo", "roa", "lcp", "recurrent", "normalize")
 
 
 def _check_fine_tune(run_dir: Path, cfg: TrainConfig) -> None:
@@ -337,12 +339,13 @@ def _check_fine_tune(run_dir: Path, cfg: TrainConfig) -> None:
         own = config_mod.load(run_dir / "config.yml")
     except config_mod.ConfigError as exc:
         raise TrainError(f"cannot resume '{run_dir}': its config.yml is unreadable ({exc})") from None
-    changed = [f"{section}.{key}" for section in CHECKPOINT_SECTIONS
-               for key, value in dataclasses.asdict(getattr(cfg, section)).items()
-               if dataclasses.asdict(getattr(own, section))[key] != value]
+    changed = ["algo"] if cfg.algo != own.algo else []
+    changed += [f"{section}.{key}" for section in CHECKPOINT_SECTIONS
+                for key, value in dataclasses.asdict(getattr(cfg, section)).items()
+                if dataclasses.asdict(getattr(own, section))[key] != value]
     if changed:
         raise TrainError(f"cannot resume '{run_dir}' with other {', '.join(changed)}: its checkpoint keeps "
-                         f"{', '.join(CHECKPOINT_SECTIONS)}; a hyperparams file on --resume may change the env, "
+                         f"algo, {', '.join(CHECKPOINT_SECTIONS)}; a hyperparams file on --resume may change the env, "
                          "reward_weights, curriculum and train settings")
 
 
@@ -453,7 +456,8 @@ def rounding_note(option: str, asked: int, n_envs: int, n_steps: int, start: int
 
 def speed_setup(cfg: TrainConfig, n_envs: int, device: str = "cpu") -> dict:
     """What a run's speed depends on: the key its measured rate is kept under (:func:`record_rate`)."""
-    return {"n_envs": n_envs, "vec_env": cfg.vec_env, "n_workers": cfg.n_workers, "device": device,
+    return {**({"algo": cfg.algo, "recurrent": dataclasses.asdict(cfg.recurrent)} if cfg.algo != "fall_ppo" else {}),
+            "n_envs": n_envs, "vec_env": cfg.vec_env, "n_workers": cfg.n_workers, "device": device,
             "ppo": {k: getattr(cfg.ppo, k) for k in ("n_steps", "batch_size", "n_epochs")},
             "policy": dataclasses.asdict(cfg.policy_kwargs), "roa": [cfg.roa.enabled, cfg.roa.estimate_every],
             "lcp": [cfg.lcp.enabled, cfg.lcp.subsample, cfg.lcp.path], "episode_seconds": cfg.env.episode_seconds,
