@@ -188,7 +188,10 @@ def export_onnx(
     # The legacy (TorchScript) exporter is deprecated but dependency-free and exact for this small MLP/conv/LSTM net.
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        warnings.simplefilter("ignore", UserWarning)  # the LSTM's note that batch sizes other than the example's
+        # the LSTM's notes on tracing its size checks and on batch sizes other than the example's (the state's
+        # batch axis is dynamic, and the equivalence over batches is tested)
+        warnings.simplefilter("ignore", UserWarning)
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         torch.onnx.export(
             module.eval(),
             args,
