@@ -1,4 +1,5 @@
-"""``g1fall train``: run folders, vec envs, callbacks, checkpoints and resume around :class:`FallPPO`.
+"""``g1fall train``: run folders, vec envs, callbacks, checkpoints and resume around :class:`FallPPO` (or, with
+``algo: recurrent_ppo``, :class:`~g1fall.learn.recurrent.FallRecurrentPPO`: the same run folder and callbacks).
 
 Run folder ``<log_dir>/ppo/G1Fall-v0_<n>/`` (rl-zoo3 layout)::
 
@@ -63,6 +64,7 @@ from g1fall.learn.config import TrainConfig
 from g1fall.learn.curriculum import CurriculumCallback
 from g1fall.learn.env import EnvConfig, G1FallEnv
 from g1fall.learn.export import policy_of_model
+from g1fall.learn.recurrent import FallRecurrentPPO
 from g1fall.learn.runs import (
     STATS_SUFFIX,
     checkpoint_stats,
@@ -302,7 +304,8 @@ def run_seed(resume: Path | None, seed: int | None) -> int:
 
 
 def _load_checkpoint(run_dir: Path, venv: VecEnv, cfg: TrainConfig, seed: int, warn: Callable[[str], None],
-                     device: str = "cpu", trust_pickle: bool = False) -> tuple[VecNormalize, FallPPO]:
+                     device: str = "cpu", trust_pickle: bool = False
+                     ) -> tuple[VecNormalize, FallPPO | FallRecurrentPPO]:
     """(VecNormalize, model) from the newest checkpoint that loads, the model rebuilt from ``cfg`` with the
     checkpoint's weights (:func:`~g1fall.learn.runs.load_model`); a truncated or unreadable newer one is skipped
     with a one-line warning, and so is one with pickled statistics without ``trust_pickle``. :class:`TrainError`
