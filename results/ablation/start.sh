@@ -24,7 +24,8 @@ if [ -d "$run" ] && ! has_checkpoint "$run" && [ "$dry" != --dry-run ]; then
   echo "start.sh: '$run' has no checkpoint; starting it again" >&2
   rm -rf "$run"
 fi
-if [ ! -d "$run" ] && [ -d "$snap" ] && [ "$dry" != --dry-run ]; then
+if [ ! -d "$run" ] && [ -d "$snap" ]; then
+  [ "$dry" = --dry-run ] && { echo "cp -r $snap $run && .venv/bin/g1fall train --resume $run --timesteps $steps"; exit 0; }
   mkdir -p "$logs/ppo" && cp -r "$snap" "$run" && rm -f "$run"/candidate_*.onnx
 fi
 if [ -d "$run" ]; then
