@@ -20,6 +20,7 @@ Output folder::
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import json
 import multiprocessing as mp
@@ -41,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from g1fall.bench import cluster
 from g1fall.bench.cells import write_views
 from g1fall.bench.controllers import DPC, ZTC, Controller, Crouch, LearnedPolicy, PolicyError, Walker
 from g1fall.bench.detector import DEFAULT_FILE, RELEASE_FILE, DetectorConfig, FallDetector
@@ -331,6 +333,51 @@ def _worker_init() -> None:
     _WORKER_WORLD = World()
 
 
+def _ray_config(cfg: Config, algorithms: tuple[AlgorithmSpec, ...], n_rollouts: int, seed: int,
+                files: dict[str, cluster.Shipped]) -> dict[str, dict[str, np.ndarray]]:
+    """One config on a Ray worker: its learned policies fetched from the object store (each file's sha256 checked
+    against run.json's), the results sent back to the driver, which writes them."""
+    global _WORKER_WORLD
+    if _WORKER_WORLD is None:
+        _WORKER_WORLD = World()
+    here = [dataclasses.replace(a, policy=str(cluster.fetch(files[str(a.policy)], BenchmarkError)))
+            if str(a.policy) in files else a for a in algorithms]
+    results = run_config(cfg, here, n_rollouts, seed, world=_WORKER_WORLD)
+    return results
+
+
+def _run_on_ray(todo: list[tuple], out: Path, retries: int) -> Iterator[Config]:
+    """The tasks on the Ray cluster this process is connected to (:func:`_connected`), one config each; each config's results are written here as it
+    comes back. A task whose node died is retried by Ray ``retries`` times; after that, or when no node is left to
+    run the rest, the run stops with one line naming --resume (the finished configs are kept), never a hang."""
+    try:
+        files: dict[str, cluster.Shipped] = {}
+        for _, algs, _, _ in todo:
+            for a in algs:
+                if a.role in (*LEARNED, "a0") and str(a.policy) not in files:
+                    path = Path(a.policy) if a.policy else shipped_policy()
+                    files[str(a.policy)] = cluster.ship(path, policy_sha256(a) or "")
+        tasks = cluster.Tasks(_ray_config, num_cpus=1, retries=retries)
+        try:
+            for i, (cfg, algs, n, seed) in enumerate(todo):
+                tasks.submit(i, cfg, algs, n, seed, files)
+            while len(tasks):
+                i, results = tasks.next()
+                cfg = todo[i][0]
+                for name, result in results.items():
+                    save_result(out, cfg, name, result)
+                yield cfg
+        finally:
+            tasks.cancel()  # a failure, Ctrl-C or a consumer that stopped: nothing left running
+    except cluster.ClusterError as exc:
+        raise BenchmarkError(f"{exc}; finished configs are kept in {out}: rerun the same command with --resume"
+                             if isinstance(exc, cluster.TaskLost) or "tasks still to run" in str(exc)
+                             else str(exc)) from None
+    except ImportError as exc:  # a node without g1fall (or another version of it)
+        raise BenchmarkError(f"a Ray worker cannot run g1fall ({cluster._first_line(exc)}); accepted: the same "
+                             f"g1fall, {cluster.INSTALL}, on every node") from None
+
+
 def _worker_run(args: tuple) -> Config:
     """Run one config and write its results (the worker, not the main process, saves them): what goes back over
     the pipe is the config alone, a message small enough to be written atomically. A worker killed while it sent
@@ -542,8 +589,14 @@ def evaluate(
     resume: bool = False,
     progress: Callable[[Config], None] | None = None,
     replace: Sequence[str] = (),
+    ray: str | None = None,
+    ray_retries: int = 3,
 ) -> dict:
     """Run every (config, algorithm) not yet in ``out`` and write the summary files; returns the summary.
+
+    ``ray``: run the configs as tasks on the Ray cluster at that address (:mod:`g1fall.bench.cluster`; ``local``
+    starts one on this machine) instead of ``workers`` processes, a task whose node dies retried ``ray_retries``
+    times by Ray: the same files, the same numbers.
 
     ``n_rollouts`` is one count for all configs or a count per scenario. With ``resume``, the labels in ``replace``
     (and their a = 0 controllers) are run afresh: their results in ``out`` are dropped first (:func:`forget`), so
@@ -551,12 +604,32 @@ def evaluate(
     reruns the policy, not the baselines). ``out`` is locked meanwhile (:func:`g1fall.sim.files.lock_folder`:
     a second evaluation into it is refused), and every refusal comes before the first write (:func:`check_run`).
     """
+    with _connected(ray):  # before the folder's lock: an unreachable cluster has written nothing
+        try:
+            lock = lock_folder(out)
+        except FolderInUse as exc:
+            raise BenchmarkError(str(exc)) from None
+        with lock:
+            return _evaluate(configs, algorithms, n_rollouts, seed, out, workers, resume, progress, replace, ray,
+                             ray_retries)
+
+
+@contextmanager
+def _connected(address: str | None) -> Iterator[None]:
+    """Connected to the Ray cluster at ``address`` for the block (none: nothing to do); a cluster that cannot be
+    used is one :class:`BenchmarkError` line."""
+    if address is None:
+        yield
+        return
+    connection = cluster.connect(address)
     try:
-        lock = lock_folder(out)
-    except FolderInUse as exc:
+        connection.__enter__()
+    except cluster.ClusterError as exc:
         raise BenchmarkError(str(exc)) from None
-    with lock:
-        return _evaluate(configs, algorithms, n_rollouts, seed, out, workers, resume, progress, replace)
+    try:
+        yield
+    finally:
+        connection.__exit__(None, None, None)
 
 
 def _replaced(algorithms: Sequence[AlgorithmSpec], replace: Sequence[str]) -> list[str]:
@@ -597,11 +670,14 @@ def check_run(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_
 
 def _evaluate(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_rollouts: int | dict[str, int],
               seed: int, out: Path, workers: int, resume: bool, progress: Callable[[Config], None] | None,
-              replace: Sequence[str]) -> dict:
+              replace: Sequence[str], ray: str | None = None, ray_retries: int = 3) -> dict:
     """:func:`evaluate` in its locked folder."""
     scen = sorted({c.scenario for c in configs})
     per_scenario = n_rollouts if isinstance(n_rollouts, dict) else {s: n_rollouts for s in scen}
     settings = check_run(configs, algorithms, n_rollouts, seed, out, resume, replace)
+    if ray is not None and any(policy_sha256(a) is None for a in algorithms):
+        raise BenchmarkError("--ray ships policies to the workers as files; accepted: policies given as .onnx "
+                             "files or run folders")
     run_file = out / "run.json"
     if replace:  # only once every check has passed: forget deletes results
         forget(out, _replaced(algorithms, replace))
@@ -618,7 +694,8 @@ def _evaluate(configs: Sequence[Config], algorithms: Sequence[AlgorithmSpec], n_
             todo.append((cfg, tuple(missing), per_scenario[cfg.scenario], seed))
         elif progress:
             progress(cfg)
-    for cfg in _run_tasks(todo, workers, out):
+    tasks = _run_tasks(todo, workers, out) if ray is None else _run_on_ray(todo, out, ray_retries)
+    for cfg in tasks:
         if progress:
             progress(cfg)
     labels = settings["algorithms"]
