@@ -98,6 +98,7 @@ class OneLineErrors(TyperGroup):
             release_all()  # the folders a command locked (_lock) are free once it ends, in this process too
 
     def _main(self, args, prog_name, complete_var, standalone_mode: bool, **extra):
+        args = optional_value(list(sys.argv[1:] if args is None else args), "--ray", RAY_LOCAL)
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         exceptions, abort = _click_exceptions(), _abort_error()
@@ -115,6 +116,38 @@ class OneLineErrors(TyperGroup):
             err.print("aborted", highlight=False)
             sys.exit(1)
         sys.exit(rv if isinstance(rv, int) else 0)
+
+
+RAY_LOCAL = "local"  # --ray alone (g1fall.bench.cluster.LOCAL): a Ray instance of this machine
+
+
+def optional_value(args: list[str], option: str, alone: str) -> list[str]:
+    """``args`` with ``option`` given without a value (last, or followed by another option) as ``option=alone``:
+    ``--ray`` alone is ``--ray local`` (click's options always take their value)."""
+    out = list(args)
+    for i, arg in enumerate(out):
+        if arg == "--":
+            break
+        if arg == option and (i + 1 == len(out) or out[i + 1].startswith("-")):
+            out[i] = f"{option}={alone}"
+    return out
+
+
+RAY_HELP = ("run on a Ray cluster (the extra: pip install 'g1fall[cluster]'): --ray alone starts a Ray instance "
+            "on this machine; auto, ray://HOST:PORT or HOST:PORT join a running cluster (docs/cluster.md)")
+
+
+def _connect(ctx: typer.Context, address: str | None):
+    """Connected to the Ray cluster at ``address`` until the command ends (None: no cluster); one line, exit 2,
+    for a cluster that cannot be used, before anything is written."""
+    if address is None:
+        return None
+    from g1fall.bench import cluster
+
+    try:
+        return ctx.with_resource(cluster.connect(address))
+    except cluster.ClusterError as exc:
+        fail(str(exc))
 
 
 # (command, option) -> the default its --help shows, computed when the help is drawn: read from the YAML file the
@@ -455,6 +488,7 @@ def require_walker() -> None:
 
 @app.command(cls=HelpCommand)
 def evaluate(
+    ctx: typer.Context,
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
                          help="baseline, ztc, dpc, crouch, ours, NAME=PATH (a learned policy: .onnx or run "
@@ -494,6 +528,8 @@ def evaluate(
     fmt: Annotated[str, typer.Option("--format", help="table, csv or markdown: the result tables so, alone on "
                                                       "stdout (the other lines go to stderr)")] = "table",
     trust_pickle: Annotated[bool, typer.Option(help=TRUST_PICKLE_HELP)] = False,
+    ray: Annotated[str | None, typer.Option(metavar="[ADDRESS]", help=RAY_HELP + "; each config a task of one "
+                                            "CPU, the same files and numbers as here")] = None,
 ) -> None:
     """Run the paper's benchmark grids and print contact force, motion energy and actuation impulse."""
     from g1fall.bench import benchmark, scenarios
@@ -503,6 +539,9 @@ def evaluate(
     _check_seed(seed)
     if workers is not None and not 0 <= workers <= MAX_WORKERS:
         fail(f"bad --workers {workers}; accepted: an integer >= 1, or 0 for one per core (at most {MAX_WORKERS})")
+    if workers is not None and ray is not None:
+        fail("--workers does not apply to --ray (each config is a task of one CPU, as many at once as the cluster "
+             "has CPUs); accepted: --workers or --ray, not both")
     if trigger not in ("oracle", "detector", "both", "hold"):
         fail(f"unknown trigger '{trigger}'; accepted: oracle, detector, both, hold")
     _check_policy_path(policy)
@@ -535,6 +574,7 @@ def evaluate(
         base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
+    on = _connect(ctx, ray)  # before the first write: an unreachable cluster has written nothing
     _lock(out)  # before the first write into it, held to the end
     exported = _exported(base_specs, out / "policies", trust_pickle)
     base_specs = exported.specs
@@ -563,10 +603,11 @@ def evaluate(
     todo = sum(per[c.scenario] for c in cfgs for a in specs if not resume or a.name in again
                or a.name.removesuffix(benchmark.A0_SUFFIX) in again
                or not benchmark.raw_path(out, c, a.label).is_file())
-    setup = {"scenarios": list(names), "window": recorded, "algorithms": [a.label for a in specs], "workers": workers}
+    setup = {"scenarios": list(names), "window": recorded, "algorithms": [a.label for a in specs], "workers": workers,
+             **({"ray_cpus": on.cpus} if on is not None else {})}
     say.print(f"[bold]g1fall evaluate[/] {', '.join(names)}: {len(cfgs)} configs × {len(base_specs)} algorithms, "
               f"{'paper-size' if paper_size else rollouts} rollouts/config ({todo:,} rollouts of one algorithm to "
-              f"run), seed {seed}, {workers} workers → {out}"
+              f"run), seed {seed}, {on.describe() if on is not None else f'{workers} workers'} → {out}"
               + (f" ({recorded:g} s recorded from the event)" if recorded != scenarios.WINDOW else ""))
     rec = benchmark.recorded_rate("evaluate", setup)
     if not todo:
@@ -587,7 +628,7 @@ def evaluate(
         with bar:
             task = bar.add_task("configs", total=len(cfgs))
             summary = benchmark.evaluate(cfgs, specs, n_rollouts, seed, out, workers=workers, resume=resume,
-                                         progress=lambda _c: bar.advance(task), replace=replace or ())
+                                         progress=lambda _c: bar.advance(task), replace=replace or (), ray=ray)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     except KeyboardInterrupt:
@@ -892,6 +933,7 @@ def render(
 
 @app.command(cls=HelpCommand)
 def tune(
+    ctx: typer.Context,
     trials: Annotated[int, typer.Option(help="run until the study holds this many finished trials (at most "
                                              "10,000)")] = 50,
     objective: Annotated[str, typer.Option(help="scalar (one score; rescores its best trials once finished) or "
@@ -899,7 +941,8 @@ def tune(
     study_name: Annotated[str, typer.Option(help="study name; rerun the same command to continue it")] = "reward-weights",
     storage: Annotated[str | None, typer.Option(help="postgresql://… or journal:FILE",
                                                 show_default="SQLite: study.db in the study folder")] = None,
-    n_jobs: Annotated[int, typer.Option(help="worker processes on this machine (at most 256)")] = 1,
+    n_jobs: Annotated[int, typer.Option(help="workers: processes on this machine, or with --ray tasks on the "
+                                             "cluster (at most 256)")] = 1,
     timesteps_per_trial: Annotated[int | None, typer.Option(help="training budget of each trial (whole rollouts "
                                                                  "of n_envs × ppo.n_steps: a rest is rounded up, "
                                                                  "and said so; at most 10,000,000,000)")] = None,
@@ -915,6 +958,10 @@ def tune(
                                                  show_default="logs/tune/STUDY_NAME", parser=_path)] = None,
     fmt: Annotated[str, typer.Option("--format", help="table, csv or markdown: the best-trials table so, alone on "
                                                       "stdout (the other lines go to stderr)")] = "table",
+    ray: Annotated[str | None, typer.Option(metavar="[ADDRESS]", help=RAY_HELP + "; each of the --n-jobs workers "
+                                            "runs its trials as tasks there, on --storage")] = None,
+    cpus_per_trial: Annotated[int | None, typer.Option(help="with --ray: the CPUs each trial gets (its training's "
+                                                            "env processes use them)", show_default="1")] = None,
 ) -> None:
     """Search the reward weights with Optuna against the benchmark's damage metrics (relative to the best scripted
     controller on a selection subset off the README's grids). Says the work and its estimated time before it
@@ -925,6 +972,9 @@ def tune(
     if not 1 <= n_jobs <= MAX_JOBS:
         fail(f"bad --n-jobs {n_jobs}; accepted: an integer >= 1 and <= {MAX_JOBS}")
     _check_seed(seed)
+    if cpus_per_trial is not None and ray is None:
+        fail("--cpus-per-trial applies to --ray only (a local trial uses the cores of its hyperparams' n_workers); "
+             "accepted: --ray [ADDRESS] --cpus-per-trial N, or no --cpus-per-trial")
     require_walker()
     from g1fall.learn import config as config_mod
     from g1fall.learn import train as train_mod
@@ -943,16 +993,19 @@ def tune(
         settings = tune_mod.TuneSettings(
             study_name=study_name, log_dir=Path("logs"), base_cfg=base, space=tune_mod.load_space(space),
             objective=objective, trials=trials, storage=storage, n_jobs=n_jobs, seed=seed, tune_ppo=tune_ppo,
-            timesteps_per_trial=timesteps_per_trial, folder=log_dir,
+            timesteps_per_trial=timesteps_per_trial, folder=log_dir, ray=ray, cpus_per_trial=cpus_per_trial or 1,
         )
         tune_mod.check_storage(settings.storage_url)
         tune_mod.check_folder(settings)
+        on = _connect(ctx, ray)  # before the first write: an unreachable cluster has written nothing
         _lock(settings.study_dir)  # one g1fall tune per study folder (--n-jobs for more workers on this machine)
         if storage is None:
             _check_out_dir(settings.study_dir)
         work = tune_mod.plan(settings)
         say.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) in {settings.study_dir}: {trials} trials, "
-                  f"storage {tune_mod.mask_url(settings.storage_url)}", highlight=False)
+                  f"storage {tune_mod.mask_url(settings.storage_url)}"
+                  + (f", {n_jobs} workers on {on.describe()}, {settings.cpus_per_trial} CPUs a trial" if on else ""),
+                  highlight=False)
         if timesteps_per_trial is not None and (line := train_mod.rounding_note(
                 "--timesteps-per-trial", timesteps_per_trial, settings.space.n_envs, base.ppo.n_steps)):
             say.print(line, highlight=False)

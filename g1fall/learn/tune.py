@@ -26,6 +26,7 @@ import shutil
 import socket
 import tempfile
 import time
+import uuid
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -38,7 +39,7 @@ from optuna.storages import JournalStorage, RDBStorage, RetryHeartbeatStaleTrial
 from optuna.storages.journal import JournalFileBackend
 from stable_baselines3.common.callbacks import BaseCallback
 
-from g1fall.bench import benchmark
+from g1fall.bench import benchmark, cluster
 from g1fall.bench.benchmark import AlgorithmSpec, duration, record_rate, recorded_rate, selection_subset
 from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
@@ -275,9 +276,18 @@ class TuneSettings:
     tune_ppo: bool = False
     timesteps_per_trial: int | None = None
     folder: Path | None = None  # the study folder itself (the command line's --log-dir); None: LOG_DIR/tune/STUDY
+    ray: str | None = None  # the address of a Ray cluster (g1fall.bench.cluster): the workers run as its tasks
+    cpus_per_trial: int = 1  # with ray: the CPUs Ray gives each trial, which its training's env processes use
 
     def __post_init__(self) -> None:
         check_study_name(self.study_name)
+        if self.ray is not None and self.ray != cluster.LOCAL and not (self.storage or "").startswith(
+                ("postgresql", "mysql", "journal:")):
+            raise TuneError(f"--ray {self.ray} needs a storage every node reaches, not the SQLite file of this "
+                            "machine; accepted: --storage postgresql://USER:PASSWORD@HOST/DB, or journal:FILE on a "
+                            "disk every node mounts")
+        if not 1 <= self.cpus_per_trial <= config_mod.MAX_ENVS:
+            raise TuneError(f"bad --cpus-per-trial {self.cpus_per_trial}; accepted: an integer 1..{config_mod.MAX_ENVS}")
         steps = self.space.ppo.get("n_steps", (0, 0))[1] if self.tune_ppo else 0  # the largest a trial may draw
         try:
             config_mod.check_rollout(self.space.n_envs, max(steps, self.base_cfg.ppo.n_steps),
@@ -301,6 +311,12 @@ class TuneSettings:
     @property
     def storage_url(self) -> str:
         return self.storage or f"sqlite:///{(self.study_dir / 'study.db').resolve()}"
+
+    @property
+    def shared_url(self) -> str:
+        """:attr:`storage_url` as another process names it wherever it starts: a journal file by its absolute path."""
+        url = self.storage_url
+        return f"journal:{Path(url.removeprefix('journal:')).resolve()}" if url.startswith("journal:") else url
 
 
 def check_storage(url: str) -> None:
@@ -493,17 +509,36 @@ def recover_dead_trials(study: optuna.Study) -> list[int]:
         pid = t.user_attrs.get("pid")
         if t.user_attrs.get("host") != HOST or not pid or pid == os.getpid() or pid_alive(pid):
             continue
-        # the storage API is the only way to end another process's trial (Optuna's heartbeat does the same)
-        study._storage.set_trial_state_values(t._trial_id, state=optuna.trial.TrialState.FAIL)
-        if "retry_of" not in t.user_attrs:
-            study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+        fail_and_requeue(study, t)
         dead.append(t.number)
     return dead
 
 
-def objective_fn(s: TuneSettings, reference: dict[str, float], announce: bool = False):
+def fail_and_requeue(study: optuna.Study, t: optuna.trial.FrozenTrial, requeue: bool = True,
+                     reason: str | None = None) -> None:
+    """End another process's RUNNING trial as failed and (with ``requeue``, once per trial) queue its parameters
+    again; the storage API is the only way to (Optuna's heartbeat does the same)."""
+    if reason is not None:
+        study._storage.set_trial_user_attr(t._trial_id, "reason", reason)
+    study._storage.set_trial_state_values(t._trial_id, state=optuna.trial.TrialState.FAIL)
+    if requeue and "retry_of" not in t.user_attrs:
+        study.enqueue_trial(t.params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
+
+
+def recover_task_trials(study: optuna.Study, token: str, requeue: bool = True, reason: str | None = None) -> list[int]:
+    """Fail the RUNNING trials of the Ray task ``token`` (which died, or was stopped), queueing their parameters
+    again with ``requeue``; returns their numbers."""
+    lost = [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+            if t.user_attrs.get("ray_task") == token]
+    for t in lost:
+        fail_and_requeue(study, t, requeue, reason)
+    return [t.number for t in lost]
+
+
+def objective_fn(s: TuneSettings, reference: dict[str, float], announce: bool = False, token: str | None = None):
     """The trial function; with ``announce``, the first trial that runs prints the study's first measured
-    estimate after its first rollout (a study with finished trials has its estimate from them)."""
+    estimate after its first rollout (a study with finished trials has its estimate from them). ``token``: the Ray
+    task running it, recorded so that the driver can fail the trial of a task that died."""
     first = {"pending": announce}
 
     def objective(trial: optuna.Trial):
@@ -513,6 +548,8 @@ def objective_fn(s: TuneSettings, reference: dict[str, float], announce: bool = 
             raise OverBudget()
         trial.set_user_attr("pid", os.getpid())
         trial.set_user_attr("host", HOST)
+        if token is not None:
+            trial.set_user_attr("ray_task", token)
         weights, ppo = sample(trial, s.space, s.tune_ppo)
         same = [t.number for t in trial.study.get_trials(deepcopy=False, states=LIVE)
                 if t.number != trial.number and t.params == trial.params]
@@ -521,6 +558,8 @@ def objective_fn(s: TuneSettings, reference: dict[str, float], announce: bool = 
             trial.set_user_attr("reason", f"not run: the parameters of trial {same[0]}")
             raise DuplicateTrial(f"trial {trial.number} drew the parameters of trial {same[0]}")
         cfg = trial_config(with_trial(s.base_cfg, {**s.base_cfg.reward_weights, **weights}, ppo))
+        if s.ray is not None and cfg.n_workers is None:  # the cores Ray gave the trial: its own and env processes
+            cfg = replace(cfg, n_workers=max(1, s.cpus_per_trial - 1))
         trial.set_user_attr("reward_weights", cfg.reward_weights)
         steps = s.timesteps_per_trial or s.space.timesteps_per_trial
         rate = None
@@ -625,12 +664,21 @@ def ended(study: optuna.Study, trial: optuna.trial.FrozenTrial, s: TuneSettings)
     write_outputs(study, s)
 
 
-def _worker(s: TuneSettings, worker: int = 0) -> None:
+def _quiet_worker() -> None:
+    """A worker's logging and threads: one torch thread (the envs have their own processes), Optuna's warnings
+    only, a Ctrl-C without its traceback."""
     torch.set_num_threads(1)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     trial_log = logging.getLogger(OPTUNA_TRIAL_LOGGER)
     if not any(isinstance(f, QuietInterrupt) for f in trial_log.filters):
         trial_log.addFilter(QuietInterrupt())
+
+
+CATCH = (RuntimeError, ValueError, FloatingPointError, ZeroDivisionError, OSError)  # a failed trial, not a stop
+
+
+def _worker(s: TuneSettings, worker: int = 0) -> None:
+    _quiet_worker()
     study = create_study(s)
     reference = scripted_reference(study, s.space)
     study.sampler = make_sampler(sampler_seed(s.seed, len(study.trials), worker))
@@ -640,8 +688,7 @@ def _worker(s: TuneSettings, worker: int = 0) -> None:
         recover_dead_trials(study)
         done: list[optuna.trial.FrozenTrial] = []
         try:  # one trial per call: the budget is checked before each (exact --trials with several workers)
-            study.optimize(objective, n_trials=1,
-                           catch=(RuntimeError, ValueError, FloatingPointError, ZeroDivisionError, OSError),
+            study.optimize(objective, n_trials=1, catch=CATCH,
                            callbacks=[lambda st, t: (done.append(t), ended(st, t, s))])
         except OverBudget:
             return
@@ -666,7 +713,9 @@ def run(s: TuneSettings) -> optuna.Study:
     study = create_study(s)  # fails early (one line) on an unreachable storage or other settings
     scripted_reference(study, s.space)
     try:
-        if s.n_jobs <= 1:
+        if s.ray is not None:
+            _run_on_ray(s)
+        elif s.n_jobs <= 1:
             _worker(s)
         else:
             ctx = mp.get_context("spawn")
@@ -695,6 +744,99 @@ def run(s: TuneSettings) -> optuna.Study:
             raise
     write_outputs(study, s)
     return study
+
+
+# ---------------------------------------------------------------------------- on a Ray cluster
+@dataclass
+class RayTrial:
+    """What one trial run as a Ray task sends back to the driver: its number (None: the study held its budget
+    already, no trial ran), its exported policy (a complete trial) and the worker's sampler, whose stream the
+    worker's next trial goes on with."""
+
+    number: int | None
+    policy: bytes | None
+    sampler: optuna.samplers.BaseSampler
+
+
+def _ray_trial(s: TuneSettings, sampler: optuna.samplers.BaseSampler, token: str) -> RayTrial:
+    """One trial on a Ray worker, as :func:`_worker` runs one: on the study's storage, training in a temporary
+    folder of the node (no shared disk), the policy sent back."""
+    _quiet_worker()
+    with tempfile.TemporaryDirectory(prefix="g1fall-trial-") as tmp:
+        here = replace(s, folder=Path(tmp))  # s.storage is the shared URL (never this folder's SQLite file)
+        study = create_study(here)
+        study.sampler = sampler
+        objective = objective_fn(here, study.user_attrs["scripted_reference"], token=token)
+        done: list[optuna.trial.FrozenTrial] = []
+        try:
+            study.optimize(objective, n_trials=1, catch=CATCH, callbacks=[lambda st, t: done.append(t)])
+        except OverBudget:
+            return RayTrial(None, None, study.sampler)
+        t = done[0]
+        policy = Path(t.user_attrs.get("run_dir", tmp)) / "policy.onnx"
+        complete = t.state == optuna.trial.TrialState.COMPLETE and policy.is_file()
+        return RayTrial(t.number, policy.read_bytes() if complete else None, study.sampler)
+
+
+def _run_on_ray(s: TuneSettings) -> None:
+    """The study's ``n_jobs`` workers as Ray tasks, one trial per task, each worker's sampler handed from one of its
+    tasks to the next (the streams of :func:`_worker`: ``--ray --n-jobs 1`` draws what a local ``--n-jobs 1``
+    draws). The driver keeps what workers on this machine write: each complete trial's policy in <study>/policies/,
+    a line per ended trial, trials.csv and best.yml. A task that dies (its node lost): its trial is failed and its
+    parameters queued again, and the worker goes on in a new task."""
+    study = create_study(s)
+    shared = replace(s, storage=s.shared_url)
+    samplers = {w: make_sampler(sampler_seed(s.seed, len(study.trials), w)) for w in range(s.n_jobs)}
+    tokens: dict[int, str] = {}
+    in_a_row = dict.fromkeys(samplers, 0)
+    tasks = cluster.Tasks(_ray_trial, num_cpus=s.cpus_per_trial, retries=0)  # a lost trial is requeued here
+
+    def submit(worker: int) -> None:
+        if finished(study) + len(tasks) < s.trials:
+            tokens[worker] = uuid.uuid4().hex
+            tasks.submit(worker, shared, samplers[worker], tokens[worker])
+
+    try:
+        for w in samplers:
+            submit(w)
+        while len(tasks):
+            try:
+                w, got = tasks.next()
+            except cluster.TaskLost as exc:
+                w = exc.key
+                lost = recover_task_trials(study, tokens.pop(w), reason=str(exc))
+                print(f"worker {w}: {exc}; trial {', '.join(map(str, lost)) or '(none started)'} failed, its "
+                      "parameters queued again", flush=True)
+                samplers[w] = make_sampler(sampler_seed(s.seed, len(study.trials), w))
+                submit(w)
+                continue
+            tokens.pop(w)
+            samplers[w] = got.sampler
+            if got.number is None:
+                continue  # the study holds its trials: this worker stops, as a local one does
+            if got.policy is not None:
+                folder = s.study_dir / POLICIES
+                folder.mkdir(parents=True, exist_ok=True)
+                write_atomic(folder / f"trial_{got.number}.onnx", lambda tmp: tmp.write_bytes(got.policy))
+            t = next(t for t in study.get_trials(deepcopy=False) if t.number == got.number)
+            ended(study, t, s)
+            in_a_row[w] = in_a_row[w] + 1 if failed_for_real(t) else 0 if t.state in FINISHED else in_a_row[w]
+            if in_a_row[w] < MAX_FAILED_IN_A_ROW:
+                submit(w)
+    except KeyboardInterrupt:
+        tasks.cancel()
+        for token in tokens.values():
+            recover_task_trials(study, token, requeue=False, reason="interrupted (Ctrl-C)")
+        raise
+    except cluster.ClusterError as exc:
+        tasks.cancel()
+        for token in tokens.values():
+            recover_task_trials(study, token, reason=str(exc))
+        raise TuneError(f"{exc}; finished trials are stored: rerun the same command to go on") from None
+    finally:
+        tasks.cancel()
+    if any(n >= MAX_FAILED_IN_A_ROW for n in in_a_row.values()):
+        raise TooManyFailures(failures_line(study, MAX_FAILED_IN_A_ROW))
 
 
 # ---------------------------------------------------------------------------- the study's work and run time
