@@ -1004,7 +1004,8 @@ def tune(
         work = tune_mod.plan(settings)
         say.print(f"[bold]g1fall tune[/] study '{study_name}' ({objective}) in {settings.study_dir}: {trials} trials, "
                   f"storage {tune_mod.mask_url(settings.storage_url)}"
-                  + (f", {n_jobs} workers on {on.describe()}, {settings.cpus_per_trial} CPUs a trial" if on else ""),
+                  + (f", {n_jobs} worker{'s' * (n_jobs != 1)} on {on.describe()}, {settings.cpus_per_trial} "
+                     f"CPU{'s' * (settings.cpus_per_trial != 1)} a trial" if on else ""),
                   highlight=False)
         if timesteps_per_trial is not None and (line := train_mod.rounding_note(
                 "--timesteps-per-trial", timesteps_per_trial, settings.space.n_envs, base.ppo.n_steps)):

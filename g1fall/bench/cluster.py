@@ -71,7 +71,7 @@ def _reachable(address: str) -> None:
         with socket.create_connection((host, port), timeout=REACH_TIMEOUT):
             pass
     except OSError as exc:
-        why = exc.strerror or type(exc).__name__ if not isinstance(exc, TimeoutError) else "no answer in 5 s"
+        why = f"no answer in {REACH_TIMEOUT:g} s" if isinstance(exc, TimeoutError) else exc.strerror or type(exc).__name__
         raise ClusterError(f"cannot reach the Ray cluster at {address} ({why}); accepted: the address of a "
                            f"running cluster's head node (ray start --head prints it), or --ray alone for a local "
                            "instance") from None
@@ -87,7 +87,7 @@ class Cluster:
 
     def describe(self) -> str:
         where = "a local Ray instance" if self.address == LOCAL else f"the Ray cluster at {self.address}"
-        return f"{where}: {self.nodes} node{'s' * (self.nodes != 1)}, {self.cpus} CPUs"
+        return f"{where}: {self.nodes} node{'s' * (self.nodes != 1)}, {self.cpus} CPU{'s' * (self.cpus != 1)}"
 
 
 def _first_line(exc: BaseException) -> str:
