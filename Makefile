@@ -9,13 +9,13 @@ STAMP := $(VENV)/.installed
 
 install: $(STAMP)
 
-# CPU build of torch first (a bare `torch` would pull a multi-GB CUDA build), then the project with its test and
-# docs tools, then the walking policies, whose own dependency list is not needed (only their .onnx files are used).
+# CPU build of torch first (a bare `torch` would pull a multi-GB CUDA build), then the project with its test, docs and
+# cluster (Ray) extras, then the walking policies, whose own dependency list is not needed (only their .onnx files are used).
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
 	$(BIN)/pip install torch==2.13.0
-	$(BIN)/pip install -e ".[dev,docs]"
+	$(BIN)/pip install -e ".[dev,docs,cluster]"
 	$(BIN)/pip install --no-deps holosoma-inference==0.1.3
 	touch $(STAMP)
 

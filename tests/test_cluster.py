@@ -5,7 +5,6 @@ is not installed (the extra ``cluster``) or cannot start here."""
 
 from __future__ import annotations
 
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -176,7 +175,8 @@ def test_a_lost_tasks_trial_is_failed_and_requeued(tmp_path):
     assert states[lost.number] == optuna.trial.TrialState.FAIL and states[other.number] == optuna.trial.TrialState.RUNNING
     assert study.trials[lost.number].user_attrs["reason"] == "a Ray worker died"
     retry = [t for t in study.trials if t.state == optuna.trial.TrialState.WAITING]
-    assert len(retry) == 1 and retry[0].user_attrs["retry_of"] == lost.number and retry[0].params == lost.params
+    assert len(retry) == 1 and retry[0].user_attrs["retry_of"] == lost.number
+    assert retry[0].system_attrs["fixed_params"] == lost.params  # the same parameters, run again
     assert tune_mod.recover_task_trials(study, "b", requeue=False) == [other.number]  # Ctrl-C: not run again
     assert len([t for t in study.trials if t.state == optuna.trial.TrialState.WAITING]) == 1
 
@@ -218,7 +218,4 @@ def test_a_cluster_of_another_ray_version_is_one_line(two_nodes, tmp_path, monke
     _refused(["evaluate", *GRID, "--out", str(out), "--ray", two_nodes.address], out,
              f"the Ray cluster at {two_nodes.address} runs another Ray or Python than this machine")
     monkeypatch.undo()
-    if ray.is_initialized():  # a refused connection leaves nothing open
-        ray.shutdown()
-        pytest.fail("a refused connection left Ray initialised")
-    shutil.rmtree(out, ignore_errors=True)
+    assert not ray.is_initialized() and ray._private.worker.global_worker.node is None  # nothing left open

@@ -113,6 +113,7 @@ def connect(address: str) -> Iterator[Cluster]:
         ray.init(address=address, logging_level=logging.ERROR, log_to_driver=True, configure_logging=True,
                  **({"include_dashboard": False} if local else {}))
     except Exception as exc:  # Ray's own: ConnectionError (no cluster), RuntimeError (version mismatch), ...
+        ray.shutdown()  # a refused connection leaves its half-made state behind otherwise
         text = _first_line(exc)
         if "Version mismatch" in text:
             raise ClusterError(f"the Ray cluster at {address} runs another Ray or Python than this machine "
