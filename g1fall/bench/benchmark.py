@@ -28,6 +28,7 @@ import os
 import re
 import shutil
 import signal
+import socket
 import threading
 import time
 import zipfile
@@ -338,12 +339,14 @@ def _ray_config(cfg: Config, algorithms: tuple[AlgorithmSpec, ...], n_rollouts: 
     """One config on a Ray worker: its learned policies fetched from the object store (each file's sha256 checked
     against run.json's), the results sent back to the driver, which writes them."""
     global _WORKER_WORLD
-    if _WORKER_WORLD is None:
-        _WORKER_WORLD = World()
-    here = [dataclasses.replace(a, policy=str(cluster.fetch(files[str(a.policy)], BenchmarkError)))
-            if str(a.policy) in files else a for a in algorithms]
-    results = run_config(cfg, here, n_rollouts, seed, world=_WORKER_WORLD)
-    return results
+    try:
+        if _WORKER_WORLD is None:
+            _WORKER_WORLD = World()
+        here = [dataclasses.replace(a, policy=str(cluster.fetch(files[str(a.policy)], BenchmarkError)))
+                if str(a.policy) in files else a for a in algorithms]
+        return run_config(cfg, here, n_rollouts, seed, world=_WORKER_WORLD)
+    except AssetError as exc:  # a node without the walking policies (holosoma-inference) or the robot's files
+        raise BenchmarkError(f"on Ray node {socket.gethostname()}: {exc}") from None
 
 
 def _run_on_ray(todo: list[tuple], out: Path, retries: int) -> Iterator[Config]:
