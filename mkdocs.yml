@@ -29,6 +29,7 @@ nav:
       - The benchmark and its files: benchmark.md
       - Training: training.md
       - Tuning: tuning.md
+      - Beyond one machine (Ray): cluster.md
       - Deployment and the robot-side interface: deployment.md
       - Python API: python-api.md
   - The benchmark world:

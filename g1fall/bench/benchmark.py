@@ -36,7 +36,7 @@ import zlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -350,8 +350,8 @@ def _ray_config(cfg: Config, algorithms: tuple[AlgorithmSpec, ...], n_rollouts: 
 
 
 def _run_on_ray(todo: list[tuple], out: Path, retries: int) -> Iterator[Config]:
-    """The tasks on the Ray cluster this process is connected to (:func:`_connected`), one config each; each config's results are written here as it
-    comes back. A task whose node died is retried by Ray ``retries`` times; after that, or when no node is left to
+    """The tasks on the Ray cluster this process is connected to (:func:`_connected`), one config each; each
+    config's results are written here as it comes back. A task whose node died is retried by Ray ``retries`` times; after that, or when no node is left to
     run the rest, the run stops with one line naming --resume (the finished configs are kept), never a hang."""
     try:
         files: dict[str, cluster.Shipped] = {}
@@ -372,12 +372,11 @@ def _run_on_ray(todo: list[tuple], out: Path, retries: int) -> Iterator[Config]:
                 yield cfg
         finally:
             tasks.cancel()  # a failure, Ctrl-C or a consumer that stopped: nothing left running
-    except cluster.ClusterError as exc:
-        raise BenchmarkError(f"{exc}; finished configs are kept in {out}: rerun the same command with --resume"
-                             if isinstance(exc, cluster.TaskLost) or "tasks still to run" in str(exc)
-                             else str(exc)) from None
+    except cluster.RunStopped as exc:
+        raise BenchmarkError(f"{exc}; finished configs are kept in {out}: rerun the same command with --resume") \
+            from None
     except ImportError as exc:  # a node without g1fall (or another version of it)
-        raise BenchmarkError(f"a Ray worker cannot run g1fall ({cluster._first_line(exc)}); accepted: the same "
+        raise BenchmarkError(f"a Ray worker cannot run g1fall ({cluster.first_line(exc)}); accepted: the same "
                              f"g1fall, {cluster.INSTALL}, on every node") from None
 
 
@@ -624,15 +623,12 @@ def _connected(address: str | None) -> Iterator[None]:
     if address is None:
         yield
         return
-    connection = cluster.connect(address)
-    try:
-        connection.__enter__()
-    except cluster.ClusterError as exc:
-        raise BenchmarkError(str(exc)) from None
-    try:
+    with ExitStack() as stack:
+        try:
+            stack.enter_context(cluster.connect(address))
+        except cluster.ClusterError as exc:
+            raise BenchmarkError(str(exc)) from None
         yield
-    finally:
-        connection.__exit__(None, None, None)
 
 
 def _replaced(algorithms: Sequence[AlgorithmSpec], replace: Sequence[str]) -> list[str]:

@@ -37,7 +37,15 @@ class ClusterError(ValueError):
     """A cluster that cannot be used (not installed, unreachable, another Ray version); one line."""
 
 
-class TaskLost(ClusterError):
+class RunStopped(ClusterError):
+    """Tasks the cluster could not finish: what is done is kept, and the command goes on from there."""
+
+
+class NoCapacity(RunStopped):
+    """Tasks left that no alive node has the CPUs for."""
+
+
+class TaskLost(RunStopped):
     """A task whose worker or node died (after Ray's retries); ``key`` names it."""
 
     def __init__(self, key: Any, message: str):
@@ -90,7 +98,8 @@ class Cluster:
         return f"{where}: {self.nodes} node{'s' * (self.nodes != 1)}, {self.cpus} CPU{'s' * (self.cpus != 1)}"
 
 
-def _first_line(exc: BaseException) -> str:
+def first_line(exc: BaseException) -> str:
+    """An exception's message on one line (at most 300 characters)."""
     text = " ".join(str(exc).split())
     return text[:300] or type(exc).__name__
 
@@ -114,7 +123,7 @@ def connect(address: str) -> Iterator[Cluster]:
                  **({"include_dashboard": False} if local else {}))
     except Exception as exc:  # Ray's own: ConnectionError (no cluster), RuntimeError (version mismatch), ...
         ray.shutdown()  # a refused connection leaves its half-made state behind otherwise
-        text = _first_line(exc)
+        text = first_line(exc)
         if "Version mismatch" in text:
             raise ClusterError(f"the Ray cluster at {address} runs another Ray or Python than this machine "
                                f"({text.removeprefix('Version mismatch: ')}); accepted: the same Ray ({INSTALL} "
@@ -175,7 +184,7 @@ class Tasks:
 
     A task's own exception is raised as it is (not Ray's wrapper). A task whose worker or node died is retried by
     Ray ``retries`` times, then is :class:`TaskLost`. Tasks that no alive node has the CPUs for (the nodes that had
-    them died) wait :data:`NO_CPU_PATIENCE`, then are :class:`ClusterError`: a run ends, it never hangs."""
+    them died) wait :data:`NO_CPU_PATIENCE`, then are :class:`NoCapacity`: a run ends, it never hangs."""
 
     def __init__(self, fn: Callable, num_cpus: float = 1, retries: int = 3):
         ray = _ray()
@@ -203,7 +212,7 @@ class Tasks:
             elif short_since is None:
                 short_since = time.monotonic()
             elif time.monotonic() - short_since > NO_CPU_PATIENCE:
-                raise ClusterError(f"no node of the cluster has {self.num_cpus:g} CPUs left for the {len(self)} "
+                raise NoCapacity(f"no node of the cluster has {self.num_cpus:g} CPUs left for the {len(self)} "
                                    f"tasks still to run (for {NO_CPU_PATIENCE:.0f} s)")
         ref = ready[0]
         key = self._keys.pop(ref)
@@ -212,7 +221,7 @@ class Tasks:
         except ray.exceptions.RayTaskError as exc:  # the task's own exception: as it is
             raise exc.cause from None
         except ray.exceptions.RayError as exc:  # its worker or node died (Ray retried it first)
-            raise TaskLost(key, f"a Ray worker died ({type(exc).__name__}: {_first_line(exc)[:160]})") from None
+            raise TaskLost(key, f"a Ray worker died ({type(exc).__name__}: {first_line(exc)[:160]})") from None
 
     def cancel(self) -> None:
         """Stop every task in flight (their workers are killed)."""

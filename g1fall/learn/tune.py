@@ -828,7 +828,7 @@ def _run_on_ray(s: TuneSettings) -> None:
         for token in tokens.values():
             recover_task_trials(study, token, requeue=False, reason="interrupted (Ctrl-C)")
         raise
-    except cluster.ClusterError as exc:
+    except cluster.RunStopped as exc:
         tasks.cancel()
         for token in tokens.values():
             recover_task_trials(study, token, reason=str(exc))
