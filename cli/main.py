@@ -98,7 +98,9 @@ class OneLineErrors(TyperGroup):
             release_all()  # the folders a command locked (_lock) are free once it ends, in this process too
 
     def _main(self, args, prog_name, complete_var, standalone_mode: bool, **extra):
-        args = optional_value(list(sys.argv[1:] if args is None else args), "--ray", RAY_LOCAL)
+        from g1fall.bench.cluster import LOCAL
+
+        args = optional_value(list(sys.argv[1:] if args is None else args), "--ray", LOCAL)
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         exceptions, abort = _click_exceptions(), _abort_error()
@@ -116,9 +118,6 @@ class OneLineErrors(TyperGroup):
             err.print("aborted", highlight=False)
             sys.exit(1)
         sys.exit(rv if isinstance(rv, int) else 0)
-
-
-RAY_LOCAL = "local"  # --ray alone (g1fall.bench.cluster.LOCAL): a Ray instance of this machine
 
 
 def optional_value(args: list[str], option: str, alone: str) -> list[str]:
