@@ -145,6 +145,15 @@ def test_a_tuning_study_on_two_nodes_is_the_local_study(two_nodes, tmp_path):
     assert kept[0] == kept[1] and len(kept[1]) == 1  # confirm_top: 1
     assert (tmp_path / "ray" / "policies" / kept[1][0]).read_bytes() == (tmp_path / "local" / "policies" /
                                                                          kept[0][0]).read_bytes()
+    # two workers go on with the study: --trials exact, no parameters twice, one Ray task per trial
+    more = cli(*base[:-1], "4", "--log-dir", str(tmp_path / "ray"), "--storage", f"journal:{journal}", "--ray",
+               two_nodes.address, "--n-jobs", "2")
+    assert more.exit_code == 0, more.output
+    trials = optuna.load_study(study_name="reward-weights", storage=tune_mod.make_storage(f"journal:{journal}")).trials
+    done = [t for t in trials if t.state in tune_mod.FINISHED]
+    assert len(done) == 4 == len(trials)
+    assert len({tuple(sorted(t.params.items())) for t in done}) == 4
+    assert len({t.user_attrs["ray_task"] for t in done}) == 4
 
 
 def _tiny_tune_files(tmp_path: Path) -> Path:
