@@ -117,9 +117,10 @@ def connect(address: str) -> Iterator[Cluster]:
         return
     _reachable(address)
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report from a benchmark
+    # log_to_driver off: what a task has to say comes back as its result or its exception, not as Ray's log lines
     local = address == LOCAL
     try:
-        ray.init(address=address, logging_level=logging.ERROR, log_to_driver=True, configure_logging=True,
+        ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False, configure_logging=True,
                  **({"include_dashboard": False} if local else {}))
     except Exception as exc:  # Ray's own: ConnectionError (no cluster), RuntimeError (version mismatch), ...
         ray.shutdown()  # a refused connection leaves its half-made state behind otherwise
@@ -221,7 +222,8 @@ class Tasks:
         except ray.exceptions.RayTaskError as exc:  # the task's own exception: as it is
             raise exc.cause from None
         except ray.exceptions.RayError as exc:  # its worker or node died (Ray retried it first)
-            raise TaskLost(key, f"a Ray worker died ({type(exc).__name__}: {first_line(exc)[:160]})") from None
+            why = first_line(exc).split(". ")[0][:160]  # Ray's first sentence; the rest names its ids and logs
+            raise TaskLost(key, f"a Ray worker died ({type(exc).__name__}: {why})") from None
 
     def cancel(self) -> None:
         """Stop every task in flight (their workers are killed)."""
