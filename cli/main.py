@@ -132,7 +132,7 @@ def optional_value(args: list[str], option: str, alone: str) -> list[str]:
     return out
 
 
-RAY_HELP = ("run on a Ray cluster (the extra: pip install 'g1fall[cluster]'): --ray alone starts a Ray instance "
+RAY_HELP = ("run on a Ray cluster (the extra: pip install 'g1fall\\[cluster]'): --ray alone starts a Ray instance "
             "on this machine; auto, ray://HOST:PORT or HOST:PORT join a running cluster (docs/cluster.md)")
 
 
