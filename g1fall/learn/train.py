@@ -30,6 +30,7 @@ import shutil
 import sys
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -536,12 +537,18 @@ class TrainPlan:
         return "no rate recorded on this machine for this setup yet: the first estimate follows the first rollout"
 
 
+def _whole(model_zip: Path, stats: Path | None) -> bool:
+    """A checkpoint's zip and statistics are not cut short (an .npz is a zip too; a .pkl is judged when loaded)."""
+    return zipfile.is_zipfile(model_zip) and stats is not None and (stats.suffix != ".npz" or zipfile.is_zipfile(stats))
+
+
 def plan(cfg: TrainConfig, timesteps: int | None = None, n_envs: int | None = None, resume: Path | None = None,
          device: str = "cpu") -> TrainPlan:
     """What :func:`train` will do with these arguments (a resume: from its newest checkpoint)."""
     n_envs = n_envs or cfg.n_envs
     total = timesteps or cfg.n_timesteps
-    found = checkpoints(resume) if resume else []
+    # the newest checkpoint whose files are whole: the resume (_load_checkpoint) skips a newer truncated one
+    found = [c for c in checkpoints(resume) if _whole(*c[:2])] if resume else []
     start = found[-1][2] if found else 0
     steps = trained_steps(total, n_envs * cfg.ppo.n_steps, start)
     every, ckpt = cfg.train.eval_every, cfg.train.checkpoint_every
