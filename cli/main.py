@@ -1000,7 +1000,10 @@ def tune(
         tune_mod.check_storage(settings.storage_url)
         tune_mod.check_folder(settings)
         on = _connect(ctx, ray)  # before the first write: an unreachable cluster has written nothing
-        _lock(settings.study_dir)  # one g1fall tune per study folder (--n-jobs for more workers on this machine)
+        if not settings.storage_url.startswith(tune_mod.SHARED_STORAGES):
+            _lock(settings.study_dir)  # one g1fall tune per study folder (--n-jobs for more workers on this machine)
+        # else: a database or journal is made for several processes joining one study (as on several machines);
+        # each writes the study folder's files whole from the storage, through temporary files, so they agree
         if storage is None:
             _check_out_dir(settings.study_dir)
         work = tune_mod.plan(settings)

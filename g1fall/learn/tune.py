@@ -262,6 +262,9 @@ def check_study_name(name: str) -> None:
                         "a letter or digit")
 
 
+SHARED_STORAGES = ("postgresql", "mysql", "journal:")  # storages several processes (machines) share
+
+
 @dataclass
 class TuneSettings:
     study_name: str
@@ -282,7 +285,7 @@ class TuneSettings:
     def __post_init__(self) -> None:
         check_study_name(self.study_name)
         if self.ray is not None and self.ray != cluster.LOCAL and not (self.storage or "").startswith(
-                ("postgresql", "mysql", "journal:")):
+                SHARED_STORAGES):
             raise TuneError(f"--ray {self.ray} needs a storage every node reaches, not the SQLite file of this "
                             "machine; accepted: --storage postgresql://USER:PASSWORD@HOST/DB, or journal:FILE on a "
                             "disk every node mounts")
