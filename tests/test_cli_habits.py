@@ -171,7 +171,7 @@ def test_overrides_are_typed_checked_by_the_schema_and_named_in_errors():
 @pytest.mark.parametrize("override, message", [
     ("ppo.learnin_rate=3e-4", "bad -p ppo.learnin_rate=3e-4: unknown key 'G1Fall-v0.ppo.learnin_rate'; accepted: "
                               "learning_rate, n_steps"),
-    ("learning_rate=3e-4", "unknown key 'G1Fall-v0.learning_rate'; accepted: n_envs, n_timesteps, vec_env, "),
+    ("learning_rate=3e-4", "unknown key 'G1Fall-v0.learning_rate'; accepted: algo, n_envs, n_timesteps, vec_env, "),
     ("learning_rate=3e-4", "; did you mean ppo.learning_rate"),
     ("ppo.learning_rate=fast", "bad -p ppo.learning_rate=fast: G1Fall-v0.ppo.learning_rate: expected float, got 'fast'"),
     ("ppo.learning_rate=-1", "bad G1Fall-v0.ppo.learning_rate -1; accepted: a number > 0"),
