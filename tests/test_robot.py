@@ -41,7 +41,22 @@ def links():
         runtime_side, robot_side = dds.Link("lo", DOMAIN), dds.Link("lo", DOMAIN, robot=True)
     except dds.RobotError as exc:
         pytest.skip(f"DDS cannot start on the loopback interface: {exc}")
-    return runtime_side, robot_side
+    yield runtime_side, robot_side
+    runtime_side.close()
+    robot_side.close()
+
+
+def test_a_process_with_open_links_exits(tmp_path):
+    """Links left open (a script that never closes them, a command ended by an error) are closed at exit: the
+    process ends instead of waiting in Cyclone's deletion for a listener thread at the interpreter's exit."""
+    script = ("import time\nfrom g1fall.robot import dds\n"
+              f"a, b = dds.Link('lo', {DOMAIN - 60}), dds.Link('lo', {DOMAIN - 60}, robot=True)\n"
+              "a.send_route('walker')\ntime.sleep(0.5)\nprint('sent', flush=True)\n")
+    try:
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("a process with open DDS links did not end within 120 s of its last line")
+    assert done.returncode == 0 and "sent" in done.stdout, done.stderr
 
 
 def message_of(world: World, tick_no: int = 0):

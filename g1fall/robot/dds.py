@@ -13,10 +13,12 @@ mode (``mode_pr`` 0: pitch and roll, the model's two ankle joints).
 
 from __future__ import annotations
 
+import atexit
 import math
 import socket
 import threading
 import time
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,6 +202,19 @@ def low_state(quaternion, gyro, q, dq, tau_est, motor_error, tick: int, mode_mac
     return msg
 
 
+_OPEN: weakref.WeakSet = weakref.WeakSet()  # the Links of this process not yet closed
+
+
+@atexit.register
+def _close_all() -> None:
+    """Close every open Link, then this process's Domains, before the interpreter's exit finalises them."""
+    for link in list(_OPEN):
+        link.close()
+    for _, domain in _DOMAINS.values():
+        domain.__del__()
+    _DOMAINS.clear()
+
+
 class Link:
     """A DDS participant on one interface and domain with the topics of one side: the runtime's (``robot`` False:
     reads LowState_, writes LowCmd_ and the route) or the robot's (the sim bridge: reads LowCmd_ and the route,
@@ -225,6 +240,7 @@ class Link:
         self._lock = threading.Lock()
         self._latest: dict[str, tuple[object, float]] = {}
         self._readers = []
+        _OPEN.add(self)
         if robot:
             self._state_writer = DataWriter(self.participant, state)
             self._readers += [self._reader(cmd, LOWCMD_TOPIC), self._reader(route, ROUTE_TOPIC)]
@@ -232,6 +248,22 @@ class Link:
             self._cmd_writer = DataWriter(self.participant, cmd)
             self._route_writer = DataWriter(self.participant, route)
             self._readers.append(self._reader(state, LOWSTATE_TOPIC))
+
+    def close(self) -> None:
+        """Delete this side's participant (its topics, readers and writers with it) now. Cyclone's listener threads
+        call back into Python: a participant left for the interpreter's exit to delete can wait there for a
+        listener that can no longer run, and the process never ends. Idempotent; every open Link is closed at exit."""
+        participant = getattr(self, "participant", None)
+        if participant is None:
+            return
+        for reader in self._readers:
+            reader.set_listener(None)
+        self._readers = []
+        for writer in ("_state_writer", "_cmd_writer", "_route_writer"):
+            self.__dict__.pop(writer, None)
+        self.participant = None
+        participant.__del__()  # cyclonedds' own deletion (dds_delete), which its finaliser would run at exit
+        _OPEN.discard(self)
 
     def _reader(self, topic, name: str):
         def on_data(reader) -> None:
