@@ -13,6 +13,8 @@ mkdir -p "$tmp/checkpoints"
 for f in config.yml command.txt run.json eval.csv progress.csv best_score.txt; do
   [ -f "$run/$f" ] && cp "$run/$f" "$tmp/"
 done
+# the command lines as typed (g1fall train ...): lines written before command.txt did so name the venv's path
+[ -f "$tmp/command.txt" ] && sed -i 's#^[^ ]*/g1fall #g1fall #' "$tmp/command.txt"
 latest=$(ls "$run/checkpoints" | sed -n 's/^model_\([0-9]*\)_steps\.zip$/\1/p' | sort -n | tail -1)
 lead=$(.venv/bin/python - "$run" "$snap" <<'PY'
 import csv, sys

@@ -9,6 +9,6 @@ if [ "${1:-}" = resume ]; then
   if [ ! -d "$run" ]; then
     mkdir -p logs/paper/ppo && cp -r results/paper_method/snapshot "$run"
   fi
-  exec .venv/bin/g1fall train --resume "$run" --trust-pickle  # the run began before .npz statistics: our own .pkl
+  exec .venv/bin/g1fall train --resume "$run"
 fi
 exec .venv/bin/g1fall train --hyperparams hyperparams/paper.yml --seed 0 --log-dir logs/paper
