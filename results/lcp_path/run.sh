@@ -11,9 +11,12 @@ steps=${STEPS:-300000}
 start=15606272
 end=$((start + steps))
 py=.venv/bin/python
+# the last checkpoint of a run folder: training rounds --timesteps up to whole rollouts (16 x 256)
+last() { ls "$1/checkpoints" 2>/dev/null | sed -n 's/^model_\([0-9]*\)_steps\.zip$/\1/p' | sort -n | tail -1; }
 for v in acting deployed; do
   d=logs/lcp/ppo/G1Fall-v0_$v
-  if [ ! -f "$d/checkpoints/model_${end}_steps.zip" ]; then
+  have=$(last "$d" || true)
+  if [ -z "$have" ] || [ "$have" -lt "$end" ]; then
     rm -rf "$d"; mkdir -p "$d/checkpoints"
     cp results/lineage/run9/checkpoints/model_vecnormalize_${start}_steps.npz results/lineage/run9/checkpoints/model_${start}_steps.zip "$d/checkpoints/"
     cp results/lineage/run9/{config.yml,command.txt,run.json} "$d/"
@@ -23,7 +26,7 @@ for v in acting deployed; do
         results/lineage/run9/config.yml > "logs/lcp/recipe_$v.yml"
     .venv/bin/g1fall train --resume "$d" --hyperparams "logs/lcp/recipe_$v.yml" --timesteps "$end"
   fi
-  .venv/bin/g1fall export "$d" --steps "$end" --onnx "logs/lcp/$v.onnx"
+  .venv/bin/g1fall export "$d" --steps "$(last "$d")" --onnx "logs/lcp/$v.onnx"
 done
 .venv/bin/g1fall export logs/lcp/ppo/G1Fall-v0_acting --steps "$start" --onnx logs/lcp/start.onnx
 {
@@ -31,7 +34,7 @@ done
   echo
   for v in acting deployed; do
     echo "## lcp_paths.py, $v fine-tune"; echo
-    $py benchmarks/lcp_paths.py logs/lcp/ppo/G1Fall-v0_$v --steps "$end"; echo
+    $py benchmarks/lcp_paths.py logs/lcp/ppo/G1Fall-v0_$v --steps "$(last logs/lcp/ppo/G1Fall-v0_$v)"; echo
   done
   echo "## lcp_paths.py, start checkpoint"; echo
   $py benchmarks/lcp_paths.py logs/lcp/ppo/G1Fall-v0_acting --steps "$start"; echo
