@@ -1,8 +1,8 @@
 # The LSTM recipe: hyperparams/ppo.yml's env, rewards, curriculum, PPO settings and training schedule, with
 # sb3-contrib's RecurrentPPO (MlpLstmPolicy) as the memory instead of ROA's 10-step history: the actor's LSTM reads
 # the current observation only and carries its state (h, c) from tick to tick, zero at every takeover; the critic
-# reads [obs, privileged], as FallPPO's does (docs/training.md, "The LSTM policy"). The ROA and LCP switches are
-# FallPPO's and stay off here. `g1fall train --hyperparams hyperparams/recurrent.yml`.
+# reads [obs, privileged], as FallPPO's does (docs/training.md, "The LSTM policy"). ROA is FallPPO's and stays
+# off here; LCP is on, as in ppo.yml. `g1fall train --hyperparams hyperparams/recurrent.yml`.
 G1Fall-v0:
   algo: recurrent_ppo           # sb3-contrib RecurrentPPO with g1fall.learn.recurrent.FallLstmPolicy
   n_envs: 16                    # x n_steps 256 = 4096 samples per update
@@ -38,11 +38,11 @@ G1Fall-v0:
     ramp: 0.4                   # fraction of training over which lambda ramps to lambda_end
     adaptation_lr: 1.0e-3
     estimate_every: 20          # every 20th rollout acts with the adaptation module's estimate
-  lcp:                          # FallPPO's Lipschitz-Constrained Policies penalty: not implemented for the LSTM
-    enabled: false
+  lcp:                          # the Lipschitz-Constrained Policies penalty on one tick of the LSTM: the gradient
+    enabled: true               # of log pi wrt the new observation, the state before the tick held fixed
     coef: 0.002
-    subsample: 1.0              # share of each minibatch the penalty is estimated on
-    path: deployed              # deployed: history -> phi -> actor on every rollout, its gradient reaching phi
+    subsample: 1.0              # share of each minibatch's ticks the penalty is estimated on
+    path: deployed              # the LSTM's one path (the one that deploys)
   recurrent:                    # the LSTM (sb3-contrib's arguments of these names)
     lstm_hidden_size: 256       # h and c: [1, batch, 256] each, the ONNX file's state inputs and outputs
     n_lstm_layers: 1

@@ -4,6 +4,9 @@ state carried, the runtime's reset at the takeover, evaluate; and the no-history
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import inspect
 import json
 
 import numpy as np
@@ -13,6 +16,7 @@ import pytest
 import torch
 import yaml
 from g1fall_cli.main import app
+from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 from typer.testing import CliRunner
 
@@ -23,7 +27,7 @@ from g1fall.learn import config as config_mod
 from g1fall.learn.env import G1FallEnv
 from g1fall.learn.export import controller_of_module, load_run
 from g1fall.learn.policy import deployment_module
-from g1fall.learn.recurrent import FallLstmPolicy, FallRecurrentPPO
+from g1fall.learn.recurrent import FallLstmPolicy, FallRecurrentPPO, lcp_penalty, tick_states
 from g1fall.learn.runs import load_model, load_statistics, make_model, run_files, run_train_config
 from g1fall.sim.assets import HYPERPARAMS_DIR
 
@@ -181,8 +185,10 @@ def _one_line_exit_2(args):
 def test_bad_recurrent_input_is_one_line_exit_2(run_dir, onnx_file, tmp_path):
     hp = str(tiny_recurrent(tmp_path))
     logs = tmp_path / "logs"
-    assert "lcp.enabled true with algo recurrent_ppo" in _one_line_exit_2(
-        ["train", "--hyperparams", hp, "--log-dir", str(logs), "-p", "lcp.enabled=true"])
+    assert "lcp.path acting with algo recurrent_ppo; accepted: deployed" in _one_line_exit_2(
+        ["train", "--hyperparams", hp, "--log-dir", str(logs), "-p", "lcp.path=acting"])
+    assert "use_roa true with algo recurrent_ppo; accepted: false" in _one_line_exit_2(
+        ["train", "--hyperparams", hp, "--log-dir", str(logs), "-p", "policy_kwargs.use_roa=true"])
     assert "unknown algo 'lstm'; accepted: fall_ppo, recurrent_ppo" in _one_line_exit_2(
         ["train", "--hyperparams", hp, "--log-dir", str(logs), "-p", "algo=lstm"])
     assert "recurrent.n_lstm_layers 0" in _one_line_exit_2(
@@ -219,3 +225,110 @@ def test_no_history_actor_reads_the_current_observation_only():
     other[:, :-1] += 5.0
     with torch.no_grad():
         np.testing.assert_array_equal(module(torch.as_tensor(history)).numpy(), module(torch.as_tensor(other)).numpy())
+
+
+# ---------------------------------------------------------------------------- LCP on the LSTM
+@pytest.fixture(scope="module")
+def collected(run_dir):
+    """The tiny run's model on 2 envs with one rollout collected (nothing trained on it yet)."""
+    cfg = run_train_config(run_dir)
+    model_file, stats_file = run_files(run_dir)
+    venv = load_statistics(stats_file).vecnormalize(DummyVecEnv([lambda: G1FallEnv(cfg.env_config())] * 2))
+    model = load_model(model_file, cfg, venv=venv, seed=3)
+    assert model.lcp_enabled  # the recipe's LCP is on
+    _, callback = model._setup_learn(model.n_steps * model.n_envs, None)
+    callback.on_training_start(locals(), globals())
+    assert model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
+    yield model
+    venv.close()
+
+
+def _update(model, run):
+    """Parameters after one update ``run`` from the collected rollout; the model is put back as it was."""
+    params = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    optimizer = copy.deepcopy(model.policy.optimizer.state_dict())
+    n_updates = model._n_updates
+    np.random.seed(0)
+    torch.manual_seed(0)
+    run()
+    after = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    model.policy.load_state_dict(params)
+    model.policy.optimizer.load_state_dict(optimizer)
+    model._n_updates = n_updates
+    return after
+
+
+def test_the_lcp_update_follows_sb3_contribs_recurrent_ppo_train(collected):
+    """With the penalty's weight at 0 the LCP update is sb3-contrib's RecurrentPPO.train to the bit (the same
+    minibatches, the same steps); with weight > 0 it moves the actor's LSTM elsewhere."""
+    source = inspect.getsource(RecurrentPPO.train)
+    assert hashlib.sha256(source.encode()).hexdigest() == FallRecurrentPPO.SB3_CONTRIB_TRAIN_SHA256, (
+        "sb3-contrib's RecurrentPPO.train changed: update FallRecurrentPPO._train_update to follow it and record "
+        "its sha256")
+    model, coef = collected, collected.lcp_coef
+    theirs = _update(model, lambda: RecurrentPPO.train(model))
+    try:
+        model.lcp_coef = 0.0
+        ours = _update(model, model._train_update)
+        model.lcp_coef = 10.0
+        penalised = _update(model, model._train_update)
+    finally:
+        model.lcp_coef = coef
+    for key in theirs:
+        torch.testing.assert_close(ours[key], theirs[key], rtol=0, atol=1e-7, msg=key)
+    moved = (penalised["lstm_actor.weight_ih_l0"] - theirs["lstm_actor.weight_ih_l0"]).abs().max()
+    assert moved > 1e-6
+
+
+def _minibatch(model):
+    np.random.seed(1)
+    return next(iter(model.rollout_buffer.get(model.batch_size)))
+
+
+def test_tick_states_are_the_state_recurrent_ppo_carries(collected):
+    """The state before each tick: after a tick it holds the LSTM output RecurrentPPO computes for that tick, and
+    it is zero where an episode starts."""
+    policy, batch = collected.policy, _minibatch(collected)
+    h, c = tick_states(policy, batch.observations, batch.lstm_states, batch.episode_starts)
+    with torch.no_grad():
+        out, _ = policy._process_sequence(policy.pi_features_extractor(batch.observations), batch.lstm_states.pi,
+                                          batch.episode_starts, policy.lstm_actor)
+    n_seq = batch.lstm_states.pi[0].shape[1]
+    seq_len = h.shape[1] // n_seq
+    starts = batch.episode_starts.reshape(n_seq, seq_len)
+    hh, oo = h[-1].reshape(n_seq, seq_len, -1), out.reshape(n_seq, seq_len, -1)
+    following = starts[:, 1:] == 0
+    assert following.any() and (starts == 1).any()
+    torch.testing.assert_close(hh[:, 1:][following], oo[:, :-1][following], rtol=0, atol=1e-6)
+    assert hh[starts == 1].abs().max() == 0 and c[-1].reshape(n_seq, seq_len, -1)[starts == 1].abs().max() == 0
+
+
+def test_the_lstm_lcp_penalty_constrains_the_deployed_tick(collected):
+    """The penalty is ‖∂ log π / ∂o_t‖² of one tick, its gradient reaches the actor's LSTM (and not the critic),
+    and it changes when only the LSTM's weights change."""
+    policy, batch = collected.policy, _minibatch(collected)
+    mask = batch.mask > 1e-8
+    args = (policy, batch.observations, batch.actions, batch.lstm_states, batch.episode_starts, mask)
+    gp = lcp_penalty(*args)
+    assert gp.item() > 0
+    grads = torch.autograd.grad(gp, [policy.lstm_actor.weight_ih_l0, policy.lstm_critic.weight_ih_l0],
+                                allow_unused=True)
+    assert grads[0] is not None and grads[0].abs().max() > 0 and grads[1] is None
+    # one tick by hand: the deployed network's step from the state before it
+    k = int(torch.nonzero(mask)[3])
+    h, c = tick_states(policy, batch.observations, batch.lstm_states, batch.episode_starts)
+    o = batch.observations["obs"][k:k + 1].clone().requires_grad_()
+    out, _ = policy.lstm_actor(o.unsqueeze(0), (h[:, k:k + 1], c[:, k:k + 1]))
+    dist = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(out[0]))
+    (g,) = torch.autograd.grad(dist.log_prob(batch.actions[k:k + 1]).sum(), o)
+    one = torch.zeros_like(mask)
+    one[k] = True
+    torch.testing.assert_close(lcp_penalty(*args[:-1], one), g.pow(2).sum(), rtol=1e-5, atol=1e-7)
+    saved = policy.lstm_actor.weight_hh_l0.detach().clone()
+    with torch.no_grad():
+        policy.lstm_actor.weight_hh_l0.mul_(1.5)
+    try:
+        assert abs(lcp_penalty(*args).item() - gp.item()) > 1e-6 * gp.item()
+    finally:
+        with torch.no_grad():
+            policy.lstm_actor.weight_hh_l0.copy_(saved)

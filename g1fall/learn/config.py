@@ -367,14 +367,17 @@ def validate(cfg: dict) -> dict:
         raise ConfigError(f"bad {ENV_ID}.policy_kwargs.use_history false with use_roa true; accepted: use_history "
                           "false with use_roa false (the ROA actor reads the history through the adaptation module)")
     if _lookup(cfg, "algo") == "recurrent_ppo":
-        # FallPPO's own switches: on, they would be read by nothing (the LSTM is the memory; the LCP penalty and
-        # the hold action's masked log-probability are FallPPO's)
-        for key, default, accepted in (("policy_kwargs.use_roa", True, False), ("lcp.enabled", True, False),
-                                       ("env.leg_gain_max", 0.0, 0)):
+        # FallPPO's own switches: on, they would be read by nothing (the LSTM is the memory; the hold action's
+        # masked log-probability is FallPPO's), and the LSTM has one path for the LCP penalty, the one that deploys
+        for key, default, accepted, why in (
+                ("policy_kwargs.use_roa", True, False, "FallPPO's; algo fall_ppo for it"),
+                ("env.leg_gain_max", 0.0, 0, "FallPPO's; algo fall_ppo for it"),
+                ("lcp.path", LCPParams.path, "deployed", "the LSTM's one path is the deployed one")):
             if (value := _effective(cfg, key, default)) != accepted:
-                shown = str(value).lower() if isinstance(value, bool) else f"{value:g}"
+                shown = str(value).lower() if isinstance(value, bool) else (
+                    f"{value:g}" if isinstance(value, int | float) else str(value))
                 raise ConfigError(f"bad {ENV_ID}.{key} {shown} with algo recurrent_ppo; accepted: "
-                                  f"{str(accepted).lower()} (FallPPO's; algo fall_ppo for it)")
+                                  f"{str(accepted).lower()} ({why})")
     if _lookup(cfg, "curriculum.late_takeover_holder") == "gate":
         try:
             gate_late_takeovers()  # the gate file it trains on, read now rather than in a worker mid-run

@@ -10,7 +10,10 @@ LSTM reads ``obs``; the critic's (``enable_critic_lstm``; else a linear layer) r
 run folder).
 
 The rewards, curriculum, checkpoints and statistics are FallPPO's (:func:`g1fall.learn.train.train`); the ROA losses
-and the LCP penalty are FallPPO's own and do not apply here. The deployment network
+do not apply here. The LCP penalty (``lcp.enabled``) is taken on what deploys, one tick of the LSTM: ‖∂ log π(a_t |
+o_t, h_{t−1}, c_{t−1}) / ∂o_t‖² with the state before the tick held fixed (:func:`lcp_penalty`), so that it bounds
+how much one new observation moves the action, as FallPPO's bounds it for the history's network; its gradient
+trains the actor's LSTM and MLP. The deployment network
 (:class:`RecurrentDeployment`) takes the robot's observation history, reads its last row, and carries the
 state as explicit inputs and outputs (:class:`g1fall.contract.RecurrentState`).
 """
@@ -18,20 +21,23 @@ state as explicit inputs and outputs (:class:`g1fall.contract.RecurrentState`).
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.utils import explained_variance
 from torch import nn
 
 from g1fall.contract import RecurrentState
-from g1fall.learn.algo import with_threads
+from g1fall.learn.algo import LCPParams, with_threads
 from g1fall.learn.policy import Normalizer
 
 ACTOR_KEYS = ("obs",)  # the current observation only: the LSTM is the memory
@@ -93,15 +99,130 @@ class FallLstmPolicy(RecurrentActorCriticPolicy):
         return RecurrentState(self.lstm_actor.num_layers, self.lstm_actor.hidden_size)
 
 
-class FallRecurrentPPO(RecurrentPPO):
-    """RecurrentPPO whose update runs with ``train_threads`` torch threads (0: one per core), as FallPPO's does."""
+def tick_states(policy: FallLstmPolicy, obs: dict[str, th.Tensor], lstm_states: RNNStates,
+                episode_starts: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The actor LSTM's state (h, c) before each tick of a minibatch of padded sequences, in the minibatch's order
+    ((n_layers, batch, hidden) each), reset where an episode starts, as RecurrentPPO's forward pass computes it;
+    without gradient (the penalty holds the state fixed)."""
+    lstm = policy.lstm_actor
+    h, c = lstm_states.pi
+    n_seq = h.shape[1]
+    with th.no_grad():
+        features = policy.pi_features_extractor(obs).reshape(n_seq, -1, lstm.input_size).swapaxes(0, 1)
+        starts = episode_starts.reshape(n_seq, -1).swapaxes(0, 1)
+        hs, cs = [], []
+        for x, start in zip(features, starts, strict=True):
+            keep = (1.0 - start).view(1, n_seq, 1)
+            h, c = keep * h, keep * c
+            hs.append(h)
+            cs.append(c)
+            _, (h, c) = lstm(x.unsqueeze(0), (h, c))
+    # (T, L, n_seq, H) -> (L, n_seq * T, H): sequence-major, the minibatch's flat order
+    return tuple(th.stack(v).permute(1, 2, 0, 3).flatten(1, 2) for v in (hs, cs))  # type: ignore[return-value]
 
-    def __init__(self, *args: Any, train_threads: int = 1, **kwargs: Any) -> None:
+
+def lcp_penalty(policy: FallLstmPolicy, obs: dict[str, th.Tensor], actions: th.Tensor, lstm_states: RNNStates,
+                episode_starts: th.Tensor, mask: th.Tensor, subsample: float = 1.0) -> th.Tensor:
+    """Mean over the minibatch's real (unpadded) ticks of ‖∂ log π(a_t | o_t, h_{t−1}, c_{t−1}) / ∂o_t‖², the state
+    before the tick held fixed: one step of the deployed network, batched over every tick. The graph is kept (the
+    penalty is minimised). With ``subsample`` < 1 it is estimated on the first ``ceil(subsample · n)`` real ticks."""
+    h, c = tick_states(policy, obs, lstm_states, episode_starts)
+    idx = th.nonzero(mask, as_tuple=True)[0]
+    idx = idx[: max(1, math.ceil(subsample * idx.numel()))]
+    o = obs["obs"][idx].detach().clone().requires_grad_()
+    out, _ = policy.lstm_actor(policy.pi_features_extractor({"obs": o}).unsqueeze(0), (h[:, idx], c[:, idx]))
+    dist = policy._get_action_dist_from_latent(policy.mlp_extractor.forward_actor(out[0]))
+    (grad,) = th.autograd.grad(dist.log_prob(actions[idx]).sum(), o, create_graph=True)
+    return grad.pow(2).flatten(1).sum(1).mean()
+
+
+class FallRecurrentPPO(RecurrentPPO):
+    """RecurrentPPO with the LCP penalty (``lcp_enabled``: :func:`lcp_penalty`), its update run with
+    ``train_threads`` torch threads (0: one per core), as FallPPO's is. Without the penalty the update is
+    sb3-contrib's own ``RecurrentPPO.train``."""
+
+    # sha256 of the source of the RecurrentPPO.train that _train_update follows (sb3-contrib 2.9.2); a test
+    # compares the installed sb3-contrib's
+    SB3_CONTRIB_TRAIN_SHA256: ClassVar[str] = "0f56ee8be5913454b640ce3041376e167e894c7e92f799727b07a9742fda1432"
+
+    def __init__(self, *args: Any, train_threads: int = 1, lcp_enabled: bool = False,
+                 lcp_coef: float = LCPParams.coef, lcp_subsample: float = LCPParams.subsample, **kwargs: Any) -> None:
         self.train_threads = int(train_threads)
+        self.lcp_enabled, self.lcp_coef, self.lcp_subsample = bool(lcp_enabled), float(lcp_coef), float(lcp_subsample)
         super().__init__(*args, **kwargs)
 
     def train(self) -> None:
-        with_threads(self.train_threads, super().train)
+        with_threads(self.train_threads, self._train_update if self.lcp_enabled else super().train)
+
+    def _train_update(self) -> None:
+        """RecurrentPPO.train of sb3-contrib 2.9.2 (continuous actions) with ``lcp_coef · lcp_penalty`` added to
+        the loss before the gradient is clipped."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        entropy_losses, pg_losses, value_losses, clip_fractions, lcp_log = [], [], [], [], []
+        continue_training = True
+        for _ in range(self.n_epochs):
+            approx_kl_divs = []
+            for rollout_data in self.rollout_buffer.get(self.batch_size):
+                actions = rollout_data.actions
+                mask = rollout_data.mask > 1e-8
+                values, log_prob, entropy = self.policy.evaluate_actions(
+                    rollout_data.observations, actions, rollout_data.lstm_states, rollout_data.episode_starts)
+                values = values.flatten()
+                advantages = rollout_data.advantages
+                if self.normalize_advantage:
+                    advantages = (advantages - advantages[mask].mean()) / (advantages[mask].std() + 1e-8)
+                ratio = th.exp(log_prob - rollout_data.old_log_prob)
+                policy_loss = -th.mean(th.min(advantages * ratio,
+                                              advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))[mask])
+                pg_losses.append(policy_loss.item())
+                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()[mask]).item())
+                if self.clip_range_vf is None:
+                    values_pred = values
+                else:
+                    values_pred = rollout_data.old_values + th.clamp(values - rollout_data.old_values,
+                                                                     -clip_range_vf, clip_range_vf)
+                value_loss = th.mean(((rollout_data.returns - values_pred) ** 2)[mask])
+                value_losses.append(value_loss.item())
+                entropy_loss = -th.mean(-log_prob[mask]) if entropy is None else -th.mean(entropy[mask])
+                entropy_losses.append(entropy_loss.item())
+                gp = lcp_penalty(self.policy, rollout_data.observations, actions, rollout_data.lstm_states,
+                                 rollout_data.episode_starts, mask, self.lcp_subsample)
+                lcp_log.append(gp.item())
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss + self.lcp_coef * gp
+                with th.no_grad():
+                    log_ratio = log_prob - rollout_data.old_log_prob
+                    approx_kl_div = th.mean(((th.exp(log_ratio) - 1) - log_ratio)[mask]).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    break
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
+            self._n_updates += 1
+            if not continue_training:
+                break
+
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
+        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
+        self.logger.record("train/value_loss", np.mean(value_losses))
+        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
+        self.logger.record("train/loss", loss.item())
+        self.logger.record("train/explained_variance", explained_var)
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+        if self.clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_range_vf)
+        self.logger.record("train/lcp_penalty", float(np.mean(lcp_log)) if lcp_log else 0.0)
 
 
 class RecurrentDeployment(nn.Module):

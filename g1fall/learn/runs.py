@@ -286,8 +286,9 @@ def make_model(cfg: TrainConfig, venv: VecEnv | None, seed: int, device: str = "
     if cfg.algo == "recurrent_ppo":  # the actor's arguments that are FallPPO's own (ROA, the history) do not apply
         pk = {k: pk[k] for k in ("net_arch", "activation_fn", "log_std_init")} | dataclasses.asdict(cfg.recurrent)
         model = FallRecurrentPPO(FallLstmPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,
-                                 train_threads=cfg.train.learner_threads, _init_setup_model=venv is not None,
-                                 **dataclasses.asdict(cfg.ppo))
+                                 train_threads=cfg.train.learner_threads, lcp_enabled=lcp.enabled,
+                                 lcp_coef=lcp.coef, lcp_subsample=lcp.subsample,
+                                 _init_setup_model=venv is not None, **dataclasses.asdict(cfg.ppo))
     else:
         model = FallPPO(
             ROAPolicy, venv, policy_kwargs=pk, seed=seed, device=device, verbose=0,

@@ -9,7 +9,7 @@ no_roa:         # the actor on [obs, flattened 10-step history], no encoder, no 
 no_history:     # the actor on the current observation only: no memory at all
   hyperparams: hyperparams/ppo.yml
   params: [policy_kwargs.use_roa=false, policy_kwargs.use_history=false]
-lstm:           # sb3-contrib RecurrentPPO, an LSTM on the current observation instead of ROA (no LCP: FallPPO's)
+lstm:           # sb3-contrib RecurrentPPO, an LSTM on the current observation instead of ROA (LCP on its tick)
   hyperparams: hyperparams/recurrent.yml
   params: []
 no_lcp:         # no Lipschitz penalty

@@ -26,8 +26,8 @@ for name in "${names[@]}"; do
       [ -d "$dir" ] || git archive 8a3f493 "results/training/$run" | tar -x -C "$src"
     fi
     step_arg=(); [ "$steps" = best ] || step_arg=(--steps "$steps")
-    .venv/bin/g1fall export "$dir" "${step_arg[@]}" --hold-gate hyperparams/hold_gate.yml --trust-pickle --onnx "$f.part"
-    mv "$f.part" "$f"
+    .venv/bin/g1fall export "$dir" "${step_arg[@]}" --hold-gate hyperparams/hold_gate.yml --trust-pickle --onnx "$onnx/.$name.part.onnx"
+    mv "$onnx/.$name.part.onnx" "$f"
   fi
   args+=(-a "$name=$f")
 done
