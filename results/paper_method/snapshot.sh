@@ -2,13 +2,15 @@
 # Copy what the paper-method run needs to go on in a later session into results/paper_method/snapshot/ (committed):
 # its small files, its latest checkpoint (to resume from) and the candidate leading by selection_rule.md (lowest
 # eval.csv score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step) as its exported ONNX file,
-# which is all that shipping it needs. Run from anywhere.
+# which is all that shipping it needs. Run from anywhere. Another long run of the same rule (the ladder's crouch
+# rung) passes its run folder and snapshot folder: snapshot.sh RUN SNAPSHOT_DIR.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 run=${1:-logs/paper/ppo/G1Fall-v0_1}
-snap=results/paper_method/snapshot
+snap=${2:-results/paper_method/snapshot}
 [ -d "$run/checkpoints" ] || { echo "snapshot.sh: no checkpoints in '$run'" >&2; exit 2; }
-tmp=$(mktemp -d results/paper_method/.snapshot.XXXX)
+mkdir -p "$(dirname "$snap")"
+tmp=$(mktemp -d "$(dirname "$snap")/.snapshot.XXXX")
 mkdir -p "$tmp/checkpoints"
 for f in config.yml command.txt run.json eval.csv progress.csv best_score.txt; do
   [ -f "$run/$f" ] && cp "$run/$f" "$tmp/"
