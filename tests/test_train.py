@@ -570,11 +570,17 @@ def test_a_resumed_run_checkpoints_and_evaluates_at_the_steps_an_uninterrupted_r
     assert evaluated == [8_250_000, 8_500_000, 8_750_000, 9_000_000, 9_250_000, 9_500_000]
 
 
-def test_command_txt_records_the_command_as_typed():
-    """command.txt (and the provenance exported from it) names the entry point, not the venv it ran from."""
-    from g1fall.learn.train import typed_command
+def test_command_txt_records_the_command_as_typed(tmp_path):
+    """command.txt (and the provenance exported from it) names the entry point, not the venv it ran from; so
+    does the start command read from a command.txt written before it did."""
+    from g1fall.learn.runs import start_command, typed_command
 
     assert typed_command(["/home/me/g1fall/.venv/bin/g1fall", "train", "--log-dir", "my logs"]) == \
         "g1fall train --log-dir 'my logs'"
     assert typed_command(["g1fall", "train"]) == "g1fall train"
     assert typed_command(["-c", "train"]) == "-c train"  # not the entry point: kept as it ran
+    (tmp_path / "command.txt").write_text("/work/main/.venv/bin/g1fall train --seed 1\n"
+                                          "/work/main/.venv/bin/g1fall train --resume x\n")
+    assert start_command(tmp_path) == "g1fall train --seed 1"
+    (tmp_path / "command.txt").write_text("python -m g1fall_cli train\n")
+    assert start_command(tmp_path) == "python -m g1fall_cli train"  # not the entry point: kept as it ran

@@ -21,6 +21,7 @@ import dataclasses
 import json
 import pickle
 import re
+import shlex
 import sys
 import warnings
 import zipfile
@@ -357,14 +358,27 @@ def load_model(model_file: Path, cfg: TrainConfig, venv: VecEnv | None = None, s
     return model
 
 
+def typed_command(argv: list[str]) -> str:
+    """``argv`` as the command a user types: the ``g1fall`` entry point by its name, not by the path of the
+    virtual environment it ran from (command.txt, and through it an exported file's provenance, travel to other
+    machines)."""
+    head = "g1fall" if argv and Path(argv[0]).name == "g1fall" else (argv[0] if argv else "g1fall")
+    return shlex.join([head, *argv[1:]])
+
+
 def start_command(run_dir: Path) -> str | None:
-    """The command that started the run: the first line of its ``command.txt`` (each resume appends one), None
-    without the file or with an empty first line."""
+    """The command that started the run: the first line of its ``command.txt`` (each resume appends one), as
+    typed (:func:`typed_command`: a line written before command.txt did so names the venv's entry point by its
+    path); None without the file or with an empty first line."""
     try:
         lines = (run_dir / "command.txt").read_text().splitlines()
     except OSError:
         return None
-    return (lines[0].strip() or None) if lines else None
+    first = lines[0].strip() if lines else ""
+    if not first:
+        return None
+    head, sep, rest = first.partition(" ")
+    return f"g1fall{sep}{rest}" if Path(head).name == "g1fall" else first
 
 
 def run_config(run_dir: Path) -> dict:

@@ -77,6 +77,7 @@ from g1fall.learn.runs import (
     pickle_refused,
     save_statistics,
     start_command,
+    typed_command,
     write_atomic,
 )
 from g1fall.learn.vec_env import SharedMemoryVecEnv, WorkerDied, close_promptly
@@ -357,14 +358,6 @@ def _remove_if_unstarted(run_dir: Path) -> None:
             shutil.rmtree(run_dir)
     except OSError:
         pass
-
-
-def typed_command(argv: list[str]) -> str:
-    """``argv`` as the command a user types: the ``g1fall`` entry point by its name, not by the path of the
-    virtual environment it ran from (command.txt, and through it an exported file's provenance, travel to other
-    machines)."""
-    head = "g1fall" if argv and Path(argv[0]).name == "g1fall" else (argv[0] if argv else "g1fall")
-    return shlex.join([head, *argv[1:]])
 
 
 # ---------------------------------------------------------------------------- command-line settings
