@@ -8,7 +8,9 @@
 - ``deployed`` (docs/deployment.md): the oracle-against-detector table, from ``results/shipped/deployed/``;
 - ``tune`` (docs/tuning.md): the tuning study's state and confirmation, from ``results/tune/reward-weights/``;
 - ``metadata`` (docs/deviations.md): what the shipped file's metadata records beside the paper's recipe, from
-  ``g1fall/data/ours.onnx`` and ``hyperparams/paper.yml``.
+  ``g1fall/data/ours.onnx`` and ``hyperparams/paper.yml``;
+- ``hardest`` (docs/results.md): the cells where Baseline falls in ≥ 90 % and every push direction, ours against
+  the crouch and DPC at seeds 0, 1, 2, from ``results/shipped/configs*.csv`` through the cell view.
 
 A figure's path is written relative to the file it goes into (README.md at the root, the pages in docs/).
 
@@ -25,6 +27,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from g1fall.bench import cells
 from g1fall.bench.report import bracing, bracing_markdown, paired_markdown, robustness_markdown, summary_markdown
 from g1fall.bench.scenarios import SCENARIOS
 
@@ -363,6 +366,68 @@ def shipped_metadata() -> str:
     return "\n".join(lines) + "\n\n<!-- metadata:end -->"
 
 
+SEED_CONFIGS = (("0", "configs.csv"), ("1", "configs_seed1.csv"), ("2", "configs_seed2.csv"))
+RIVALS = ("crouch", "dpc")
+
+
+def _views(kind: str) -> dict[str, dict[tuple, dict[str, dict]]]:
+    """Per seed: {group key: {algorithm: cell-view entry}} of results/shipped's configs files."""
+    import csv
+
+    out = {}
+    for seed, name in SEED_CONFIGS:
+        with open(ROOT / "results" / "shipped" / name, newline="") as f:
+            entries = cells.view(csv.DictReader(f), kind)
+        groups: dict[tuple, dict[str, dict]] = {}
+        for e in entries:
+            groups.setdefault(tuple(e[c] for c in cells.KEY_COLUMNS[kind]), {})[e["algorithm"]] = e
+        out[seed] = groups
+    return out
+
+
+def _over_seeds(per_seed: dict, key: tuple, alg: str, metric: str) -> list[float]:
+    return [per_seed[s][key][alg][metric] for s, _ in SEED_CONFIGS]
+
+
+def hardest_section() -> str:
+    """The hardest cells (Baseline falls in ≥ 90 % at seed 0) and the push directions: ours, the crouch and DPC at
+    seeds 0, 1, 2 (mean, and ours' range over the seeds); whether ours is below both at every seed (cells) or
+    above either by more than its own range (directions)."""
+    cell_view, dir_view = _views("cells"), _views("directions")
+    lines = ["<!-- hardest:start (filled from results/shipped/configs*.csv) -->", "",
+             "| scenario | cell | Baseline falls | CF ours (range) / crouch / DPC (N) | E ours (range) / crouch / DPC (J) "
+             "| ours below both at seeds 0–2 |", "|---|---|---|---|---|---|"]
+    for key, algs in cell_view["0"].items():
+        if not algs["ours"]["hardest"]:
+            continue
+        e = algs["ours"]
+        label = " ".join(str(v) for v in (e["body"] or e["broken"], f"{e['force']} N" if e["force"] else "") if v)
+        row, below = [], []
+        for metric, fmt in (("contact_force", ".1f"), ("motion_energy", ".2f")):
+            ours = _over_seeds(cell_view, key, "ours", metric)
+            rivals = [_over_seeds(cell_view, key, r, metric) for r in RIVALS]
+            row.append(f"{sum(ours) / 3:{fmt}} ({min(ours):{fmt}}–{max(ours):{fmt}}) / "
+                       + " / ".join(f"{sum(v) / 3:{fmt}}" for v in rivals))
+            below.append(all(o < min(r[i] for r in rivals) for i, o in enumerate(ours)))
+        verdict = {(True, True): "yes", (True, False): "CF only", (False, True): "E only"}.get(tuple(below), "no")
+        falls = _over_seeds(cell_view, key, "ours", "baseline_fall_rate")
+        fell = f"{min(falls):.0%}" if min(falls) == max(falls) else f"{min(falls):.0%}–{max(falls):.0%}"
+        lines.append(f"| {e['scenario']} | {label} | {fell} | {row[0]} | {row[1]} | "
+                     f"{verdict} |")
+    lines += ["", "| scenario | push direction | CF ours (range) / crouch / DPC (N) | ours above a rival by more than "
+              "its range |", "|---|---|---|---|"]
+    for key, algs in dir_view["0"].items():
+        e = algs["ours"]
+        ours = _over_seeds(dir_view, key, "ours", "contact_force")
+        spread = max(ours) - min(ours)
+        rivals = {r: sum(_over_seeds(dir_view, key, r, "contact_force")) / 3 for r in RIVALS}
+        worse = [f"{r} (+{sum(ours) / 3 - v:.1f} N)" for r, v in rivals.items() if sum(ours) / 3 - v > spread]
+        lines.append(f"| {e['scenario']} | {float(e['direction']):g}° | {sum(ours) / 3:.1f} ({min(ours):.1f}–"
+                     f"{max(ours):.1f}) / " + " / ".join(f"{v:.1f}" for v in rivals.values())
+                     + f" | {', '.join(worse) or 'no'} |")
+    return "\n".join(lines + ["", "<!-- hardest:end -->"])
+
+
 def _fill(text: str, marker: str, body: str) -> str:
     return re.sub(rf"<!-- {marker}:start.*?<!-- {marker}:end -->", lambda _m: body, text, flags=re.S)
 
@@ -383,6 +448,7 @@ def bodies() -> dict[str, Callable[[str], str]]:
         "paper-size": paper_size_section,
         "deployed": lambda prefix: deployed_section(),
         "metadata": lambda prefix: shipped_metadata(),
+        "hardest": lambda prefix: hardest_section(),
     }
     if (ROOT / "results" / "robustness" / "summary.json").is_file():
         out["robustness"] = robustness_section
