@@ -27,7 +27,14 @@ from g1fall.learn import config as config_mod
 from g1fall.learn.env import G1FallEnv
 from g1fall.learn.export import controller_of_module, load_run
 from g1fall.learn.policy import deployment_module
-from g1fall.learn.recurrent import FallLstmPolicy, FallRecurrentPPO, lcp_penalty, tick_states
+from g1fall.learn.recurrent import (
+    FallLstmPolicy,
+    FallRecurrentPPO,
+    _one_layer_states,
+    _per_tick_states,
+    lcp_penalty,
+    tick_states,
+)
 from g1fall.learn.runs import load_model, load_statistics, make_model, run_files, run_train_config
 from g1fall.sim.assets import HYPERPARAMS_DIR
 
@@ -301,6 +308,35 @@ def test_tick_states_are_the_state_recurrent_ppo_carries(collected):
     assert following.any() and (starts == 1).any()
     torch.testing.assert_close(hh[:, 1:][following], oo[:, :-1][following], rtol=0, atol=1e-6)
     assert hh[starts == 1].abs().max() == 0 and c[-1].reshape(n_seq, seq_len, -1)[starts == 1].abs().max() == 0
+
+
+def test_the_one_call_paths_equal_the_per_tick_loops(collected):
+    """The LSTM pass in one call (training's minibatches, whose episodes start on a sequence's first tick) gives
+    sb3-contrib's per-tick loop's outputs, and the states before each tick from one call and the cell recurrence
+    equal the per-tick loop's; a start in mid-sequence goes through the loop."""
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+    policy, batch = collected.policy, _minibatch(collected)
+    lstm, (h, c) = policy.lstm_actor, batch.lstm_states.pi
+    n_seq = h.shape[1]
+    with torch.no_grad():
+        feats = policy.pi_features_extractor(batch.observations)
+        ours, (h1, c1) = policy._process_sequence(feats, (h, c), batch.episode_starts, lstm)
+        theirs, (h2, c2) = RecurrentActorCriticPolicy._process_sequence(feats, (h, c), batch.episode_starts, lstm)
+        for a, b in ((ours, theirs), (h1, h2), (c1, c2)):
+            torch.testing.assert_close(a, b, rtol=0, atol=1e-5)
+        seq = feats.reshape(n_seq, -1, lstm.input_size).swapaxes(0, 1)
+        starts = batch.episode_starts.reshape(n_seq, -1).swapaxes(0, 1)
+        assert not (starts[1:] != 0).any() and (starts[0] == 1).any()
+        fast = _one_layer_states(lstm, seq, starts[0], h, c)
+        slow = _per_tick_states(lstm, seq, starts, h, c)
+        for a, b in zip(fast, slow):
+            torch.testing.assert_close(a, b, rtol=0, atol=1e-5)
+        mid = batch.episode_starts.clone().reshape(n_seq, -1)
+        mid[0, 5] = 1.0  # an episode starting inside a sequence: the loop's reset
+        ours, _ = policy._process_sequence(feats, (h, c), mid.flatten(), lstm)
+        theirs, _ = RecurrentActorCriticPolicy._process_sequence(feats, (h, c), mid.flatten(), lstm)
+        torch.testing.assert_close(ours, theirs, rtol=0, atol=0)
 
 
 def test_the_lstm_lcp_penalty_constrains_the_deployed_tick(collected):

@@ -98,6 +98,23 @@ class FallLstmPolicy(RecurrentActorCriticPolicy):
         """The actor's recurrent state, as the deployment network carries it."""
         return RecurrentState(self.lstm_actor.num_layers, self.lstm_actor.hidden_size)
 
+    @staticmethod
+    def _process_sequence(features: th.Tensor, lstm_states: tuple[th.Tensor, th.Tensor], episode_starts: th.Tensor,
+                          lstm: nn.LSTM) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
+        """RecurrentActorCriticPolicy's LSTM pass in one call of ``lstm`` where every episode start falls on a
+        sequence's first tick, which is how the rollout buffer cuts its sequences (at every episode start; the
+        padding after a sequence's end never starts one) and how collection steps (one tick per env): the reset
+        of the states before the call is then the reset the per-tick loop would do. Anything else goes through
+        sb3-contrib's per-tick loop."""
+        n_seq = lstm_states[0].shape[1]
+        starts = episode_starts.reshape((n_seq, -1)).swapaxes(0, 1)
+        if th.any(starts[1:] != 0.0):
+            return RecurrentActorCriticPolicy._process_sequence(features, lstm_states, episode_starts, lstm)
+        keep = (1.0 - starts[0]).view(1, n_seq, 1)
+        sequence = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)
+        output, states = lstm(sequence, (keep * lstm_states[0], keep * lstm_states[1]))
+        return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), states
+
 
 def tick_states(policy: FallLstmPolicy, obs: dict[str, th.Tensor], lstm_states: RNNStates,
                 episode_starts: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -110,15 +127,44 @@ def tick_states(policy: FallLstmPolicy, obs: dict[str, th.Tensor], lstm_states: 
     with th.no_grad():
         features = policy.pi_features_extractor(obs).reshape(n_seq, -1, lstm.input_size).swapaxes(0, 1)
         starts = episode_starts.reshape(n_seq, -1).swapaxes(0, 1)
-        hs, cs = [], []
-        for x, start in zip(features, starts, strict=True):
-            keep = (1.0 - start).view(1, n_seq, 1)
-            h, c = keep * h, keep * c
-            hs.append(h)
-            cs.append(c)
-            _, (h, c) = lstm(x.unsqueeze(0), (h, c))
+        if lstm.num_layers == 1 and lstm.bias and not th.any(starts[1:] != 0.0):
+            hs, cs = _one_layer_states(lstm, features, starts[0], h, c)
+        else:
+            hs, cs = _per_tick_states(lstm, features, starts, h, c)
     # (T, L, n_seq, H) -> (L, n_seq * T, H): sequence-major, the minibatch's flat order
-    return tuple(th.stack(v).permute(1, 2, 0, 3).flatten(1, 2) for v in (hs, cs))  # type: ignore[return-value]
+    return hs.permute(1, 2, 0, 3).flatten(1, 2), cs.permute(1, 2, 0, 3).flatten(1, 2)
+
+
+def _per_tick_states(lstm: nn.LSTM, features: th.Tensor, starts: th.Tensor, h: th.Tensor, c: th.Tensor
+                     ) -> tuple[th.Tensor, th.Tensor]:
+    """:func:`tick_states` tick by tick ((T, L, n_seq, H) each): any LSTM, resets anywhere."""
+    hs, cs = [], []
+    for x, start in zip(features, starts, strict=True):
+        keep = (1.0 - start).view(1, -1, 1)
+        h, c = keep * h, keep * c
+        hs.append(h)
+        cs.append(c)
+        _, (h, c) = lstm(x.unsqueeze(0), (h, c))
+    return th.stack(hs), th.stack(cs)
+
+
+def _one_layer_states(lstm: nn.LSTM, features: th.Tensor, first_start: th.Tensor, h: th.Tensor, c: th.Tensor
+                      ) -> tuple[th.Tensor, th.Tensor]:
+    """:func:`tick_states` of a one-layer LSTM whose sequences reset on their first tick only, in one LSTM call:
+    its outputs are the h before every next tick, and with them every tick's gates come in one product, which
+    leaves the cell state's elementwise recurrence c_t = f_t c_{t−1} + i_t g_t (gate order i, f, g, o)."""
+    keep = (1.0 - first_start).view(1, -1, 1)
+    h, c = keep * h, keep * c
+    out, _ = lstm(features, (h, c))
+    h_prev = th.cat([h, out[:-1]])  # (T, n_seq, H)
+    gates = (features @ lstm.weight_ih_l0.T + lstm.bias_ih_l0 + h_prev @ lstm.weight_hh_l0.T + lstm.bias_hh_l0)
+    i, f, g, _ = gates.chunk(4, dim=-1)
+    i, f, g = th.sigmoid(i), th.sigmoid(f), th.tanh(g)
+    cs, cell = [], c[0]
+    for t in range(features.shape[0]):
+        cs.append(cell)
+        cell = f[t] * cell + i[t] * g[t]
+    return h_prev.unsqueeze(1), th.stack(cs).unsqueeze(1)
 
 
 def lcp_penalty(policy: FallLstmPolicy, obs: dict[str, th.Tensor], actions: th.Tensor, lstm_states: RNNStates,
