@@ -9,9 +9,10 @@ cd "$(dirname "$0")/../.."
 onnx=logs/ladder/onnx
 mkdir -p "$onnx"
 # rungs 3 and 4 exist as networks already: the shipped push network alone, and with the shipped fault network
-[ -f "$onnx/energy.onnx" ] || .venv/bin/g1fall export results/lineage/run9 --steps 15606272 --onnx "$onnx/energy.onnx"
-[ -f "$onnx/two-nets.onnx" ] || .venv/bin/g1fall export results/lineage/run9 --steps 15606272 \
-  --fault-run results/lineage/run34 --onnx "$onnx/two-nets.onnx"
+# (the lineage of g1fall/data/ours.onnx, results/lineage/README.md: change these with a ship)
+push=(results/lineage/run9 --steps 15606272) fault=(--fault-run results/lineage/run34)
+[ -f "$onnx/energy.onnx" ] || .venv/bin/g1fall export "${push[@]}" --onnx "$onnx/energy.onnx"
+[ -f "$onnx/two-nets.onnx" ] || .venv/bin/g1fall export "${push[@]}" "${fault[@]}" --onnx "$onnx/two-nets.onnx"
 args=()
 for rung in paper=g1fall/data/paper.onnx crouch-map=results/ladder/crouch/crouch.onnx \
             energy=$onnx/energy.onnx two-nets=$onnx/two-nets.onnx; do
