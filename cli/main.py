@@ -493,9 +493,10 @@ def evaluate(
     ctx: typer.Context,
     scenario: Annotated[str, typer.Option(help="stance-push, walk-push, walk-break or all")] = "stance-push",
     algorithm: Annotated[list[str] | None, typer.Option("--algorithm", "-a",
-                         help="baseline, ztc, dpc, crouch, ours, NAME=PATH (a learned policy: .onnx or run "
-                              "folder) or NAME-a0 (its a = 0 controller); repeat",
-                         show_default="the five built-ins, and ours-a0 where ours has a prior of its own")] = None,
+                         help="baseline, ztc, dpc, crouch, paper (the paper's method), ours, NAME=PATH (a "
+                              "learned policy: .onnx or run folder) or NAME-a0 (its a = 0 controller); repeat",
+                         show_default="the built-ins (paper where g1fall has its file), and the a = 0 controllers "
+                                      "of ours and paper")] = None,
     rollouts: Annotated[int, typer.Option(help="rollouts per config (the paper: 98, 98, 112; at most 10,000)")] = 4,
     seed: Annotated[int, typer.Option(help="base seed (0 to 2^32 - 1); same seed, same numbers")] = 0,
     workers: Annotated[int | None, typer.Option(help="processes (at most 256); 0: one per core")] = None,
@@ -573,7 +574,7 @@ def evaluate(
         fail(str(exc))
     require_walker()
     try:
-        base_specs = benchmark.parse_algorithms(algorithm or benchmark.DEFAULT_ALGORITHMS, policy)
+        base_specs = benchmark.parse_algorithms(algorithm or benchmark.default_algorithms(), policy)
     except benchmark.BenchmarkError as exc:
         fail(str(exc))
     on = _connect(ctx, ray)  # before the first write: an unreachable cluster has written nothing

@@ -24,7 +24,7 @@ def call(*args):
     "args, expected",
     [
         (["--scenario", "fly"], "unknown scenario 'fly'; accepted: stance-push, walk-push, walk-break, all"),
-        (["-a", "pid"], "unknown algorithm 'pid'; accepted: baseline, ztc, dpc, crouch, ours, NAME=PATH"),
+        (["-a", "pid"], "unknown algorithm 'pid'; accepted: baseline, ztc, dpc, crouch, paper, ours, NAME=PATH"),
         (["--bodies", "knee"], "unknown body 'knee'; accepted: head, torso, pelvis"),
         (["--scenario", "walk-break", "--broken", "left_wrist"], "unknown actuator 'left_wrist'; accepted: left_hip_pitch"),
         (["--rollouts", "0"], "bad --rollouts 0; accepted: an integer >= 1"),
@@ -91,8 +91,10 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
     assert result.exit_code == 0, result.output
     assert all(a in result.output for a in ("dpc", "ztc", "baseline", "crouch", "ours"))
     summary = json.loads((out / "summary.json").read_text())
-    # the default: the five built-ins and ours-a0, the crouch behind the shipped file's hold gate
-    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "crouch", "ours", "ours-a0"}
+    # the default: the built-ins and ours-a0, the crouch behind the shipped file's hold gate (and the paper's
+    # method with its a = 0 controller where g1fall has its file: tests/test_paper_builtin.py)
+    paper = {"paper", "paper-a0"} if assets.paper_policy_file().is_file() else set()
+    assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "crouch", "ours", "ours-a0"} | paper
     for entry in summary["stance-push"].values():
         assert set(entry) >= {"contact_force", "motion_energy", "actuation_impulse", "fall_rate", "inverted_rate",
                               "n_rollouts"}

@@ -53,13 +53,19 @@ from g1fall.bench.rollout import Tick, from_event, pre_event, pre_event_holder
 from g1fall.bench.scenarios import WALKER, WINDOW, Config, Grid, configs
 from g1fall.bench.stats import bootstrap_ci, paired_comparison
 from g1fall.contract import SCRIPTED_CROUCH
-from g1fall.sim.assets import AssetError, shipped_policy
+from g1fall.sim.assets import AssetError, paper_policy, paper_policy_file, shipped_policy
 from g1fall.sim.files import FolderInUse, lock_folder
 from g1fall.sim.robot import JOINT_NAMES, World
 
-ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "ours")
-DEFAULT_ALGORITHMS = ALGORITHMS
-LEARNED = ("ours", "learned")  # the roles of learned policies: the shipped/--policy one, and named ones
+ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "paper", "ours")
+# the roles of learned policies: the shipped (or --policy) one, the paper method's, and named ones
+LEARNED = ("ours", "paper", "learned")
+PACKAGED = {"ours": shipped_policy, "paper": paper_policy}  # the learned built-ins and where their files are
+
+
+def default_algorithms() -> tuple[str, ...]:
+    """What ``g1fall evaluate`` runs without ``-a``: every built-in, ``paper`` where this g1fall has its file."""
+    return tuple(a for a in ALGORITHMS if a != "paper" or paper_policy_file().is_file())
 A0_SUFFIX = "-a0"  # NAME-a0: the a = 0 controller of learned policy NAME (its mapping held at a = 0)
 EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -111,7 +117,7 @@ def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSp
     """``-a`` values: built-in names, ``NAME=PATH`` (a learned policy: .onnx or run folder) and ``NAME-a0``
     (the a = 0 controller of learned policy NAME). ``policy`` is the file of ``ours`` ("" = shipped)."""
     specs: list[AlgorithmSpec] = []
-    learned = {"ours": policy}
+    learned = {"ours": policy, "paper": ""}
     for text in texts:
         name, sep, path = text.partition("=")
         if sep:
@@ -154,11 +160,19 @@ def with_a0_controllers(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
     return out
 
 
+def policy_path(spec: AlgorithmSpec) -> Path:
+    """The .onnx file a learned (or a0) ``spec`` runs: its own, else its built-in's packaged file (``ours``,
+    ``paper``, and their ``-a0`` controllers); :class:`~g1fall.sim.assets.AssetError` where that is missing."""
+    if spec.policy:
+        return Path(spec.policy)  # type: ignore[arg-type]
+    return PACKAGED.get(spec.name.removesuffix(A0_SUFFIX), shipped_policy)()
+
+
 def learned_policy(spec: AlgorithmSpec) -> LearnedPolicy:
     if not isinstance(spec.policy, (str, Path)):
         return spec.policy  # type: ignore[return-value]  # a loaded policy (or any controller, for ablations)
     try:
-        return LearnedPolicy.load(spec.policy or shipped_policy())
+        return LearnedPolicy.load(policy_path(spec))
     except (PolicyError, AssetError) as exc:
         raise BenchmarkError(str(exc)) from None
 
@@ -342,6 +356,12 @@ def _worker_init() -> None:
     _WORKER_WORLD = World()
 
 
+def _ship_key(spec: AlgorithmSpec) -> str:
+    """The file a learned (or a0) spec runs, as the Ray tasks look it up: its path, or its packaged built-in's name
+    (``ours`` and ``paper`` both say "" for their own files)."""
+    return str(spec.policy) if spec.policy else f"<{spec.name.removesuffix(A0_SUFFIX)}>"
+
+
 def _ray_config(cfg: Config, algorithms: tuple[AlgorithmSpec, ...], n_rollouts: int, seed: int,
                 files: dict[str, cluster.Shipped]) -> dict[str, dict[str, np.ndarray]]:
     """One config on a Ray worker: its learned policies fetched from the object store (each file's sha256 checked
@@ -350,8 +370,8 @@ def _ray_config(cfg: Config, algorithms: tuple[AlgorithmSpec, ...], n_rollouts: 
     try:
         if _WORKER_WORLD is None:
             _WORKER_WORLD = World()
-        here = [dataclasses.replace(a, policy=str(cluster.fetch(files[str(a.policy)], BenchmarkError)))
-                if str(a.policy) in files else a for a in algorithms]
+        here = [dataclasses.replace(a, policy=str(cluster.fetch(files[_ship_key(a)], BenchmarkError)))
+                if _ship_key(a) in files else a for a in algorithms]
         return run_config(cfg, here, n_rollouts, seed, world=_WORKER_WORLD)
     except AssetError as exc:  # a node without the walking policies (holosoma-inference) or the robot's files
         raise BenchmarkError(f"on Ray node {socket.gethostname()}: {exc}") from None
@@ -365,9 +385,8 @@ def _run_on_ray(todo: list[tuple], out: Path, retries: int) -> Iterator[Config]:
         files: dict[str, cluster.Shipped] = {}
         for _, algs, _, _ in todo:
             for a in algs:
-                if a.role in (*LEARNED, "a0") and str(a.policy) not in files:
-                    path = Path(a.policy) if a.policy else shipped_policy()
-                    files[str(a.policy)] = cluster.ship(path, policy_sha256(a) or "")
+                if a.role in (*LEARNED, "a0") and _ship_key(a) not in files:
+                    files[_ship_key(a)] = cluster.ship(policy_path(a), policy_sha256(a) or "")
         tasks = cluster.Tasks(_ray_config, num_cpus=1, retries=retries)
         try:
             for i, (cfg, algs, n, seed) in enumerate(todo):
@@ -473,7 +492,7 @@ def policy_sha256(spec: AlgorithmSpec) -> str | None:
     if not isinstance(spec.policy, (str, Path)):
         return None
     try:
-        path = Path(spec.policy) if spec.policy else shipped_policy()
+        path = policy_path(spec)
         digest = hashlib.sha256()
         with open(path, "rb") as fh:
             for block in iter(lambda: fh.read(1 << 20), b""):

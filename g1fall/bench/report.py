@@ -46,8 +46,9 @@ from g1fall.bench.stats import bootstrap_ci  # noqa: E402
 LABELS = {"contact_force": "Contact force (N)", "motion_energy": "Motion energy (J)",
           "actuation_impulse": "Actuation impulse (rad/s)"}
 SHORT = {"contact_force": "CF (N)", "motion_energy": "E (J)", "actuation_impulse": "AI (rad/s)"}
-ALG_ORDER = ("baseline", "ztc", "dpc", "crouch", "ours")
-COLORS = {"baseline": "#7f7f7f", "ztc": "#d62728", "dpc": "#1f77b4", "crouch": "#ff7f0e", "ours": "#2ca02c"}
+ALG_ORDER = ("baseline", "ztc", "dpc", "crouch", "paper", "ours")
+COLORS = {"baseline": "#7f7f7f", "ztc": "#d62728", "dpc": "#1f77b4", "crouch": "#ff7f0e", "paper": "#000000",
+          "ours": "#2ca02c"}
 # the other algorithms (ours-a0, named policies, @det/@hold triggers) take these in the order of the evaluation's
 # sorted names, so each keeps its colour in every figure of one report; none is close to a built-in one
 EXTRA_COLORS = ("#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#393b79", "#ad494a", "#637939",

@@ -149,6 +149,9 @@ def read_yaml(path: Path, what: str, error: type[Exception]) -> Any:
 
 
 SHIPPED_POLICY = "data/ours.onnx"
+# the paper's own method as the paper states it (hyperparams/paper.yml), trained and picked by
+# results/paper_method/selection_rule.md: the benchmark's ``paper``
+PAPER_POLICY = "data/paper.onnx"
 
 
 def shipped_policy() -> Path:
@@ -156,4 +159,19 @@ def shipped_policy() -> Path:
     path = Path(str(importlib.resources.files("g1fall"))) / SHIPPED_POLICY
     if not path.is_file():
         raise AssetError(f"shipped policy not found at {path}; reinstall g1fall or pass --policy FILE")
+    return path
+
+
+def paper_policy_file() -> Path:
+    """Where g1fall installs the paper method's policy (``--algorithm paper``); it may not be there yet."""
+    return Path(str(importlib.resources.files("g1fall"))) / PAPER_POLICY
+
+
+def paper_policy() -> Path:
+    """Path of the paper method's policy; :class:`AssetError` (one line) where this g1fall has none."""
+    path = paper_policy_file()
+    if not path.is_file():
+        raise AssetError(f"the paper method's policy is not installed at {path}: it ships once the paper-method run "
+                         "(results/paper_method/) is picked; accepted meanwhile: -a NAME=FILE.onnx for a policy of "
+                         "hyperparams/paper.yml")
     return path

@@ -14,8 +14,8 @@ push=(results/lineage/run9 --steps 15606272) fault=(--fault-run results/lineage/
 [ -f "$onnx/energy.onnx" ] || .venv/bin/g1fall export "${push[@]}" --onnx "$onnx/energy.onnx"
 [ -f "$onnx/two-nets.onnx" ] || .venv/bin/g1fall export "${push[@]}" "${fault[@]}" --onnx "$onnx/two-nets.onnx"
 args=()
-for rung in paper=g1fall/data/paper.onnx crouch-map=results/ladder/crouch/crouch.onnx \
-            energy=$onnx/energy.onnx two-nets=$onnx/two-nets.onnx; do
+if [ -f g1fall/data/paper.onnx ]; then args+=(-a paper); else echo "rung paper: g1fall/data/paper.onnx does not exist yet; left out" >&2; fi
+for rung in crouch-map=results/ladder/crouch/crouch.onnx energy=$onnx/energy.onnx two-nets=$onnx/two-nets.onnx; do
   if [ -f "${rung#*=}" ]; then args+=(-a "$rung"); else echo "rung ${rung%%=*}: ${rung#*=} does not exist yet; left out" >&2; fi
 done
 args+=(-a ours)

@@ -1,0 +1,70 @@
+"""``paper``, the paper method's policy as a built-in algorithm: a default once g1fall has its file (and its a = 0
+controller with it), one line naming the missing file before then, and its own file wherever a run ships or checks
+policy files (not ours's, which also says "" for its packaged file)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import onnx
+import pytest
+from g1fall_cli.main import app
+from typer.testing import CliRunner
+
+from g1fall.bench import benchmark
+from g1fall.bench.benchmark import AlgorithmSpec, _ship_key, default_algorithms, parse_algorithms, policy_path
+from g1fall.sim import assets
+
+runner = CliRunner()
+ONE_CONFIG = ["--rollouts", "1", "--directions", "90", "--bodies", "torso", "--forces", "550", "--workers", "1"]
+
+
+@pytest.fixture
+def paper_file(tmp_path, monkeypatch):
+    """A stand-in for g1fall/data/paper.onnx: the shipped file with one more metadata entry, so it acts as ours
+    does but is another file (another sha256)."""
+    model = onnx.load(str(assets.shipped_policy()))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "test_stand_in", "paper"
+    path = tmp_path / "paper.onnx"
+    onnx.save(model, str(path))
+    monkeypatch.setattr(assets, "PAPER_POLICY", str(path))  # absolute: it replaces the package's folder
+    return path
+
+
+def test_without_its_file_paper_is_no_default_and_named_missing_in_one_line(tmp_path, monkeypatch):
+    monkeypatch.setattr(assets, "PAPER_POLICY", str(tmp_path / "absent.onnx"))
+    assert "paper" not in default_algorithms() and "ours" in default_algorithms()
+    result = runner.invoke(app, ["evaluate", "-a", "paper", *ONE_CONFIG, "--out", str(tmp_path / "ev")])
+    assert result.exit_code == 2, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "paper method's policy is not installed" in lines[0] and "absent.onnx" in lines[0]
+    assert not (tmp_path / "ev").exists()
+
+
+def test_with_its_file_paper_and_its_a0_controller_run_by_default_from_that_file(paper_file, tmp_path):
+    assert default_algorithms() == benchmark.ALGORITHMS
+    out = tmp_path / "ev"
+    result = runner.invoke(app, ["evaluate", *ONE_CONFIG, "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())["stance-push"]
+    assert set(summary) == {"baseline", "ztc", "dpc", "crouch", "paper", "paper-a0", "ours", "ours-a0"}
+    # the stand-in acts as ours does, on the same seeded rollouts
+    for metric in ("contact_force", "motion_energy", "actuation_impulse"):
+        assert summary["paper"][metric] == summary["ours"][metric]
+    recorded = json.loads((out / "run.json").read_text())["algorithms"]
+    digest = hashlib.sha256(paper_file.read_bytes()).hexdigest()
+    assert recorded["paper"]["policy_sha256"] == recorded["paper-a0"]["policy_sha256"] == digest
+    assert recorded["ours"]["policy_sha256"] != digest
+    assert "paper" in summary["ours"]["paired"]  # ours is paired against the paper's method
+
+
+def test_each_packaged_policy_has_its_own_file_and_ray_key(paper_file):
+    specs = {s.name: s for s in benchmark.with_a0_controllers(parse_algorithms(["paper", "ours", "x=" + str(paper_file)]))}
+    assert {"paper-a0", "ours-a0"} <= set(specs)
+    assert policy_path(specs["paper"]) == policy_path(specs["paper-a0"]) == paper_file
+    assert policy_path(specs["ours"]) == policy_path(specs["ours-a0"]) == assets.shipped_policy()
+    assert _ship_key(specs["paper"]) == _ship_key(specs["paper-a0"]) != _ship_key(specs["ours"])
+    assert _ship_key(specs["x"]) == str(paper_file)
+    assert policy_path(AlgorithmSpec("ours", "/some/file.onnx")).name == "file.onnx"
