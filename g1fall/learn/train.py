@@ -620,9 +620,9 @@ class ProgressLines(BaseCallback):
         if self.num_timesteps > self._steps0 and not self._announced:
             self._announced = True
             now = time.monotonic()
+            self.keep_rate(now)  # before the line: a Ctrl-C that follows the line must not lose the rate
             if self.announce:
                 print(self.first_estimate(now), flush=True)
-            self.keep_rate(now)
 
     def _on_training_end(self) -> None:
         self.keep_rate(time.monotonic())
