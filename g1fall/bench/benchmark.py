@@ -62,13 +62,14 @@ ALGORITHMS = ("baseline", "ztc", "dpc", "crouch", "paper", "ours")
 LEARNED = ("ours", "paper", "learned")
 PACKAGED = {"ours": shipped_policy, "paper": paper_policy}  # the learned built-ins and where their files are
 
+A0_SUFFIX = "-a0"  # NAME-a0: the a = 0 controller of learned policy NAME (its mapping held at a = 0)
+EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
 
 def default_algorithms() -> tuple[str, ...]:
     """What ``g1fall evaluate`` runs without ``-a``: every built-in, ``paper`` where this g1fall has its file."""
     return tuple(a for a in ALGORITHMS if a != "paper" or paper_policy_file().is_file())
-A0_SUFFIX = "-a0"  # NAME-a0: the a = 0 controller of learned policy NAME (its mapping held at a = 0)
-EXTRA_METRICS = ("contact_force_floor", "contact_force_self")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
 class BenchmarkError(ValueError):
