@@ -60,6 +60,7 @@ G1Fall-v0:
     hold_window: 0              # > 0 (ticks): s may release the hold only that long, then release.yml's rule (README)
     walker_bank_seconds: 4.0
     ankle_contact_weight: 0.1   # the ankle links' weight in body_contact (standing feet carry m.g); 1 elsewhere
+    wrist_contact_weight: 1.0   # the wrist links' (the hands a bracing fall lands on), as every other body
   reward_weights:               # Table I of the paper plus motion_energy; 0 switches a term off
     root_velocity: -1.03125
     critical_contact: -0.02

@@ -67,6 +67,7 @@ def test_defaults_live_in_one_place():
     ({"curriculum": {"push_profile": "constant"}}, "unknown key 'G1Fall-v0.curriculum.push_profile'"),
     ({"n_workers": "two"}, "G1Fall-v0.n_workers: expected int, got 'two'"),
     ({"env": {"ankle_contact_weight": -0.5}}, "bad G1Fall-v0.env.ankle_contact_weight -0.5; accepted: a number >= 0"),
+    ({"env": {"wrist_contact_weight": -1}}, "bad G1Fall-v0.env.wrist_contact_weight -1; accepted: a number >= 0"),
     ({"curriculum": {"push_force": [900, 800]}}, "bad G1Fall-v0.curriculum.push_force [900, 800]; accepted: a range"),
     ({"curriculum": {"push_force": [-1, 800]}}, "bad G1Fall-v0.curriculum.push_force [-1, 800]; accepted: a number >= 0 "
                                                 "and <= 5000"),

@@ -472,6 +472,26 @@ def test_ankle_contact_weight_is_the_feet_share_of_body_contact():
     assert terms[1] < -1.0 and terms[0] / terms[1] == pytest.approx(0.01, rel=1e-6)
 
 
+def test_wrist_contact_weight_scales_the_hands_share_of_body_contact():
+    """The wrist links' weight in body_contact (the hands a bracing policy lands on): 1 by default (Table I), the
+    config key reaches the env, and the other bodies keep theirs."""
+    assert config_mod.parse({"env": {"wrist_contact_weight": 3.0}}).env_config().wrist_contact_weight == 3.0
+    envs = [G1FallEnv(EnvConfig(walker_bank_seconds=1.0, wrist_contact_weight=w), seed=0) for w in (1.0, 3.0)]
+    names = envs[0].world.body_names
+    wrists = [i for i, name in enumerate(names) if "wrist" in name]
+    others = [i for i, name in enumerate(names) if "wrist" not in name]
+    assert len(wrists) == 6 and set(envs[0].body_weight[wrists]) == {1.0} and set(envs[1].body_weight[wrists]) == {3.0}
+    np.testing.assert_array_equal(envs[0].body_weight[others], envs[1].body_weight[others])
+    from types import SimpleNamespace
+
+    from g1fall.learn.rewards import body_contact
+
+    force = np.zeros(len(names))
+    force[wrists[0]] = force[others[0]] = 10.0  # 10 N on one wrist link and on another body
+    charged = [body_contact(SimpleNamespace(body_weight=e.body_weight, contact_force=force)) for e in envs]
+    assert charged[1] - charged[0] == pytest.approx((3.0 ** 2 - 1.0) * 10.0 ** 2)
+
+
 def test_break_reward_weights_replace_the_weights_in_actuator_failures_only():
     """``break_reward_weights`` switch the peak term off in actuator-failure episodes and leave it on in pushes; the
     per-body peak is still tracked there (the push episodes' term reads it)."""

@@ -84,6 +84,7 @@ class EnvParams:
     hold_window: int = 0  # ticks (Actuation.hold_window)
     walker_bank_seconds: float = EnvConfig.walker_bank_seconds
     ankle_contact_weight: float = EnvConfig.ankle_contact_weight
+    wrist_contact_weight: float = EnvConfig.wrist_contact_weight
 
     @property
     def actuation(self) -> Actuation:
@@ -146,7 +147,8 @@ class TrainConfig:
         """What every training env is built from."""
         return EnvConfig(episode_seconds=self.env.episode_seconds, actuation=self.env.actuation,
                          walker_bank_seconds=self.env.walker_bank_seconds,
-                         ankle_contact_weight=self.env.ankle_contact_weight, reward_weights=dict(self.reward_weights),
+                         ankle_contact_weight=self.env.ankle_contact_weight,
+                         wrist_contact_weight=self.env.wrist_contact_weight, reward_weights=dict(self.reward_weights),
                          break_reward_weights=dict(self.break_reward_weights),
                          curriculum=copy.deepcopy(self.curriculum))
 
@@ -276,6 +278,7 @@ RANGES: dict[str, tuple[float, float | None, bool]] = {
     "normalize.clip_obs": _POSITIVE, "normalize.clip_reward": _POSITIVE,
     "env.episode_seconds": (0, 60, False), "env.action_scale": (0, 10, False), "env.pd_gain_scale": _GAIN,
     "env.leg_gain_scale": _GAIN, "env.walker_bank_seconds": _POSITIVE, "env.ankle_contact_weight": _NON_NEGATIVE,
+    "env.wrist_contact_weight": _NON_NEGATIVE,
     "env.leg_gain_max": (0, MAX_GAIN_SCALE, True), "env.hold_window": _NON_NEGATIVE,
     "env.crouch": (*CROUCH_RANGE, True),
     "curriculum.progress_fraction": (0, 1, False), "curriculum.break_prob": _UNIT, "curriculum.walk_start_prob": _UNIT,

@@ -76,6 +76,9 @@ class EnvConfig:
     # weight of the ankle links in the all-bodies contact term (body_contact), against 1 for every other body: the
     # feet carry the robot while it stands. The benchmark's contact force counts them like any other body.
     ankle_contact_weight: float = 0.1
+    # weight of the wrist links (the hands) in body_contact: a policy that braces lands on them, and the benchmark's
+    # contact force, a mean over bodies, counts each like the torso; Table I weighs them as any other body (1)
+    wrist_contact_weight: float = 1.0
 
 
 def privileged_names() -> list[str]:
@@ -183,6 +186,8 @@ class G1FallEnv(gym.Env):
         for i, name in enumerate(w.body_names):
             if "ankle" in name:
                 self.body_weight[i] = self.cfg.ankle_contact_weight
+            elif "wrist" in name:
+                self.body_weight[i] = self.cfg.wrist_contact_weight
         self.critical = w.critical_ids
         self.contact_ids = np.array([w.body_id(b) for b in CONTACT_BODIES])
         self.torso_mass0 = float(w.model.body_mass[w.torso_id])

@@ -75,7 +75,8 @@ def critical_contact(s: RewardState) -> float:
 
 
 def body_contact(s: RewardState) -> float:
-    """‖w_bodies × c_bodies‖², ankles down-weighted (standing contact)."""
+    """‖w_bodies × c_bodies‖², ankles down-weighted (standing contact), the wrists weighted by
+    ``env.wrist_contact_weight``."""
     wc = s.body_weight * s.contact_force
     return float(wc @ wc)
 
