@@ -2,7 +2,8 @@
 # The hardest-falls screen (results/hardest/selection_rule.md): every candidate push network exported behind the
 # shipped gate from commit 8a3f493 (the last that holds their checkpoints) or results/lineage/, then the selection
 # set H at the given seed beside Baseline, DPC and the crouch (--resume: a killed screen goes on where it stopped).
-#   results/hardest/screen.sh SEED [NAME ...]     (names: a subset of the candidates, e.g. the pick and shipped)
+#   results/hardest/screen.sh SEED [NAME ...]     (names: a subset of the candidates, e.g. the pick and shipped,
+#                                                  or NAME=FILE.onnx for a file exported behind the shipped gate)
 set -euo pipefail
 [ $# -ge 1 ] || { echo "usage: $0 SEED [CANDIDATE ...]" >&2; exit 2; }
 cd "$(dirname "$0")/../.."
@@ -17,7 +18,11 @@ src=logs/hardest/src onnx=logs/hardest/onnx out=logs/hardest/seed$seed
 mkdir -p "$src" "$onnx"
 args=()
 for name in "${names[@]}"; do
-  [ -n "${RUN[$name]:-}" ] || { echo "unknown candidate '$name'; accepted: ${ORDER[*]}" >&2; exit 2; }
+  if [[ $name == *=* ]]; then
+    [ -f "${name#*=}" ] || { echo "candidate file '${name#*=}' not found; accepted: NAME=FILE.onnx" >&2; exit 2; }
+    args+=(-a "$name"); continue
+  fi
+  [ -n "${RUN[$name]:-}" ] || { echo "unknown candidate '$name'; accepted: ${ORDER[*]} or NAME=FILE.onnx" >&2; exit 2; }
   read -r run steps <<< "${RUN[$name]}"
   f=$onnx/$name.onnx
   if [ ! -f "$f" ]; then
