@@ -266,7 +266,7 @@ def _update(model, run):
 
 
 def test_the_lcp_update_follows_sb3_contribs_recurrent_ppo_train(collected):
-    """With the penalty's weight at 0 the LCP update is sb3-contrib's RecurrentPPO.train to the bit (the same
+    """With the penalty's weight at 0 the LCP update is sb3-contrib's RecurrentPPO.train within 1e-7 (the same
     minibatches, the same steps); with weight > 0 it moves the actor's LSTM elsewhere."""
     source = inspect.getsource(RecurrentPPO.train)
     assert hashlib.sha256(source.encode()).hexdigest() == FallRecurrentPPO.SB3_CONTRIB_TRAIN_SHA256, (
