@@ -1,4 +1,5 @@
 G1Fall-v0:
+  algo: fall_ppo
   n_envs: 16
   n_timesteps: 20000000
   vec_env: shared
@@ -13,6 +14,7 @@ G1Fall-v0:
     activation_fn: elu
     log_std_init: -1.0
     use_roa: true
+    use_history: true
     latent_dim: 20
     encoder_arch:
     - 64
@@ -41,6 +43,10 @@ G1Fall-v0:
     coef: 0.002
     subsample: 1.0
     path: deployed
+  recurrent:
+    lstm_hidden_size: 256
+    n_lstm_layers: 1
+    enable_critic_lstm: true
   normalize:
     norm_obs: true
     norm_reward: true
