@@ -62,6 +62,7 @@ G1Fall-v0:
     hold_window: 0
     walker_bank_seconds: 4.0
     ankle_contact_weight: 0.1
+    wrist_contact_weight: 1.0
   reward_weights:
     root_velocity: -1.03125
     critical_contact: -0.02
