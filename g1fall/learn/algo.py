@@ -151,6 +151,26 @@ def evaluate_with_lcp(
     return values, log_prob, entropy, _gradient_penalty(sub_log_prob, inputs)
 
 
+def record_update(model: Any, entropy_losses: list, pg_losses: list, value_losses: list, approx_kl_divs: list,
+                  clip_fractions: list, loss: th.Tensor, clip_range: float, clip_range_vf: float | None) -> None:
+    """What SB3's PPO.train logs after an update (FallPPO's and FallRecurrentPPO's updates follow it)."""
+    explained_var = explained_variance(model.rollout_buffer.values.flatten(), model.rollout_buffer.returns.flatten())
+    record = model.logger.record
+    record("train/entropy_loss", np.mean(entropy_losses))
+    record("train/policy_gradient_loss", np.mean(pg_losses))
+    record("train/value_loss", np.mean(value_losses))
+    record("train/approx_kl", np.mean(approx_kl_divs))
+    record("train/clip_fraction", np.mean(clip_fractions))
+    record("train/loss", loss.item())
+    record("train/explained_variance", explained_var)
+    if hasattr(model.policy, "log_std"):
+        record("train/std", th.exp(model.policy.log_std).mean().item())
+    record("train/n_updates", model._n_updates, exclude="tensorboard")
+    record("train/clip_range", clip_range)
+    if clip_range_vf is not None:
+        record("train/clip_range_vf", clip_range_vf)
+
+
 class FallPPO(PPO):
     """PPO for :class:`~g1fall.learn.policy.ROAPolicy` with the ROA losses and the LCP penalty (see module docstring).
 
@@ -248,6 +268,7 @@ class FallPPO(PPO):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None
         if self.clip_range_vf is not None:
             clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
         roa = self.roa_active
@@ -343,21 +364,8 @@ class FallPPO(PPO):
             if not continue_training:
                 break
 
-        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
-
-        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
-        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
-        self.logger.record("train/value_loss", np.mean(value_losses))
-        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
-        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
-        self.logger.record("train/loss", loss.item())
-        self.logger.record("train/explained_variance", explained_var)
-        if hasattr(self.policy, "log_std"):
-            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/clip_range", clip_range)
-        if self.clip_range_vf is not None:
-            self.logger.record("train/clip_range_vf", clip_range_vf)
+        record_update(self, entropy_losses, pg_losses, value_losses, approx_kl_divs, clip_fractions, loss,
+                      clip_range, clip_range_vf)
         # Absent terms are logged as 0 so that every run has the same columns.
         self.logger.record("train/roa_loss", float(np.mean(roa_losses_log)) if roa_losses_log else 0.0)
         self.logger.record("train/roa_lambda", roa_lam)

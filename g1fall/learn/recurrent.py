@@ -33,11 +33,10 @@ from sb3_contrib import RecurrentPPO
 from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.utils import explained_variance
 from torch import nn
 
 from g1fall.contract import RecurrentState
-from g1fall.learn.algo import LCPParams, with_threads
+from g1fall.learn.algo import LCPParams, record_update, with_threads
 from g1fall.learn.policy import Normalizer
 
 ACTOR_KEYS = ("obs",)  # the current observation only: the LSTM is the memory
@@ -206,6 +205,7 @@ class FallRecurrentPPO(RecurrentPPO):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None
         if self.clip_range_vf is not None:
             clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
         entropy_losses, pg_losses, value_losses, clip_fractions, lcp_log = [], [], [], [], []
@@ -254,20 +254,8 @@ class FallRecurrentPPO(RecurrentPPO):
             if not continue_training:
                 break
 
-        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
-        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
-        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
-        self.logger.record("train/value_loss", np.mean(value_losses))
-        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
-        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
-        self.logger.record("train/loss", loss.item())
-        self.logger.record("train/explained_variance", explained_var)
-        if hasattr(self.policy, "log_std"):
-            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/clip_range", clip_range)
-        if self.clip_range_vf is not None:
-            self.logger.record("train/clip_range_vf", clip_range_vf)
+        record_update(self, entropy_losses, pg_losses, value_losses, approx_kl_divs, clip_fractions, loss,
+                      clip_range, clip_range_vf)
         self.logger.record("train/lcp_penalty", float(np.mean(lcp_log)) if lcp_log else 0.0)
 
 
