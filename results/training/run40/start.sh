@@ -1,14 +1,4 @@
 #!/usr/bin/env bash
 # Run 40 (recipe.yml): from run 3's best model (13,000,000 steps, results/lineage/run3) to 15,000,000 at training
-# seed 1, in logs/ppo/G1Fall-v0_40. Go on after a stop with
-#   .venv/bin/g1fall train --resume logs/ppo/G1Fall-v0_40 --hyperparams results/training/run40/recipe.yml --timesteps 15000000
-set -euo pipefail
-cd "$(dirname "$0")/../../.."
-run=logs/ppo/G1Fall-v0_40 src=results/lineage/run3
-[ -e "$run" ] && { echo "error: $run exists; resume it instead (see the header of $0)" >&2; exit 2; }
-mkdir -p "$run/checkpoints"
-cp "$src/best_model.zip" "$run/checkpoints/model_13000000_steps.zip"
-cp "$src/best_vecnormalize.npz" "$run/checkpoints/model_vecnormalize_13000000_steps.npz"
-cp "$src/config.yml" "$run/"
-echo '{"seed": 1}' > "$run/run.json"
-exec .venv/bin/g1fall train --resume "$run" --hyperparams results/training/run40/recipe.yml --timesteps 15000000
+# seed 1, in logs/ppo/G1Fall-v0_40 (results/training/fine_tune_from.sh's header says how to go on after a stop).
+exec "$(dirname "$0")/../fine_tune_from.sh" 40 results/lineage/run3 13000000 15000000 1
