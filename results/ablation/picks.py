@@ -13,9 +13,12 @@ import sys
 from pathlib import Path
 
 import yaml
-from pick import pick  # results/ablation/pick.py: the rule for one run
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from pick import pick  # noqa: E402  results/pick.py: the rule for one run
 
 BUDGET = 5_000_000
+FIRST = 2_500_000  # the curriculum reaches p = 1 at half of the 5M budget (progress_fraction 0.5)
 SEEDS = (0, 1)
 
 
@@ -48,7 +51,7 @@ def main() -> int:
             if done < BUDGET:
                 missing.append(f"{variant} seed {seed} ({done:,} of {BUDGET:,} steps evaluated)")
                 continue
-            step = pick(source, snap)
+            step = pick(source, FIRST, snap)
             if step is None:
                 missing.append(f"{variant} seed {seed} (no candidate with a model)")
                 continue

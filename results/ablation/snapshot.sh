@@ -19,7 +19,7 @@ for f in config.yml command.txt run.json eval.csv progress.csv best_score.txt; d
 done
 latest=$(ls "$run/checkpoints" | sed -n 's/^model_\([0-9]*\)_steps\.zip$/\1/p' | sort -n | tail -1)
 cp "$run/checkpoints/model_${latest}_steps.zip" "$run/checkpoints/model_vecnormalize_${latest}_steps.npz" "$tmp/checkpoints/"
-lead=$(.venv/bin/python results/ablation/pick.py "$run" --also "$snap")
+lead=$(.venv/bin/python results/pick.py "$run" --first 2500000 --also "$snap")
 if [ -n "$lead" ]; then
   if [ -f "$snap/candidate_${lead}.onnx" ]; then
     cp "$snap/candidate_${lead}.onnx" "$tmp/"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Copy what the paper-method run needs to go on in a later session into results/paper_method/snapshot/ (committed):
-# its small files, its latest checkpoint (to resume from) and the candidate leading by selection_rule.md (lowest
-# eval.csv score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step) as its exported ONNX file,
+# its small files, its latest checkpoint (to resume from) and the candidate leading by selection_rule.md (results/pick.py:
+# lowest eval.csv score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step) as its exported ONNX file,
 # which is all that shipping it needs. Run from anywhere. Another long run of the same rule (the ladder's crouch
 # rung) passes its run folder and snapshot folder: snapshot.sh RUN SNAPSHOT_DIR.
 set -euo pipefail
@@ -18,20 +18,7 @@ done
 # the command lines as typed (g1fall train ...): lines written before command.txt did so name the venv's path
 [ -f "$tmp/command.txt" ] && sed -i 's#^[^ ]*/g1fall #g1fall #' "$tmp/command.txt"
 latest=$(ls "$run/checkpoints" | sed -n 's/^model_\([0-9]*\)_steps\.zip$/\1/p' | sort -n | tail -1)
-lead=$(.venv/bin/python - "$run" "$snap" <<'PY'
-import csv, sys
-from pathlib import Path
-run, snap = Path(sys.argv[1]), Path(sys.argv[2])
-have = {int(p.name.split("_")[1]) for p in (run / "checkpoints").glob("model_*_steps.zip")}
-have |= {int(p.stem.split("_")[1]) for p in snap.glob("candidate_*.onnx")}
-best = None
-for row in csv.DictReader(open(run / "eval.csv")):
-    step, score = int(row["timesteps"]), float(row["score_vs_scripted"])
-    if step >= 10_000_000 and step in have and (best is None or score <= best[1]):
-        best = (step, score)
-print(best[0] if best else "")
-PY
-)
+lead=$(.venv/bin/python results/pick.py "$run" --first 10000000 --also "$snap")
 cp "$run/checkpoints/model_${latest}_steps.zip" "$tmp/checkpoints/"
 # its statistics: the .npz a resumed run writes, the .pkl of the process started before g1fall wrote .npz
 for ext in npz pkl; do
