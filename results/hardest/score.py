@@ -101,6 +101,17 @@ def main() -> None:
             bar = {m: min(per["dpc"][m], per["crouch"][m]) for m in METRICS}
             cellr.append(" / ".join(f"{per[c][m] / bar[m]:.3f}" for m in METRICS))
         lines.append(f"| {c} | {score[c]:.3f} | {worst_at[c]} | " + " | ".join(cellr) + " |")
+    lines += ["", "The best any candidate reaches per hard cell (its ratio to the lower of DPC and the crouch; which "
+              "candidate): a cell-metric whose best ratio is above 1 is won by no network screened here.", "",
+              "| cell | best contact force ratio | best motion energy ratio | best of both (the larger ratio) |",
+              "|---|---|---|---|"]
+    for (s, b, f), per in hard.items():
+        bar = {m: min(per["dpc"][m], per["crouch"][m]) for m in METRICS}
+        ratio = {c: {m: per[c][m] / bar[m] for m in METRICS} for c in candidates}
+        best = [min(candidates, key=lambda c, m=m: ratio[c][m]) for m in METRICS]
+        both = min(candidates, key=lambda c: max(ratio[c].values()))
+        lines.append(f"| {s} {b} {f} N | " + " | ".join(f"{ratio[c][m]:.3f} ({c})" for c, m in zip(best, METRICS))
+                     + f" | {max(ratio[both].values()):.3f} ({both}) |")
     lines += ["", "Means per hard cell (contact force N / motion energy J; pelvis + torso contact force N; "
               "share of falls landing hands first):", "",
               "| cell | algorithm | CF | E | pelvis + torso CF | hands first |", "|---|---|---|---|---|---|"]
