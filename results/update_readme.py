@@ -227,6 +227,19 @@ def robustness_section(prefix: str = "") -> str:
 <!-- robustness:end -->"""
 
 
+PAPER_CLAIM = ROOT / "results" / "paper_method" / "claim.md"
+
+
+def paper_claim_section() -> str:
+    """The paper's claim per scenario for the paper's own method, copied from results/paper_method/claim.md (which
+    results/paper_method/claim.py writes from the seeds 0-2 summaries beside it)."""
+    text = PAPER_CLAIM.read_text()
+    table = re.search(r"## The claim, per scenario\n\n(\|.*?)\n\n", text, flags=re.S)
+    if table is None:
+        raise SystemExit(f"{PAPER_CLAIM.relative_to(ROOT)}: no '## The claim, per scenario' table")
+    return f"<!-- paper-claim:start (filled from results/paper_method/claim.md) -->\n\n{table.group(1)}\n\n<!-- paper-claim:end -->"
+
+
 def deployed_section() -> str:
     """Every algorithm with the oracle trigger against the same algorithm waiting for the fall detector."""
     summary = json.loads((ROOT / "results" / "shipped" / "deployed" / "summary.json").read_text())
@@ -326,43 +339,59 @@ def _weights_unlike(weights: dict, table: dict) -> str:
     return ", ".join(diff) or "none"
 
 
-def shipped_metadata() -> str:
-    """What g1fall/data/ours.onnx's metadata says about how it was made, beside the paper's recipe
-    (hyperparams/paper.yml): the facts the Deviations page stands on."""
-    import onnxruntime as ort
-    import yaml
+ROW_LABELS = ("networks", "action centre (`crouch`, rad)", "leg PD gains (`leg_gain_scale` × the fall-protection PD)",
+              "reward weights unlike Table I", "scripted gate", "curriculum p at the network's step; the run's env steps",
+              "training command")
 
-    from g1fall.sim.assets import shipped_policy
 
-    meta = ort.InferenceSession(str(shipped_policy())).get_modelmeta().custom_metadata_map
-    paper = next(iter(yaml.safe_load((ROOT / "hyperparams" / "paper.yml").read_text()).values()))
-    table = paper["reward_weights"]
-    env = paper["env"]
+def _metadata_column(meta: dict, table: dict) -> list[str]:
+    """A packaged file's metadata in the rows of ROW_LABELS."""
     two = "fault_output" in meta
     nets = (f"2: `action` after a push ({meta['model_file']}, {int(meta['num_timesteps']):,} env steps) and "
             f"`{meta['fault_output']}` once an actuator has failed ({meta['fault_model_file']}, "
             f"{int(meta['fault_num_timesteps']):,} env steps)") if two else \
         f"1 ({meta['model_file']}, {int(meta['num_timesteps']):,} env steps)"
-    weights = f"push network: {_weights_unlike(json.loads(meta['reward_weights']), table)}"
+    weights = _weights_unlike(json.loads(meta["reward_weights"]), table)
     if two:
-        weights += f"; fault network: {_weights_unlike(json.loads(meta['fault_reward_weights']), table)}"
+        weights = f"push network: {weights}; fault network: " + _weights_unlike(
+            json.loads(meta["fault_reward_weights"]), table)
     gate = json.loads(meta["hold_gate"]) if "hold_gate" in meta else None
     gate_text = "none" if gate is None else (
         f"after a fault of {', '.join(gate.get('walker_faults', [])) or 'no actuator'}: the walker until the fall "
         f"detector fires; after another fault at a commanded speed ≤ {gate['max_speed']} m/s: DPC's stiff hold "
         f"until the release rule `{meta['hold_release_rule']}` fires; otherwise the network at once")
-    rows = [
-        ("networks", nets, "1"),
-        ("action centre (`crouch`, rad)", meta["crouch"], f"{env['crouch']:g}"),
-        ("leg PD gains (`leg_gain_scale` × the fall-protection PD)", meta["leg_gain_scale"], f"{env['leg_gain_scale']:g}"),
-        ("reward weights unlike Table I", weights, "none"),
-        ("scripted gate", gate_text, "none"),
-        ("training command", f"`{meta['train_command']}`" + (f"; `{meta['fault_train_command']}`" if two else ""),
-         "`g1fall train --hyperparams hyperparams/paper.yml`"),
-    ]
-    lines = ["<!-- metadata:start (filled from g1fall/data/ours.onnx and hyperparams/paper.yml) -->", "",
-             "| | the shipped file's metadata | the paper's recipe (`hyperparams/paper.yml`) |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+
+    def record(prefix: str = "") -> str:
+        p, total = meta.get(f"{prefix}curriculum_p"), meta.get(f"{prefix}run_timesteps")
+        return f"p {p or 'not recorded'}; " + (f"{int(total):,} env steps" if total else "run length not recorded")
+    curriculum = record() + (f" (fault network: {record('fault_')})" if two else "")
+    command = f"`{meta['train_command']}`" + (f"; `{meta['fault_train_command']}`" if two else "")
+    return [nets, meta["crouch"], meta["leg_gain_scale"], weights, gate_text, curriculum, command]
+
+
+def shipped_metadata() -> str:
+    """What the packaged files' metadata (g1fall/data/ours.onnx, and paper.onnx once it ships) says about how they
+    were made, beside the paper's recipe (hyperparams/paper.yml): the facts the Deviations page stands on."""
+    import onnxruntime as ort
+    import yaml
+
+    from g1fall.sim.assets import paper_policy_file, shipped_policy
+
+    paper = next(iter(yaml.safe_load((ROOT / "hyperparams" / "paper.yml").read_text()).values()))
+    table, env = paper["reward_weights"], paper["env"]
+    files = [("the shipped file's metadata (`ours`)", shipped_policy())]
+    if paper_policy_file().is_file():
+        files.append(("`paper`'s file's metadata", paper_policy_file()))
+    columns = [_metadata_column(ort.InferenceSession(str(f)).get_modelmeta().custom_metadata_map, table)
+               for _, f in files]
+    recipe = ["1", f"{env['crouch']:g}", f"{env['leg_gain_scale']:g}", "none", "none",
+              f"p = 1 at {paper['curriculum']['progress_fraction']:g} of the run; {int(paper['n_timesteps']):,} env "
+              "steps", "`g1fall train --hyperparams hyperparams/paper.yml`"]
+    lines = ["<!-- metadata:start (filled from g1fall/data/ and hyperparams/paper.yml) -->", "",
+             "| | " + " | ".join(name for name, _ in files) + " | the paper's recipe (`hyperparams/paper.yml`) |",
+             "|---|" + "---|" * (len(files) + 1)]
+    for i, label in enumerate(ROW_LABELS):
+        lines.append(f"| {label} | " + " | ".join(c[i] for c in columns) + f" | {recipe[i]} |")
     return "\n".join(lines) + "\n\n<!-- metadata:end -->"
 
 
@@ -452,6 +481,8 @@ def bodies() -> dict[str, Callable[[str], str]]:
     }
     if (ROOT / "results" / "robustness" / "summary.json").is_file():
         out["robustness"] = robustness_section
+    if PAPER_CLAIM.is_file():
+        out["paper-claim"] = lambda prefix: paper_claim_section()
     if TUNE_STUDY.is_file():
         out["tune"] = lambda prefix: tune_section()
     return out

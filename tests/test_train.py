@@ -1,5 +1,6 @@
 """Training end to end on a tiny budget: run folder, resume, export, evaluate `ours`; config errors."""
 
+import csv
 import json
 import shutil
 import signal
@@ -21,7 +22,7 @@ from g1fall.bench.detector import load_config as load_detector_config
 from g1fall.contract import Actuation
 from g1fall.learn import config as config_mod
 from g1fall.learn.export import controller_of_module, load_run
-from g1fall.learn.runs import run_actuation
+from g1fall.learn.runs import model_data, run_actuation
 
 runner = CliRunner()
 
@@ -345,6 +346,18 @@ def test_export_a_chosen_checkpoint(run_dir, tmp_path):
 
     meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
     assert meta["model_file"] == "model_512_steps.zip" and meta["num_timesteps"] == "512"
+    # the curriculum's p of the last rollout logged by 512 steps (progress_fraction 0.5 of 512: p = 256 / 256),
+    # and the run's whole length, its final model's, which the checkpoint itself does not know
+    rows = [r for f in sorted(run_dir.glob("progress*.csv")) for r in csv.DictReader(open(f, newline=""))]
+    logged = max((r for r in rows if int(r["time/total_timesteps"]) <= 512), key=lambda r: int(r["time/total_timesteps"]))
+    assert meta["curriculum_p"] == f"{float(logged['curriculum/p']):g}" == "1"
+    assert meta["run_timesteps"] == str(model_data(run_dir / "final_model.zip")["num_timesteps"])
+    running = tmp_path / "running"  # a run that has not ended has no length yet: the key is left out
+    shutil.copytree(run_dir, running)
+    (running / "final_model.zip").unlink()
+    assert runner.invoke(app, ["export", str(running), "--steps", "256", "--onnx", str(onnx_file)]).exit_code == 0
+    meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
+    assert "run_timesteps" not in meta and meta["curriculum_p"] == "0"
     result = runner.invoke(app, ["export", str(run_dir), "--steps", "300", "--onnx", str(onnx_file)])
     assert result.exit_code == 2
     assert "no checkpoint at 300 steps" in result.output and "available: 256, 512" in result.output

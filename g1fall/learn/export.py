@@ -40,6 +40,7 @@ from g1fall.learn.policy import DeploymentPolicy, ROAPolicy, deployment_module
 from g1fall.learn.recurrent import FallLstmPolicy, FallRecurrentPPO, RecurrentDeployment, recurrent_deployment
 from g1fall.learn.runs import (
     check_trusted,
+    curriculum_p_at,
     load_model,
     load_statistics,
     model_data,
@@ -223,16 +224,24 @@ def export_onnx(
 
 
 def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
-    """Where the policy came from: the model file, its env steps, the command that started the run and its reward
-    weights. Not the resumes appended to ``command.txt``: they would make the same checkpoint export to a different
-    file each time its run is resumed (and a screen's ``--resume`` refuse the new hash)."""
+    """Where the policy came from: the model file, its env steps, the curriculum's p at that step
+    (:func:`curriculum_p_at`), the env steps the run trained in all once it ended (its final model's; absent while
+    it runs), the command that started the run and its reward weights. Not the resumes appended to
+    ``command.txt``: they would make the same checkpoint export to a different file each time its run is resumed
+    (and a screen's ``--resume`` refuse the new hash)."""
     out = {}
     try:
         model_file, _ = run_files(run_dir, steps)
         out["model_file"] = model_file.name
-        out["num_timesteps"] = str(model_data(model_file).get("num_timesteps", ""))
+        num_timesteps = model_data(model_file).get("num_timesteps", "")
+        out["num_timesteps"] = str(num_timesteps)
+        if isinstance(num_timesteps, int) and (p := curriculum_p_at(run_dir, num_timesteps)) is not None:
+            out["curriculum_p"] = f"{p:g}"
     except PolicyError:
         pass
+    final = run_dir / "final_model.zip"  # written when the run ends (again only if it is extended past its end)
+    if final.is_file() and isinstance(total := model_data(final).get("num_timesteps"), int):
+        out["run_timesteps"] = str(total)
     command = start_command(run_dir)
     if command:
         out["train_command"] = command

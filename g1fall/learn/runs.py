@@ -381,6 +381,29 @@ def start_command(run_dir: Path) -> str | None:
     return f"g1fall{sep}{rest}" if Path(head).name == "g1fall" else first
 
 
+def curriculum_p_at(run_dir: Path, steps: int) -> float | None:
+    """From the run's progress logs (``progress.csv`` and a resume's ``progress_<steps>.csv``): the curriculum's p
+    of the last rollout logged at or before ``steps`` (set at the rollout's start: the p the checkpoint at
+    ``steps`` last trained under), None where none is logged. Rows logged after ``steps`` do not count, so a
+    resume leaves the value of an earlier checkpoint as it was."""
+    p_at: tuple[int, float] | None = None
+    for f in sorted(run_dir.glob("progress*.csv")):
+        try:
+            with open(f, newline="") as fh:
+                rows = list(csv.DictReader(fh))
+        except (OSError, csv.Error, UnicodeDecodeError):
+            continue
+        for row in rows:
+            try:
+                t = int(float(row.get("time/total_timesteps") or "nan"))
+            except ValueError:
+                continue
+            p = row.get("curriculum/p")
+            if p and t <= steps and (p_at is None or t >= p_at[0]):
+                p_at = (t, float(p))
+    return None if p_at is None else p_at[1]
+
+
 def run_config(run_dir: Path) -> dict:
     """The run's resolved hyperparameters (its config.yml's one block), {} without the file; :class:`PolicyError`
     (one line) for a file that is not such YAML."""
