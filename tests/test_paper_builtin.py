@@ -68,3 +68,24 @@ def test_each_packaged_policy_has_its_own_file_and_ray_key(paper_file):
     assert _ship_key(specs["paper"]) == _ship_key(specs["paper-a0"]) != _ship_key(specs["ours"])
     assert _ship_key(specs["x"]) == str(paper_file)
     assert policy_path(AlgorithmSpec("ours", "/some/file.onnx")).name == "file.onnx"
+
+
+def test_the_packaged_paper_file_is_the_papers_method_at_full_budget():
+    """g1fall/data/paper.onnx says in its own metadata that it is the paper's method as stated: Table I's weights
+    and no other term (no motion energy), actions around the default pose with the fall-protection PD as they are,
+    one network, no gate, from a run of at least 20M env steps, its curriculum at p = 1 (to the rollout)."""
+    if not assets.paper_policy_file().is_file():
+        pytest.skip("g1fall/data/paper.onnx is not packaged in this checkout")
+    import onnxruntime as ort
+
+    from g1fall.learn.rewards import PAPER_WEIGHTS
+
+    meta = ort.InferenceSession(str(assets.paper_policy_file())).get_modelmeta().custom_metadata_map
+    weights = json.loads(meta["reward_weights"])
+    assert weights.keys() == PAPER_WEIGHTS.keys() and all(weights[k] == pytest.approx(v) for k, v in PAPER_WEIGHTS.items())
+    assert "motion_energy" not in weights
+    assert float(meta["crouch"]) == 0 and float(meta["leg_gain_scale"]) == 1 and float(meta["leg_gain_max"]) == 0
+    assert "fault_output" not in meta and "hold_gate" not in meta  # one network, no gate
+    assert int(meta["run_timesteps"]) >= 20_000_000 and int(meta["num_timesteps"]) >= 10_000_000
+    assert float(meta["curriculum_p"]) >= 1 - 4096 / 10_000_000  # p of its last rollout: 1 within one rollout
+    assert meta["train_command"].startswith("g1fall train --hyperparams hyperparams/paper.yml")
