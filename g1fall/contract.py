@@ -400,6 +400,9 @@ class ActionMapper:
 # the scripted controller it must beat (learning must add something beyond its prior). Fixed here, whatever later
 # policies' mappings become.
 SCRIPTED_CROUCH = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=0.1, crouch=1.2)
+# The paper's mapping: PD to the default pose + a with the fall-protection gains as they are; at a = 0 it is DPC's
+# stiff hold, command for command (so its a = 0 controller is DPC, already a built-in).
+PAPER_MAPPING = Actuation(action_scale=1.0, pd_gain_scale=1.0, leg_gain_scale=1.0, crouch=0.0)
 
 
 @dataclass(frozen=True)

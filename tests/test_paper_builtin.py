@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 
+import numpy as np
 import onnx
 import pytest
 from g1fall_cli.main import app
@@ -89,3 +91,44 @@ def test_the_packaged_paper_file_is_the_papers_method_at_full_budget():
     assert int(meta["run_timesteps"]) >= 20_000_000 and int(meta["num_timesteps"]) >= 10_000_000
     assert float(meta["curriculum_p"]) >= 1 - 4096 / 10_000_000  # p of its last rollout: 1 within one rollout
     assert meta["train_command"].startswith("g1fall train --hyperparams hyperparams/paper.yml")
+
+
+@pytest.fixture
+def paper_mapping_file(tmp_path):
+    """A policy of the paper's mapping (default pose + a, the fall-protection PD as it is), one network, no gate:
+    the shipped file's push network with that mapping written into its metadata."""
+    from g1fall.contract import PAPER_MAPPING
+
+    model = onnx.load(str(assets.shipped_policy()))
+    kp, kd = PAPER_MAPPING.gains()
+    values = {"crouch": "0.0", "leg_gain_scale": "1.0", "kp": json.dumps(kp.tolist()), "kd": json.dumps(kd.tolist()),
+              "nominal_pose": json.dumps(PAPER_MAPPING.nominal().tolist())}
+    gate_and_fault = {"hold_gate", "hold_release_rule", "hold_target", "hold_kp", "hold_kd"} | {
+        p.key for p in model.metadata_props if p.key.startswith("fault_")}
+    kept = [(p.key, values.get(p.key, p.value)) for p in model.metadata_props if p.key not in gate_and_fault]
+    del model.metadata_props[:]
+    for key, value in kept:
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    path = tmp_path / "paper_mapping.onnx"
+    onnx.save(model, str(path))
+    return path
+
+
+def test_a_policy_of_the_papers_mapping_brings_no_a0_because_its_a0_is_dpc(paper_mapping_file, tmp_path):
+    """Its a = 0 controller commands what DPC does, so its rollouts are DPC's bit for bit (a push and an actuator
+    failure checked): the defaults leave it out, as the crouch's mapping leaves out the crouch; -a NAME-a0 still
+    runs it."""
+    specs = benchmark.with_a0_controllers(parse_algorithms(["dpc", f"p={paper_mapping_file}"]))
+    assert [s.name for s in specs] == ["dpc", "p"]
+    out = tmp_path / "ev"
+    for scenario in (["--scenario", "stance-push", *ONE_CONFIG],
+                     ["--scenario", "walk-break", "--speeds", "0.3", "--broken", "right_knee", "--rollouts", "1",
+                      "--workers", "1"]):
+        result = runner.invoke(app, ["evaluate", *scenario, "-a", "dpc", "-a", f"p={paper_mapping_file}", "-a", "p-a0",
+                                     "--out", str(out), "--seed", "7"])
+        assert result.exit_code == 0, result.output
+        (config,) = [d for d in (out / "raw").glob("*/*") if d.is_dir()]
+        dpc, a0 = np.load(config / "dpc.npz"), np.load(config / "p-a0.npz")
+        assert dpc.files == a0.files and all(np.array_equal(dpc[k], a0[k], equal_nan=True) for k in dpc.files)
+        shutil.rmtree(out)

@@ -52,7 +52,7 @@ from g1fall.bench.metrics import METRICS, upper_mean
 from g1fall.bench.rollout import Tick, from_event, pre_event, pre_event_holder
 from g1fall.bench.scenarios import WALKER, WINDOW, Config, Grid, configs
 from g1fall.bench.stats import bootstrap_ci, paired_comparison
-from g1fall.contract import SCRIPTED_CROUCH
+from g1fall.contract import PAPER_MAPPING, SCRIPTED_CROUCH
 from g1fall.sim.assets import AssetError, paper_policy, paper_policy_file, shipped_policy
 from g1fall.sim.files import FolderInUse, lock_folder
 from g1fall.sim.robot import JOINT_NAMES, World
@@ -148,15 +148,16 @@ def parse_algorithms(texts: Sequence[str], policy: str = "") -> list[AlgorithmSp
 
 
 def with_a0_controllers(specs: Sequence[AlgorithmSpec]) -> list[AlgorithmSpec]:
-    """``specs`` plus, for each learned policy whose action mapping is not the scripted crouch or that carries a
-    hold gate, its own a = 0 controller (``NAME-a0``: the crouch of its mapping, behind its gate), so that every
-    table shows what learning adds beyond its a = 0 controller."""
+    """``specs`` plus, for each learned policy whose a = 0 controller is not a built-in already, its own a = 0
+    controller (``NAME-a0``: the crouch of its mapping, behind its gate), so that every table shows what learning
+    adds beyond its a = 0 controller. Without a gate, the scripted crouch's mapping gives the crouch at a = 0 and
+    the paper's mapping gives DPC (the same commands, so the same rollouts): those tables have it already."""
     out = list(specs)
     for s in specs:
         if s.role in LEARNED and f"{s.name}{A0_SUFFIX}" not in {o.name for o in out}:
             policy = learned_policy(s)
             # a = 0 releases a hold action's hold at once; a gate's hold is the gate's, whatever the network says
-            if policy.actuation.without_hold() != SCRIPTED_CROUCH or policy.hold_gate is not None:
+            if policy.actuation.without_hold() not in (SCRIPTED_CROUCH, PAPER_MAPPING) or policy.hold_gate is not None:
                 out.append(AlgorithmSpec(f"{s.name}{A0_SUFFIX}", s.policy, s.trigger, kind="a0"))
     return out
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Does the paper's method work? g1fall/data/paper.onnx (and its a = 0 controller paper-a0) beside Baseline, ZTC, DPC
+# Does the paper's method work? g1fall/data/paper.onnx beside Baseline, ZTC, DPC (its a = 0 controller: DPC itself)
 # and the crouch on all 162 configs, 4 rollouts, at the README's seeds 0, 1, 2 (run only after decision.md named the
 # pick). Runs into logs/paper_bench/seed<S>/, copies each seed's summary.json and configs.csv into
 # results/paper_method/benchmark/ and writes results/paper_method/claim.md (claim.py). The same seeded rollouts as
