@@ -240,8 +240,11 @@ def _provenance(run_dir: Path, steps: int | None) -> dict[str, str]:
     except PolicyError:
         pass
     final = run_dir / "final_model.zip"  # written when the run ends (again only if it is extended past its end)
-    if final.is_file() and isinstance(total := model_data(final).get("num_timesteps"), int):
-        out["run_timesteps"] = str(total)
+    try:
+        if final.is_file() and isinstance(total := model_data(final).get("num_timesteps"), int):
+            out["run_timesteps"] = str(total)
+    except PolicyError:
+        pass
     command = start_command(run_dir)
     if command:
         out["train_command"] = command
