@@ -92,8 +92,8 @@ def test_small_evaluation_prints_table_and_writes_files(tmp_path):
     assert all(a in result.output for a in ("dpc", "ztc", "baseline", "crouch", "ours"))
     summary = json.loads((out / "summary.json").read_text())
     # the default: the built-ins and ours-a0, the crouch behind the shipped file's hold gate (and the paper's
-    # method with its a = 0 controller where g1fall has its file: tests/test_paper_builtin.py)
-    paper = {"paper", "paper-a0"} if assets.paper_policy_file().is_file() else set()
+    # method where g1fall has its file, without an a = 0 controller of its own: that is DPC, tests/test_paper_builtin.py)
+    paper = {"paper"} if assets.paper_policy_file().is_file() else set()
     assert set(summary["stance-push"]) == {"baseline", "ztc", "dpc", "crouch", "ours", "ours-a0"} | paper
     for entry in summary["stance-push"].values():
         assert set(entry) >= {"contact_force", "motion_energy", "actuation_impulse", "fall_rate", "inverted_rate",
