@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Copy what the paper-method run needs to go on in a later session into results/paper_method/snapshot/ (committed):
+# Copy what a long run of the paper-method rule needs to go on in a later session into SNAPSHOT_DIR (committed):
 # its small files, its latest checkpoint (to resume from) and the candidate leading by selection_rule.md (results/pick.py:
 # lowest eval.csv score_vs_scripted at a checkpoint step >= 10M; a tie goes to the later step) as its exported ONNX file,
-# which is all that shipping it needs. Run from anywhere. Another long run of the same rule (the ladder's crouch
-# rung) passes its run folder and snapshot folder: snapshot.sh RUN SNAPSHOT_DIR.
+# which is all that shipping it needs. Run from anywhere: snapshot.sh RUN SNAPSHOT_DIR. It served the paper-method
+# run (ended; results/paper_method/decision.md) and serves the ladder's crouch rung, which has the same rule.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-run=${1:-logs/paper/ppo/G1Fall-v0_1}
-snap=${2:-results/paper_method/snapshot}
+[ $# -eq 2 ] || { echo "usage: snapshot.sh RUN SNAPSHOT_DIR (the crouch-map run: logs/ladder_crouch/ppo/G1Fall-v0_1 results/ladder/crouch/snapshot)" >&2; exit 2; }
+run=$1 snap=$2
 [ -d "$run/checkpoints" ] || { echo "snapshot.sh: no checkpoints in '$run'" >&2; exit 2; }
 mkdir -p "$(dirname "$snap")"
 tmp=$(mktemp -d "$(dirname "$snap")/.snapshot.XXXX")
