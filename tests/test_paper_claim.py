@@ -16,7 +16,7 @@ METRICS = ("contact_force", "motion_energy", "actuation_impulse")
 
 
 def _entry(cf: float, e: float, ai: float) -> dict:
-    return {"contact_force": cf, "motion_energy": e, "actuation_impulse": ai, "fall_rate": 1.0}
+    return {"contact_force": cf, "motion_energy": e, "actuation_impulse": ai, "fall_rate": 1.0, "inverted_rate": 0.0}
 
 
 def _summary(ci: dict[str, dict[str, tuple[float, float]]]) -> dict:

@@ -27,7 +27,8 @@ CLAIMED = ("baseline", "ztc", "dpc")  # what the paper compares its method with
 ALSO = ("crouch",)  # a scripted controller a learned policy must beat too (not part of the claim; the paper's own
 # a = 0 controller is DPC, command for command)
 METRICS = {"contact_force": ("contact force (N)", "{:.1f}"), "motion_energy": ("motion energy (J)", "{:.2f}"),
-           "actuation_impulse": ("actuation impulse (rad/s)", "{:.3f}"), "fall_rate": ("fall rate", "{:.0%}")}
+           "actuation_impulse": ("actuation impulse (rad/s)", "{:.3f}"), "fall_rate": ("fall rate", "{:.0%}"),
+           "inverted_rate": ("torso turned over", "{:.0%}")}
 
 
 def side(paired: dict) -> int:
