@@ -37,21 +37,26 @@ def candidates(run: Path, first: int, snapshot: Path | None = None) -> list[dict
     return [r for r in rows if r["timesteps"] >= first and r["timesteps"] in have]
 
 
-def pick(run: Path, first: int, snapshot: Path | None = None) -> int | None:
+def _lowest(rows: list[dict]) -> int | None:
     best: dict | None = None
-    for row in candidates(run, first, snapshot):
+    for row in rows:
         if best is None or row["score_vs_scripted"] <= best["score_vs_scripted"]:  # <=: a tie goes to the later
             best = row
     return best["timesteps"] if best else None
 
 
+def pick(run: Path, first: int, snapshot: Path | None = None) -> int | None:
+    return _lowest(candidates(run, first, snapshot))
+
+
 def table(run: Path, first: int, snapshot: Path | None = None) -> str:
-    chosen = pick(run, first, snapshot)
+    rows = candidates(run, first, snapshot)
+    chosen = _lowest(rows)
     metrics = [("contact_force", "contact force (N)", "{:.1f}"), ("motion_energy", "motion energy (J)", "{:.3f}"),
                ("actuation_impulse", "actuation impulse (rad/s)", "{:.4f}"), ("fall_rate", "fall rate", "{:.0%}")]
     lines = ["| step | score_vs_scripted | " + " | ".join(name for _, name, _ in metrics) + " |",
              "|---|---|" + "---|" * len(metrics)]
-    for r in candidates(run, first, snapshot):
+    for r in rows:
         mark = " **(pick)**" if r["timesteps"] == chosen else ""
         values = [fmt.format(float(r[key])) if r.get(key) not in (None, "") else "" for key, _, fmt in metrics]
         lines.append(f"| {r['timesteps']:,}{mark} | {r['score_vs_scripted']:.4f} | " + " | ".join(values) + " |")
